@@ -50,56 +50,77 @@ def store(hist, start, sample, mode, hold):  # pragma: no cover - compiled
     return -1
 
 
-@njit(cache=True, nogil=True)
-def _sort(a, n):  # pragma: no cover - compiled
-    """Insertion sort of ``a[:n]``: the fastest for a window's few samples."""
-    for i in range(1, n):
-        v = a[i]
-        j = i - 1
-        while j >= 0 and a[j] > v:
-            a[j + 1] = a[j]
-            j -= 1
-        a[j + 1] = v
+def sorting_network(n: int) -> np.ndarray:
+    """Comparators ``(i, j)``, ``i < j``, of Batcher's merge exchange (Knuth, TAOCP 5.2.2, Algorithm M).
+
+    Applied in order, each putting the smaller value at ``i``, they sort any ``n`` values without a branch
+    that depends on the data: fast for the short windows, where insertion sort mispredicts.
+    """
+    pairs: list[tuple[int, int]] = []
+    t = max(1, (n - 1).bit_length())
+    p = 1 << (t - 1)
+    while p > 0:
+        q, r, d = 1 << (t - 1), 0, p
+        while True:
+            pairs.extend((i, i + d) for i in range(n - d) if i & p == r)
+            if q == p:
+                break
+            d, q, r = q - p, q >> 1, p
+        p >>= 1
+    return np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
 
 
-@njit(cache=True, nogil=True)
-def _median_of(a, n):  # pragma: no cover - compiled
-    """Median of ``a[:n]`` (mean of the two middle values for even ``n``), reordering ``a`` in place.
+@njit(cache=True, nogil=True, inline="always")
+def _network_sort(a, network):  # pragma: no cover - compiled
+    for c in range(network.shape[0]):
+        i, j = network[c, 0], network[c, 1]
+        u, v = a[i], a[j]
+        a[i] = min(u, v)
+        a[j] = max(u, v)
 
-    Quickselect of the upper middle value ``a[n // 2]`` with branch-free three-way partitions (the data
-    decides no jump, so random windows cost no mispredictions); every smaller value ends up before it, where
-    the lower middle value is their maximum.
+
+@njit(cache=True, nogil=True, inline="always")
+def _median_of(a, n, low, high):  # pragma: no cover - compiled
+    """Median of ``a[:n]`` (mean of the two middle values for even ``n``); ``low``, ``high`` are work space.
+
+    Quickselect of the upper middle value: each round copies every value to both ``low`` and ``high`` and
+    advances the end of the one it belongs to, so no jump depends on the data until the round picks a side.
+    The lower middle value is then the largest value below the upper one (or the upper one itself on a tie).
     """
     k = n // 2
-    left = 0
-    right = n
-    while right - left > 1:
-        p0, p1, p2 = a[left], a[(left + right) // 2], a[right - 1]
+    src, m, rank = a, n, k
+    upper = a[0]
+    while True:
+        if m == 1:
+            upper = src[0]
+            break
+        p0, p1, p2 = src[0], src[m // 2], src[m - 1]
         pivot = max(min(p0, p1), min(max(p0, p1), p2))
-        less = left
-        for i in range(left, right):
-            v = a[i]
-            a[i] = a[less]
-            a[less] = v
-            less += v < pivot
-        equal = less
-        for i in range(less, right):
-            v = a[i]
-            a[i] = a[equal]
-            a[equal] = v
-            equal += v == pivot
-        if k < less:
-            right = less
-        elif k < equal:
+        n_low = 0
+        n_high = 0
+        for i in range(m):
+            v = src[i]
+            low[n_low] = v
+            high[n_high] = v
+            n_low += v < pivot
+            n_high += v > pivot
+        if rank < n_low:
+            src, m = low, n_low
+        elif rank < m - n_high:
+            upper = pivot
             break
         else:
-            left = equal
-    upper = a[k]
+            src, m, rank = high, n_high, rank - (m - n_high)
     if n % 2 == 1:
         return upper
-    lower = a[0]
-    for i in range(1, k):
-        lower = max(lower, a[i])
+    below = 0
+    lower = -np.inf
+    for i in range(n):
+        v = a[i]
+        below += v < upper
+        lower = max(lower, v if v < upper else -np.inf)
+    if below < k:  # the lower middle value ties with the upper one
+        lower = upper
     return (lower + upper) / 2.0
 
 
@@ -109,8 +130,12 @@ _HALF_PI_LO = 6.077100506506192e-11
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _sin(a):  # pragma: no cover - compiled
-    """sin(a) to within 3e-16 for the moderate arguments of the cymatic pattern; about 3x libm here."""
+def _sincos(a):  # pragma: no cover - compiled
+    """``(sin(a), cos(a))`` to within 3e-16 for the moderate arguments of the cymatic pattern.
+
+    Range reduction by multiples of pi/2, then Taylor polynomials on [-pi/4, pi/4]; being plain arithmetic,
+    a loop of them vectorises, which libm calls do not.
+    """
     n = np.floor(a * _INV_HALF_PI + 0.5)
     r = (a - n * _HALF_PI_HI) - n * _HALF_PI_LO
     r2 = r * r
@@ -119,11 +144,14 @@ def _sin(a):  # pragma: no cover - compiled
     c = 1 + r2 * (-0.5 + r2 * (1 / 24 + r2 * (-1 / 720 + r2 * (1 / 40320 + r2 * (-1 / 3628800 + r2 * (
         1 / 479001600 + r2 * (-1 / 87178291200 + r2 / 20922789888000)))))))
     quadrant = int(n) & 3
-    v = s if quadrant & 1 == 0 else c
-    return v if quadrant < 2 else -v
+    sin_a = s if quadrant & 1 == 0 else c
+    cos_a = c if quadrant & 1 == 0 else s
+    sin_a = sin_a if quadrant < 2 else -sin_a
+    cos_a = cos_a if quadrant == 0 or quadrant == 3 else -cos_a
+    return sin_a, cos_a
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _lerp(a, b, t):  # pragma: no cover - compiled
     # numpy's linear interpolation between order statistics, term for term
     d = b - a
@@ -147,9 +175,9 @@ def _pixel(v):  # pragma: no cover - compiled
     return _round(255.0 * min(max(v, 0.0), 1.0))
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _signal_quadrants(
-    x, lo, hi, out, base, pitch, slope_table, pct_index, pct_gamma, alpha, margin, sorted_buf, up, dev
+    x, lo, hi, out, base, pitch, slope_table, network, pct_index, pct_gamma, alpha, margin, sorted_buf, up, dev, low, high
 ):  # pragma: no cover - compiled
     """Write slope, spike and polar quadrants of one window ``x`` at ``out[base:]``; return (d_min, d_max)."""
     w = x.shape[0]
@@ -189,20 +217,21 @@ def _signal_quadrants(
     cy = int(np.floor((1 - jerk_hat) * (w - 1)))
     blob = slope_table[f - 2, cy, cx]
     for r in range(w):
-        row = base + r * pitch
+        row = out[base + r * pitch : base + r * pitch + w]
         for c in range(w):
-            out[row + c] = blob[r, c]
+            row[c] = blob[r, c]
 
     # order statistics: median, MAD and the local-range percentiles
     for i in range(w):
         sorted_buf[i] = x[i]
-    _sort(sorted_buf, w)
+    _network_sort(sorted_buf, network)
     med = (sorted_buf[(w - 1) // 2] + sorted_buf[w // 2]) / 2.0
     p_low = _lerp(sorted_buf[pct_index[0]], sorted_buf[pct_index[1]], pct_gamma[0])
     p_high = _lerp(sorted_buf[pct_index[2]], sorted_buf[pct_index[3]], pct_gamma[1])
     for i in range(w):
         sorted_buf[i] = abs(x[i] - med)
-    threshold = alpha * (_median_of(sorted_buf, w) + EPS)
+    _network_sort(sorted_buf, network)
+    threshold = alpha * ((sorted_buf[(w - 1) // 2] + sorted_buf[w // 2]) / 2.0 + EPS)
 
     # spike pattern: robust z-scores of the gated pairwise differences
     n = 0
@@ -214,17 +243,17 @@ def _signal_quadrants(
     m_d = 0.0
     mad_d = 1.0
     if n > 0:
-        m_d = _median_of(up, n)
+        m_d = _median_of(up, n, low, high)
         for k in range(n):
             dev[k] = abs(up[k] - m_d)
-        mad_d = _median_of(dev, n) + EPS
+        mad_d = _median_of(dev, n, low, high) + EPS
     for i in range(w):  # the gate is symmetric, so nothing passes it when no upper entry does
-        row = base + i * pitch + w
+        row = out[base + i * pitch + w : base + i * pitch + 2 * w]
+        xi = x[i]
         for j in range(w):
-            d = x[j] - x[i]
+            d = x[j] - xi
             z = min(max((d - m_d) / mad_d, -3.0), 3.0)
-            pixel = _round(128.0 + 127.0 * z / 3.0)
-            out[row + j] = pixel if abs(d) > threshold else np.uint8(128)
+            row[j] = _round(128.0 + (127.0 / 3.0) * z if abs(d) > threshold else 128.0)
 
     # polar distance: cos(phi_i + phi_j) = xg_i xg_j - sqrt(1 - xg_i^2) sqrt(1 - xg_j^2)
     scale = hi - lo
@@ -233,10 +262,11 @@ def _signal_quadrants(
         sorted_buf[i] = xg
         dev[i] = np.sqrt(max(1.0 - xg * xg, 0.0))
     for i in range(w):
-        row = base + (w + i) * pitch
+        row = out[base + (w + i) * pitch : base + (w + i) * pitch + w]
+        xg, s = sorted_buf[i], dev[i]
         for j in range(w):
-            out[row + j] = _pixel((sorted_buf[i] * sorted_buf[j] - dev[i] * dev[j] + 1) / 2)
-        out[row + i] = _pixel((sorted_buf[i] + 1) / 2)
+            row[j] = _pixel((xg * sorted_buf[j] - s * dev[j] + 1) / 2)
+        row[i] = _pixel((xg + 1) / 2)
 
     # global-aware local shift descriptor
     span = p_high - p_low
@@ -246,7 +276,7 @@ def _signal_quadrants(
     return d_min, d_max
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _cymatic_quadrant(q, out, corner, pitch, plane, disk, rim, radius, angle, values):  # pragma: no cover - compiled
     """Write the cymatic pattern of descriptor ``q`` into the tile at ``out[corner:]``, all three channels.
 
@@ -259,10 +289,14 @@ def _cymatic_quadrant(q, out, corner, pitch, plane, disk, rim, radius, angle, va
     pht = 2 * np.pi * ((q[3] + 1) / 2)
     amp = (q[4] + 1) / 2
     mix = (q[5] + 1) / 2
+    sin_phr, cos_phr = _sincos(phr)
+    sin_pht, cos_pht = _sincos(pht)
     n = disk.shape[0]
-    for p in range(n):  # pure arithmetic: vectorised by the compiler
-        c1 = _sin(kr * radius[p] + phr) * _sin(kt * angle[p] + pht + np.pi / 2)
-        c2 = _sin(kr * radius[p] - kt * angle[p])
+    for p in range(n):  # pure arithmetic, vectorised; the sums of angles expanded
+        sin_r, cos_r = _sincos(kr * radius[p])
+        sin_t, cos_t = _sincos(kt * angle[p])
+        c1 = (sin_r * cos_phr + cos_r * sin_phr) * (cos_t * cos_pht - sin_t * sin_pht)
+        c2 = sin_r * cos_t - cos_r * sin_t
         values[p] = ((1 - mix) * c1 + mix * amp * c2 + 1) / 2
     for p in range(n):
         idx = corner + disk[p, 0] * pitch + disk[p, 1]
@@ -279,8 +313,8 @@ def _cymatic_quadrant(q, out, corner, pitch, plane, disk, rim, radius, angle, va
 
 @njit(cache=True, nogil=True)
 def encode(
-    hist, start, lo, hi, out, offsets, pitch, env_stride, plane, slope_table, disk, rim, radius, angle,
-    pct_index, pct_gamma, alpha, margin, window, sorted_buf, up, dev, q,
+    hist, start, lo, hi, out, offsets, pitch, env_stride, plane, slope_table, network, disk, rim, radius,
+    angle, pct_index, pct_gamma, alpha, margin, window, sorted_buf, up, dev, low, high, q,
 ):  # pragma: no cover - compiled
     """Encode the current window of every channel of every environment into ``out`` (flat uint8).
 
@@ -297,8 +331,8 @@ def encode(
                 for i in range(w):
                     window[i] = hist[b, c, start + i]
                 d_min, d_max = _signal_quadrants(
-                    window, lo[c], hi[c], out, b * env_stride[c] + offsets[c], pitch[c], slope_table,
-                    pct_index, pct_gamma, alpha, margin, sorted_buf, up, dev,
+                    window, lo[c], hi[c], out, b * env_stride[c] + offsets[c], pitch[c], slope_table, network,
+                    pct_index, pct_gamma, alpha, margin, sorted_buf, up, dev, low, high,
                 )
                 q[2 * k] = d_min
                 q[2 * k + 1] = d_max

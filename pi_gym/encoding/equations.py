@@ -242,7 +242,7 @@ def spike_pattern(x: ArrayLike, alpha: float = 1.0) -> NDArray[np.uint8]:
     m_d = _masked_median(upper, upper_gate)
     mad_d = _masked_median(np.abs(upper - m_d[..., None]), upper_gate) + EPS
     z = np.clip((diff - m_d[..., None, None]) / mad_d[..., None, None], -3.0, 3.0)
-    return np.where(gate, np.rint(128.0 + 127.0 * z / 3.0), 128.0).astype(np.uint8)
+    return np.where(gate, np.rint(128.0 + (127.0 / 3.0) * z), 128.0).astype(np.uint8)
 
 
 def polar_distance(xg: ArrayLike) -> NDArray[np.uint8]:

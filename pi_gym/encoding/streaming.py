@@ -184,6 +184,7 @@ class PIEncoder:
         # Constants of the equations: blob images for every (f, cy, cx), polar grid, percentile positions.
         f, cy, cx = np.meshgrid(np.arange(2, 9), np.arange(w), np.arange(w), indexing="ij")
         self._slope_table = np.ascontiguousarray(slope_blob(cx, cy, f, w))
+        self._network = _kernels.sorting_network(w)
         radius, angle, inside = cymatic_grid(w)
         self._disk, self._rim = np.argwhere(inside), np.argwhere(~inside)
         self._disk_radius, self._disk_angle = radius[inside], angle[inside]
@@ -200,7 +201,10 @@ class PIEncoder:
         self._mode = np.zeros(n_env, dtype=np.int8)
         self._staging = np.empty((n_env, n_chan))
         n_pairs = w * (w - 1) // 2
-        self._scratch = (np.empty(w), np.empty(w), np.empty(n_pairs), np.empty(max(n_pairs, w * w)), np.empty(6))
+        self._scratch = (
+            np.empty(w), np.empty(w), np.empty(n_pairs), np.empty(max(n_pairs, w * w)), np.empty(n_pairs),
+            np.empty(n_pairs), np.empty(6),
+        )  # window, sorted window, gated differences, deviations / cymatic values, selection x2, q
 
     @property
     def bounds(self) -> dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]:
@@ -299,7 +303,7 @@ class PIEncoder:
         out = np.empty(self._out_size, dtype=np.uint8)
         _kernels.encode(
             self._hist, self._start, self._lo, self._hi, out, self._offsets, self._pitch, self._env_stride,
-            self._plane, self._slope_table, self._disk, self._rim, self._disk_radius, self._disk_angle, self._pct_index,
+            self._plane, self._slope_table, self._network, self._disk, self._rim, self._disk_radius, self._disk_angle, self._pct_index,
             self._pct_gamma, self.alpha, self.margin, *self._scratch,
         )  # fmt: skip
         return {name: out[a:b].reshape(shape) for name, a, b, shape in self._slices}
