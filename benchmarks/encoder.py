@@ -120,7 +120,9 @@ def compile_cost() -> tuple[float, float, float]:
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
         runs = [
-            subprocess.run([sys.executable, "-c", COLD_START], env=env, capture_output=True, text=True, check=True)
+            subprocess.run(
+                [sys.executable, "-c", COLD_START], env=env, capture_output=True, text=True, check=True
+            )
             for _ in range(2)
         ]
     (import_s, cold_s), (_, warm_s) = (map(float, r.stdout.split()) for r in runs)
@@ -141,14 +143,17 @@ def main() -> None:
     full = bench_full(args.signal, args.seconds)
     us_per_image = {str(b): 1e6 * t / b for b, t in per_call.items()}
 
-    print(f"pi-gym encoder benchmark: window {WINDOW}, signal '{args.signal}', one core of "
-          f"{platform.processor() or platform.machine()}, numpy {np.__version__}, python {platform.python_version()}")  # fmt: skip
+    cpu = platform.processor() or platform.machine()
+    print(f"pi-gym encoder benchmark: window {WINDOW}, signal '{args.signal}', one core of {cpu}, "
+          f"numpy {np.__version__}, python {platform.python_version()}")  # fmt: skip
     print()
     print("| batch (envs) | us per push | us per triplet image | per-window numpy, us per image | speed-up |")
     print("|---:|---:|---:|---:|---:|")
     for b, t in per_call.items():
         per_image = t / b
-        print(f"| {b} | {1e6 * t:.1f} | {1e6 * per_image:.2f} | {1e6 * naive:.0f} | {naive / per_image:.0f}x |")
+        print(
+            f"| {b} | {1e6 * t:.1f} | {1e6 * per_image:.2f} | {1e6 * naive:.0f} | {naive / per_image:.0f}x |"
+        )
     print()
     print(f"full quadruped observation (18 triplet images), batch 1: {1e6 * full:.1f} us per push")
     print(f"import pi_gym.encoding: {import_s:.2f} s; first image with a cold kernel cache (compiles): "

@@ -1,4 +1,4 @@
-"""Numba kernels of the streaming encoder: the equations of :mod:`pi_gym.encoding.equations`, fused per window.
+"""Numba kernels of the streaming encoder: the equations of :mod:`~pi_gym.encoding.equations`, fused.
 
 One call of :func:`encode` turns the current window of every channel of every environment into its slope,
 spike and polar quadrants and every triplet's cymatic quadrant, written straight into the output images.
@@ -9,6 +9,8 @@ Kernels are compiled on first use and cached on disk (``cache=True``), so later 
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -124,9 +126,12 @@ def _median_of(a, n, low, high):  # pragma: no cover - compiled
     return (lower + upper) / 2.0
 
 
-_INV_HALF_PI = 0.6366197723675814
+_INV_HALF_PI = 2 / math.pi
 _HALF_PI_HI = 1.5707963267341256  # pi / 2 split in two for an exact range reduction (fdlibm)
 _HALF_PI_LO = 6.077100506506192e-11
+# Taylor coefficients in r^2, highest order first: truncation error below 5e-17 on [-pi/4, pi/4]
+_SIN_TAYLOR = tuple((-1) ** k / math.factorial(2 * k + 1) for k in range(7, -1, -1))
+_COS_TAYLOR = tuple((-1) ** k / math.factorial(2 * k) for k in range(8, -1, -1))
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -139,10 +144,13 @@ def _sincos(a):  # pragma: no cover - compiled
     n = np.floor(a * _INV_HALF_PI + 0.5)
     r = (a - n * _HALF_PI_HI) - n * _HALF_PI_LO
     r2 = r * r
-    s = r + r * r2 * (-1 / 6 + r2 * (1 / 120 + r2 * (-1 / 5040 + r2 * (1 / 362880 + r2 * (
-        -1 / 39916800 + r2 * (1 / 6227020800 - r2 / 1307674368000))))))
-    c = 1 + r2 * (-0.5 + r2 * (1 / 24 + r2 * (-1 / 720 + r2 * (1 / 40320 + r2 * (-1 / 3628800 + r2 * (
-        1 / 479001600 + r2 * (-1 / 87178291200 + r2 / 20922789888000)))))))
+    s = 0.0
+    for coef in _SIN_TAYLOR:
+        s = s * r2 + coef
+    s *= r
+    c = 0.0
+    for coef in _COS_TAYLOR:
+        c = c * r2 + coef
     quadrant = int(n) & 3
     sin_a = s if quadrant & 1 == 0 else c
     cos_a = c if quadrant & 1 == 0 else s
@@ -177,7 +185,23 @@ def _pixel(v):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True, inline="always")
 def _signal_quadrants(
-    x, lo, hi, out, base, pitch, slope_table, network, pct_index, pct_gamma, alpha, margin, sorted_buf, up, dev, low, high
+    x,
+    lo,
+    hi,
+    out,
+    base,
+    pitch,
+    slope_table,
+    network,
+    pct_index,
+    pct_gamma,
+    alpha,
+    margin,
+    sorted_buf,
+    up,
+    dev,
+    low,
+    high,
 ):  # pragma: no cover - compiled
     """Write slope, spike and polar quadrants of one window ``x`` at ``out[base:]``; return (d_min, d_max)."""
     w = x.shape[0]
@@ -277,7 +301,9 @@ def _signal_quadrants(
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _cymatic_quadrant(q, out, corner, pitch, plane, disk, rim, radius, angle, values):  # pragma: no cover - compiled
+def _cymatic_quadrant(
+    q, out, corner, pitch, plane, disk, rim, radius, angle, values
+):  # pragma: no cover - compiled
     """Write the cymatic pattern of descriptor ``q`` into the tile at ``out[corner:]``, all three channels.
 
     ``disk`` and ``rim`` are the ``(row, col)`` pixels inside and outside the unit disk; ``radius`` and
@@ -313,8 +339,32 @@ def _cymatic_quadrant(q, out, corner, pitch, plane, disk, rim, radius, angle, va
 
 @njit(cache=True, nogil=True)
 def encode(
-    hist, start, lo, hi, out, offsets, pitch, env_stride, plane, slope_table, network, disk, rim, radius,
-    angle, pct_index, pct_gamma, alpha, margin, window, sorted_buf, up, dev, low, high, q,
+    hist,
+    start,
+    lo,
+    hi,
+    out,
+    offsets,
+    pitch,
+    env_stride,
+    plane,
+    slope_table,
+    network,
+    disk,
+    rim,
+    radius,
+    angle,
+    pct_index,
+    pct_gamma,
+    alpha,
+    margin,
+    window,
+    sorted_buf,
+    up,
+    dev,
+    low,
+    high,
+    q,
 ):  # pragma: no cover - compiled
     """Encode the current window of every channel of every environment into ``out`` (flat uint8).
 
@@ -331,8 +381,23 @@ def encode(
                 for i in range(w):
                     window[i] = hist[b, c, start + i]
                 d_min, d_max = _signal_quadrants(
-                    window, lo[c], hi[c], out, b * env_stride[c] + offsets[c], pitch[c], slope_table, network,
-                    pct_index, pct_gamma, alpha, margin, sorted_buf, up, dev, low, high,
+                    window,
+                    lo[c],
+                    hi[c],
+                    out,
+                    b * env_stride[c] + offsets[c],
+                    pitch[c],
+                    slope_table,
+                    network,
+                    pct_index,
+                    pct_gamma,
+                    alpha,
+                    margin,
+                    sorted_buf,
+                    up,
+                    dev,
+                    low,
+                    high,
                 )
                 q[2 * k] = d_min
                 q[2 * k + 1] = d_max

@@ -43,8 +43,8 @@ def check_bounds(lo: ArrayLike, hi: ArrayLike) -> tuple[NDArray[np.float64], NDA
         ``(lo, hi)`` as float64 arrays of their common shape.
 
     Raises:
-        ValueError: If a bound is non-finite or beyond ``MAX_ABS``, if ``hi <= lo`` anywhere, or if the two are
-            so close that their midpoint cannot be told apart from them.
+        ValueError: If a bound is non-finite or beyond ``MAX_ABS``, if ``hi <= lo`` anywhere, or if the
+            two are so close that their midpoint cannot be told apart from them.
     """
     try:
         lo_a, hi_a = np.broadcast_arrays(np.asarray(lo, np.float64), np.asarray(hi, np.float64))
@@ -73,7 +73,9 @@ def _bounds_for(x: NDArray[np.float64], lo: ArrayLike, hi: ArrayLike) -> tuple[N
             "give one bound per window with a trailing axis of length 1"
         ) from None
     if shape != x[..., :1].shape:
-        raise ValueError(f"bounds of shape {lo_a.shape} would broadcast windows {x.shape[:-1]} to {shape[:-1]}")
+        raise ValueError(
+            f"bounds of shape {lo_a.shape} would broadcast windows {x.shape[:-1]} to {shape[:-1]}"
+        )
     return np.broadcast_to(lo_a, shape), np.broadcast_to(hi_a, shape)
 
 

@@ -66,7 +66,9 @@ class SignalGroup:
             names = (
                 tuple(f"{self.name}[{k}]" for k in range(3))
                 if self.grid == (1, 1)
-                else tuple(f"{self.name}[{r},{c},{k}]" for r in range(rows) for c in range(cols) for k in range(3))
+                else tuple(
+                    f"{self.name}[{r},{c},{k}]" for r in range(rows) for c in range(cols) for k in range(3)
+                )
             )
         else:
             names = tuple(self.channel_names)
@@ -175,23 +177,26 @@ class PIEncoder:
             self._slices.append((g.name, base, base + size, (n_env, *shape)))
             base += size
         self._out_size = base
-        self._offsets, self._pitch, self._env_stride, self._plane = (
-            np.asarray(a, dtype=np.int64) for a in (offsets, pitch, env_stride, plane)
-        )
+        self._layout = tuple(np.asarray(a, dtype=np.int64) for a in (offsets, pitch, env_stride, plane))
         self._lo = np.concatenate([g.lo.ravel() for g in groups])
         self._hi = np.concatenate([g.hi.ravel() for g in groups])
 
-        # Constants of the equations: blob images for every (f, cy, cx), polar grid, percentile positions.
+        # Constants of the equations: the blob image of every (f, cy, cx), a sorting network for a window,
+        # the polar grid of the cymatic pattern, and where numpy's linear percentiles interpolate.
         f, cy, cx = np.meshgrid(np.arange(2, 9), np.arange(w), np.arange(w), indexing="ij")
-        self._slope_table = np.ascontiguousarray(slope_blob(cx, cy, f, w))
-        self._network = _kernels.sorting_network(w)
         radius, angle, inside = cymatic_grid(w)
-        self._disk, self._rim = np.argwhere(inside), np.argwhere(~inside)
-        self._disk_radius, self._disk_angle = radius[inside], angle[inside]
         virtual = (w - 1) * (np.asarray(PERCENTILES) / 100)
         below = np.floor(virtual)
-        self._pct_index = np.stack([below, np.minimum(below + 1, w - 1)], axis=-1).ravel().astype(np.int64)
-        self._pct_gamma = virtual - below
+        self._tables = (
+            np.ascontiguousarray(slope_blob(cx, cy, f, w)),
+            _kernels.sorting_network(w),
+            np.argwhere(inside),
+            np.argwhere(~inside),
+            radius[inside],
+            angle[inside],
+            np.stack([below, np.minimum(below + 1, w - 1)], axis=-1).ravel().astype(np.int64),
+            virtual - below,
+        )
 
         # State and work buffers, allocated once.
         self._hist = np.zeros((n_env, n_chan, 2 * w))
@@ -202,8 +207,13 @@ class PIEncoder:
         self._staging = np.empty((n_env, n_chan))
         n_pairs = w * (w - 1) // 2
         self._scratch = (
-            np.empty(w), np.empty(w), np.empty(n_pairs), np.empty(max(n_pairs, w * w)), np.empty(n_pairs),
-            np.empty(n_pairs), np.empty(6),
+            np.empty(w),
+            np.empty(w),
+            np.empty(n_pairs),
+            np.empty(max(n_pairs, w * w)),
+            np.empty(n_pairs),
+            np.empty(n_pairs),
+            np.empty(6),
         )  # window, sorted window, gated differences, deviations / cymatic values, selection x2, q
 
     @property
@@ -211,7 +221,9 @@ class PIEncoder:
         """Global bounds ``(lo, hi)`` of every group, each of shape ``(rows, cols, 3)``."""
         return {g.name: (g.lo.copy(), g.hi.copy()) for g in self.groups}
 
-    def reset(self, sample: ArrayLike | Mapping[str, ArrayLike], mask: ArrayLike | None = None) -> dict[str, NDArray[np.uint8]]:
+    def reset(
+        self, sample: ArrayLike | Mapping[str, ArrayLike], mask: ArrayLike | None = None
+    ) -> dict[str, NDArray[np.uint8]]:
         """Start the histories of the masked environments: every slot of their window is ``sample``.
 
         Args:
@@ -252,7 +264,9 @@ class PIEncoder:
         if not self._all_ready:
             waiting = np.flatnonzero(~self._ready & (self._mode == 1))
             if waiting.size:
-                raise RuntimeError(f"call reset() before push(): environments {waiting.tolist()} have no history")
+                raise RuntimeError(
+                    f"call reset() before push(): environments {waiting.tolist()} have no history"
+                )
         self._store(sample)
         self._start = (self._start + 1) % self.window
         self._ready[:] = self._all_ready = True
@@ -261,28 +275,34 @@ class PIEncoder:
     def _check_mask(self, mask: ArrayLike) -> NDArray[np.bool_]:
         mask = np.asarray(mask)
         if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
-            raise ValueError(f"expected a boolean mask of shape ({self.num_envs},), got {mask.dtype} {mask.shape}")
+            raise ValueError(
+                f"expected a boolean mask of shape ({self.num_envs},), got {mask.dtype} {mask.shape}"
+            )
         return mask
 
     def _as_rows(self, sample: ArrayLike | Mapping[str, ArrayLike]) -> NDArray[np.float64]:
         expected = (self.num_envs, self.n_features)
         if isinstance(sample, Mapping):
             if set(sample) != set(self.image_shapes):
-                raise ValueError(f"expected a sample for groups {sorted(self.image_shapes)}, got {sorted(sample)}")
+                raise ValueError(
+                    f"expected a sample for groups {sorted(self.image_shapes)}, got {sorted(sample)}"
+                )
             col = 0
             for g in self.groups:
                 value = np.asarray(sample[g.name])
                 if value.shape not in ((self.num_envs, *g.sample_shape), (self.num_envs, g.n_features)):
+                    shape = (self.num_envs, *g.sample_shape)
                     raise ValueError(
-                        f"expected the sample of group {g.name!r} to have shape {(self.num_envs, *g.sample_shape)}"
-                        f", got {value.shape}"
+                        f"expected the sample of group {g.name!r} to have shape {shape}, got {value.shape}"
                     )
                 self._staging[:, col : col + g.n_features] = value.reshape(self.num_envs, g.n_features)
                 col += g.n_features
             return self._staging
         rows = np.asarray(sample)
         if rows.shape != expected:
-            raise ValueError(f"expected a sample of shape {expected} (num_envs, n_features), got {rows.shape}")
+            raise ValueError(
+                f"expected a sample of shape {expected} (num_envs, n_features), got {rows.shape}"
+            )
         if not np.issubdtype(rows.dtype, np.number) or np.iscomplexobj(rows):
             raise ValueError(f"expected a real-valued sample, got dtype {rows.dtype}")
         return np.ascontiguousarray(rows, dtype=np.float64)
@@ -294,7 +314,7 @@ class PIEncoder:
             env, chan = divmod(int(bad), self.n_features)
             hint = " (a reset has no history to hold)" if self.nan_policy == "hold" else ""
             raise ValueError(
-                f"invalid value {rows[env, chan]!r} in group {self._feature_group[chan]!r}, channel "
+                f"invalid value {float(rows[env, chan])!r} in group {self._feature_group[chan]!r}, channel "
                 f"{self.feature_names[chan]!r}, environment {env}: expected a finite value with "
                 f"|x| <= {MAX_ABS:g} (nan_policy={self.nan_policy!r}){hint}"
             )
@@ -302,8 +322,7 @@ class PIEncoder:
     def _encode(self) -> dict[str, NDArray[np.uint8]]:
         out = np.empty(self._out_size, dtype=np.uint8)
         _kernels.encode(
-            self._hist, self._start, self._lo, self._hi, out, self._offsets, self._pitch, self._env_stride,
-            self._plane, self._slope_table, self._network, self._disk, self._rim, self._disk_radius, self._disk_angle, self._pct_index,
-            self._pct_gamma, self.alpha, self.margin, *self._scratch,
+            self._hist, self._start, self._lo, self._hi, out, *self._layout, *self._tables, self.alpha,
+            self.margin, *self._scratch,
         )  # fmt: skip
         return {name: out[a:b].reshape(shape) for name, a, b, shape in self._slices}

@@ -1,0 +1,29 @@
+"""The example and the benchmark script run as a user runs them and produce what they promise."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_encode_signals_example_writes_pngs(tmp_path):
+    subprocess.run([sys.executable, ROOT / "examples" / "encode_signals.py", "--out", tmp_path], check=True)
+    for name in ("pi_trot.png", "pi_components.png"):
+        data = (tmp_path / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+def test_encoder_benchmark_prints_json_summary():
+    result = subprocess.run(
+        [sys.executable, ROOT / "benchmarks" / "encoder.py", "--json", "--seconds", "0.03"],
+        check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert set(summary["us_per_image"]) == {"1", "8", "64", "256"}
+    assert all(v > 0 for v in summary["us_per_image"].values())
+    assert summary["us_full_obs_batch1"] > 0 and summary["ratio_vs_naive_64"] > 1
+    assert "| 64 |" in result.stdout
