@@ -2,8 +2,31 @@
 
 from __future__ import annotations
 
+from .bounds import Bounds
 from .encoding import ENCODING_VERSION, PIEncoder, SignalGroup
+from .morphology import Leg, Morphology
+from .registration import make, make_vec, register_envs
+from .signals import DEFAULT_SIGNALS, SIGNALS
+from .wrappers import PIObservation, PIVectorObservation, ProprioObservation, calibrate
 
 __version__ = "0.1.0"
 
-__all__ = ["ENCODING_VERSION", "PIEncoder", "SignalGroup", "__version__"]
+register_envs()
+
+__all__ = [
+    "DEFAULT_SIGNALS",
+    "ENCODING_VERSION",
+    "SIGNALS",
+    "Bounds",
+    "Leg",
+    "Morphology",
+    "PIEncoder",
+    "PIObservation",
+    "PIVectorObservation",
+    "ProprioObservation",
+    "SignalGroup",
+    "__version__",
+    "calibrate",
+    "make",
+    "make_vec",
+]

@@ -1,0 +1,194 @@
+"""Where raw proprioception comes from: MuJoCo state read the way a robot senses it, or an env's observation.
+
+A source fills one sample vector (see :class:`~pi_gym.signals.Layout`) per call and leaves padded scalars
+alone; it knows nothing about images.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .morphology import Morphology
+from .signals import SIGNALS, Layout
+
+
+def _body_id(model: mujoco.MjModel, body: str | int, what: str) -> int:
+    if isinstance(body, int | np.integer):
+        if not 0 <= body < model.nbody:
+            raise ValueError(f"{what}: body id {body} is outside the model's {model.nbody} bodies")
+        return int(body)
+    found = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
+    if found < 0:
+        raise ValueError(f"{what}: the model has no body named {body!r}")
+    return found
+
+
+class MujocoSource:
+    """Proprioception from a MuJoCo ``MjModel`` / ``MjData``, whether or not the model has sensors.
+
+    Joint angles and velocities come from the joint state; foot positions and velocities relative to the base
+    from the leg kinematics (``J(q) dq`` of each leg's own joints), all in the base frame; the gyroscope and
+    accelerometer from the base (or its IMU site) motion, the accelerometer as specific force (+9.81 m/s^2 up
+    at rest); joint torques from the actuator forces; foot forces from the contacts of each foot with
+    anything that is not the robot. Kinematics are recomputed at the current state before reading, so every
+    signal describes the same instant.
+
+    Args:
+        model: The MuJoCo model.
+        layout: Signals and morphology; every leg needs its ``joints`` and ``foot``.
+    """
+
+    def __init__(self, model: mujoco.MjModel, layout: Layout) -> None:
+        morph: Morphology = layout.morphology
+        self.layout = layout
+        self._base = _body_id(model, morph.base, "base")
+        self._root = int(model.body_rootid[self._base])
+        if morph.imu_site is not None:
+            site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, morph.imu_site)
+            if site < 0:
+                raise ValueError(f"imu_site: the model has no site named {morph.imu_site!r}")
+            self._imu = (int(mujoco.mjtObj.mjOBJ_SITE), site)
+        else:
+            self._imu = (int(mujoco.mjtObj.mjOBJ_BODY), self._base)
+        cells = morph.cell_legs()
+        self._legs = [(i, leg) for i, leg in enumerate(cells) if leg is not None]
+        joint_slots, qadr, dadr = [], [], []
+        for i, leg in self._legs:
+            if leg.foot is None:
+                raise ValueError(f"leg {leg.name!r} names no foot body, which a MuJoCo source needs")
+            for k, joint in enumerate(leg.joints):
+                jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+                if jid < 0:
+                    raise ValueError(f"leg {leg.name!r}: the model has no joint named {joint!r}")
+                joint_slots.append(3 * i + k)
+                qadr.append(model.jnt_qposadr[jid])
+                dadr.append(model.jnt_dofadr[jid])
+        self._joint_slots, self._qadr, self._dadr = (np.asarray(a, dtype=np.int64) for a in (joint_slots, qadr, dadr))
+        self._feet = np.array([_body_id(model, leg.foot, f"leg {leg.name!r} foot") for _, leg in self._legs])
+        self._offsets = np.array([leg.foot_offset for _, leg in self._legs])
+        self._foot_cells = np.array([i for i, _ in self._legs])
+        self._leg_dofs = [self._chain_dofs(model, foot) for foot in self._feet]
+        self._leg_of_body = {int(foot): n for n, foot in enumerate(self._feet)}
+        self._model = model
+        self._jac = np.zeros((3, model.nv))
+        self._six = np.zeros(6)
+        self._force = np.zeros(6)
+        self._slices = layout.slices()
+
+    def _chain_dofs(self, model: mujoco.MjModel, foot: int) -> NDArray[np.int64]:
+        dofs, body = [], foot
+        while body not in (self._base, 0):
+            dofs.extend(range(model.body_dofadr[body], model.body_dofadr[body] + model.body_dofnum[body]))
+            body = int(model.body_parentid[body])
+        if body != self._base:
+            raise ValueError(f"foot body {model.body(foot).name!r} is not below the base {model.body(self._base).name!r}")
+        return np.asarray(sorted(dofs), dtype=np.int64)
+
+    def read(self, data: mujoco.MjData, out: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Fill ``out`` (the sample vector) from ``data``; padded scalars are left as they are."""
+        m, d = self._model, data
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_comVel(m, d)
+        rot, origin = d.xmat[self._base].reshape(3, 3), d.xpos[self._base]
+        tips = d.xpos[self._feet] + np.einsum("nij,nj->ni", d.xmat[self._feet].reshape(-1, 3, 3), self._offsets)
+        for signal, sl in self._slices.items():
+            block = out[sl].reshape(-1, 3)  # (cells, 3) view
+            if signal == "joint_pos":
+                block.reshape(-1)[self._joint_slots] = d.qpos[self._qadr]
+            elif signal == "joint_vel":
+                block.reshape(-1)[self._joint_slots] = d.qvel[self._dadr]
+            elif signal == "joint_torque":
+                block.reshape(-1)[self._joint_slots] = d.qfrc_actuator[self._dadr]
+            elif signal == "foot_pos":
+                block[self._foot_cells] = (tips - origin) @ rot
+            elif signal == "foot_vel":
+                for n, (foot, dofs) in enumerate(zip(self._feet, self._leg_dofs, strict=True)):
+                    mujoco.mj_jac(m, d, self._jac, None, tips[n], foot)
+                    block[self._foot_cells[n]] = (self._jac[:, dofs] @ d.qvel[dofs]) @ rot
+            elif signal == "foot_force":
+                block[self._foot_cells] = self._foot_forces(d) @ rot
+            elif signal == "base_ang_vel":
+                mujoco.mj_objectVelocity(m, d, self._imu[0], self._imu[1], self._six, 1)
+                block[0] = self._six[:3]
+            elif signal == "base_lin_acc":
+                mujoco.mj_rnePostConstraint(m, d)
+                mujoco.mj_objectAcceleration(m, d, self._imu[0], self._imu[1], self._six, 1)
+                block[0] = self._six[3:]
+        return out
+
+    def _foot_forces(self, d: mujoco.MjData) -> NDArray[np.float64]:
+        """World-frame force on each foot from contacts with bodies that are not the robot's."""
+        m = self._model
+        forces = np.zeros((len(self._feet), 3))
+        for c in range(d.ncon):
+            contact = d.contact[c]
+            b1, b2 = int(m.geom_bodyid[contact.geom1]), int(m.geom_bodyid[contact.geom2])
+            for body, other, sign in ((b1, b2, -1.0), (b2, b1, 1.0)):
+                leg = self._leg_of_body.get(body)
+                if leg is not None and m.body_rootid[other] != self._root:
+                    # the contact force acts along the frame's normal, from geom1 onto geom2
+                    mujoco.mj_contactForce(m, d, c, self._force)
+                    forces[leg] += sign * (contact.frame.reshape(3, 3).T @ self._force[:3])
+        return forces
+
+
+class ObservationSource:
+    """Proprioception taken from named keys or indices of an environment's own observation.
+
+    For environments without MuJoCo access (or whose observation already is what the robot senses).
+
+    Args:
+        layout: Signals and morphology (legs need only names and cells).
+        spec: For every signal of the layout, ``(key, indices)``: ``key`` names an entry of a ``Dict``
+            observation (``None`` for a flat ``Box`` observation) and ``indices`` has the signal's block shape
+            (``(rows, cols, 3)`` for a leg signal, ``(3,)`` for a trunk signal), ``-1`` where padded.
+
+    Example:
+        >>> from pi_gym.morphology import Leg, Morphology
+        >>> from pi_gym.signals import Layout
+        >>> layout = Layout(("base_ang_vel",), Morphology("base", (Leg("L", (0, 0)),), grid=(1, 1)))
+        >>> source = ObservationSource(layout, {"base_ang_vel": ("gyro", [0, 1, 2])})
+        >>> source.read({"gyro": np.array([0.1, 0.2, 0.3])}, np.zeros(3))
+        array([0.1, 0.2, 0.3])
+    """
+
+    def __init__(self, layout: Layout, spec: Mapping[str, tuple[str | None, ArrayLike]]) -> None:
+        missing = [s for s in layout.signals if s not in spec]
+        if missing:
+            raise ValueError(f"the observation spec gives no (key, indices) for signals {missing}")
+        self.layout = layout
+        self._entries = []
+        for signal, sl in layout.slices().items():
+            key, index = spec[signal]
+            shape = layout.shape(signal) if SIGNALS[signal].per_leg else (3,)
+            index = np.asarray(index, dtype=np.int64)
+            if index.shape != shape:
+                raise ValueError(f"indices for {signal!r} must have shape {shape}, got {index.shape}")
+            index = index.reshape(-1)
+            slots = np.flatnonzero(index >= 0)
+            self._entries.append((signal, key, sl, slots, index[slots]))
+
+    def read(self, observation: Any, out: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Fill ``out`` from one observation; padded scalars are left as they are."""
+        for signal, key, sl, slots, index in self._entries:
+            if key is None:
+                values = observation
+            else:
+                if not isinstance(observation, Mapping) or key not in observation:
+                    keys = sorted(observation) if isinstance(observation, Mapping) else type(observation).__name__
+                    raise ValueError(f"signal {signal!r} reads observation key {key!r}, but the observation has {keys}")
+                values = observation[key]
+            values = np.asarray(values, dtype=np.float64).reshape(-1)
+            if index.size and index.max() >= values.size:
+                raise ValueError(
+                    f"signal {signal!r} reads index {int(index.max())} of {key or 'the observation'!r}, "
+                    f"which has {values.size} values"
+                )
+            out[sl][slots] = values[index]
+        return out
