@@ -56,9 +56,7 @@ def make_vec(
         >>> venv.observation_space["joint_pos"].shape
         (4, 3, 40, 40)
     """
-    probe = ProprioObservation(gym.make(env_id, **(env_kwargs or {})), **proprio_kwargs)
-    shared = {**proprio_kwargs, "bounds": probe.bounds, "morphology": probe.layout.morphology}
-    probe.close()
+    shared = shared_proprio_kwargs(env_id, env_kwargs, proprio_kwargs)
     venv = gym.make_vec(
         env_id, num_envs, vectorization_mode=vectorization_mode, wrappers=[partial(ProprioObservation, **shared)],
         **(env_kwargs or {}),
@@ -66,6 +64,19 @@ def make_vec(
     return PIVectorObservation(
         venv, window, include_proprio, nan_policy=nan_policy, alpha=alpha, margin=margin
     )
+
+
+def shared_proprio_kwargs(
+    env_id: str, env_kwargs: dict[str, Any] | None, proprio_kwargs: dict[str, Any]
+) -> dict[str, Any]:
+    """:class:`ProprioObservation` arguments under which every copy of ``env_id`` has the same layout and bounds.
+
+    Morphology and bounds are resolved once, on a probe env (calibrating at most once), and then given.
+    """
+    probe = ProprioObservation(gym.make(env_id, **(env_kwargs or {})), **proprio_kwargs)
+    shared = {**proprio_kwargs, "bounds": probe.bounds, "morphology": probe.layout.morphology}
+    probe.close()
+    return shared
 
 
 def make_registered(base_id: str, env_kwargs: dict[str, Any] | None = None, **wrapper_kwargs: Any) -> PIObservation:

@@ -38,7 +38,7 @@ SIGNALS: dict[str, Signal] = {
         Signal("foot_pos", True, False, "m", "foot tip relative to the base origin, base frame (leg kinematics)"),
         Signal("foot_vel", True, False, "m/s", "foot tip velocity relative to the base, base frame (J(q) dq)"),
         Signal("joint_torque", True, True, "N m", "actuator torque at each joint"),
-        Signal("foot_force", True, False, "N", "contact force on the foot from the world, base frame"),
+        Signal("foot_force", True, False, "N", "contact force on the foot link from the world, base frame"),
         Signal("base_ang_vel", False, False, "rad/s", "base angular velocity, base frame (gyroscope)"),
         Signal("base_lin_acc", False, False, "m/s^2", "specific force, base frame (accelerometer: +9.81 up at rest)"),
     )

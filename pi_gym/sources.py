@@ -34,8 +34,10 @@ class MujocoSource:
     Joint angles and velocities come from the joint state; foot positions and velocities relative to the base
     from the leg kinematics (``J(q) dq`` of each leg's own joints), all in the base frame; the gyroscope and
     accelerometer from the base (or its IMU site) motion, the accelerometer as specific force (+9.81 m/s^2 up
-    at rest); joint torques from the actuator forces; foot forces from the contacts of each foot with
-    anything that is not the robot. Kinematics are recomputed at the current state before reading, so every
+    at rest); joint torques from the actuator forces; foot forces from the contacts with anything that is not
+    the robot of each foot's rigid link (the foot body and the bodies it is welded to, up to the first one
+    that moves on a joint: a shank with a foot sphere counts as a whole, as a force estimate from joint
+    torques would see it). Kinematics are recomputed at the current state before reading, so every
     signal describes the same instant.
 
     Args:
@@ -54,7 +56,7 @@ class MujocoSource:
                 raise ValueError(f"imu_site: the model has no site named {morph.imu_site!r}")
             self._imu = (int(mujoco.mjtObj.mjOBJ_SITE), site)
         else:
-            self._imu = (int(mujoco.mjtObj.mjOBJ_BODY), self._base)
+            self._imu = (int(mujoco.mjtObj.mjOBJ_XBODY), self._base)  # the body frame, not its inertial frame
         cells = morph.cell_legs()
         self._legs = [(i, leg) for i, leg in enumerate(cells) if leg is not None]
         joint_slots, qadr, dadr = [], [], []
@@ -73,12 +75,19 @@ class MujocoSource:
         self._offsets = np.array([leg.foot_offset for _, leg in self._legs])
         self._foot_cells = np.array([i for i, _ in self._legs])
         self._leg_dofs = [self._chain_dofs(model, foot) for foot in self._feet]
-        self._leg_of_body = {int(foot): n for n, foot in enumerate(self._feet)}
+        self._leg_of_body = {body: n for n, foot in enumerate(self._feet) for body in self._foot_link(model, foot)}
         self._model = model
         self._jac = np.zeros((3, model.nv))
         self._six = np.zeros(6)
         self._force = np.zeros(6)
         self._slices = layout.slices()
+
+    def _foot_link(self, model: mujoco.MjModel, foot: int) -> list[int]:
+        """The foot body and the bodies it is welded to, up to the first one that moves on a joint."""
+        link = [foot]
+        while model.body_jntnum[link[-1]] == 0 and model.body_parentid[link[-1]] not in (self._base, 0):
+            link.append(int(model.body_parentid[link[-1]]))
+        return link
 
     def _chain_dofs(self, model: mujoco.MjModel, foot: int) -> NDArray[np.int64]:
         dofs, body = [], foot

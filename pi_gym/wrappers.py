@@ -8,7 +8,7 @@ batched call.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -71,6 +71,20 @@ class _Reader:
         return self.source.read(observation, out)
 
 
+def _random_actions(env: gym.Env, seed: int) -> Callable[[], Any]:
+    """Uniform random actions; over the actuators' control ranges where the action space is unbounded."""
+    space = env.action_space
+    state = mujoco_state(env)
+    if isinstance(space, spaces.Box) and not space.is_bounded() and state is not None:
+        model = state[0]
+        if space.shape == (model.nu,) and model.actuator_ctrllimited.all():
+            rng = np.random.default_rng(seed)
+            low, high = model.actuator_ctrlrange.T
+            return lambda: rng.uniform(low, high).astype(space.dtype)
+    space.seed(seed)
+    return space.sample
+
+
 def calibrate(
     env: gym.Env,
     steps: int = 2000,
@@ -84,7 +98,8 @@ def calibrate(
 ) -> Bounds:
     """Global bounds from a rollout of random actions on a separate copy of ``env``.
 
-    ``env`` itself is not stepped: a copy is made from its spec (or deep-copied). The bounds are the
+    ``env`` itself is not stepped: a copy is made from its spec (or deep-copied). Actions are uniform over
+    the action space, or, where it is unbounded, over the MuJoCo actuators' control ranges. The bounds are the
     ``percentiles`` of every scalar over ``steps`` steps, widened by ``margin`` of their span on each side.
 
     Example:
@@ -100,11 +115,11 @@ def calibrate(
         layout, src = _build_source(twin, signals, morphology, source)
         unit = Bounds({s: (-np.ones(layout.shape(s)), np.ones(layout.shape(s))) for s in layout.signals})
         read = _Reader(twin, layout, src, unit)
-        twin.action_space.seed(seed)
+        action = _random_actions(twin, seed)
         result = twin.reset(seed=seed)
         samples = [read(result[0] if _is_reset_pair(result) else result)]
         while len(samples) < steps:
-            obs, _, terminated, truncated, _ = twin.step(twin.action_space.sample())
+            obs, _, terminated, truncated, _ = twin.step(action())
             samples.append(read(obs))
             if terminated or truncated:
                 result = twin.reset()

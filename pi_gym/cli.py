@@ -1,0 +1,81 @@
+"""The ``pi-gym`` command."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+import gymnasium as gym
+
+from .adapters import step_seconds
+from .registration import PI_IDS, make
+from .signals import DEFAULT_SIGNALS, SIGNALS
+
+
+def _signals(text: str) -> tuple[str, ...]:
+    return tuple(SIGNALS) if text == "all" else tuple(s.strip() for s in text.split(",") if s.strip())
+
+
+def view(args: argparse.Namespace) -> None:
+    """Render the PIs of a random-action rollout to a PNG or GIF."""
+    env = gym.make(args.env_id, window=args.window) if args.env_id in PI_IDS else make(args.env_id, window=args.window, signals=args.signals)
+    layout = env.get_wrapper_attr("layout")
+    env.action_space.seed(args.seed)
+    obs, _ = env.reset(seed=args.seed)
+    observations = [obs]
+    for _ in range(args.steps - 1):
+        obs, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        observations.append(obs)
+        if terminated or truncated:
+            break
+    from .viz import save_rollout
+
+    path = save_rollout(observations, layout, args.out, dt=step_seconds(env), rows=args.rows, fps=args.fps)
+    env.close()
+    print(f"wrote {path} ({len(observations)} steps of {args.env_id})")
+
+
+def calibrate_cmd(args: argparse.Namespace) -> None:
+    """Calibrate global bounds on a random-action rollout and save them as JSON."""
+    from .wrappers import calibrate
+
+    env = gym.make(args.env_id)
+    bounds = calibrate(env, args.steps, args.signals, seed=args.seed)
+    bounds.meta["command"] = " ".join(["pi-gym", *sys.argv[1:]])
+    bounds.save(args.out)
+    print(f"wrote {args.out}: {', '.join(bounds.values)} from {args.steps} steps of {args.env_id}")
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Entry point of ``pi-gym``."""
+    parser = argparse.ArgumentParser(prog="pi-gym", description="Proprioceptive Images for legged-robot RL.")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    p = commands.add_parser("view", help="render the PIs of a rollout (random actions) to a PNG or GIF")
+    p.add_argument("env_id", help="a Gymnasium id (e.g. Ant-v5) or a pi_gym/PI-* id")
+    p.add_argument("--steps", type=int, default=60, help="rollout length")
+    p.add_argument("--out", required=True, help="output file, *.png or *.gif")
+    p.add_argument("--window", type=int, default=10)
+    p.add_argument("--signals", type=_signals, default=DEFAULT_SIGNALS, help="comma-separated, or 'all'")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--rows", type=int, default=4, help="moments shown in a PNG")
+    p.add_argument("--fps", type=int, default=10, help="frames per second of a GIF")
+    p.set_defaults(run=view)
+
+    p = commands.add_parser("calibrate", help="global bounds from a random-action rollout, saved as JSON")
+    p.add_argument("env_id")
+    p.add_argument("--steps", type=int, default=20000)
+    p.add_argument("--signals", type=_signals, default=tuple(SIGNALS), help="comma-separated, or 'all'")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True)
+    p.set_defaults(run=calibrate_cmd)
+
+    args = parser.parse_args(argv)
+    if getattr(args, "steps", 1) < 1:
+        parser.error(f"--steps must be positive, got {args.steps}")
+    args.run(args)
+
+
+if __name__ == "__main__":
+    main()

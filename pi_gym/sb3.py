@@ -1,0 +1,107 @@
+"""Stable-Baselines3 ``VecEnv`` wrapper: workers extract proprioception, the main process encodes PIs."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import partial
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecEnvWrapper
+
+from .encoding import NanPolicy, PIEncoder
+from .registration import shared_proprio_kwargs
+from .wrappers import ProprioObservation, _check_window, _image_spaces, _proprio_attrs
+
+
+class PIVecEnv(VecEnvWrapper):
+    """PI observations for an SB3 ``VecEnv`` whose sub-environments are :class:`~pi_gym.ProprioObservation`.
+
+    Every step encodes all sub-environments in one batched call. When a sub-environment's episode ends, SB3
+    has already reset it: its history restarts from the new episode's first sample, and
+    ``infos[i]["terminal_observation"]`` holds the PI of the episode's last window (for bootstrapping).
+
+    Args:
+        venv: e.g. ``SubprocVecEnv([lambda: ProprioObservation(gym.make("Ant-v5")), ...])``.
+        window: Window length ``w >= 3``.
+        include_proprio: Also return the raw samples under ``"proprio"``.
+        nan_policy: See :class:`~pi_gym.PIObservation`.
+        alpha: Spike-gate sensitivity.
+        margin: Local-range widening.
+
+    Example:
+        >>> from stable_baselines3.common.vec_env import DummyVecEnv
+        >>> venv = PIVecEnv(DummyVecEnv([lambda: ProprioObservation(gym.make("Ant-v5"))] * 2))
+        >>> venv.reset()["joint_vel"].shape
+        (2, 3, 40, 40)
+    """
+
+    def __init__(
+        self,
+        venv: VecEnv,
+        window: int = 10,
+        include_proprio: bool = False,
+        *,
+        nan_policy: NanPolicy = "raise",
+        alpha: float = 1.0,
+        margin: float = 0.05,
+    ) -> None:
+        window = _check_window(window)
+        self.layout, self.bounds = _proprio_attrs(venv.get_attr, "VecEnv")
+        self.include_proprio = include_proprio
+        self.encoder = PIEncoder(
+            self.bounds.groups(self.layout), window, venv.num_envs, alpha=alpha, margin=margin, nan_policy=nan_policy
+        )
+        super().__init__(venv, observation_space=_image_spaces(self.layout, window, include_proprio))
+
+    def _observation(self, images: dict[str, NDArray], samples: NDArray) -> dict[str, NDArray]:
+        return {**images, "proprio": samples} if self.include_proprio else images
+
+    def reset(self) -> dict[str, NDArray]:
+        """Reset every sub-environment; every history starts from its first sample."""
+        samples = self.venv.reset()
+        return self._observation(self.encoder.reset(samples), samples)
+
+    def step_wait(self) -> tuple[dict[str, NDArray], NDArray, NDArray, list[dict[str, Any]]]:
+        """Collect the step of every sub-environment and encode them in one call."""
+        samples, rewards, dones, infos = self.venv.step_wait()
+        if not dones.any():
+            return self._observation(self.encoder.push(samples), samples), rewards, dones, infos
+        last = np.array(samples, copy=True)
+        for i in np.flatnonzero(dones):
+            last[i] = infos[i]["terminal_observation"]
+        final = self.encoder.push(last)
+        for i in np.flatnonzero(dones):
+            infos[i]["terminal_observation"] = self._observation({k: v[i].copy() for k, v in final.items()}, last[i])
+        images = self.encoder.reset(samples, mask=np.asarray(dones, dtype=bool))
+        return self._observation(images, samples), rewards, dones, infos
+
+
+def _proprio_env(env_id: str, env_kwargs: dict[str, Any], proprio_kwargs: dict[str, Any]) -> gym.Env:
+    return ProprioObservation(gym.make(env_id, **env_kwargs), **proprio_kwargs)
+
+
+def make_sb3_vec_env(
+    env_id: str,
+    n_envs: int,
+    *,
+    vec_env_cls: type[DummyVecEnv] | type[SubprocVecEnv] = DummyVecEnv,
+    env_kwargs: dict[str, Any] | None = None,
+    window: int = 10,
+    include_proprio: bool = False,
+    nan_policy: NanPolicy = "raise",
+    **proprio_kwargs: Any,
+) -> PIVecEnv:
+    """An SB3 ``VecEnv`` of ``env_id`` with PI observations; bounds resolved once and shared by all workers.
+
+    Example:
+        >>> venv = make_sb3_vec_env("Ant-v5", n_envs=2)
+        >>> venv.observation_space["foot_vel"].shape
+        (3, 40, 40)
+    """
+    env_kwargs = env_kwargs or {}
+    shared = shared_proprio_kwargs(env_id, env_kwargs, proprio_kwargs)
+    factory: Callable[[], gym.Env] = partial(_proprio_env, env_id, env_kwargs, shared)
+    return PIVecEnv(vec_env_cls([factory] * n_envs), window, include_proprio, nan_policy=nan_policy)
