@@ -8,6 +8,7 @@ came from and round-trips through JSON.
 from __future__ import annotations
 
 import copy
+import itertools
 import json
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -67,7 +68,9 @@ class Bounds:
             ValueError: If the dictionary is not a pi-gym bounds file or a bound is invalid.
         """
         if not isinstance(data, Mapping) or not isinstance(data.get("signals"), Mapping):
-            raise ValueError(f"expected a bounds dictionary with a 'signals' entry, got {type(data).__name__}")
+            raise ValueError(
+                f"expected a bounds dictionary with a 'signals' entry, got {type(data).__name__}"
+            )
         values, sources = {}, {}
         for s, entry in data["signals"].items():
             try:
@@ -120,7 +123,11 @@ def model_bounds(model: mujoco.MjModel, layout: Layout) -> dict[str, tuple[NDArr
     legs = [(i, leg) for i, leg in enumerate(layout.morphology.cell_legs()) if leg is not None]
     out: dict[str, tuple[NDArray, NDArray]] = {}
     shape = (*layout.morphology.grid, 3)
-    joints = [(i, k, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)) for i, leg in legs for k, j in enumerate(leg.joints)]
+    joints = [
+        (i, k, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j))
+        for i, leg in legs
+        for k, j in enumerate(leg.joints)
+    ]
     if not joints or any(j < 0 for *_, j in joints):
         return out
     if "joint_pos" in layout.signals and all(model.jnt_limited[j] for *_, j in joints):
@@ -151,7 +158,9 @@ def _torque_limit(model: mujoco.MjModel, joint: int) -> float | None:
             return gear * float(np.max(np.abs(model.actuator_forcerange[a])))
         motor = model.actuator_gaintype[a] == mujoco.mjtGain.mjGAIN_FIXED and model.actuator_biastype[a] == 0
         if motor and model.actuator_ctrllimited[a]:
-            return gear * abs(model.actuator_gainprm[a, 0]) * float(np.max(np.abs(model.actuator_ctrlrange[a])))
+            return (
+                gear * abs(model.actuator_gainprm[a, 0]) * float(np.max(np.abs(model.actuator_ctrlrange[a])))
+            )
     return None
 
 
@@ -163,13 +172,17 @@ def _reach_box(model: mujoco.MjModel, layout: Layout, legs: list) -> tuple[NDArr
     shape = (*layout.morphology.grid, 3)
     lo, hi = -np.ones(shape), np.ones(shape)
     for i, leg in legs:
-        foot = leg.foot if isinstance(leg.foot, int) else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, leg.foot)
+        foot = (
+            leg.foot
+            if isinstance(leg.foot, int)
+            else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, leg.foot)
+        )
         chain = [foot]
         while model.body_parentid[chain[-1]] != base:
             chain.append(int(model.body_parentid[chain[-1]]))
         points = [data.xpos[b] for b in reversed(chain)]
         points.append(data.xpos[foot] + data.xmat[foot].reshape(3, 3) @ np.asarray(leg.foot_offset))
-        length = sum(float(np.linalg.norm(b - a)) for a, b in zip(points[:-1], points[1:], strict=True))
+        length = sum(float(np.linalg.norm(b - a)) for a, b in itertools.pairwise(points))
         hip = rot.T @ (points[0] - origin)
         r, c = divmod(i, shape[1])
         lo[r, c], hi[r, c] = hip - length, hip + length
@@ -209,7 +222,9 @@ def resolve(
     user_values = user.values if isinstance(user, Bounds) else dict(user or {})
     unknown = sorted(set(user_values) - set(layout.signals))
     if unknown:
-        raise ValueError(f"bounds given for signals {unknown} that are not observed; observed: {list(layout.signals)}")
+        raise ValueError(
+            f"bounds given for signals {unknown} that are not observed; observed: {list(layout.signals)}"
+        )
     values: dict[str, tuple[NDArray, NDArray]] = {}
     sources: dict[str, str] = {}
     candidates = [
@@ -229,7 +244,8 @@ def resolve(
         missing = []
     if missing:
         raise ValueError(
-            f"no global bounds for signals {missing}: give them as bounds={{signal: (lo, hi)}}, load a file with "
+            f"no global bounds for signals {missing}: give them as bounds={{signal: (lo, hi)}}, load a file "
+            "with "
             "pi_gym.Bounds.load, or run pi_gym.calibrate(env) on an env that can be copied"
         )
     meta = {"robot": robot, "legs": [leg.name if leg else None for leg in layout.morphology.cell_legs()]}
@@ -237,7 +253,10 @@ def resolve(
 
 
 def percentile_bounds(
-    samples: NDArray[np.float64], layout: Layout, percentiles: tuple[float, float] = (0.5, 99.5), margin: float = 0.1
+    samples: NDArray[np.float64],
+    layout: Layout,
+    percentiles: tuple[float, float] = (0.5, 99.5),
+    margin: float = 0.1,
 ) -> Bounds:
     """Bounds from recorded sample vectors ``(steps, layout.size)``: percentiles widened by ``margin``.
 
@@ -249,7 +268,10 @@ def percentile_bounds(
     flat = span < 1e-9 * (1 + np.abs(p_lo))
     lo = np.where(flat, p_lo - width, p_lo - margin * span)
     hi = np.where(flat, p_hi + width, p_hi + margin * span)
-    values = {s: _fit(layout, s, lo[sl].reshape(layout.shape(s)), hi[sl].reshape(layout.shape(s))) for s, sl in layout.slices().items()}
+    values = {
+        s: _fit(layout, s, lo[sl].reshape(layout.shape(s)), hi[sl].reshape(layout.shape(s)))
+        for s, sl in layout.slices().items()
+    }
     meta = {"percentiles": list(percentiles), "margin": margin, "steps": len(samples)}
     return Bounds(values, dict.fromkeys(values, "calibrated"), meta)
 

@@ -19,7 +19,11 @@ def _signals(text: str) -> tuple[str, ...]:
 
 def view(args: argparse.Namespace) -> None:
     """Render the PIs of a random-action rollout to a PNG or GIF."""
-    env = gym.make(args.env_id, window=args.window) if args.env_id in PI_IDS else make(args.env_id, window=args.window, signals=args.signals)
+    env = (
+        gym.make(args.env_id, window=args.window)
+        if args.env_id in PI_IDS
+        else make(args.env_id, window=args.window, signals=args.signals)
+    )
     layout = env.get_wrapper_attr("layout")
     env.action_space.seed(args.seed)
     obs, _ = env.reset(seed=args.seed)

@@ -38,7 +38,9 @@ class Leg:
 
     def __post_init__(self) -> None:
         if len(self.joints) > 3:
-            raise ValueError(f"leg {self.name!r} has {len(self.joints)} joints {self.joints}; a triplet takes at most 3")
+            raise ValueError(
+                f"leg {self.name!r} has {len(self.joints)} joints {self.joints}; a triplet takes at most 3"
+            )
         object.__setattr__(self, "cell", (int(self.cell[0]), int(self.cell[1])))
         object.__setattr__(self, "joints", tuple(self.joints))
         object.__setattr__(self, "foot_offset", tuple(float(v) for v in self.foot_offset))
@@ -76,7 +78,9 @@ class Morphology:
             raise ValueError(f"two legs share a grid cell: {cells}")
         for leg in self.legs:
             if not (0 <= leg.cell[0] < rows and 0 <= leg.cell[1] < cols):
-                raise ValueError(f"leg {leg.name!r} sits at cell {leg.cell}, outside the {rows} x {cols} grid")
+                raise ValueError(
+                    f"leg {leg.name!r} sits at cell {leg.cell}, outside the {rows} x {cols} grid"
+                )
         names = [leg.name for leg in self.legs]
         if len(set(names)) != len(names):
             raise ValueError(f"leg names must be unique, got {names}")
@@ -105,7 +109,9 @@ class Morphology:
         mujoco.mj_kinematics(model, data)
         chains = [chain for chain in _leaf_chains(model, base_id) if _hinges(model, chain)]
         if not chains:
-            raise ValueError(f"body {model.body(base_id).name!r} has no leg (no chain with a hinge joint). {HOW_TO_OVERRIDE}")
+            raise ValueError(
+                f"body {model.body(base_id).name!r} has no leg (no chain with a hinge). {HOW_TO_OVERRIDE}"
+            )
         rot, origin = data.xmat[base_id].reshape(3, 3), data.xpos[base_id]
         feet, offsets = [], []
         for chain in chains:
@@ -131,12 +137,20 @@ def _find_base(model: mujoco.MjModel, base: str | None) -> int:
         if body < 0:
             raise ValueError(f"no body named {base!r} in the model")
         return body
-    free = [int(model.jnt_bodyid[j]) for j in range(model.njnt) if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE)]
+    free = [
+        int(model.jnt_bodyid[j])
+        for j in range(model.njnt)
+        if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE)
+    ]
     if not free:
-        raise ValueError(f"the model has no floating base (no free joint), so it is not a legged robot. {HOW_TO_OVERRIDE}")
+        raise ValueError(
+            f"the model has no floating base (no free joint), so it is not a legged robot. {HOW_TO_OVERRIDE}"
+        )
     if len(free) > 1:
         names = [model.body(b).name for b in free]
-        raise ValueError(f"the model has several free bodies {names}; pass base=... to pick the robot's trunk")
+        raise ValueError(
+            f"the model has several free bodies {names}; pass base=... to pick the robot's trunk"
+        )
     return free[0]
 
 
@@ -169,7 +183,10 @@ def _foot_offset(model: mujoco.MjModel, body: int) -> NDArray[np.float64]:
     """The contact tip in the foot body's frame: the far end of its capsule, else the body origin."""
     best, best_dist = np.zeros(3), 0.0
     for g in range(model.body_geomadr[body], model.body_geomadr[body] + model.body_geomnum[body]):
-        if int(model.geom_type[g]) not in (int(mujoco.mjtGeom.mjGEOM_CAPSULE), int(mujoco.mjtGeom.mjGEOM_CYLINDER)):
+        if int(model.geom_type[g]) not in (
+            int(mujoco.mjtGeom.mjGEOM_CAPSULE),
+            int(mujoco.mjtGeom.mjGEOM_CYLINDER),
+        ):
             continue
         axis = np.zeros(9)
         mujoco.mju_quat2Mat(axis, model.geom_quat[g])
@@ -208,8 +225,14 @@ def _body_ref(model: mujoco.MjModel, body: int) -> str | int:
 def _imu_site(model: mujoco.MjModel, base: int) -> str | None:
     """The site of an accelerometer or gyro on the base, if the model has one."""
     for s in range(model.nsensor):
-        if int(model.sensor_type[s]) in (int(mujoco.mjtSensor.mjSENS_ACCELEROMETER), int(mujoco.mjtSensor.mjSENS_GYRO)):
+        if int(model.sensor_type[s]) in (
+            int(mujoco.mjtSensor.mjSENS_ACCELEROMETER),
+            int(mujoco.mjtSensor.mjSENS_GYRO),
+        ):
             site = int(model.sensor_objid[s])
-            if int(model.sensor_objtype[s]) == int(mujoco.mjtObj.mjOBJ_SITE) and model.site_bodyid[site] == base:
+            if (
+                int(model.sensor_objtype[s]) == int(mujoco.mjtObj.mjOBJ_SITE)
+                and model.site_bodyid[site] == base
+            ):
                 return model.site(site).name
     return None

@@ -52,7 +52,12 @@ class PIVecEnv(VecEnvWrapper):
         self.layout, self.bounds = _proprio_attrs(venv.get_attr, "VecEnv")
         self.include_proprio = include_proprio
         self.encoder = PIEncoder(
-            self.bounds.groups(self.layout), window, venv.num_envs, alpha=alpha, margin=margin, nan_policy=nan_policy
+            self.bounds.groups(self.layout),
+            window,
+            venv.num_envs,
+            alpha=alpha,
+            margin=margin,
+            nan_policy=nan_policy,
         )
         super().__init__(venv, observation_space=_image_spaces(self.layout, window, include_proprio))
 
@@ -74,7 +79,9 @@ class PIVecEnv(VecEnvWrapper):
             last[i] = infos[i]["terminal_observation"]
         final = self.encoder.push(last)
         for i in np.flatnonzero(dones):
-            infos[i]["terminal_observation"] = self._observation({k: v[i].copy() for k, v in final.items()}, last[i])
+            infos[i]["terminal_observation"] = self._observation(
+                {k: v[i].copy() for k, v in final.items()}, last[i]
+            )
         images = self.encoder.reset(samples, mask=np.asarray(dones, dtype=bool))
         return self._observation(images, samples), rewards, dones, infos
 

@@ -35,12 +35,22 @@ SIGNALS: dict[str, Signal] = {
     for s in (
         Signal("joint_pos", True, True, "rad", "joint angles, from the encoders"),
         Signal("joint_vel", True, True, "rad/s", "joint angular velocities"),
-        Signal("foot_pos", True, False, "m", "foot tip relative to the base origin, base frame (leg kinematics)"),
-        Signal("foot_vel", True, False, "m/s", "foot tip velocity relative to the base, base frame (J(q) dq)"),
+        Signal(
+            "foot_pos", True, False, "m", "foot tip relative to the base origin, base frame (leg kinematics)"
+        ),
+        Signal(
+            "foot_vel", True, False, "m/s", "foot tip velocity relative to the base, base frame (J(q) dq)"
+        ),
         Signal("joint_torque", True, True, "N m", "actuator torque at each joint"),
         Signal("foot_force", True, False, "N", "contact force on the foot link from the world, base frame"),
         Signal("base_ang_vel", False, False, "rad/s", "base angular velocity, base frame (gyroscope)"),
-        Signal("base_lin_acc", False, False, "m/s^2", "specific force, base frame (accelerometer: +9.81 up at rest)"),
+        Signal(
+            "base_lin_acc",
+            False,
+            False,
+            "m/s^2",
+            "specific force, base frame (accelerometer: +9.81 up at rest)",
+        ),
     )
 }
 """Every signal pi-gym knows, by name."""
@@ -100,7 +110,9 @@ class Layout:
             return tuple(f"{signal}/{c}" for c in spec.channels)
         cells = self.morphology.cell_legs()
         return tuple(
-            f"{signal}/{leg.name if leg else f'empty{i}'}/{c}" for i, leg in enumerate(cells) for c in spec.channels
+            f"{signal}/{leg.name if leg else f'empty{i}'}/{c}"
+            for i, leg in enumerate(cells)
+            for c in spec.channels
         )
 
     @property

@@ -70,12 +70,16 @@ class MujocoSource:
                 joint_slots.append(3 * i + k)
                 qadr.append(model.jnt_qposadr[jid])
                 dadr.append(model.jnt_dofadr[jid])
-        self._joint_slots, self._qadr, self._dadr = (np.asarray(a, dtype=np.int64) for a in (joint_slots, qadr, dadr))
+        self._joint_slots, self._qadr, self._dadr = (
+            np.asarray(a, dtype=np.int64) for a in (joint_slots, qadr, dadr)
+        )
         self._feet = np.array([_body_id(model, leg.foot, f"leg {leg.name!r} foot") for _, leg in self._legs])
         self._offsets = np.array([leg.foot_offset for _, leg in self._legs])
         self._foot_cells = np.array([i for i, _ in self._legs])
         self._leg_dofs = [self._chain_dofs(model, foot) for foot in self._feet]
-        self._leg_of_body = {body: n for n, foot in enumerate(self._feet) for body in self._foot_link(model, foot)}
+        self._leg_of_body = {
+            body: n for n, foot in enumerate(self._feet) for body in self._foot_link(model, foot)
+        }
         self._model = model
         self._jac = np.zeros((3, model.nv))
         self._six = np.zeros(6)
@@ -95,7 +99,9 @@ class MujocoSource:
             dofs.extend(range(model.body_dofadr[body], model.body_dofadr[body] + model.body_dofnum[body]))
             body = int(model.body_parentid[body])
         if body != self._base:
-            raise ValueError(f"foot body {model.body(foot).name!r} is not below the base {model.body(self._base).name!r}")
+            raise ValueError(
+                f"foot body {model.body(foot).name!r} is not below the base {model.body(self._base).name!r}"
+            )
         return np.asarray(sorted(dofs), dtype=np.int64)
 
     def read(self, data: mujoco.MjData, out: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -105,7 +111,9 @@ class MujocoSource:
         mujoco.mj_comPos(m, d)
         mujoco.mj_comVel(m, d)
         rot, origin = d.xmat[self._base].reshape(3, 3), d.xpos[self._base]
-        tips = d.xpos[self._feet] + np.einsum("nij,nj->ni", d.xmat[self._feet].reshape(-1, 3, 3), self._offsets)
+        tips = d.xpos[self._feet] + np.einsum(
+            "nij,nj->ni", d.xmat[self._feet].reshape(-1, 3, 3), self._offsets
+        )
         for signal, sl in self._slices.items():
             block = out[sl].reshape(-1, 3)  # (cells, 3) view
             if signal == "joint_pos":
@@ -190,8 +198,14 @@ class ObservationSource:
                 values = observation
             else:
                 if not isinstance(observation, Mapping) or key not in observation:
-                    keys = sorted(observation) if isinstance(observation, Mapping) else type(observation).__name__
-                    raise ValueError(f"signal {signal!r} reads observation key {key!r}, but the observation has {keys}")
+                    keys = (
+                        sorted(observation)
+                        if isinstance(observation, Mapping)
+                        else type(observation).__name__
+                    )
+                    raise ValueError(
+                        f"signal {signal!r} reads observation key {key!r}, but the observation has {keys}"
+                    )
                 values = observation[key]
             values = np.asarray(values, dtype=np.float64).reshape(-1)
             if index.size and index.max() >= values.size:

@@ -1,4 +1,4 @@
-"""Pictures of PI observations for people: upscaled without smoothing, labelled with signals, legs and time."""
+"""Pictures of PI observations for people: upscaled without smoothing, labelled with signals, legs, time."""
 
 from __future__ import annotations
 
@@ -36,7 +36,9 @@ def _figure(observations: Sequence[dict[str, NDArray]], layout: Layout, times: S
                 for i, leg in enumerate(legs):
                     r, c = divmod(i, layout.morphology.grid[1])
                     text = leg.name if leg else "-"
-                    ax.text(c * tile + 0.5, r * tile + 2.5, text, color="white", fontsize=6, fontweight="bold")
+                    ax.text(
+                        c * tile + 0.5, r * tile + 2.5, text, color="white", fontsize=6, fontweight="bold"
+                    )
     fig.tight_layout()
     return fig
 

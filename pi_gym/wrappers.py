@@ -39,13 +39,15 @@ def _build_source(
     state = mujoco_state(env)
     if source is None and state is None:
         raise ValueError(
-            f"cannot reach the MuJoCo model and data of {env.unwrapped!r} (no adapter in pi_gym.adapters fits); "
+            f"cannot reach the MuJoCo model and data of {env.unwrapped!r} (no pi_gym.adapters entry fits); "
             "give source={signal: (observation_key, indices)} to read the signals from its observation, "
             "together with morphology=Morphology(...)"
         )
     if morphology is None:
         if state is None:
-            raise ValueError("an observation source needs an explicit morphology=Morphology(...) (legs and grid)")
+            raise ValueError(
+                "an observation source needs an explicit morphology=Morphology(...) (legs and grid)"
+            )
         morphology = Morphology.from_mujoco(state[0])
     layout = Layout(check_signals(signals), morphology)
     if source is not None:
@@ -56,7 +58,9 @@ def _build_source(
 class _Reader:
     """Reads one sample vector per call from an env, with padded scalars at the midpoint of their bounds."""
 
-    def __init__(self, env: gym.Env, layout: Layout, source: MujocoSource | ObservationSource, bounds: Bounds):
+    def __init__(
+        self, env: gym.Env, layout: Layout, source: MujocoSource | ObservationSource, bounds: Bounds
+    ):
         self.env, self.source = env, source
         mids = np.concatenate([((lo + hi) / 2).ravel() for lo, hi in bounds.values.values()])
         self.pad = np.concatenate([layout.padded(s).ravel() for s in layout.signals])
@@ -177,7 +181,9 @@ class ProprioObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         state = mujoco_state(env)
 
         def calibrated(missing: list[str]) -> Bounds:
-            return calibrate(env, calibration_steps, missing, morphology=self.layout.morphology, source=source)
+            return calibrate(
+                env, calibration_steps, missing, morphology=self.layout.morphology, source=source
+            )
 
         self.bounds: Bounds = resolve(
             self.layout, bounds, state[0] if state else None, robot_name(env), calibrated
@@ -205,7 +211,9 @@ class ProprioObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
 
 def _image_spaces(layout: Layout, window: int, include_proprio: bool) -> spaces.Dict:
-    shapes = {s: (3, 2 * window * layout.shape(s)[0], 2 * window * layout.shape(s)[1]) for s in layout.signals}
+    shapes = {
+        s: (3, 2 * window * layout.shape(s)[0], 2 * window * layout.shape(s)[1]) for s in layout.signals
+    }
     entries: dict[str, spaces.Space] = {s: spaces.Box(0, 255, shape, np.uint8) for s, shape in shapes.items()}
     if include_proprio:
         entries["proprio"] = spaces.Box(-np.inf, np.inf, (layout.size,), np.float64)
@@ -272,7 +280,12 @@ class PIObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         window = _check_window(window)
         if not isinstance(env, ProprioObservation):
             env = ProprioObservation(
-                env, signals, morphology=morphology, bounds=bounds, source=source, calibration_steps=calibration_steps
+                env,
+                signals,
+                morphology=morphology,
+                bounds=bounds,
+                source=source,
+                calibration_steps=calibration_steps,
             )
         gym.Wrapper.__init__(self, env)
         self.layout, self.bounds = env.layout, env.bounds
@@ -304,10 +317,15 @@ class PIObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
 def shared_layout(layouts: Sequence[Layout], bounds: Sequence[Bounds]) -> tuple[Layout, Bounds]:
     """The one layout and bounds that every sub-environment reports; a clear error if they differ."""
     if any(lay != layouts[0] for lay in layouts[1:]):
-        raise ValueError("sub-environments observe different signals or morphologies; a batch needs one layout")
+        raise ValueError(
+            "sub-environments observe different signals or morphologies; a batch needs one layout"
+        )
     reference = bounds[0].values
     for b in bounds[1:]:
-        if any(not (np.array_equal(reference[s][0], v[0]) and np.array_equal(reference[s][1], v[1])) for s, v in b.values.items()):
+        if any(
+            not (np.array_equal(reference[s][0], v[0]) and np.array_equal(reference[s][1], v[1]))
+            for s, v in b.values.items()
+        ):
             raise ValueError("sub-environments use different bounds; pass bounds=... so all share one set")
     return layouts[0], bounds[0]
 
@@ -363,7 +381,12 @@ class PIVectorObservation(VectorWrapper):
         self.layout, self.bounds = _proprio_attrs(env.get_attr, "vector env")
         self.include_proprio = include_proprio
         self.encoder = PIEncoder(
-            self.bounds.groups(self.layout), window, env.num_envs, alpha=alpha, margin=margin, nan_policy=nan_policy
+            self.bounds.groups(self.layout),
+            window,
+            env.num_envs,
+            alpha=alpha,
+            margin=margin,
+            nan_policy=nan_policy,
         )
         self.single_observation_space = _image_spaces(self.layout, window, include_proprio)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, env.num_envs)
@@ -377,8 +400,8 @@ class PIVectorObservation(VectorWrapper):
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, NDArray], dict[str, Any]]:
         """Reset the sub-environments (only those in ``options["reset_mask"]`` if given)."""
+        mask = None if options is None else options.get("reset_mask")  # read first: the env pops it
         samples, info = self.env.reset(seed=seed, options=options)
-        mask = None if options is None else options.get("reset_mask")
         images = self.encoder.reset(samples, None if mask is None else np.asarray(mask, dtype=bool))
         self._restart[:] = False
         return self._observation(images, samples), info

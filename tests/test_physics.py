@@ -56,7 +56,7 @@ def axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
 
 
 def forward_kinematics(model, base: int, foot: int, offset, qpos: np.ndarray) -> np.ndarray:
-    """Foot tip in the base frame from the model's body offsets and joint axes alone (no MuJoCo kinematics)."""
+    """Foot tip in the base frame from the model's body offsets and joint axes alone (no mj_kinematics)."""
     chain, body = [], foot
     while body != base:
         chain.append(body)
@@ -82,7 +82,11 @@ def test_foot_positions_match_forward_kinematics(robot):
         data.qpos[:3] = rng.normal(size=3)
         signals = read(source, data)
         for i, leg in enumerate(layout.morphology.cell_legs()):
-            foot = leg.foot if isinstance(leg.foot, int) else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, leg.foot)
+            foot = (
+                leg.foot
+                if isinstance(leg.foot, int)
+                else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, leg.foot)
+            )
             expected = forward_kinematics(model, base, foot, leg.foot_offset, data.qpos)
             np.testing.assert_allclose(signals["foot_pos"][i], expected, atol=1e-9)
 
@@ -99,24 +103,20 @@ def test_joint_signals_are_the_joint_state(robot):
 
 
 def test_foot_velocity_is_the_derivative_of_foot_position(robot):
-    _, model, data, layout, source = robot
+    _, model, data, _, source = robot
     rng = np.random.default_rng(2)
-    data.qvel[:] = 0
-    data.qvel[6:] = rng.normal(size=model.nv - 6)  # legs move, the base does not
-    data.qvel[:6] = rng.normal(size=6)  # ... and the base moves too: relative velocity must ignore it
+    data.qvel[:] = rng.normal(size=model.nv)  # legs and base move; the relative velocity ignores the base
     before = read(source, data)
     h = 1e-6
-    qpos = data.qpos.copy()
-    leg_only = data.qvel.copy()
-    leg_only[:6] = 0
-    mujoco.mj_integratePos(model, data.qpos, leg_only, h)
+    legs_only = data.qvel.copy()
+    legs_only[:6] = 0
+    mujoco.mj_integratePos(model, data.qpos, legs_only, h)
     after = read(source, data)
     np.testing.assert_allclose((after["foot_pos"] - before["foot_pos"]) / h, before["foot_vel"], atol=1e-4)
-    data.qpos[:] = qpos
 
 
 def test_base_motion_alone_does_not_move_the_feet_relative_to_the_base(robot):
-    _, model, data, _, source = robot
+    _, _, data, _, source = robot
     data.qvel[:] = 0
     data.qvel[:6] = [0.5, -0.3, 0.2, 1.0, -2.0, 0.7]
     np.testing.assert_allclose(read(source, data)["foot_vel"], 0, atol=1e-12)
