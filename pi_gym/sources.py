@@ -11,10 +11,64 @@ from typing import Any
 
 import mujoco
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from .morphology import Morphology
 from .signals import SIGNALS, Layout
+
+
+_KINEMATIC = ("joint_pos", "joint_vel", "joint_torque", "foot_pos", "foot_vel")
+"""The signals :func:`_legs_kernel` fills, in the order of its ``starts``."""
+
+
+@njit(cache=True, nogil=True)
+def _legs_kernel(
+    buf,
+    starts,
+    joint_slots,
+    qadr,
+    dadr,
+    qpos,
+    qvel,
+    qfrc,
+    xpos,
+    xmat,
+    cvel,
+    subtree_com,
+    base,
+    root,
+    feet,
+    offsets,
+    cells,
+):  # pragma: no cover - compiled
+    """Joint and foot signals into ``buf`` at ``starts`` (-1: not observed), from MuJoCo's kinematics.
+
+    Foot tips are ``xpos + xmat @ offset``, taken relative to the base origin in the base frame. Their velocity
+    relative to the base frame is ``(v_foot - v_base) + (w_foot - w_base) x (tip - c)``, from MuJoCo's
+    spatial velocities ``cvel = [w, v]`` at the root's subtree centre of mass ``c``, also in the base frame.
+    """
+    for k, source in enumerate((qpos, qvel, qfrc)):
+        if starts[k] >= 0:
+            for n in range(joint_slots.shape[0]):
+                buf[starts[k] + joint_slots[n]] = source[qadr[n] if k == 0 else dadr[n]]
+    rot, o, c = xmat[base], xpos[base], subtree_com[root]
+    for n in range(feet.shape[0]):
+        f = feet[n]
+        m = xmat[f]
+        tip = [xpos[f, i] + m[3 * i] * offsets[n, 0] + m[3 * i + 1] * offsets[n, 1] + m[3 * i + 2] * offsets[n, 2]
+               for i in range(3)]  # fmt: skip
+        w0, w1, w2 = cvel[f, 0] - cvel[base, 0], cvel[f, 1] - cvel[base, 1], cvel[f, 2] - cvel[base, 2]
+        r0, r1, r2 = tip[0] - c[0], tip[1] - c[1], tip[2] - c[2]
+        v0 = cvel[f, 3] - cvel[base, 3] + w1 * r2 - w2 * r1
+        v1 = cvel[f, 4] - cvel[base, 4] + w2 * r0 - w0 * r2
+        v2 = cvel[f, 5] - cvel[base, 5] + w0 * r1 - w1 * r0
+        p0, p1, p2 = tip[0] - o[0], tip[1] - o[1], tip[2] - o[2]
+        for j in range(3):  # into the base frame: R^T v, with R = xmat[base] stored row by row
+            if starts[3] >= 0:
+                buf[starts[3] + 3 * cells[n] + j] = rot[j] * p0 + rot[3 + j] * p1 + rot[6 + j] * p2
+            if starts[4] >= 0:
+                buf[starts[4] + 3 * cells[n] + j] = rot[j] * v0 + rot[3 + j] * v1 + rot[6 + j] * v2
 
 
 def _body_id(model: mujoco.MjModel, body: str | int, what: str) -> int:
@@ -76,33 +130,32 @@ class MujocoSource:
         self._feet = np.array([_body_id(model, leg.foot, f"leg {leg.name!r} foot") for _, leg in self._legs])
         self._offsets = np.array([leg.foot_offset for _, leg in self._legs])
         self._foot_cells = np.array([i for i, _ in self._legs])
-        self._leg_dofs = [self._chain_dofs(model, foot) for foot in self._feet]
         self._leg_of_body = {
             body: n for n, foot in enumerate(self._feet) for body in self._foot_link(model, foot)
         }
         self._model = model
-        self._jac = np.zeros((3, model.nv))
         self._six = np.zeros(6)
         self._force = np.zeros(6)
-        self._slices = layout.slices()
+        self._buf = np.zeros(layout.size)
+        self._blocks = [(s, self._buf[sl].reshape(-1, 3)) for s, sl in layout.slices().items()]
+        slices = layout.slices()
+        self._starts = np.array([slices[s].start if s in slices else -1 for s in _KINEMATIC], dtype=np.int64)
+        self._real = ~np.concatenate([layout.padded(s).ravel() for s in layout.signals])
 
     def _foot_link(self, model: mujoco.MjModel, foot: int) -> list[int]:
         """The foot body and the bodies it is welded to, up to the first one that moves on a joint."""
-        link = [foot]
-        while model.body_jntnum[link[-1]] == 0 and model.body_parentid[link[-1]] not in (self._base, 0):
-            link.append(int(model.body_parentid[link[-1]]))
-        return link
-
-    def _chain_dofs(self, model: mujoco.MjModel, foot: int) -> NDArray[np.int64]:
-        dofs, body = [], foot
+        body, chain = foot, []
         while body not in (self._base, 0):
-            dofs.extend(range(model.body_dofadr[body], model.body_dofadr[body] + model.body_dofnum[body]))
+            chain.append(body)
             body = int(model.body_parentid[body])
         if body != self._base:
             raise ValueError(
                 f"foot body {model.body(foot).name!r} is not below the base {model.body(self._base).name!r}"
             )
-        return np.asarray(sorted(dofs), dtype=np.int64)
+        link = [foot]
+        while model.body_jntnum[link[-1]] == 0 and link[-1] != chain[-1]:
+            link.append(int(model.body_parentid[link[-1]]))
+        return link
 
     def read(self, data: mujoco.MjData, out: NDArray[np.float64]) -> NDArray[np.float64]:
         """Fill ``out`` (the sample vector) from ``data``; padded scalars are left as they are."""
@@ -110,26 +163,14 @@ class MujocoSource:
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         mujoco.mj_comVel(m, d)
-        rot, origin = d.xmat[self._base].reshape(3, 3), d.xpos[self._base]
-        tips = d.xpos[self._feet] + np.einsum(
-            "nij,nj->ni", d.xmat[self._feet].reshape(-1, 3, 3), self._offsets
-        )
-        for signal, sl in self._slices.items():
-            block = out[sl].reshape(-1, 3)  # (cells, 3) view
-            if signal == "joint_pos":
-                block.reshape(-1)[self._joint_slots] = d.qpos[self._qadr]
-            elif signal == "joint_vel":
-                block.reshape(-1)[self._joint_slots] = d.qvel[self._dadr]
-            elif signal == "joint_torque":
-                block.reshape(-1)[self._joint_slots] = d.qfrc_actuator[self._dadr]
-            elif signal == "foot_pos":
-                block[self._foot_cells] = (tips - origin) @ rot
-            elif signal == "foot_vel":
-                for n, (foot, dofs) in enumerate(zip(self._feet, self._leg_dofs, strict=True)):
-                    mujoco.mj_jac(m, d, self._jac, None, tips[n], foot)
-                    block[self._foot_cells[n]] = (self._jac[:, dofs] @ d.qvel[dofs]) @ rot
-            elif signal == "foot_force":
-                block[self._foot_cells] = self._foot_forces(d) @ rot
+        _legs_kernel(
+            self._buf, self._starts, self._joint_slots, self._qadr, self._dadr, d.qpos, d.qvel, d.qfrc_actuator,
+            d.xpos, d.xmat, d.cvel, d.subtree_com, self._base, self._root, self._feet, self._offsets,
+            self._foot_cells,
+        )  # fmt: skip
+        for signal, block in self._blocks:
+            if signal == "foot_force":
+                block[self._foot_cells] = self._foot_forces(d) @ d.xmat[self._base].reshape(3, 3)
             elif signal == "base_ang_vel":
                 mujoco.mj_objectVelocity(m, d, self._imu[0], self._imu[1], self._six, 1)
                 block[0] = self._six[:3]
@@ -137,6 +178,7 @@ class MujocoSource:
                 mujoco.mj_rnePostConstraint(m, d)
                 mujoco.mj_objectAcceleration(m, d, self._imu[0], self._imu[1], self._six, 1)
                 block[0] = self._six[3:]
+        out[self._real] = self._buf[self._real]
         return out
 
     def _foot_forces(self, d: mujoco.MjData) -> NDArray[np.float64]:

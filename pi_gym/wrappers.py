@@ -17,7 +17,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
 from numpy.typing import ArrayLike, NDArray
 
-from .adapters import mujoco_state, robot_name
+from .adapters import find_adapter, mujoco_state, robot_name
 from .bounds import Bounds, BoundsLike, copy_env, percentile_bounds, resolve
 from .encoding import NanPolicy, PIEncoder
 from .morphology import Morphology
@@ -61,7 +61,8 @@ class _Reader:
     def __init__(
         self, env: gym.Env, layout: Layout, source: MujocoSource | ObservationSource, bounds: Bounds
     ):
-        self.env, self.source = env, source
+        self.source = source
+        self._adapter, self._unwrapped = find_adapter(env), env.unwrapped
         mids = np.concatenate([((lo + hi) / 2).ravel() for lo, hi in bounds.values.values()])
         self.pad = np.concatenate([layout.padded(s).ravel() for s in layout.signals])
         self.pad_values = mids[self.pad]
@@ -71,7 +72,7 @@ class _Reader:
         out = np.empty(self.size)
         out[self.pad] = self.pad_values
         if isinstance(self.source, MujocoSource):
-            return self.source.read(mujoco_state(self.env)[1], out)
+            return self.source.read(self._adapter.handles(self._unwrapped)[1], out)
         return self.source.read(observation, out)
 
 
