@@ -17,7 +17,6 @@ from numpy.typing import ArrayLike, NDArray
 from .morphology import Morphology
 from .signals import SIGNALS, Layout
 
-
 _KINEMATIC = ("joint_pos", "joint_vel", "joint_torque", "foot_pos", "foot_vel")
 """The signals :func:`_legs_kernel` fills, in the order of its ``starts``."""
 
@@ -44,9 +43,10 @@ def _legs_kernel(
 ):  # pragma: no cover - compiled
     """Joint and foot signals into ``buf`` at ``starts`` (-1: not observed), from MuJoCo's kinematics.
 
-    Foot tips are ``xpos + xmat @ offset``, taken relative to the base origin in the base frame. Their velocity
-    relative to the base frame is ``(v_foot - v_base) + (w_foot - w_base) x (tip - c)``, from MuJoCo's
-    spatial velocities ``cvel = [w, v]`` at the root's subtree centre of mass ``c``, also in the base frame.
+    Foot tips are ``xpos + xmat @ offset``, taken relative to the base origin in the base frame. Their
+    velocity relative to the base frame is ``(v_foot - v_base) + (w_foot - w_base) x (tip - c)``, from
+    MuJoCo's spatial velocities ``cvel = [w, v]`` at the root's subtree centre of mass ``c``, in the base
+    frame too.
     """
     for k, source in enumerate((qpos, qvel, qfrc)):
         if starts[k] >= 0:
@@ -56,8 +56,10 @@ def _legs_kernel(
     for n in range(feet.shape[0]):
         f = feet[n]
         m = xmat[f]
-        tip = [xpos[f, i] + m[3 * i] * offsets[n, 0] + m[3 * i + 1] * offsets[n, 1] + m[3 * i + 2] * offsets[n, 2]
-               for i in range(3)]  # fmt: skip
+        off = offsets[n]
+        tip = [
+            xpos[f, i] + m[3 * i] * off[0] + m[3 * i + 1] * off[1] + m[3 * i + 2] * off[2] for i in range(3)
+        ]
         w0, w1, w2 = cvel[f, 0] - cvel[base, 0], cvel[f, 1] - cvel[base, 1], cvel[f, 2] - cvel[base, 2]
         r0, r1, r2 = tip[0] - c[0], tip[1] - c[1], tip[2] - c[2]
         v0 = cvel[f, 3] - cvel[base, 3] + w1 * r2 - w2 * r1
@@ -164,9 +166,9 @@ class MujocoSource:
         mujoco.mj_comPos(m, d)
         mujoco.mj_comVel(m, d)
         _legs_kernel(
-            self._buf, self._starts, self._joint_slots, self._qadr, self._dadr, d.qpos, d.qvel, d.qfrc_actuator,
-            d.xpos, d.xmat, d.cvel, d.subtree_com, self._base, self._root, self._feet, self._offsets,
-            self._foot_cells,
+            self._buf, self._starts, self._joint_slots, self._qadr, self._dadr, d.qpos, d.qvel,
+            d.qfrc_actuator, d.xpos, d.xmat, d.cvel, d.subtree_com, self._base, self._root, self._feet,
+            self._offsets, self._foot_cells,
         )  # fmt: skip
         for signal, block in self._blocks:
             if signal == "foot_force":
