@@ -71,10 +71,12 @@ def robot_name(env: gym.Env) -> str | None:
 
 
 class ResetInfo(gym.Wrapper):
-    """Gymnasium's ``reset -> (obs, info)`` for environments whose ``reset`` returns the observation alone."""
+    """Gymnasium's reset for environments that return the observation alone and ignore ``Env.np_random``."""
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
-        """Reset and return ``(obs, info)``."""
+        """Reset, seeding ``np_random`` as Gymnasium envs do, and return ``(obs, info)``."""
+        if seed is not None:
+            gym.Env.reset(self.unwrapped, seed=seed)
         result = self.env.reset(seed=seed, options=options)
         if isinstance(result, tuple) and len(result) == 2 and isinstance(result[1], dict):
             return result

@@ -46,7 +46,7 @@ def calibrate_cmd(args: argparse.Namespace) -> None:
 
     env = gym.make(args.env_id)
     bounds = calibrate(env, args.steps, args.signals, seed=args.seed)
-    bounds.meta["command"] = " ".join(["pi-gym", *sys.argv[1:]])
+    bounds.meta["command"] = " ".join(["pi-gym", *args.argv])
     bounds.save(args.out)
     print(f"wrote {args.out}: {', '.join(bounds.values)} from {args.steps} steps of {args.env_id}")
 
@@ -75,7 +75,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     p.add_argument("--out", required=True)
     p.set_defaults(run=calibrate_cmd)
 
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    args.argv = argv
     if getattr(args, "steps", 1) < 1:
         parser.error(f"--steps must be positive, got {args.steps}")
     args.run(args)

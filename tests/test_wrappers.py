@@ -53,8 +53,11 @@ def test_ant_out_of_the_box():
             np.testing.assert_array_equal(tile[10:, :10], constant[10:, :10])  # polar quadrant
 
 
-def test_ant_passes_gymnasium_env_checker():
-    check_env(PIObservation(gym.make("Ant-v5"), include_proprio=True), skip_render_check=True)
+@pytest.mark.parametrize(
+    "env_id", ["Ant-v5", "shimmy:dm_control/quadruped-walk-v0", "pi_gym/GymQuadruped-go1-v0"]
+)
+def test_passes_gymnasium_env_checker(env_id):
+    check_env(pi_gym.make(env_id, include_proprio=True), skip_render_check=True)
 
 
 def test_same_seed_same_observations():
