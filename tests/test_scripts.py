@@ -27,3 +27,12 @@ def test_encoder_benchmark_prints_json_summary():
     assert all(v > 0 for v in summary["us_per_image"].values())
     assert summary["us_full_obs_batch1"] > 0 and summary["ratio_vs_naive_64"] > 1
     assert "| 64 |" in result.stdout
+
+
+def test_wrap_env_example_runs(tmp_path):
+    subprocess.run(
+        [sys.executable, ROOT / "examples" / "wrap_env.py", "--steps", "5", "--out", tmp_path / "rollout.png"],
+        check=True, cwd=tmp_path, capture_output=True,
+    )  # fmt: skip
+    assert (tmp_path / "rollout.png").stat().st_size > 10_000
+    assert (tmp_path / "bounds.json").exists()
