@@ -30,9 +30,8 @@ def test_encoder_benchmark_prints_json_summary():
 
 
 def test_wrap_env_example_runs(tmp_path):
-    subprocess.run(
-        [sys.executable, ROOT / "examples" / "wrap_env.py", "--steps", "5", "--out", tmp_path / "rollout.png"],
-        check=True, cwd=tmp_path, capture_output=True,
-    )  # fmt: skip
+    script = ROOT / "examples" / "wrap_env.py"
+    command = [sys.executable, script, "--steps", "5", "--out", tmp_path / "rollout.png"]
+    subprocess.run(command, check=True, cwd=tmp_path, capture_output=True)
     assert (tmp_path / "rollout.png").stat().st_size > 10_000
     assert (tmp_path / "bounds.json").exists()
