@@ -28,7 +28,17 @@ for _var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MK
 
 import numpy as np  # noqa: E402
 
-from pi_gym.encoding import PIEncoder, SignalGroup, triplet_pi  # noqa: E402
+from pi_gym.encoding import (  # noqa: E402
+    PIEncoder,
+    SignalGroup,
+    cymatic,
+    local_deviation,
+    normalize,
+    polar_distance,
+    slope_dynamics,
+    spike_pattern,
+    triplet_pi,
+)
 from pi_gym.synthetic import JOINT_POS_BOUNDS, JOINT_VEL_BOUNDS, trotting_joints  # noqa: E402
 
 WINDOW = 10
@@ -107,12 +117,34 @@ def bench_full(signal: str, seconds: float) -> float:
     return best_time(enc.push, samples[WINDOW:], seconds)
 
 
-def bench_naive(signal: str, seconds: float) -> float:
-    """Seconds per triplet image of :func:`triplet_pi` called window by window (64 windows)."""
+def per_window_pi(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """One triplet PI from the equations applied to one window (one scalar signal) at a time."""
+    w = x.shape[-1]
+    image = np.empty((3, 2 * w, 2 * w), dtype=np.uint8)
+    q = np.empty(6)
+    for k in range(3):
+        image[k, :w, :w] = slope_dynamics(x[k])
+        image[k, :w, w:] = spike_pattern(x[k])
+        image[k, w:, :w] = polar_distance(normalize(x[k], lo[k], hi[k]))
+        q[2 * k : 2 * k + 2] = local_deviation(x[k], lo[k], hi[k])
+    image[:, w:, w:] = cymatic(q, w)
+    return image
+
+
+def bench_naive(signal: str, seconds: float) -> tuple[float, float]:
+    """Seconds per triplet image of the equations evaluated window by window, and triplet by triplet.
+
+    The first is the straightforward evaluation: each sub-image function on one scalar signal's window, then
+    the cymatic pattern of the triplet. The second calls :func:`triplet_pi` on one triplet (three windows
+    batched in each NumPy call).
+    """
     lo, hi = JOINT_POS_BOUNDS
     q, _ = joint_stream(signal, WINDOW, 64)
     windows = np.ascontiguousarray(q[:, :, 0, :].transpose(1, 2, 0))  # (64, 3, w)
-    return best_time(lambda x: triplet_pi(x, lo, hi), windows, seconds)
+    assert all(np.array_equal(per_window_pi(x, lo, hi), triplet_pi(x, lo, hi)) for x in windows[:4])
+    per_window = best_time(lambda x: per_window_pi(x, lo, hi), windows, seconds)
+    per_triplet = best_time(lambda x: triplet_pi(x, lo, hi), windows, seconds)
+    return per_window, per_triplet
 
 
 def compile_cost() -> tuple[float, float, float]:
@@ -138,7 +170,7 @@ def main() -> None:
     args = parser.parse_args()
 
     import_s, cold_s, warm_s = compile_cost()
-    naive = bench_naive(args.signal, args.seconds)
+    naive, naive_triplet = bench_naive(args.signal, args.seconds)
     per_call = {b: bench_triplet(args.signal, b, args.seconds) for b in BATCHES}
     full = bench_full(args.signal, args.seconds)
     us_per_image = {str(b): 1e6 * t / b for b, t in per_call.items()}
@@ -147,13 +179,15 @@ def main() -> None:
     print(f"pi-gym encoder benchmark: window {WINDOW}, signal '{args.signal}', one core of {cpu}, "
           f"numpy {np.__version__}, python {platform.python_version()}")  # fmt: skip
     print()
-    print("| batch (envs) | us per push | us per triplet image | per-window numpy, us per image | speed-up |")
+    print(f"per-window NumPy evaluation: {1e6 * naive:.0f} us per triplet image; "
+          f"triplet_pi on one triplet: {1e6 * naive_triplet:.0f} us")  # fmt: skip
+    print()
+    print("| batch (envs) | us per push | us per triplet image | vs per-window NumPy | vs triplet_pi |")
     print("|---:|---:|---:|---:|---:|")
     for b, t in per_call.items():
         per_image = t / b
-        print(
-            f"| {b} | {1e6 * t:.1f} | {1e6 * per_image:.2f} | {1e6 * naive:.0f} | {naive / per_image:.0f}x |"
-        )
+        print(f"| {b} | {1e6 * t:.1f} | {1e6 * per_image:.2f} | {naive / per_image:.0f}x | "
+              f"{naive_triplet / per_image:.0f}x |")  # fmt: skip
     print()
     print(f"full quadruped observation (18 triplet images), batch 1: {1e6 * full:.1f} us per push")
     print(f"import pi_gym.encoding: {import_s:.2f} s; first image with a cold kernel cache (compiles): "
@@ -163,7 +197,9 @@ def main() -> None:
             "us_per_image": us_per_image,
             "us_full_obs_batch1": 1e6 * full,
             "ratio_vs_naive_64": naive / per_call[64] * 64,
+            "ratio_vs_triplet_numpy_64": naive_triplet / per_call[64] * 64,
             "naive_us_per_image": 1e6 * naive,
+            "triplet_numpy_us_per_image": 1e6 * naive_triplet,
             "first_call_s": {"cold_cache": cold_s, "warm_cache": warm_s},
             "signal": args.signal,
         }
