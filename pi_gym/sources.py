@@ -172,7 +172,7 @@ class MujocoSource:
         )  # fmt: skip
         for signal, block in self._blocks:
             if signal == "foot_force":
-                block[self._foot_cells] = self._foot_forces(d) @ d.xmat[self._base].reshape(3, 3)
+                block[self._foot_cells] = self.contacts(d)[0]
             elif signal == "base_ang_vel":
                 mujoco.mj_objectVelocity(m, d, self._imu[0], self._imu[1], self._six, 1)
                 block[0] = self._six[:3]
@@ -183,10 +183,17 @@ class MujocoSource:
         out[self._real] = self._buf[self._real]
         return out
 
-    def _foot_forces(self, d: mujoco.MjData) -> NDArray[np.float64]:
-        """World-frame force on each foot from contacts with bodies that are not the robot's."""
+    def contacts(self, d: mujoco.MjData) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Per leg: the force on the foot link from bodies that are not the robot's (N, base frame), and
+        whether it touches any of them. Uses the contacts of the last physics step."""
+        forces, touching = self._foot_forces(d)
+        return forces @ d.xmat[self._base].reshape(3, 3), touching
+
+    def _foot_forces(self, d: mujoco.MjData) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """World-frame force on each foot link from contacts with bodies that are not the robot's."""
         m = self._model
         forces = np.zeros((len(self._feet), 3))
+        touching = np.zeros(len(self._feet), dtype=bool)
         for c in range(d.ncon):
             contact = d.contact[c]
             b1, b2 = int(m.geom_bodyid[contact.geom1]), int(m.geom_bodyid[contact.geom2])
@@ -196,7 +203,8 @@ class MujocoSource:
                     # the contact force acts along the frame's normal, from geom1 onto geom2
                     mujoco.mj_contactForce(m, d, c, self._force)
                     forces[leg] += sign * (contact.frame.reshape(3, 3).T @ self._force[:3])
-        return forces
+                    touching[leg] = True
+        return forces, touching
 
 
 class ObservationSource:

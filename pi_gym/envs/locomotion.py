@@ -1,0 +1,316 @@
+"""A fast Gymnasium MuJoCo environment of a quadruped tracking base-velocity commands on varied terrain."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from ..morphology import Morphology
+from ..signals import SIGNALS, Layout
+from ..sources import MujocoSource
+from . import terrain as terrains
+from .robots import get_robot
+
+COMMAND_RANGE = ((-1.0, 1.0), (-1.0, 1.0), (-0.3, 0.3))
+"""Default ranges of the commanded base velocity: forward m/s, lateral m/s, yaw rate rad/s (the paper's)."""
+
+REWARD_WEIGHTS = {
+    "lin_vel": 1.0,  # exp(-|v_xy - cmd_xy|^2 / 0.25), base frame
+    "yaw_rate": 0.5,  # exp(-(w_z - cmd_yaw)^2 / 0.25)
+    "vertical": -2.0,  # v_z^2
+    "roll_pitch_rate": -0.05,  # w_x^2 + w_y^2
+    "torque": -2e-5,  # sum of squared joint torques
+    "action_rate": -0.01,  # sum of squared action changes
+}
+"""Weights of the velocity-tracking reward terms (each term's definition in the comment)."""
+
+
+def _range(value: float | Sequence[float], name: str) -> tuple[float, float]:
+    lo, hi = (value, value) if np.isscalar(value) else tuple(value)
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
+        raise ValueError(f"{name} must be a number or a (low, high) pair with low <= high, got {value!r}")
+    return float(lo), float(hi)
+
+
+class LocomotionEnv(gym.Env):
+    """A quadruped (go1, go2, b2, aliengo, mini_cheetah) following base-velocity commands.
+
+    Written for speed: joint PD control runs inside MuJoCo (position actuators), and one env step is one call
+    of ``mj_step`` for all its physics steps. Terrain (flat, uneven boxes, pyramid stairs) and ground
+    friction are drawn at every reset; commands are fixed or drawn from ranges.
+
+    Observation (``Dict``): ``proprio``, the robot's eight proprioceptive signals as a sensor would report them
+    (Gaussian noise per signal if ``noise`` is given), laid out as :attr:`layout` says; ``command`` (vx, vy,
+    yaw rate); ``last_action``. The PI wrappers read ``proprio`` (see :meth:`pi_source`).
+
+    ``info`` every step: ``contact`` (foot touches anything that is not the robot, per leg LF RF LH RH),
+    ``contact_force`` (N, base frame, per leg), ``clean_proprio`` (the signals without noise), ``command``,
+    ``terrain``, ``friction``.
+
+    Reward: the weighted sum of :data:`REWARD_WEIGHTS`. Termination: the base falls below 40 % of its standing
+    height above the ground, tilts past 60 degrees, or the simulation diverges. Truncation: by the registered
+    time limit (20 s).
+
+    Args:
+        robot: One of :data:`~pi_gym.envs.robots.ROBOTS`.
+        terrain: A terrain name, or several to draw from at each reset.
+        friction: Ground friction coefficient, or a (low, high) range drawn from at each reset; > 0.
+        command: A fixed command (vx, vy, yaw rate); if None, drawn from ``command_range`` at each reset.
+        command_range: Ranges of vx (m/s), vy (m/s), yaw rate (rad/s).
+        noise: Standard deviation of Gaussian sensor noise per signal name, e.g. ``{"joint_vel": 0.1}``.
+        action_type: ``"position"`` (joint position targets, PD-tracked; actions in [-1, 1] scale
+            ``action_scale`` radians around the standing pose) or ``"torque"`` (actions in [-1, 1] times the
+            motors' torque limits).
+        action_scale: Radians per unit action in position mode.
+        control_dt: Seconds per env step (a multiple of the model's 2 ms physics step).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        robot: str = "go1",
+        terrain: str | Sequence[str] = "flat",
+        friction: float | Sequence[float] = 1.0,
+        command: Sequence[float] | None = None,
+        command_range: Sequence[Sequence[float]] = COMMAND_RANGE,
+        noise: Mapping[str, float] | None = None,
+        action_type: str = "position",
+        action_scale: float = 0.5,
+        control_dt: float = 0.02,
+        render_mode: str | None = None,
+    ) -> None:
+        self.robot = get_robot(robot)
+        self.terrains = tuple(
+            terrains.check_terrain(t) for t in ([terrain] if isinstance(terrain, str) else terrain)
+        )
+        if not self.terrains:
+            raise ValueError("give at least one terrain")
+        self.friction_range = _range(friction, "friction")
+        if self.friction_range[0] <= 0:
+            raise ValueError(f"friction must be > 0, got {friction!r}")
+        self.command_range = tuple(_range(r, "command_range entry") for r in command_range)
+        if len(self.command_range) != 3:
+            raise ValueError(f"command_range needs 3 ranges (vx, vy, yaw rate), got {command_range!r}")
+        self.fixed_command = None if command is None else np.asarray(command, dtype=np.float64)
+        if self.fixed_command is not None:
+            if self.fixed_command.shape != (3,):
+                raise ValueError(f"command must be (vx, vy, yaw rate), got {command!r}")
+            outside = [i for i, (v, (lo, hi)) in enumerate(zip(self.fixed_command, self.command_range, strict=True))
+                       if not lo <= v <= hi]  # fmt: skip
+            if outside:
+                raise ValueError(f"command {command!r} is outside command_range {self.command_range}")
+        if action_type not in ("position", "torque"):
+            raise ValueError(f"action_type must be 'position' or 'torque', got {action_type!r}")
+        self.action_type, self.action_scale = action_type, float(action_scale)
+        unknown = sorted(set(noise or {}) - set(SIGNALS))
+        if unknown:
+            raise ValueError(f"noise given for unknown signals {unknown}; signals are {list(SIGNALS)}")
+        self.render_mode = render_mode
+
+        self.model = self._build_model()
+        self.data = mujoco.MjData(self.model)
+        self.decimation = round(control_dt / self.model.opt.timestep)
+        if self.decimation < 1 or abs(self.decimation * self.model.opt.timestep - control_dt) > 1e-9:
+            raise ValueError(
+                f"control_dt must be a multiple of {self.model.opt.timestep} s, got {control_dt}"
+            )
+        self.dt = self.decimation * self.model.opt.timestep
+        self.layout = Layout(tuple(SIGNALS), Morphology.from_mujoco(self.model))
+        self.source = MujocoSource(self.model, self.layout)
+        self._noise_std = np.concatenate(
+            [
+                np.full(int(np.prod(self.layout.shape(s))), (noise or {}).get(s, 0.0))
+                for s in self.layout.signals
+            ]
+        )
+        self._noise_std[np.concatenate([self.layout.padded(s).ravel() for s in self.layout.signals])] = 0.0
+        self._home_qpos = self._standing_pose()
+        self._home_q = self._home_qpos[7:]
+        self._standing_height = float(self._home_qpos[2])
+        nu = self.model.nu
+        self._base = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, self.layout.morphology.base)
+        self.action_space = spaces.Box(-1.0, 1.0, (nu,), np.float32)
+        self.observation_space = spaces.Dict({
+            "proprio": spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float64),
+            "command": spaces.Box(-np.inf, np.inf, (3,), np.float64),
+            "last_action": spaces.Box(-1.0, 1.0, (nu,), np.float32),
+        })  # fmt: skip
+        self._terrain_name = self.terrains[0]
+        self._heights = np.zeros((terrains.CELLS, terrains.CELLS))
+        self._command = np.zeros(3)
+        self._friction = self.friction_range[0]
+        self._last_action = np.zeros(nu, dtype=np.float32)
+        self._renderer: mujoco.Renderer | None = None
+
+    # -- model ------------------------------------------------------------------------------------------------
+
+    def _build_model(self) -> mujoco.MjModel:
+        spec = mujoco.MjSpec.from_file(str(self.robot.xml))
+        size = terrains.SIZE / 2
+        spec.add_hfield(name="terrain", size=[size, size, terrains.MAX_HEIGHT, 0.1], nrow=terrains.CELLS,
+                        ncol=terrains.CELLS, userdata=np.zeros(terrains.CELLS**2))  # fmt: skip
+        world = spec.worldbody
+        world.add_light(pos=[0, 0, 4], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8])
+        for name, kind in (("floor", mujoco.mjtGeom.mjGEOM_PLANE), ("terrain", mujoco.mjtGeom.mjGEOM_HFIELD)):
+            geom = world.add_geom(
+                name=name, type=kind, priority=1, rgba=[0.5, 0.55, 0.6, 1.0], size=[size, size, 0.1]
+            )
+            if kind == mujoco.mjtGeom.mjGEOM_HFIELD:
+                geom.hfieldname = "terrain"
+        limits = []
+        for actuator in spec.actuators:
+            limit = (
+                actuator.forcerange[1] if actuator.forcelimited == mujoco.mjtLimited.mjLIMITED_TRUE else 0.0
+            )
+            limits.append(limit or float(np.max(np.abs(actuator.ctrlrange))))
+        if self.action_type == "position":
+            for actuator, limit in zip(spec.actuators, limits, strict=True):
+                actuator.set_to_position(kp=self.robot.kp, kv=self.robot.kd)
+                actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+                actuator.forcerange = [-limit, limit]
+                actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        model = spec.compile()
+        self._limits = np.asarray(limits)
+        self._floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        self._terrain_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "terrain")
+        joints = model.actuator_trnid[:, 0]
+        self._joint_range = np.where(
+            model.jnt_limited[joints, None], model.jnt_range[joints], [-np.inf, np.inf]
+        )
+        return model
+
+    def _standing_pose(self) -> NDArray[np.float64]:
+        """The standing ``qpos``: the robot's stance joint angles, base high enough for the feet to touch."""
+        m = self.model
+        qpos = m.key("home").qpos.copy()
+        if self.robot.stand is not None:
+            qpos[7:] = np.tile(self.robot.stand, m.nu // 3)
+        qpos[:3] = 0.0
+        data = mujoco.MjData(m)
+        data.qpos[:] = qpos
+        mujoco.mj_kinematics(m, data)
+        lowest = 0.0
+        for leg in self.layout.morphology.legs:
+            body = (
+                leg.foot
+                if isinstance(leg.foot, int)
+                else mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, leg.foot)
+            )
+            radius = max((m.geom_size[g, 0] for g in range(m.body_geomadr[body], m.body_geomadr[body] + m.body_geomnum[body])
+                          if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE), default=0.0)  # fmt: skip
+            lowest = min(lowest, data.xpos[body, 2] - radius)
+        qpos[2] = -lowest
+        return qpos
+
+    def pi_source(self) -> tuple[Morphology, dict[str, tuple[str, NDArray[np.int64]]]]:
+        """Where the PI wrappers read each signal: the (noisy) ``proprio`` observation."""
+        spec = {}
+        for signal, sl in self.layout.slices().items():
+            index = np.arange(sl.start, sl.stop).reshape(self.layout.shape(signal))
+            index[self.layout.padded(signal)] = -1
+            spec[signal] = ("proprio", index if SIGNALS[signal].per_leg else index.reshape(3))
+        return self.layout.morphology, spec
+
+    # -- episode ----------------------------------------------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Draw terrain, friction and command, and place the robot standing at the origin."""
+        super().reset(seed=seed)
+        rng = self.np_random
+        m, d = self.model, self.data
+        self._terrain_name = self.terrains[rng.integers(len(self.terrains))]
+        self._heights = terrains.generate(self._terrain_name, rng)
+        m.hfield_data[:] = (self._heights / terrains.MAX_HEIGHT).ravel()
+        solid = self._terrain_name != "flat"
+        m.geom_contype[self._terrain_geom] = m.geom_conaffinity[self._terrain_geom] = int(solid)
+        m.geom_rgba[self._terrain_geom, 3] = float(solid)
+        self._friction = float(rng.uniform(*self.friction_range))
+        m.geom_friction[[self._floor, self._terrain_geom], 0] = self._friction
+        self._command = self.fixed_command.copy() if self.fixed_command is not None else np.array(
+            [rng.uniform(lo, hi) for lo, hi in self.command_range]
+        )  # fmt: skip
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = self._home_qpos
+        d.qpos[2] += terrains.height_at(self._heights, 0.0, 0.0)
+        d.qpos[7:] += rng.uniform(-0.05, 0.05, m.nq - 7)
+        d.ctrl[:] = self._home_q if self.action_type == "position" else 0.0
+        mujoco.mj_forward(m, d)
+        self._last_action[:] = 0.0
+        return self._observe()
+
+    def step(self, action: NDArray[np.floating]):
+        """Apply the action for ``control_dt`` seconds of physics."""
+        m, d = self.model, self.data
+        action = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
+        if action.shape != (m.nu,):
+            raise ValueError(f"expected an action of shape ({m.nu},), got {action.shape}")
+        if self.action_type == "position":
+            d.ctrl[:] = np.clip(self._home_q + self.action_scale * action, *self._joint_range.T)
+        else:
+            d.ctrl[:] = action * self._limits
+        mujoco.mj_step(m, d, nstep=self.decimation)
+        diverged = not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
+        previous = self._last_action.copy()
+        self._last_action[:] = action
+        obs, info = self._observe()
+        upright = d.xmat[self._base, 8]
+        height = d.qpos[2] - terrains.height_at(self._heights, d.qpos[0], d.qpos[1])
+        terminated = bool(diverged or upright < 0.5 or height < 0.4 * self._standing_height)
+        return obs, (0.0 if diverged else self._reward(previous)), terminated, False, info
+
+    def _observe(self) -> tuple[dict[str, NDArray], dict[str, Any]]:
+        d = self.data
+        clean = self.source.read(d, np.zeros(self.layout.size))
+        noisy = (
+            clean + self._noise_std * self.np_random.standard_normal(clean.shape)
+            if self._noise_std.any()
+            else clean
+        )
+        forces, touching = self.source.contacts(d)
+        obs = {"proprio": noisy, "command": self._command.copy(), "last_action": self._last_action.copy()}
+        info = {
+            "contact": touching, "contact_force": forces, "clean_proprio": clean, "command": self._command.copy(),
+            "terrain": self._terrain_name, "friction": self._friction,
+        }  # fmt: skip
+        return obs, info
+
+    def _reward(self, previous: NDArray) -> float:
+        d = self.data
+        rot = d.xmat[self._base].reshape(3, 3)
+        v = rot.T @ d.qvel[:3]
+        w = d.qvel[3:6]
+        cmd = self._command
+        terms = {
+            "lin_vel": np.exp(-np.sum((v[:2] - cmd[:2]) ** 2) / 0.25),
+            "yaw_rate": np.exp(-((w[2] - cmd[2]) ** 2) / 0.25),
+            "vertical": v[2] ** 2,
+            "roll_pitch_rate": w[0] ** 2 + w[1] ** 2,
+            "torque": float(np.sum(d.actuator_force**2)),
+            "action_rate": float(np.sum((self._last_action - previous) ** 2)),
+        }
+        return float(sum(REWARD_WEIGHTS[k] * v for k, v in terms.items()))
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """An RGB frame from a camera following the robot (needs an OpenGL backend, e.g. MUJOCO_GL=egl)."""
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, 240, 320)
+        camera = mujoco.MjvCamera()
+        camera.lookat[:] = self.data.qpos[:3]
+        camera.distance, camera.azimuth, camera.elevation = 1.5 + 2 * self._standing_height, 120.0, -20.0
+        self._renderer.update_scene(self.data, camera)
+        return self._renderer.render()
+
+    def close(self) -> None:
+        """Release the renderer."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
