@@ -37,11 +37,11 @@ class Robot:
 ROBOTS = {
     r.name: r
     for r in (
-        Robot("go1", kp=40.0, kd=1.0),
-        Robot("go2", kp=40.0, kd=1.0),
-        Robot("b2", kp=300.0, kd=8.0),
-        Robot("aliengo", kp=80.0, kd=2.0),
-        Robot("mini_cheetah", kp=40.0, kd=1.0, stand=(0.0, -0.8, 1.6)),  # its home keyframe does not stand
+        Robot("go1", kp=100.0, kd=2.0),
+        Robot("go2", kp=100.0, kd=2.0),
+        Robot("b2", kp=600.0, kd=12.0),
+        Robot("aliengo", kp=180.0, kd=4.0),
+        Robot("mini_cheetah", kp=100.0, kd=2.0, stand=(0.0, -0.8, 1.6)),  # its home keyframe does not stand
     )
 }
 """Supported robots by name."""

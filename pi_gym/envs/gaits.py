@@ -1,0 +1,191 @@
+"""Reference gaits: trot and crawl controllers that walk the locomotion robots at commanded velocities.
+
+A phase clock runs each leg through stance (the foot moves backward under the body at the commanded
+velocity) and swing (the foot lifts and flies to a Raibert touchdown point). Foot targets, in the base frame,
+become joint targets through analytic 3-DoF inverse kinematics built from the model's own link geometry, and
+the environment's joint PD tracks them. The controller reads the true base velocity (it is a data generator,
+not an estimator).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from .locomotion import LocomotionEnv
+
+
+@dataclass(frozen=True)
+class Gait:
+    """Timing of a gait: duty factor and per-leg phase offsets (legs LF, RF, LH, RH)."""
+
+    name: str
+    duty: float
+    offsets: tuple[float, float, float, float]
+    frequency: float
+    """Cycle frequency in Hz for a leg 0.43 m long (go1); scaled by sqrt(0.43 / leg length)."""
+
+
+GAITS = {
+    g.name: g
+    for g in (
+        Gait("trot", duty=0.5, offsets=(0.0, 0.5, 0.5, 0.0), frequency=2.5),  # diagonal pairs together
+        Gait("crawl", duty=0.75, offsets=(0.25, 0.75, 0.0, 0.5), frequency=1.2),  # LH, LF, RH, RF: one at a time
+    )
+}
+"""Gaits by name."""
+
+
+def get_gait(name: str) -> Gait:
+    """The gait of that name; an unknown name lists the valid ones."""
+    if name not in GAITS:
+        raise ValueError(f"unknown gait {name!r}; choose from {list(GAITS)}")
+    return GAITS[name]
+
+
+def _rot_y(a: float, v: NDArray) -> NDArray:
+    """MuJoCo's rotation about +y by ``a`` applied to an (x, z) vector."""
+    c, s = np.cos(a), np.sin(a)
+    return np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1]])
+
+
+class LegIK:
+    """Analytic inverse kinematics of one 3-DoF leg: HAA about x, then HFE and KFE about y.
+
+    Built from the model: the joint anchors, the link offsets between them and the axis signs. Targets are foot
+    points in the base frame; the knee keeps the bending direction of the standing pose.
+    """
+
+    def __init__(self, model: mujoco.MjModel, joints: tuple[str, ...], foot: int, stand: NDArray) -> None:
+        ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in joints]
+        bodies = [int(model.jnt_bodyid[j]) for j in ids]
+        chain = [*bodies, foot]
+        for b in chain:
+            if not np.allclose(model.body_quat[b], [1, 0, 0, 0]) or np.any(model.jnt_pos[ids] != 0):
+                raise ValueError(f"analytic IK needs axis-aligned links at the joint origins; body {model.body(b).name!r} is not")
+        axes = model.jnt_axis[ids]
+        if not (np.allclose(np.abs(axes), [[1, 0, 0], [0, 1, 0], [0, 1, 0]])):
+            raise ValueError(f"analytic IK needs HAA about x and HFE, KFE about y, got axes {axes.tolist()}")
+        self.signs = axes[[0, 1, 2], [0, 1, 1]]
+        self.qadr = model.jnt_qposadr[ids]
+        self.hip = model.body_pos[bodies[0]].copy()  # HAA anchor in the base frame (the base is the parent)
+        self.t = model.body_pos[bodies[1]].copy()
+        c, f = model.body_pos[bodies[2]], model.body_pos[foot]
+        self.c, self.f = c[[0, 2]], f[[0, 2]]
+        self.offset_y = self.t[1] + c[1] + f[1]
+        bend = self.signs[2] * stand[2] - np.arctan2(self.c[0] * self.f[1] - self.c[1] * self.f[0], self.c @ self.f)
+        self.knee_sign = 1.0 if np.sin(bend) >= 0 else -1.0
+
+    def forward(self, q: NDArray) -> NDArray:
+        """Foot point in the base frame for joint angles ``q`` (HAA, HFE, KFE)."""
+        a1, a2, a3 = self.signs * q
+        w = _rot_y(a2, self.c + _rot_y(a3, self.f))
+        local = np.array([self.t[0] + w[0], self.offset_y, self.t[2] + w[1]])
+        c1, s1 = np.cos(a1), np.sin(a1)
+        return self.hip + np.array([local[0], c1 * local[1] - s1 * local[2], s1 * local[1] + c1 * local[2]])
+
+    def inverse(self, p: NDArray) -> NDArray:
+        """Joint angles (HAA, HFE, KFE) that put the foot at ``p`` (base frame); unreachable points clamp."""
+        y, z = (p - self.hip)[1:]
+        lateral = self.offset_y
+        down = -np.sqrt(max(y * y + z * z - lateral * lateral, 1e-9))
+        a1 = np.arctan2(z, y) - np.arctan2(down, lateral)
+        c1, s1 = np.cos(a1), np.sin(a1)
+        rel = p - self.hip
+        x_l, z_l = rel[0] - self.t[0], -s1 * rel[1] + c1 * rel[2] - self.t[2]
+        w = np.array([x_l, z_l])
+        c, f = self.c, self.f
+        k = (w @ w - c @ c - f @ f) / 2
+        a, b = c @ f, c[0] * f[1] - c[1] * f[0]
+        ratio = np.clip(k / np.hypot(a, b), -1.0, 1.0)
+        a3 = np.arctan2(b, a) + self.knee_sign * np.arccos(ratio)
+        g = c + _rot_y(a3, f)
+        a2 = np.arctan2(g[1], g[0]) - np.arctan2(w[1], w[0])
+        return np.array([a1, a2, a3]) * self.signs
+
+
+class GaitController:
+    """Trot or crawl for a :class:`LocomotionEnv`, following its command.
+
+    Args:
+        env: The environment (its model gives the legs' geometry and the standing pose).
+        gait: ``"trot"`` or ``"crawl"``.
+        step_height: Swing height, metres (default 18 % of the leg length).
+        raibert_gain: Touchdown correction per m/s of velocity error, seconds.
+
+    Example:
+        >>> env = LocomotionEnv("go1", command=(0.5, 0.0, 0.0))
+        >>> obs, info = env.reset(seed=0)
+        >>> controller = GaitController(env, "trot")
+        >>> obs, reward, terminated, truncated, info = env.step(controller.action())
+        >>> terminated
+        False
+    """
+
+    def __init__(self, env: LocomotionEnv, gait: str = "trot", step_height: float | None = None,
+                 raibert_gain: float = 0.03) -> None:  # fmt: skip
+        self.env, self.gait = env, get_gait(gait)
+        model = env.model
+        legs = env.layout.morphology.legs
+        stand = env._home_q.reshape(len(legs), 3)
+        self.legs = [LegIK(model, leg.joints, self._body(model, leg.foot), stand[i]) for i, leg in enumerate(legs)]
+        self.nominal = np.array([ik.forward(stand[i]) for i, ik in enumerate(self.legs)])
+        self.nominal[:, 0] += self._com_offset(env) - self.nominal[:, 0].mean()  # feet centred under the COM
+        length = float(np.linalg.norm(self.legs[0].c) + np.linalg.norm(self.legs[0].f))
+        self.frequency = self.gait.frequency * np.sqrt(0.43 / length)
+        self.max_stride = np.array([0.6, 0.25]) * length  # forward and lateral stride limits
+        self.step_height = 0.18 * length if step_height is None else step_height
+        self.raibert_gain = raibert_gain
+        self.phase = 0.0
+
+    @staticmethod
+    def _com_offset(env: LocomotionEnv) -> float:
+        """Forward offset of the robot's centre of mass from the base origin in the standing pose."""
+        data = mujoco.MjData(env.model)
+        data.qpos[:] = env._home_qpos
+        mujoco.mj_kinematics(env.model, data)
+        mujoco.mj_comPos(env.model, data)
+        rot = data.xmat[env._base].reshape(3, 3)
+        return float((rot.T @ (data.subtree_com[env._base] - data.xpos[env._base]))[0])
+
+    @staticmethod
+    def _body(model: mujoco.MjModel, foot: str | int) -> int:
+        return foot if isinstance(foot, int) else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, foot)
+
+    def foot_targets(self) -> NDArray[np.float64]:
+        """Foot points (legs, 3) in the base frame for the current phase, and advance the phase."""
+        env, gait = self.env, self.gait
+        d = env.data
+        rot = d.xmat[env._base].reshape(3, 3)
+        velocity = (rot.T @ d.qvel[:3])[:2]
+        command = env._command
+        sweep = np.abs(command[:2]) + abs(command[2]) * np.abs(self.nominal[:, 1::-1]).max(axis=0)
+        frequency = max(self.frequency, float(np.max(gait.duty * sweep / self.max_stride)))
+        stance_time = gait.duty / frequency
+        self.phase = (self.phase + env.dt * frequency) % 1.0
+        targets = self.nominal.copy()
+        for i, offset in enumerate(gait.offsets):
+            phase = (self.phase + offset) % 1.0
+            home = self.nominal[i]
+            yaw_shift = np.array([-home[1], home[0]]) * command[2]  # velocity of the foot point under a yaw rate
+            shift = (command[:2] + yaw_shift) * stance_time
+            if phase < gait.duty:  # stance: slide back under the body
+                s = phase / gait.duty
+                targets[i, :2] = home[:2] + (0.5 - s) * shift
+            else:  # swing: lift and fly to the Raibert touchdown point
+                s = (phase - gait.duty) / (1 - gait.duty)
+                start = home[:2] - 0.5 * shift
+                land = home[:2] + 0.5 * shift + self.raibert_gain * (velocity - command[:2])
+                blend = s - np.sin(2 * np.pi * s) / (2 * np.pi)
+                targets[i, :2] = start + blend * (land - start)
+                targets[i, 2] = home[2] + self.step_height * np.sin(np.pi * s)
+        return targets
+
+    def action(self) -> NDArray[np.float32]:
+        """The env action (normalised joint targets) for this control step."""
+        targets = self.foot_targets()
+        q = np.concatenate([ik.inverse(p) for ik, p in zip(self.legs, targets, strict=True)])
+        return np.clip((q - self.env._home_q) / self.env.action_scale, -1.0, 1.0).astype(np.float32)
