@@ -51,6 +51,48 @@ def calibrate_cmd(args: argparse.Namespace) -> None:
     print(f"wrote {args.out}: {', '.join(bounds.values)} from {args.steps} steps of {args.env_id}")
 
 
+def _floats(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(v.strip() for v in text.split(",") if v.strip())
+
+
+def collect_cmd(args: argparse.Namespace) -> None:
+    """Collect a rollout dataset with the reference gaits."""
+    from .contact.collect import CollectConfig, collect
+    from .contact.data import RolloutDataset, statistics
+
+    config = CollectConfig(
+        args.robot, args.terrain, args.gait, args.friction, args.samples, args.out, args.episodes_per_shard,
+        args.seconds, noise={} if args.no_noise else CollectConfig.__dataclass_fields__["noise"].default_factory(),
+        seed=args.seed,
+    )  # fmt: skip
+    summary = collect(config, workers=args.workers, ray_address=args.ray_address)
+    print(f"{args.out}: {summary['samples']} samples in {summary['shards']} shards ({summary['resumed']} resumed)")
+    _print_stats(statistics(RolloutDataset(args.out)))
+
+
+def stats_cmd(args: argparse.Namespace) -> None:
+    """Print the contact statistics of a rollout dataset."""
+    from .contact.data import RolloutDataset, statistics
+
+    _print_stats(statistics(RolloutDataset(args.data, skip_corrupt=True)))
+
+
+def _print_stats(rows: list[dict]) -> None:
+    print("| gait | friction | episodes | falls | steps | duty factor LF RF LH RH | mean duty | slip fraction |")
+    print("|---|---:|---:|---:|---:|---|---:|---:|")
+    for r in rows:
+        duty = " ".join(f"{v:.2f}" for v in r["duty_factor"])
+        print(f"| {r['gait']} | {r['friction']} | {r['episodes']} | {r['falls']} | {r['steps']} | {duty} | "
+              f"{r['duty_factor_mean']:.2f} | {r['slip_fraction']:.1%} |")  # fmt: skip
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``pi-gym``."""
     parser = argparse.ArgumentParser(prog="pi-gym", description="Proprioceptive Images for legged-robot RL.")
@@ -74,6 +116,25 @@ def main(argv: Sequence[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True)
     p.set_defaults(run=calibrate_cmd)
+
+    p = commands.add_parser("collect", help="collect a rollout dataset (HDF5 shards) with the reference gaits")
+    p.add_argument("--robot", required=True)
+    p.add_argument("--terrain", type=_names, default=("flat",), help="comma-separated: flat,uneven,stairs")
+    p.add_argument("--gait", type=_names, default=("trot",), help="comma-separated: trot,crawl")
+    p.add_argument("--friction", type=_floats, default=(1.0,), help="comma-separated friction coefficients")
+    p.add_argument("--samples", type=int, required=True, help="steps to collect at least")
+    p.add_argument("--out", required=True, help="output directory (rerun to resume)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes")
+    p.add_argument("--ray-address", default=None, help="run the shards on a Ray cluster (pi-gym[ray])")
+    p.add_argument("--episodes-per-shard", type=int, default=10)
+    p.add_argument("--seconds", type=float, default=20.0, help="episode length")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-noise", action="store_true", help="no sensor noise")
+    p.set_defaults(run=collect_cmd)
+
+    p = commands.add_parser("stats", help="contact statistics of a rollout dataset")
+    p.add_argument("data", help="dataset directory")
+    p.set_defaults(run=stats_cmd)
 
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)

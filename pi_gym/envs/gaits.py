@@ -27,13 +27,15 @@ class Gait:
     offsets: tuple[float, float, float, float]
     frequency: float
     """Cycle frequency in Hz for a leg 0.43 m long (go1); scaled by sqrt(0.43 / leg length)."""
+    sway: float = 0.0
+    """Body sway away from the swinging leg, as a fraction of the leg length (static balance of a crawl)."""
 
 
 GAITS = {
     g.name: g
     for g in (
         Gait("trot", duty=0.5, offsets=(0.0, 0.5, 0.5, 0.0), frequency=2.5),  # diagonal pairs together
-        Gait("crawl", duty=0.75, offsets=(0.25, 0.75, 0.0, 0.5), frequency=1.2),  # LH, LF, RH, RF: one at a time
+        Gait("crawl", duty=0.75, offsets=(0.25, 0.75, 0.0, 0.5), frequency=1.2, sway=0.1),  # LH LF RH RF
     )
 }
 """Gaits by name."""
@@ -113,7 +115,7 @@ class GaitController:
     Args:
         env: The environment (its model gives the legs' geometry and the standing pose).
         gait: ``"trot"`` or ``"crawl"``.
-        step_height: Swing height, metres (default 18 % of the leg length).
+        step_height: Swing height, metres (default 22 % of the leg length).
         raibert_gain: Touchdown correction per m/s of velocity error, seconds.
 
     Example:
@@ -134,12 +136,13 @@ class GaitController:
         self.legs = [LegIK(model, leg.joints, self._body(model, leg.foot), stand[i]) for i, leg in enumerate(legs)]
         self.nominal = np.array([ik.forward(stand[i]) for i, ik in enumerate(self.legs)])
         self.nominal[:, 0] += self._com_offset(env) - self.nominal[:, 0].mean()  # feet centred under the COM
-        length = float(np.linalg.norm(self.legs[0].c) + np.linalg.norm(self.legs[0].f))
+        self.length = length = float(np.linalg.norm(self.legs[0].c) + np.linalg.norm(self.legs[0].f))
         self.frequency = self.gait.frequency * np.sqrt(0.43 / length)
         self.max_stride = np.array([0.6, 0.25]) * length  # forward and lateral stride limits
-        self.step_height = 0.18 * length if step_height is None else step_height
+        self.step_height = 0.22 * length if step_height is None else step_height
         self.raibert_gain = raibert_gain
-        self.phase = 0.0
+        self.ramp_time = 1.0
+        self.phase = self.time = 0.0
 
     @staticmethod
     def _com_offset(env: LocomotionEnv) -> float:
@@ -161,7 +164,8 @@ class GaitController:
         d = env.data
         rot = d.xmat[env._base].reshape(3, 3)
         velocity = (rot.T @ d.qvel[:3])[:2]
-        command = env._command
+        self.time += env.dt
+        command = env._command * min(1.0, self.time / self.ramp_time)  # start from standing smoothly
         sweep = np.abs(command[:2]) + abs(command[2]) * np.abs(self.nominal[:, 1::-1]).max(axis=0)
         frequency = max(self.frequency, float(np.max(gait.duty * sweep / self.max_stride)))
         stance_time = gait.duty / frequency
@@ -182,7 +186,27 @@ class GaitController:
                 blend = s - np.sin(2 * np.pi * s) / (2 * np.pi)
                 targets[i, :2] = start + blend * (land - start)
                 targets[i, 2] = home[2] + self.step_height * np.sin(np.pi * s)
+        targets[:, :2] += self._sway()
         return targets
+
+    def _sway(self) -> NDArray[np.float64]:
+        """Shift of every foot toward the leg that swings (so the body leans away from it, over the other three).
+
+        Each leg pulls with a raised-cosine window centred on its swing and twice as long, so the body is already
+        over the support triangle when the foot lifts.
+        """
+        gait = self.gait
+        if gait.sway == 0:
+            return np.zeros(2)
+        swing = 1 - gait.duty
+        shift = np.zeros(2)
+        for i, offset in enumerate(gait.offsets):
+            centre = gait.duty + swing / 2
+            distance = ((self.phase + offset) % 1.0 - centre + 0.5) % 1.0 - 0.5  # in cycles, wrapped
+            weight = 0.5 * (1 + np.cos(np.pi * distance / swing)) if abs(distance) < swing else 0.0
+            direction = self.nominal[i, :2] / np.linalg.norm(self.nominal[i, :2])
+            shift += weight * direction
+        return gait.sway * self.env.robot.sway_gain * self.length * shift
 
     def action(self) -> NDArray[np.float32]:
         """The env action (normalised joint targets) for this control step."""

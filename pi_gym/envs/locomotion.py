@@ -17,8 +17,11 @@ from ..sources import MujocoSource
 from . import terrain as terrains
 from .robots import get_robot
 
-COMMAND_RANGE = ((-1.0, 1.0), (-1.0, 1.0), (-0.3, 0.3))
-"""Default ranges of the commanded base velocity: forward m/s, lateral m/s, yaw rate rad/s (the paper's)."""
+COMMAND_RANGE = ((-1.0, 1.0), (-0.5, 0.5), (-0.3, 0.3))
+"""Default ranges of the commanded base velocity: forward m/s, lateral m/s, yaw rate rad/s.
+
+The paper commands base velocities in [-1, 1] m/s and yaw rates in [-0.3, 0.3] rad/s; pi-gym keeps that
+forward, and half of it sideways, where legs reach less far."""
 
 REWARD_WEIGHTS = {
     "lin_vel": 1.0,  # exp(-|v_xy - cmd_xy|^2 / 0.25), base frame
@@ -50,8 +53,9 @@ class LocomotionEnv(gym.Env):
     yaw rate); ``last_action``. The PI wrappers read ``proprio`` (see :meth:`pi_source`).
 
     ``info`` every step: ``contact`` (foot touches anything that is not the robot, per leg LF RF LH RH),
-    ``contact_force`` (N, base frame, per leg), ``clean_proprio`` (the signals without noise), ``command``,
-    ``terrain``, ``friction``.
+    ``contact_force`` (N, base frame, per leg), ``foot_speed`` (horizontal speed of each foot in the world,
+    m/s: a foot in contact that moves is slipping), ``clean_proprio`` (the signals without noise),
+    ``command``, ``terrain``, ``friction``.
 
     Reward: the weighted sum of :data:`REWARD_WEIGHTS`. Termination: the base falls below 40 % of its standing
     height above the ground, tilts past 60 degrees, or the simulation diverges. Truncation: by the registered
@@ -136,6 +140,9 @@ class LocomotionEnv(gym.Env):
         self._standing_height = float(self._home_qpos[2])
         nu = self.model.nu
         self._base = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, self.layout.morphology.base)
+        self._feet = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, leg.foot) for leg in self.layout.morphology.legs]
+        self._velocity = np.zeros(6)
+        self._foot_speed = np.zeros(len(self._feet))
         self.action_space = spaces.Box(-1.0, 1.0, (nu,), np.float32)
         self.observation_space = spaces.Dict({
             "proprio": spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float64),
@@ -226,7 +233,7 @@ class LocomotionEnv(gym.Env):
         rng = self.np_random
         m, d = self.model, self.data
         self._terrain_name = self.terrains[rng.integers(len(self.terrains))]
-        self._heights = terrains.generate(self._terrain_name, rng)
+        self._heights = terrains.generate(self._terrain_name, rng, scale=self._standing_height / 0.3)
         m.hfield_data[:] = (self._heights / terrains.MAX_HEIGHT).ravel()
         solid = self._terrain_name != "flat"
         m.geom_contype[self._terrain_geom] = m.geom_conaffinity[self._terrain_geom] = int(solid)
@@ -274,10 +281,14 @@ class LocomotionEnv(gym.Env):
             else clean
         )
         forces, touching = self.source.contacts(d)
+        for i, foot in enumerate(self._feet):
+            mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_XBODY, foot, self._velocity, 0)
+            self._foot_speed[i] = np.hypot(self._velocity[3], self._velocity[4])
         obs = {"proprio": noisy, "command": self._command.copy(), "last_action": self._last_action.copy()}
         info = {
-            "contact": touching, "contact_force": forces, "clean_proprio": clean, "command": self._command.copy(),
-            "terrain": self._terrain_name, "friction": self._friction,
+            "contact": touching, "contact_force": forces, "foot_speed": self._foot_speed.copy(),
+            "clean_proprio": clean, "command": self._command.copy(), "terrain": self._terrain_name,
+            "friction": self._friction,
         }  # fmt: skip
         return obs, info
 

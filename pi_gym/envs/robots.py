@@ -21,6 +21,8 @@ class Robot:
     """Joint damping, N m s / rad."""
     stand: tuple[float, float, float] | None = None
     """Standing joint angles (HAA, HFE, KFE) of every leg; the model's ``home`` keyframe if None."""
+    sway_gain: float = 1.0
+    """Multiplier of the gaits' body sway (heavier bodies need to lean further over the support triangle)."""
 
     @property
     def xml(self) -> Path:
@@ -39,8 +41,8 @@ ROBOTS = {
     for r in (
         Robot("go1", kp=100.0, kd=2.0),
         Robot("go2", kp=100.0, kd=2.0),
-        Robot("b2", kp=600.0, kd=12.0),
-        Robot("aliengo", kp=180.0, kd=4.0),
+        Robot("b2", kp=600.0, kd=12.0, sway_gain=1.2),
+        Robot("aliengo", kp=180.0, kd=4.0, sway_gain=1.2),
         Robot("mini_cheetah", kp=100.0, kd=2.0, stand=(0.0, -0.8, 1.6)),  # its home keyframe does not stand
     )
 }

@@ -30,14 +30,16 @@ def check_terrain(name: str) -> str:
     return name
 
 
-def generate(name: str, rng: np.random.Generator) -> NDArray[np.float64]:
+def generate(name: str, rng: np.random.Generator, scale: float = 1.0) -> NDArray[np.float64]:
     """Heights ``(CELLS, CELLS)`` of a freshly randomised terrain; rows run along y, columns along x.
 
+    Heights are given for a robot the size of a Unitree go1 (standing 0.3 m tall) and multiplied by ``scale``.
+
     - ``flat``: all zero.
-    - ``uneven``: square boxes of side 0.4 m with heights uniform in [0, h], h uniform in [3, 8] cm; the 1.2 m
+    - ``uneven``: square boxes of side 0.4 m with heights uniform in [0, h], h uniform in [3, 6] cm; the 1.2 m
       square around the start is flat.
     - ``stairs``: a pyramid pit: concentric square steps 0.3 m deep that rise outward by a step height
-      uniform in [4, 10] cm, from a flat 1 m landing at the start, up to the heightfield's ceiling.
+      uniform in [3, 7] cm, from a flat 1 m landing at the start, up to the heightfield's ceiling.
     """
     check_terrain(name)
     axis = (np.arange(CELLS) + 0.5) * SIZE / CELLS - SIZE / 2
@@ -47,13 +49,13 @@ def generate(name: str, rng: np.random.Generator) -> NDArray[np.float64]:
     if name == "uneven":
         block = 0.4
         n = int(np.ceil(SIZE / block))
-        heights = rng.uniform(0.0, rng.uniform(0.03, 0.08), (n, n))
+        heights = rng.uniform(0.0, scale * rng.uniform(0.03, 0.06), (n, n))
         ix = np.clip(((x + SIZE / 2) / block).astype(int), 0, n - 1)
         iy = np.clip(((y + SIZE / 2) / block).astype(int), 0, n - 1)
         out = heights[iy, ix]
         out[(np.abs(x) < 0.6) & (np.abs(y) < 0.6)] = 0.0
         return out
-    step_height, depth, landing = rng.uniform(0.04, 0.10), 0.3, 0.5
+    step_height, depth, landing = scale * rng.uniform(0.03, 0.07), 0.3, 0.5
     ring = np.floor(
         np.maximum(np.maximum(np.abs(x), np.abs(y)) - landing, 0.0) / depth
         + (np.maximum(np.abs(x), np.abs(y)) > landing)

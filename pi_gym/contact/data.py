@@ -1,0 +1,287 @@
+"""Rollout datasets: the HDF5 shard format, and a reader of PI and raw windows with contact labels.
+
+One file per shard (``shard-00000.h5``), episodes as groups (``/episodes/00000``); per step the noisy and the
+clean signal vectors, contact labels, contact forces, feet speeds and the command; per episode the robot,
+terrain, gait, friction, seed, time step and encoding version. ``docs/datasets.md`` describes every field.
+Windows never cross episode boundaries: a window ends at step ``t >= w - 1`` of one episode.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+from numpy.typing import NDArray
+
+from ..bounds import Bounds
+from ..encoding import ENCODING_VERSION, PIEncoder
+from ..morphology import Leg, Morphology
+from ..signals import Layout, check_signals
+
+FORMAT = "pi-gym rollouts"
+FORMAT_VERSION = 1
+STEP_FIELDS = ("signals", "clean_signals", "contact", "contact_force", "foot_speed", "command")
+"""Per-step datasets of an episode group."""
+
+
+def contact_state(contact: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """The 16-class contact state of per-leg contacts ``(..., 4)`` in leg order LF, RF, LH, RH.
+
+    ``state = 8 LF + 4 RF + 2 LH + RH``: bit 3 is the left front foot.
+
+    Example:
+        >>> int(contact_state(np.array([True, False, False, True])))
+        9
+    """
+    contact = np.asarray(contact, dtype=np.int64)
+    return contact @ (1 << np.arange(contact.shape[-1] - 1, -1, -1))
+
+
+def write_shard(path: str | Path, episodes: Sequence[dict[str, Any]], meta: dict[str, Any]) -> Path:
+    """Write episodes to ``path`` atomically: a ``.partial`` file first, renamed when complete.
+
+    Args:
+        path: The shard file.
+        episodes: Each a dict with the arrays of :data:`STEP_FIELDS` and an ``attrs`` dict.
+        meta: File attributes (robot, feature names, legs, dt).
+    """
+    path = Path(path)
+    partial = path.with_suffix(path.suffix + ".partial")
+    with h5py.File(partial, "w") as f:
+        f.attrs.update({"format": FORMAT, "format_version": FORMAT_VERSION, "encoding_version": ENCODING_VERSION})
+        for key, value in meta.items():
+            f.attrs[key] = json.dumps(value) if isinstance(value, list | dict | tuple) else value
+        group = f.create_group("episodes")
+        for i, episode in enumerate(episodes):
+            g = group.create_group(f"{i:05d}")
+            for field in STEP_FIELDS:
+                g.create_dataset(field, data=episode[field], compression="lzf")
+            g.attrs.update(episode["attrs"])
+    partial.replace(path)
+    return path
+
+
+def _open(path: Path) -> h5py.File:
+    try:
+        f = h5py.File(path, "r")
+    except OSError as err:
+        raise ValueError(f"{path} is not a readable HDF5 shard (truncated or corrupt?): {err}") from None
+    if f.attrs.get("format") != FORMAT:
+        f.close()
+        raise ValueError(f"{path} is not a pi-gym rollout shard (format attribute {f.attrs.get('format')!r})")
+    return f
+
+
+def check_shard(path: str | Path) -> int:
+    """Open a shard and read every dataset; return its number of steps.
+
+    Raises:
+        ValueError: If the file is truncated, corrupt or not a shard; the message names the file.
+    """
+    path = Path(path)
+    with _open(path) as f:
+        try:
+            steps = 0
+            for g in f["episodes"].values():
+                for field in STEP_FIELDS:
+                    g[field][-1:]  # reads the last chunk: fails on a truncated file
+                steps += int(g["signals"].shape[0])
+            return steps
+        except (OSError, KeyError) as err:
+            raise ValueError(f"{path}: unreadable episode data ({err})") from None
+
+
+@dataclass(frozen=True)
+class Episode:
+    """Where one episode lives, and its attributes."""
+
+    shard: Path
+    key: str
+    attrs: dict[str, Any]
+    steps: int
+
+
+class RolloutDataset:
+    """The episodes of a directory of shards, read as windows with contact labels.
+
+    Args:
+        root: A directory of ``shard-*.h5`` files, or a list of shard paths.
+        window: Window length ``w``.
+        signals: Which signals to read (default: every signal of the files).
+        clean: Read the clean signals instead of the noisy ones.
+        skip_corrupt: Skip unreadable shards (listed in :attr:`skipped`) instead of raising.
+
+    Example:
+        >>> ds = RolloutDataset("data/b2", window=10)  # doctest: +SKIP
+        >>> for batch in ds.pi_batches(bounds, batch_size=64):  # doctest: +SKIP
+        ...     images, states = batch["images"], batch["state"]
+    """
+
+    def __init__(
+        self,
+        root: str | Path | Sequence[str | Path],
+        window: int = 10,
+        signals: Sequence[str] | None = None,
+        *,
+        clean: bool = False,
+        skip_corrupt: bool = False,
+    ) -> None:
+        paths = sorted(Path(root).glob("shard-*.h5")) if isinstance(root, str | Path) else [Path(p) for p in root]
+        if not paths:
+            raise ValueError(f"no shard-*.h5 files in {root}")
+        if window < 3:
+            raise ValueError(f"window must be >= 3, got {window}")
+        self.window, self.field = int(window), "clean_signals" if clean else "signals"
+        self.skipped: list[tuple[Path, str]] = []
+        self.episodes: list[Episode] = []
+        meta = None
+        for path in paths:
+            try:
+                with _open(path) as f:
+                    file_meta = {k: f.attrs[k] for k in ("robot", "feature_names", "legs", "grid", "signals")}
+                    for key, g in f["episodes"].items():
+                        self.episodes.append(Episode(path, key, dict(g.attrs), int(g["signals"].shape[0])))
+            except (ValueError, OSError, KeyError) as err:
+                if not skip_corrupt:
+                    raise ValueError(f"{path}: {err}") from None
+                self.skipped.append((path, str(err)))
+                continue
+            if meta is not None and file_meta["feature_names"] != meta["feature_names"]:
+                raise ValueError(f"{path} has other signals than the shards before it; one dataset, one layout")
+            meta = file_meta
+        self.robot = str(meta["robot"])
+        self.file_signals = tuple(json.loads(meta["signals"]))
+        self.legs = json.loads(meta["legs"])
+        morphology = Morphology("base", tuple(Leg(n, tuple(c)) for n, c in self.legs), tuple(json.loads(meta["grid"])))
+        self.file_layout = Layout(self.file_signals, morphology)
+        self.signals = check_signals(signals) if signals is not None else self.file_signals
+        missing = sorted(set(self.signals) - set(self.file_signals))
+        if missing:
+            raise ValueError(f"signals {missing} are not in the dataset, which has {list(self.file_signals)}")
+        self.layout = Layout(self.signals, morphology)
+        slices = self.file_layout.slices()
+        self._columns = np.concatenate([np.arange(slices[s].start, slices[s].stop) for s in self.signals])
+
+    def __len__(self) -> int:
+        """Number of windows."""
+        return sum(max(e.steps - self.window + 1, 0) for e in self.episodes)
+
+    def subset(self, episodes: Sequence[int]) -> RolloutDataset:
+        """A dataset of some of the episodes (indices into :attr:`episodes`), e.g. for a split by episode."""
+        other = object.__new__(RolloutDataset)
+        other.__dict__.update(self.__dict__)
+        other.episodes = [self.episodes[i] for i in episodes]
+        return other
+
+    def filter(self, **attrs: Any) -> RolloutDataset:
+        """The episodes whose attributes equal the given ones, e.g. ``filter(gait="trot", friction=0.2)``."""
+        keep = [i for i, e in enumerate(self.episodes) if all(np.isclose(e.attrs[k], v) if isinstance(v, float)
+                                                              else e.attrs[k] == v for k, v in attrs.items())]  # fmt: skip
+        return self.subset(keep)
+
+    def split(self, fractions: Sequence[float] = (0.8, 0.1, 0.1), seed: int = 0) -> list[RolloutDataset]:
+        """Split by episode, so that no window is in two parts."""
+        order = np.random.default_rng(seed).permutation(len(self.episodes))
+        bounds = np.round(np.cumsum([0, *fractions]) / sum(fractions) * len(order)).astype(int)
+        return [self.subset(sorted(order[a:b])) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+
+    def _episode_arrays(self, episode: Episode) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        with _open(episode.shard) as f:
+            g = f["episodes"][episode.key]
+            return np.asarray(g[self.field][:, self._columns], dtype=np.float64), np.asarray(g["contact"][:], bool)
+
+    def raw_windows(self) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
+        """All windows as ``(N, w, D)`` float32 (oldest first) and the contacts ``(N, 4)`` at their last step."""
+        xs, ys = [], []
+        w = self.window
+        for episode in self.episodes:
+            x, contact = self._episode_arrays(episode)
+            if len(x) < w:
+                continue
+            xs.append(np.lib.stride_tricks.sliding_window_view(x, w, axis=0).transpose(0, 2, 1).astype(np.float32))
+            ys.append(contact[w - 1 :])
+        return np.concatenate(xs), np.concatenate(ys)
+
+    def pi_batches(
+        self, bounds: Bounds, batch_size: int = 256, shuffle: bool = False, seed: int = 0
+    ) -> Iterator[dict[str, NDArray]]:
+        """Batches of PI windows: ``{"images": {signal: (B, 3, H, W) uint8}, "contact": (B, 4), "state": (B,)}``.
+
+        Episodes are streamed through the PI encoder (the window at step ``t`` holds steps ``t - w + 1 .. t``),
+        so the images equal those an env wrapper would have produced. With ``shuffle``, episodes are visited in
+        a random order and each batch mixes windows of several episodes.
+        """
+        rng = np.random.default_rng(seed)
+        order = rng.permutation(len(self.episodes)) if shuffle else np.arange(len(self.episodes))
+        groups = bounds.groups(self.layout)
+        pending: list[tuple[dict[str, NDArray], NDArray]] = []
+        count = 0
+        for i in order:
+            x, contact = self._episode_arrays(self.episodes[i])
+            if len(x) < self.window:
+                continue
+            images = _encode_episode(groups, x, self.window)
+            pending.append((images, contact[self.window - 1 :]))
+            count += len(contact) - self.window + 1
+            while count >= batch_size:
+                batch, pending, count = _take(pending, batch_size, rng if shuffle else None)
+                yield batch
+        if count:
+            yield _take(pending, count, rng if shuffle else None)[0]
+
+
+def _encode_episode(groups: list, x: NDArray[np.float64], window: int) -> dict[str, NDArray[np.uint8]]:
+    """PIs of every window of one episode ``x (T, D)``: all windows encoded as one batch."""
+    windows = np.lib.stride_tricks.sliding_window_view(x, window, axis=0)  # (T - w + 1, D, w)
+    encoder = PIEncoder(groups, window, len(windows))
+    out = encoder.reset(np.ascontiguousarray(windows[:, :, 0]))
+    for k in range(1, window):
+        out = encoder.push(np.ascontiguousarray(windows[:, :, k]))
+    return out
+
+
+def _take(pending: list, n: int, rng: np.random.Generator | None) -> tuple[dict[str, NDArray], list, int]:
+    names = list(pending[0][0])
+    images = {s: np.concatenate([p[0][s] for p in pending]) for s in names}
+    contact = np.concatenate([p[1] for p in pending])
+    if rng is not None:
+        perm = rng.permutation(len(contact))
+        images, contact = {s: v[perm] for s, v in images.items()}, contact[perm]
+    batch = {"images": {s: v[:n] for s, v in images.items()}, "contact": contact[:n], "state": contact_state(contact[:n])}
+    rest = [({s: v[n:] for s, v in images.items()}, contact[n:])] if len(contact) > n else []
+    return batch, rest, len(contact) - n
+
+
+def statistics(dataset: RolloutDataset, slip_speed: float = 0.1) -> list[dict[str, Any]]:
+    """Contact statistics per (gait, friction): duty factor per leg and the fraction of contact steps that slip.
+
+    A foot slips when it is in contact and moves faster than ``slip_speed`` m/s horizontally.
+    """
+    rows: dict[tuple, dict[str, Any]] = {}
+    for episode in dataset.episodes:
+        with _open(episode.shard) as f:
+            g = f["episodes"][episode.key]
+            contact, speed = np.asarray(g["contact"][:], bool), np.asarray(g["foot_speed"][:])
+        key = (episode.attrs["gait"], float(episode.attrs["friction"]))
+        row = rows.setdefault(key, {"steps": 0, "contact": np.zeros(contact.shape[1]), "slip": 0, "episodes": 0,
+                                    "falls": 0, "terrains": set()})  # fmt: skip
+        row["steps"] += len(contact)
+        row["contact"] += contact.sum(axis=0)
+        row["slip"] += int((contact & (speed > slip_speed)).sum())
+        row["episodes"] += 1
+        row["falls"] += int(bool(episode.attrs["fell"]))
+        row["terrains"].add(str(episode.attrs["terrain"]))
+    out = []
+    for (gait, friction), row in sorted(rows.items()):
+        duty = row["contact"] / max(row["steps"], 1)
+        out.append({
+            "gait": gait, "friction": friction, "episodes": row["episodes"], "falls": row["falls"],
+            "steps": row["steps"], "terrains": sorted(row["terrains"]), "duty_factor": duty.round(3).tolist(),
+            "duty_factor_mean": float(duty.mean()), "slip_fraction": row["slip"] / max(row["contact"].sum(), 1),
+        })  # fmt: skip
+    return out
