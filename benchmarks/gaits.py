@@ -41,9 +41,19 @@ def evaluate(robot: str, gait: str, terrain: str, friction: float, episodes: int
         if velocities:
             errors.append(np.abs(np.mean(velocities, axis=0) - env._command))
     error = np.mean(errors, axis=0)
-    return {"robot": robot, "gait": gait, "terrain": terrain, "friction": friction, "episodes": episodes,
-            "falls": falls, "fall_rate": falls / episodes, "minutes": walked / 60,
-            "error_vx": error[0], "error_vy": error[1], "error_yaw": error[2]}  # fmt: skip
+    return {
+        "robot": robot,
+        "gait": gait,
+        "terrain": terrain,
+        "friction": friction,
+        "episodes": episodes,
+        "falls": falls,
+        "fall_rate": falls / episodes,
+        "minutes": walked / 60,
+        "error_vx": error[0],
+        "error_vy": error[1],
+        "error_yaw": error[2],
+    }
 
 
 def main() -> None:
@@ -56,13 +66,22 @@ def main() -> None:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     rows = []
-    print("| robot | gait | terrain | friction | episodes | falls | fall rate | |vx err| m/s | |vy err| m/s | |yaw err| rad/s |")
+    print(
+        "| robot | gait | terrain | friction | episodes | falls | fall rate | vx error m/s | vy error m/s"
+        " | yaw rate error rad/s |"
+    )
     print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|")
-    for robot, gait, (terrain, friction) in itertools.product(args.robots.split(","), args.gaits.split(","), CONDITIONS):
+    for robot, gait, (terrain, friction) in itertools.product(
+        args.robots.split(","), args.gaits.split(","), CONDITIONS
+    ):
         row = evaluate(robot, gait, terrain, friction, args.episodes, round(args.seconds / 0.02))
         rows.append(row)
-        print(f"| {robot} | {gait} | {terrain} | {friction} | {row['episodes']} | {row['falls']} | {row['fall_rate']:.0%} | "
-              f"{row['error_vx']:.2f} | {row['error_vy']:.2f} | {row['error_yaw']:.2f} |", flush=True)  # fmt: skip
+        print(
+            f"| {robot} | {gait} | {terrain} | {friction} | {row['episodes']} | {row['falls']} | "
+            f"{row['fall_rate']:.0%} | "
+            f"{row['error_vx']:.2f} | {row['error_vy']:.2f} | {row['error_yaw']:.2f} |",
+            flush=True,
+        )
     if args.json:
         print(json.dumps(rows))
 

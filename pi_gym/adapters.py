@@ -33,7 +33,14 @@ def _spec_robot(unwrapped: Any) -> str | None:
     return None
 
 
+def _locomotion(unwrapped: Any) -> tuple[Any, Any]:
+    if not hasattr(unwrapped, "pi_source"):
+        raise AttributeError("not a pi-gym locomotion env")
+    return unwrapped.model, unwrapped.data
+
+
 ADAPTERS: tuple[Adapter, ...] = (
+    Adapter("pi-gym LocomotionEnv", _locomotion, lambda u: u.robot.name),
     Adapter("gymnasium MujocoEnv", lambda u: (u.model, u.data), _spec_robot),
     Adapter(
         "dm_control through Shimmy",

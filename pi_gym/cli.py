@@ -68,12 +68,22 @@ def collect_cmd(args: argparse.Namespace) -> None:
     from .contact.data import RolloutDataset, statistics
 
     config = CollectConfig(
-        args.robot, args.terrain, args.gait, args.friction, args.samples, args.out, args.episodes_per_shard,
-        args.seconds, noise={} if args.no_noise else CollectConfig.__dataclass_fields__["noise"].default_factory(),
+        args.robot,
+        args.terrain,
+        args.gait,
+        args.friction,
+        args.samples,
+        args.out,
+        args.episodes_per_shard,
+        args.seconds,
+        noise={} if args.no_noise else CollectConfig.__dataclass_fields__["noise"].default_factory(),
         seed=args.seed,
-    )  # fmt: skip
+    )
     summary = collect(config, workers=args.workers, ray_address=args.ray_address)
-    print(f"{args.out}: {summary['samples']} samples in {summary['shards']} shards ({summary['resumed']} resumed)")
+    print(
+        f"{args.out}: {summary['samples']} samples in {summary['shards']} shards "
+        f"({summary['resumed']} resumed)"
+    )
     _print_stats(statistics(RolloutDataset(args.out)))
 
 
@@ -85,12 +95,16 @@ def stats_cmd(args: argparse.Namespace) -> None:
 
 
 def _print_stats(rows: list[dict]) -> None:
-    print("| gait | friction | episodes | falls | steps | duty factor LF RF LH RH | mean duty | slip fraction |")
+    print(
+        "| gait | friction | episodes | falls | steps | duty factor LF RF LH RH | mean duty | slip fraction |"
+    )
     print("|---|---:|---:|---:|---:|---|---:|---:|")
     for r in rows:
         duty = " ".join(f"{v:.2f}" for v in r["duty_factor"])
-        print(f"| {r['gait']} | {r['friction']} | {r['episodes']} | {r['falls']} | {r['steps']} | {duty} | "
-              f"{r['duty_factor_mean']:.2f} | {r['slip_fraction']:.1%} |")  # fmt: skip
+        print(
+            f"| {r['gait']} | {r['friction']} | {r['episodes']} | {r['falls']} | {r['steps']} | {duty} | "
+            f"{r['duty_factor_mean']:.2f} | {r['slip_fraction']:.1%} |"
+        )
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -117,7 +131,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     p.add_argument("--out", required=True)
     p.set_defaults(run=calibrate_cmd)
 
-    p = commands.add_parser("collect", help="collect a rollout dataset (HDF5 shards) with the reference gaits")
+    p = commands.add_parser(
+        "collect", help="collect a rollout dataset (HDF5 shards) with the reference gaits"
+    )
     p.add_argument("--robot", required=True)
     p.add_argument("--terrain", type=_names, default=("flat",), help="comma-separated: flat,uneven,stairs")
     p.add_argument("--gait", type=_names, default=("trot",), help="comma-separated: trot,crawl")

@@ -184,8 +184,10 @@ class MujocoSource:
         return out
 
     def contacts(self, d: mujoco.MjData) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-        """Per leg: the force on the foot link from bodies that are not the robot's (N, base frame), and
-        whether it touches any of them. Uses the contacts of the last physics step."""
+        """Per leg, the force on the foot link from bodies that are not the robot's, and whether it touches.
+
+        Forces are in newtons in the base frame; the contacts are those of the last physics step.
+        """
         forces, touching = self._foot_forces(d)
         return forces @ d.xmat[self._base].reshape(3, 3), touching
 

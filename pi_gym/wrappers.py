@@ -35,7 +35,14 @@ def _is_reset_pair(result: Any) -> bool:
 def _build_source(
     env: gym.Env, signals: Sequence[str], morphology: Morphology | None, source: ObservationSpec | None
 ) -> tuple[Layout, MujocoSource | ObservationSource]:
-    """Layout and source for an env: MuJoCo state where reachable (or an observation spec if given)."""
+    """Layout and source for an env: MuJoCo state where reachable, else an observation spec.
+
+    An env that reports its own (noisy) sensors offers ``pi_source() -> (morphology, spec)``, which is used
+    unless a source is given.
+    """
+    if source is None and hasattr(env.unwrapped, "pi_source"):
+        own_morphology, source = env.unwrapped.pi_source()
+        morphology = morphology or own_morphology
     state = mujoco_state(env)
     if source is None and state is None:
         raise ValueError(

@@ -27,9 +27,15 @@ from ..envs.terrain import check_terrain
 from .data import check_shard, write_shard
 
 DEFAULT_NOISE = {
-    "joint_pos": 0.01, "joint_vel": 0.2, "foot_pos": 0.005, "foot_vel": 0.05, "joint_torque": 0.5,
-    "foot_force": 2.0, "base_ang_vel": 0.05, "base_lin_acc": 0.2,
-}  # fmt: skip
+    "joint_pos": 0.01,
+    "joint_vel": 0.2,
+    "foot_pos": 0.005,
+    "foot_vel": 0.05,
+    "joint_torque": 0.5,
+    "foot_force": 2.0,
+    "base_ang_vel": 0.05,
+    "base_lin_acc": 0.2,
+}
 """Default Gaussian sensor noise (standard deviation, in each signal's unit)."""
 
 
@@ -93,8 +99,14 @@ _ENVS: dict[tuple, LocomotionEnv] = {}  # one env per (config, terrain, friction
 def _env(config: CollectConfig, terrain: str, friction: float) -> LocomotionEnv:
     key = (config.robot, terrain, friction, config.control_dt, json.dumps(config.noise, sort_keys=True))
     if key not in _ENVS:
-        _ENVS[key] = LocomotionEnv(config.robot, terrain=terrain, friction=friction, noise=config.noise,
-                                   action_scale=1.0, control_dt=config.control_dt)  # fmt: skip
+        _ENVS[key] = LocomotionEnv(
+            config.robot,
+            terrain=terrain,
+            friction=friction,
+            noise=config.noise,
+            action_scale=1.0,
+            control_dt=config.control_dt,
+        )
     return _ENVS[key]
 
 
@@ -106,7 +118,9 @@ def rollout(config: CollectConfig, episode: int) -> dict[str, Any]:
     obs, info = env.reset(seed=seed)
     controller = GaitController(env, gait)
     steps = round(config.seconds / env.dt)
-    record: dict[str, list] = {k: [] for k in ("signals", "clean_signals", "contact", "contact_force", "foot_speed", "command")}
+    record: dict[str, list] = {
+        k: [] for k in ("signals", "clean_signals", "contact", "contact_force", "foot_speed", "command")
+    }
     fell = False
     for _ in range(steps):
         obs, _, terminated, _, info = env.step(controller.action())
@@ -121,10 +135,17 @@ def rollout(config: CollectConfig, episode: int) -> dict[str, Any]:
             break
     arrays = {k: np.asarray(v, dtype=bool if k == "contact" else np.float32) for k, v in record.items()}
     arrays["attrs"] = {
-        "robot": config.robot, "terrain": terrain, "gait": gait, "friction": friction, "seed": seed,
-        "dt": env.dt, "encoding_version": ENCODING_VERSION, "fell": fell, "steps": len(arrays["signals"]),
+        "robot": config.robot,
+        "terrain": terrain,
+        "gait": gait,
+        "friction": friction,
+        "seed": seed,
+        "dt": env.dt,
+        "encoding_version": ENCODING_VERSION,
+        "fell": fell,
+        "steps": len(arrays["signals"]),
         "command": env._command,
-    }  # fmt: skip
+    }
     return arrays
 
 
@@ -134,10 +155,14 @@ def collect_shard(config: CollectConfig, index: int) -> tuple[int, int]:
     episodes = [rollout(config, e) for e in range(first, first + config.episodes_per_shard)]
     env = next(iter(_ENVS.values()))
     meta = {
-        "robot": config.robot, "signals": list(env.layout.signals), "feature_names": list(env.layout.feature_names),
+        "robot": config.robot,
+        "signals": list(env.layout.signals),
+        "feature_names": list(env.layout.feature_names),
         "legs": [[leg.name, list(leg.cell)] for leg in env.layout.morphology.legs],
-        "grid": list(env.layout.morphology.grid), "dt": env.dt, "config": json.dumps(asdict(config)),
-    }  # fmt: skip
+        "grid": list(env.layout.morphology.grid),
+        "dt": env.dt,
+        "config": json.dumps(asdict(config)),
+    }
     write_shard(config.shard_path(index), episodes, meta)
     return index, sum(len(e["signals"]) for e in episodes)
 

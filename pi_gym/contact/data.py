@@ -8,6 +8,7 @@ Windows never cross episode boundaries: a window ends at step ``t >= w - 1`` of 
 
 from __future__ import annotations
 
+import itertools
 import json
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -53,7 +54,9 @@ def write_shard(path: str | Path, episodes: Sequence[dict[str, Any]], meta: dict
     path = Path(path)
     partial = path.with_suffix(path.suffix + ".partial")
     with h5py.File(partial, "w") as f:
-        f.attrs.update({"format": FORMAT, "format_version": FORMAT_VERSION, "encoding_version": ENCODING_VERSION})
+        f.attrs.update(
+            {"format": FORMAT, "format_version": FORMAT_VERSION, "encoding_version": ENCODING_VERSION}
+        )
         for key, value in meta.items():
             f.attrs[key] = json.dumps(value) if isinstance(value, list | dict | tuple) else value
         group = f.create_group("episodes")
@@ -131,7 +134,9 @@ class RolloutDataset:
         clean: bool = False,
         skip_corrupt: bool = False,
     ) -> None:
-        paths = sorted(Path(root).glob("shard-*.h5")) if isinstance(root, str | Path) else [Path(p) for p in root]
+        paths = (
+            sorted(Path(root).glob("shard-*.h5")) if isinstance(root, str | Path) else [Path(p) for p in root]
+        )
         if not paths:
             raise ValueError(f"no shard-*.h5 files in {root}")
         if window < 3:
@@ -152,20 +157,22 @@ class RolloutDataset:
                 self.skipped.append((path, str(err)))
                 continue
             if meta is not None and file_meta["feature_names"] != meta["feature_names"]:
-                raise ValueError(f"{path} has other signals than the shards before it; one dataset, one layout")
+                raise ValueError(
+                    f"{path} has other signals than the shards before it; one dataset, one layout"
+                )
             meta = file_meta
         self.robot = str(meta["robot"])
         self.file_signals = tuple(json.loads(meta["signals"]))
         self.legs = json.loads(meta["legs"])
-        morphology = Morphology("base", tuple(Leg(n, tuple(c)) for n, c in self.legs), tuple(json.loads(meta["grid"])))
+        morphology = Morphology(
+            "base", tuple(Leg(n, tuple(c)) for n, c in self.legs), tuple(json.loads(meta["grid"]))
+        )
         self.file_layout = Layout(self.file_signals, morphology)
         self.signals = check_signals(signals) if signals is not None else self.file_signals
         missing = sorted(set(self.signals) - set(self.file_signals))
         if missing:
             raise ValueError(f"signals {missing} are not in the dataset, which has {list(self.file_signals)}")
         self.layout = Layout(self.signals, morphology)
-        slices = self.file_layout.slices()
-        self._columns = np.concatenate([np.arange(slices[s].start, slices[s].stop) for s in self.signals])
 
     def __len__(self) -> int:
         """Number of windows."""
@@ -180,40 +187,62 @@ class RolloutDataset:
 
     def filter(self, **attrs: Any) -> RolloutDataset:
         """The episodes whose attributes equal the given ones, e.g. ``filter(gait="trot", friction=0.2)``."""
-        keep = [i for i, e in enumerate(self.episodes) if all(np.isclose(e.attrs[k], v) if isinstance(v, float)
-                                                              else e.attrs[k] == v for k, v in attrs.items())]  # fmt: skip
+        keep = [
+            i
+            for i, e in enumerate(self.episodes)
+            if all(
+                np.isclose(e.attrs[k], v) if isinstance(v, float) else e.attrs[k] == v
+                for k, v in attrs.items()
+            )
+        ]
         return self.subset(keep)
 
     def split(self, fractions: Sequence[float] = (0.8, 0.1, 0.1), seed: int = 0) -> list[RolloutDataset]:
         """Split by episode, so that no window is in two parts."""
         order = np.random.default_rng(seed).permutation(len(self.episodes))
         bounds = np.round(np.cumsum([0, *fractions]) / sum(fractions) * len(order)).astype(int)
-        return [self.subset(sorted(order[a:b])) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+        return [self.subset(sorted(order[a:b])) for a, b in itertools.pairwise(bounds)]
 
-    def _episode_arrays(self, episode: Episode) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    def episode(
+        self, index: int, signals: Sequence[str] | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Episode ``index``: its signals ``(T, D)`` (the dataset's, or ``signals``) and its contacts."""
+        return self._episode_arrays(self.episodes[index], self.signals if signals is None else signals)
+
+    def _episode_arrays(
+        self, episode: Episode, signals: Sequence[str] | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        slices = self.file_layout.slices()
+        columns = np.concatenate(
+            [np.arange(slices[s].start, slices[s].stop) for s in signals or self.signals]
+        )
         with _open(episode.shard) as f:
             g = f["episodes"][episode.key]
-            return np.asarray(g[self.field][:, self._columns], dtype=np.float64), np.asarray(g["contact"][:], bool)
+            return np.asarray(g[self.field][:], dtype=np.float64)[:, columns], np.asarray(
+                g["contact"][:], bool
+            )
 
     def raw_windows(self) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
-        """All windows as ``(N, w, D)`` float32 (oldest first) and the contacts ``(N, 4)`` at their last step."""
+        """All windows as ``(N, w, D)`` float32 (oldest first), and the contacts ``(N, 4)`` at their end."""
         xs, ys = [], []
         w = self.window
         for episode in self.episodes:
             x, contact = self._episode_arrays(episode)
             if len(x) < w:
                 continue
-            xs.append(np.lib.stride_tricks.sliding_window_view(x, w, axis=0).transpose(0, 2, 1).astype(np.float32))
+            xs.append(
+                np.lib.stride_tricks.sliding_window_view(x, w, axis=0).transpose(0, 2, 1).astype(np.float32)
+            )
             ys.append(contact[w - 1 :])
         return np.concatenate(xs), np.concatenate(ys)
 
     def pi_batches(
         self, bounds: Bounds, batch_size: int = 256, shuffle: bool = False, seed: int = 0
     ) -> Iterator[dict[str, NDArray]]:
-        """Batches of PI windows: ``{"images": {signal: (B, 3, H, W) uint8}, "contact": (B, 4), "state": (B,)}``.
+        """Batches of PI windows: ``{"images": {signal: (B, 3, H, W)}, "contact": (B, 4), "state": (B,)}``.
 
-        Episodes are streamed through the PI encoder (the window at step ``t`` holds steps ``t - w + 1 .. t``),
-        so the images equal those an env wrapper would have produced. With ``shuffle``, episodes are visited in
+        Episodes are streamed through the PI encoder (the window at step ``t`` holds steps ``t - w + 1 ..
+        t``), so the images equal those an env wrapper would have produced. With ``shuffle``, episodes come in
         a random order and each batch mixes windows of several episodes.
         """
         rng = np.random.default_rng(seed)
@@ -252,13 +281,17 @@ def _take(pending: list, n: int, rng: np.random.Generator | None) -> tuple[dict[
     if rng is not None:
         perm = rng.permutation(len(contact))
         images, contact = {s: v[perm] for s, v in images.items()}, contact[perm]
-    batch = {"images": {s: v[:n] for s, v in images.items()}, "contact": contact[:n], "state": contact_state(contact[:n])}
+    batch = {
+        "images": {s: v[:n] for s, v in images.items()},
+        "contact": contact[:n],
+        "state": contact_state(contact[:n]),
+    }
     rest = [({s: v[n:] for s, v in images.items()}, contact[n:])] if len(contact) > n else []
     return batch, rest, len(contact) - n
 
 
 def statistics(dataset: RolloutDataset, slip_speed: float = 0.1) -> list[dict[str, Any]]:
-    """Contact statistics per (gait, friction): duty factor per leg and the fraction of contact steps that slip.
+    """Contact statistics per (gait, friction): duty factor per leg and how often a foot in contact slips.
 
     A foot slips when it is in contact and moves faster than ``slip_speed`` m/s horizontally.
     """
@@ -268,8 +301,17 @@ def statistics(dataset: RolloutDataset, slip_speed: float = 0.1) -> list[dict[st
             g = f["episodes"][episode.key]
             contact, speed = np.asarray(g["contact"][:], bool), np.asarray(g["foot_speed"][:])
         key = (episode.attrs["gait"], float(episode.attrs["friction"]))
-        row = rows.setdefault(key, {"steps": 0, "contact": np.zeros(contact.shape[1]), "slip": 0, "episodes": 0,
-                                    "falls": 0, "terrains": set()})  # fmt: skip
+        row = rows.setdefault(
+            key,
+            {
+                "steps": 0,
+                "contact": np.zeros(contact.shape[1]),
+                "slip": 0,
+                "episodes": 0,
+                "falls": 0,
+                "terrains": set(),
+            },
+        )
         row["steps"] += len(contact)
         row["contact"] += contact.sum(axis=0)
         row["slip"] += int((contact & (speed > slip_speed)).sum())
@@ -279,9 +321,17 @@ def statistics(dataset: RolloutDataset, slip_speed: float = 0.1) -> list[dict[st
     out = []
     for (gait, friction), row in sorted(rows.items()):
         duty = row["contact"] / max(row["steps"], 1)
-        out.append({
-            "gait": gait, "friction": friction, "episodes": row["episodes"], "falls": row["falls"],
-            "steps": row["steps"], "terrains": sorted(row["terrains"]), "duty_factor": duty.round(3).tolist(),
-            "duty_factor_mean": float(duty.mean()), "slip_fraction": row["slip"] / max(row["contact"].sum(), 1),
-        })  # fmt: skip
+        out.append(
+            {
+                "gait": gait,
+                "friction": friction,
+                "episodes": row["episodes"],
+                "falls": row["falls"],
+                "steps": row["steps"],
+                "terrains": sorted(row["terrains"]),
+                "duty_factor": duty.round(3).tolist(),
+                "duty_factor_mean": float(duty.mean()),
+                "slip_fraction": row["slip"] / max(row["contact"].sum(), 1),
+            }
+        )
     return out

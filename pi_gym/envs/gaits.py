@@ -57,7 +57,7 @@ def _rot_y(a: float, v: NDArray) -> NDArray:
 class LegIK:
     """Analytic inverse kinematics of one 3-DoF leg: HAA about x, then HFE and KFE about y.
 
-    Built from the model: the joint anchors, the link offsets between them and the axis signs. Targets are foot
+    Built from the model: the joint anchors, the link offsets between them, the axis signs. Targets are foot
     points in the base frame; the knee keeps the bending direction of the standing pose.
     """
 
@@ -67,7 +67,10 @@ class LegIK:
         chain = [*bodies, foot]
         for b in chain:
             if not np.allclose(model.body_quat[b], [1, 0, 0, 0]) or np.any(model.jnt_pos[ids] != 0):
-                raise ValueError(f"analytic IK needs axis-aligned links at the joint origins; body {model.body(b).name!r} is not")
+                raise ValueError(
+                    "analytic IK needs axis-aligned links at the joint origins; "
+                    f"body {model.body(b).name!r} is not"
+                )
         axes = model.jnt_axis[ids]
         if not (np.allclose(np.abs(axes), [[1, 0, 0], [0, 1, 0], [0, 1, 0]])):
             raise ValueError(f"analytic IK needs HAA about x and HFE, KFE about y, got axes {axes.tolist()}")
@@ -78,7 +81,9 @@ class LegIK:
         c, f = model.body_pos[bodies[2]], model.body_pos[foot]
         self.c, self.f = c[[0, 2]], f[[0, 2]]
         self.offset_y = self.t[1] + c[1] + f[1]
-        bend = self.signs[2] * stand[2] - np.arctan2(self.c[0] * self.f[1] - self.c[1] * self.f[0], self.c @ self.f)
+        bend = self.signs[2] * stand[2] - np.arctan2(
+            self.c[0] * self.f[1] - self.c[1] * self.f[0], self.c @ self.f
+        )
         self.knee_sign = 1.0 if np.sin(bend) >= 0 else -1.0
 
     def forward(self, q: NDArray) -> NDArray:
@@ -127,13 +132,20 @@ class GaitController:
         False
     """
 
-    def __init__(self, env: LocomotionEnv, gait: str = "trot", step_height: float | None = None,
-                 raibert_gain: float = 0.03) -> None:  # fmt: skip
+    def __init__(
+        self,
+        env: LocomotionEnv,
+        gait: str = "trot",
+        step_height: float | None = None,
+        raibert_gain: float = 0.03,
+    ) -> None:
         self.env, self.gait = env, get_gait(gait)
         model = env.model
         legs = env.layout.morphology.legs
         stand = env._home_q.reshape(len(legs), 3)
-        self.legs = [LegIK(model, leg.joints, self._body(model, leg.foot), stand[i]) for i, leg in enumerate(legs)]
+        self.legs = [
+            LegIK(model, leg.joints, self._body(model, leg.foot), stand[i]) for i, leg in enumerate(legs)
+        ]
         self.nominal = np.array([ik.forward(stand[i]) for i, ik in enumerate(self.legs)])
         self.nominal[:, 0] += self._com_offset(env) - self.nominal[:, 0].mean()  # feet centred under the COM
         self.length = length = float(np.linalg.norm(self.legs[0].c) + np.linalg.norm(self.legs[0].f))
@@ -174,7 +186,9 @@ class GaitController:
         for i, offset in enumerate(gait.offsets):
             phase = (self.phase + offset) % 1.0
             home = self.nominal[i]
-            yaw_shift = np.array([-home[1], home[0]]) * command[2]  # velocity of the foot point under a yaw rate
+            yaw_shift = (
+                np.array([-home[1], home[0]]) * command[2]
+            )  # velocity of the foot point under a yaw rate
             shift = (command[:2] + yaw_shift) * stance_time
             if phase < gait.duty:  # stance: slide back under the body
                 s = phase / gait.duty
@@ -190,9 +204,9 @@ class GaitController:
         return targets
 
     def _sway(self) -> NDArray[np.float64]:
-        """Shift of every foot toward the leg that swings (so the body leans away from it, over the other three).
+        """Shift of every foot toward the leg that swings: the body leans away from it, over the other three.
 
-        Each leg pulls with a raised-cosine window centred on its swing and twice as long, so the body is already
+        Each leg pulls with a raised-cosine window centred on its swing and twice as long, so the body is
         over the support triangle when the foot lifts.
         """
         gait = self.gait

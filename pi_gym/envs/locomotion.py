@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import mujoco
@@ -48,7 +48,7 @@ class LocomotionEnv(gym.Env):
     of ``mj_step`` for all its physics steps. Terrain (flat, uneven boxes, pyramid stairs) and ground
     friction are drawn at every reset; commands are fixed or drawn from ranges.
 
-    Observation (``Dict``): ``proprio``, the robot's eight proprioceptive signals as a sensor would report them
+    Observation (``Dict``): ``proprio``, the robot's eight proprioceptive signals as sensors would report them
     (Gaussian noise per signal if ``noise`` is given), laid out as :attr:`layout` says; ``command`` (vx, vy,
     yaw rate); ``last_action``. The PI wrappers read ``proprio`` (see :meth:`pi_source`).
 
@@ -75,7 +75,7 @@ class LocomotionEnv(gym.Env):
         control_dt: Seconds per env step (a multiple of the model's 2 ms physics step).
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(
         self,
@@ -106,8 +106,11 @@ class LocomotionEnv(gym.Env):
         if self.fixed_command is not None:
             if self.fixed_command.shape != (3,):
                 raise ValueError(f"command must be (vx, vy, yaw rate), got {command!r}")
-            outside = [i for i, (v, (lo, hi)) in enumerate(zip(self.fixed_command, self.command_range, strict=True))
-                       if not lo <= v <= hi]  # fmt: skip
+            outside = [
+                i
+                for i, (v, (lo, hi)) in enumerate(zip(self.fixed_command, self.command_range, strict=True))
+                if not lo <= v <= hi
+            ]
             if outside:
                 raise ValueError(f"command {command!r} is outside command_range {self.command_range}")
         if action_type not in ("position", "torque"):
@@ -140,15 +143,20 @@ class LocomotionEnv(gym.Env):
         self._standing_height = float(self._home_qpos[2])
         nu = self.model.nu
         self._base = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, self.layout.morphology.base)
-        self._feet = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, leg.foot) for leg in self.layout.morphology.legs]
+        self._feet = [
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, leg.foot)
+            for leg in self.layout.morphology.legs
+        ]
         self._velocity = np.zeros(6)
         self._foot_speed = np.zeros(len(self._feet))
         self.action_space = spaces.Box(-1.0, 1.0, (nu,), np.float32)
-        self.observation_space = spaces.Dict({
-            "proprio": spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float64),
-            "command": spaces.Box(-np.inf, np.inf, (3,), np.float64),
-            "last_action": spaces.Box(-1.0, 1.0, (nu,), np.float32),
-        })  # fmt: skip
+        self.observation_space = spaces.Dict(
+            {
+                "proprio": spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float64),
+                "command": spaces.Box(-np.inf, np.inf, (3,), np.float64),
+                "last_action": spaces.Box(-1.0, 1.0, (nu,), np.float32),
+            }
+        )
         self._terrain_name = self.terrains[0]
         self._heights = np.zeros((terrains.CELLS, terrains.CELLS))
         self._command = np.zeros(3)
@@ -156,13 +164,18 @@ class LocomotionEnv(gym.Env):
         self._last_action = np.zeros(nu, dtype=np.float32)
         self._renderer: mujoco.Renderer | None = None
 
-    # -- model ------------------------------------------------------------------------------------------------
+    # -- model ---------------------------------------------------------------------------------------------
 
     def _build_model(self) -> mujoco.MjModel:
         spec = mujoco.MjSpec.from_file(str(self.robot.xml))
         size = terrains.SIZE / 2
-        spec.add_hfield(name="terrain", size=[size, size, terrains.MAX_HEIGHT, 0.1], nrow=terrains.CELLS,
-                        ncol=terrains.CELLS, userdata=np.zeros(terrains.CELLS**2))  # fmt: skip
+        spec.add_hfield(
+            name="terrain",
+            size=[size, size, terrains.MAX_HEIGHT, 0.1],
+            nrow=terrains.CELLS,
+            ncol=terrains.CELLS,
+            userdata=np.zeros(terrains.CELLS**2),
+        )
         world = spec.worldbody
         world.add_light(pos=[0, 0, 4], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8])
         for name, kind in (("floor", mujoco.mjtGeom.mjGEOM_PLANE), ("terrain", mujoco.mjtGeom.mjGEOM_HFIELD)):
@@ -172,11 +185,14 @@ class LocomotionEnv(gym.Env):
             if kind == mujoco.mjtGeom.mjGEOM_HFIELD:
                 geom.hfieldname = "terrain"
         limits = []
-        for actuator in spec.actuators:
-            limit = (
-                actuator.forcerange[1] if actuator.forcelimited == mujoco.mjtLimited.mjLIMITED_TRUE else 0.0
+        for actuator in spec.actuators:  # the motor's torque limit: its force range, else its control range
+            ranged = actuator.forcerange[1] > actuator.forcerange[0]
+            limited = actuator.forcelimited == mujoco.mjtLimited.mjLIMITED_TRUE or (
+                actuator.forcelimited == mujoco.mjtLimited.mjLIMITED_AUTO and ranged
             )
-            limits.append(limit or float(np.max(np.abs(actuator.ctrlrange))))
+            limits.append(
+                float(actuator.forcerange[1]) if limited else float(np.max(np.abs(actuator.ctrlrange)))
+            )
         if self.action_type == "position":
             for actuator, limit in zip(spec.actuators, limits, strict=True):
                 actuator.set_to_position(kp=self.robot.kp, kv=self.robot.kd)
@@ -210,8 +226,14 @@ class LocomotionEnv(gym.Env):
                 if isinstance(leg.foot, int)
                 else mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, leg.foot)
             )
-            radius = max((m.geom_size[g, 0] for g in range(m.body_geomadr[body], m.body_geomadr[body] + m.body_geomnum[body])
-                          if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE), default=0.0)  # fmt: skip
+            radius = max(
+                (
+                    m.geom_size[g, 0]
+                    for g in range(m.body_geomadr[body], m.body_geomadr[body] + m.body_geomnum[body])
+                    if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE
+                ),
+                default=0.0,
+            )
             lowest = min(lowest, data.xpos[body, 2] - radius)
         qpos[2] = -lowest
         return qpos
@@ -225,7 +247,7 @@ class LocomotionEnv(gym.Env):
             spec[signal] = ("proprio", index if SIGNALS[signal].per_leg else index.reshape(3))
         return self.layout.morphology, spec
 
-    # -- episode ----------------------------------------------------------------------------------------------
+    # -- episode -------------------------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Draw terrain, friction and command, and place the robot standing at the origin."""
@@ -240,9 +262,11 @@ class LocomotionEnv(gym.Env):
         m.geom_rgba[self._terrain_geom, 3] = float(solid)
         self._friction = float(rng.uniform(*self.friction_range))
         m.geom_friction[[self._floor, self._terrain_geom], 0] = self._friction
-        self._command = self.fixed_command.copy() if self.fixed_command is not None else np.array(
-            [rng.uniform(lo, hi) for lo, hi in self.command_range]
-        )  # fmt: skip
+        self._command = (
+            self.fixed_command.copy()
+            if self.fixed_command is not None
+            else np.array([rng.uniform(lo, hi) for lo, hi in self.command_range])
+        )
         mujoco.mj_resetData(m, d)
         d.qpos[:] = self._home_qpos
         d.qpos[2] += terrains.height_at(self._heights, 0.0, 0.0)
@@ -286,10 +310,14 @@ class LocomotionEnv(gym.Env):
             self._foot_speed[i] = np.hypot(self._velocity[3], self._velocity[4])
         obs = {"proprio": noisy, "command": self._command.copy(), "last_action": self._last_action.copy()}
         info = {
-            "contact": touching, "contact_force": forces, "foot_speed": self._foot_speed.copy(),
-            "clean_proprio": clean, "command": self._command.copy(), "terrain": self._terrain_name,
+            "contact": touching,
+            "contact_force": forces,
+            "foot_speed": self._foot_speed.copy(),
+            "clean_proprio": clean,
+            "command": self._command.copy(),
+            "terrain": self._terrain_name,
             "friction": self._friction,
-        }  # fmt: skip
+        }
         return obs, info
 
     def _reward(self, previous: NDArray) -> float:

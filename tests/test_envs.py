@@ -1,0 +1,168 @@
+"""The locomotion environments, terrains and reference gaits, on the real robot models."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import pi_gym
+from pi_gym.envs import ROBOTS, LocomotionEnv
+from pi_gym.envs import terrain as terrains
+from pi_gym.envs.gaits import GaitController
+
+
+def test_registered_env_passes_the_checker_and_wraps_unchanged():
+    env = gym.make("pi_gym/Go1-v0")
+    check_env(env.unwrapped, skip_render_check=True)
+    wrapped = pi_gym.PIObservation(gym.make("pi_gym/B2-v0", noise={"joint_vel": 0.5}), include_proprio=True)
+    obs, _ = wrapped.reset(seed=0)
+    assert obs["joint_pos"].shape == (3, 40, 40)
+    assert wrapped.observation_space.contains(obs)
+
+
+def test_pi_wrapper_reads_the_noisy_signals():
+    env = pi_gym.PIObservation(LocomotionEnv("go1", noise={"joint_pos": 0.05}), include_proprio=True)
+    obs, _ = env.reset(seed=0)
+    inner = env.unwrapped
+    clean = inner.source.read(inner.data, np.zeros(inner.layout.size))
+    sl = env.layout.slices()["joint_pos"]
+    assert 0.02 < np.std(obs["proprio"][sl] - clean[sl]) < 0.1  # the wrapper sees what the sensors report
+
+
+@pytest.mark.parametrize("robot", list(ROBOTS))
+def test_each_robot_stands_on_its_feet(robot):
+    env = LocomotionEnv(robot)
+    env.reset(seed=0)
+    for _ in range(50):
+        _, _, terminated, _, info = env.step(np.zeros(12, np.float32))
+        assert not terminated
+    assert info["contact"].all()
+    weight = env.model.body_subtreemass[env._base] * 9.81
+    rot = env.data.xmat[env._base].reshape(3, 3)
+    total = (info["contact_force"] @ rot.T).sum(axis=0)
+    np.testing.assert_allclose(total[2], weight, rtol=0.15)  # the feet carry the robot (it still settles)
+
+
+def test_noise_is_off_by_default_and_clean_values_stay_available():
+    quiet, noisy = LocomotionEnv("go1"), LocomotionEnv("go1", noise={"base_ang_vel": 0.1})
+    a, info_a = quiet.reset(seed=3)
+    b, info_b = noisy.reset(seed=3)
+    np.testing.assert_array_equal(a["proprio"], info_a["clean_proprio"])
+    np.testing.assert_array_equal(info_a["clean_proprio"], info_b["clean_proprio"])
+    sl = noisy.layout.slices()["base_ang_vel"]
+    assert not np.allclose(b["proprio"][sl], info_b["clean_proprio"][sl])
+    others = np.ones(noisy.layout.size, bool)
+    others[sl] = False
+    np.testing.assert_array_equal(b["proprio"][others], info_b["clean_proprio"][others])
+
+
+@pytest.mark.parametrize("name", terrains.TERRAINS)
+def test_terrains(name):
+    heights = terrains.generate(name, np.random.default_rng(0))
+    assert heights.shape == (terrains.CELLS, terrains.CELLS)
+    assert heights.min() >= 0 and heights.max() <= terrains.MAX_HEIGHT
+    assert terrains.height_at(heights, 0.0, 0.0) == 0.0  # a flat start
+    if name != "flat":
+        assert heights.max() > 0.02
+    env = LocomotionEnv("go1", terrain=name)
+    env.reset(seed=0)
+    top = env.model.hfield_data.reshape(terrains.CELLS, terrains.CELLS) * terrains.MAX_HEIGHT
+    np.testing.assert_allclose(top, env._heights, atol=1e-6)
+
+
+def test_stairs_rise_by_the_step_height():
+    heights = terrains.generate("stairs", np.random.default_rng(1))
+    row = heights[terrains.CELLS // 2, terrains.CELLS // 2 :]
+    steps = np.unique(np.round(row, 9))
+    np.testing.assert_allclose(np.diff(steps[steps < terrains.MAX_HEIGHT - 1e-9]), steps[1], rtol=1e-9)
+
+
+def test_friction_is_drawn_per_reset_and_used_by_the_ground():
+    env = LocomotionEnv("go1", friction=(0.2, 1.0))
+    seen = []
+    for seed in range(5):
+        _, info = env.reset(seed=seed)
+        seen.append(info["friction"])
+        assert env.model.geom_friction[env._floor, 0] == info["friction"]
+    assert min(seen) >= 0.2 and max(seen) <= 1.0 and len(set(seen)) == 5
+
+
+def test_commands_fixed_or_drawn():
+    _, info = LocomotionEnv("go1", command=(0.3, 0.0, 0.1)).reset(seed=0)
+    np.testing.assert_array_equal(info["command"], [0.3, 0.0, 0.1])
+    env = LocomotionEnv("go1", command_range=((0.5, 0.6), (0, 0), (-0.1, 0.1)))
+    command = env.reset(seed=1)[1]["command"]
+    assert 0.5 <= command[0] <= 0.6 and command[1] == 0 and abs(command[2]) <= 0.1
+
+
+def test_torque_actions_apply_the_motor_limits():
+    env = LocomotionEnv("go1", action_type="torque")
+    env.reset(seed=0)
+    env.step(np.ones(12, np.float32))
+    np.testing.assert_allclose(env.data.actuator_force, env._limits)
+
+
+def test_a_fall_terminates():
+    env = LocomotionEnv("go1")
+    env.reset(seed=0)
+    env.data.qpos[3:7] = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0]  # rolled 90 degrees
+    assert env.step(np.zeros(12, np.float32))[2]
+
+
+def test_reward_prefers_tracking_the_command():
+    env = LocomotionEnv("go1", command=(0.5, 0.0, 0.0), action_scale=1.0)
+    env.reset(seed=0)
+    controller = GaitController(env, "trot")
+    walking = sum(env.step(controller.action())[1] for _ in range(100))
+    env.reset(seed=0)
+    standing = sum(env.step(np.zeros(12, np.float32))[1] for _ in range(100))
+    assert walking > standing
+
+
+@pytest.mark.parametrize(
+    ("make", "match"),
+    [
+        (lambda: LocomotionEnv("spot"), r"unknown robot 'spot'.*'go1'"),
+        (lambda: LocomotionEnv("go1", terrain="ice"), r"unknown terrain 'ice'.*'stairs'"),
+        (lambda: LocomotionEnv("go1", friction=0.0), "friction must be > 0"),
+        (lambda: LocomotionEnv("go1", friction=(0.5, 0.1)), "low <= high"),
+        (lambda: LocomotionEnv("go1", command=(2.0, 0.0, 0.0)), "outside command_range"),
+        (lambda: LocomotionEnv("go1", noise={"lidar": 1.0}), "unknown signals"),
+        (lambda: GaitController(LocomotionEnv("go1"), "gallop"), r"unknown gait 'gallop'.*'trot'"),
+    ],
+)
+def test_bad_input(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()
+
+
+@pytest.mark.parametrize("robot", list(ROBOTS))
+def test_inverse_kinematics_inverts_mujoco_forward_kinematics(robot):
+    env = LocomotionEnv(robot)
+    controller = GaitController(env)
+    m, d = env.model, env.data
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        q = env._home_q + rng.uniform(-0.3, 0.3, 12)
+        d.qpos[:7] = [0, 0, 0, 1, 0, 0, 0]
+        d.qpos[7:] = q
+        mujoco.mj_kinematics(m, d)
+        for i, (ik, leg) in enumerate(zip(controller.legs, env.layout.morphology.legs, strict=True)):
+            foot = d.xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, leg.foot)]
+            np.testing.assert_allclose(ik.inverse(foot), q[3 * i : 3 * i + 3], atol=1e-9)
+
+
+@pytest.mark.parametrize("robot", list(ROBOTS))
+@pytest.mark.parametrize("gait", ["trot", "crawl"])
+def test_gaits_walk_20_seconds_on_flat_ground(robot, gait):
+    env = LocomotionEnv(robot, command=(0.8, -0.3, 0.2), action_scale=1.0)
+    env.reset(seed=0)
+    controller = GaitController(env, gait)
+    forward = []
+    for _ in range(round(20 / env.dt)):
+        assert not env.step(controller.action())[2], "fell"
+        forward.append((env.data.xmat[env._base].reshape(3, 3).T @ env.data.qvel[:3])[0])
+    assert np.mean(forward) > 0.4 * 0.8  # it walks the way it is told, not just stands
