@@ -147,6 +147,7 @@ class LocomotionEnv(gym.Env):
             mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, leg.foot)
             for leg in self.layout.morphology.legs
         ]
+        self._foot_radius = [self._sphere_radius(foot) for foot in self._feet]
         self._velocity = np.zeros(6)
         self._foot_speed = np.zeros(len(self._feet))
         self.action_space = spaces.Box(-1.0, 1.0, (nu,), np.float32)
@@ -209,6 +210,15 @@ class LocomotionEnv(gym.Env):
         )
         return model
 
+    def _sphere_radius(self, body: int) -> float:
+        """Radius of the largest sphere geom of a body (a foot), 0 if it has none."""
+        m = self.model
+        geoms = range(m.body_geomadr[body], m.body_geomadr[body] + m.body_geomnum[body])
+        return max(
+            (float(m.geom_size[g, 0]) for g in geoms if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE),
+            default=0.0,
+        )
+
     def _standing_pose(self) -> NDArray[np.float64]:
         """The standing ``qpos``: the robot's stance joint angles, base high enough for the feet to touch."""
         m = self.model
@@ -221,20 +231,8 @@ class LocomotionEnv(gym.Env):
         mujoco.mj_kinematics(m, data)
         lowest = 0.0
         for leg in self.layout.morphology.legs:
-            body = (
-                leg.foot
-                if isinstance(leg.foot, int)
-                else mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, leg.foot)
-            )
-            radius = max(
-                (
-                    m.geom_size[g, 0]
-                    for g in range(m.body_geomadr[body], m.body_geomadr[body] + m.body_geomnum[body])
-                    if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE
-                ),
-                default=0.0,
-            )
-            lowest = min(lowest, data.xpos[body, 2] - radius)
+            body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, leg.foot)
+            lowest = min(lowest, data.xpos[body, 2] - self._sphere_radius(body))
         qpos[2] = -lowest
         return qpos
 
@@ -255,7 +253,7 @@ class LocomotionEnv(gym.Env):
         rng = self.np_random
         m, d = self.model, self.data
         self._terrain_name = self.terrains[rng.integers(len(self.terrains))]
-        self._heights = terrains.generate(self._terrain_name, rng, scale=self._standing_height / 0.3)
+        self._heights = terrains.generate(self._terrain_name, rng)
         m.hfield_data[:] = (self._heights / terrains.MAX_HEIGHT).ravel()
         solid = self._terrain_name != "flat"
         m.geom_contype[self._terrain_geom] = m.geom_conaffinity[self._terrain_geom] = int(solid)
@@ -305,9 +303,11 @@ class LocomotionEnv(gym.Env):
             else clean
         )
         forces, touching = self.source.contacts(d)
-        for i, foot in enumerate(self._feet):
+        for i, (foot, radius) in enumerate(zip(self._feet, self._foot_radius, strict=True)):
+            # the horizontal velocity of the bottom of the foot sphere: zero while it rolls without slipping
             mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_XBODY, foot, self._velocity, 0)
-            self._foot_speed[i] = np.hypot(self._velocity[3], self._velocity[4])
+            w, v = self._velocity[:3], self._velocity[3:]
+            self._foot_speed[i] = np.hypot(v[0] - radius * w[1], v[1] + radius * w[0])
         obs = {"proprio": noisy, "command": self._command.copy(), "last_action": self._last_action.copy()}
         info = {
             "contact": touching,

@@ -30,10 +30,8 @@ def check_terrain(name: str) -> str:
     return name
 
 
-def generate(name: str, rng: np.random.Generator, scale: float = 1.0) -> NDArray[np.float64]:
+def generate(name: str, rng: np.random.Generator) -> NDArray[np.float64]:
     """Heights ``(CELLS, CELLS)`` of a freshly randomised terrain; rows run along y, columns along x.
-
-    Heights are given for a robot the size of a Unitree go1 (standing 0.3 m tall) and multiplied by ``scale``.
 
     - ``flat``: all zero.
     - ``uneven``: square boxes of side 0.4 m with heights uniform in [0, h], h uniform in [3, 6] cm; the 1.2 m
@@ -49,13 +47,13 @@ def generate(name: str, rng: np.random.Generator, scale: float = 1.0) -> NDArray
     if name == "uneven":
         block = 0.4
         n = int(np.ceil(SIZE / block))
-        heights = rng.uniform(0.0, scale * rng.uniform(0.03, 0.06), (n, n))
+        heights = rng.uniform(0.0, rng.uniform(0.03, 0.06), (n, n))
         ix = np.clip(((x + SIZE / 2) / block).astype(int), 0, n - 1)
         iy = np.clip(((y + SIZE / 2) / block).astype(int), 0, n - 1)
         out = heights[iy, ix]
         out[(np.abs(x) < 0.6) & (np.abs(y) < 0.6)] = 0.0
         return out
-    step_height, depth, landing = scale * rng.uniform(0.03, 0.07), 0.3, 0.5
+    step_height, depth, landing = rng.uniform(0.03, 0.07), 0.3, 0.5
     ring = np.floor(
         np.maximum(np.maximum(np.abs(x), np.abs(y)) - landing, 0.0) / depth
         + (np.maximum(np.abs(x), np.abs(y)) > landing)
