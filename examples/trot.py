@@ -12,14 +12,14 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import matplotlib  # noqa: E402
+import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from pi_gym.envs import LocomotionEnv  # noqa: E402
-from pi_gym.envs.gaits import GaitController  # noqa: E402
+from pi_gym.envs import LocomotionEnv
+from pi_gym.envs.gaits import GaitController
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--robot", default="go1")

@@ -35,3 +35,13 @@ def test_wrap_env_example_runs(tmp_path):
     subprocess.run(command, check=True, cwd=tmp_path, capture_output=True)
     assert (tmp_path / "rollout.png").stat().st_size > 10_000
     assert (tmp_path / "bounds.json").exists()
+
+
+def test_trot_example_writes_its_pictures(tmp_path):
+    script = ROOT / "examples" / "trot.py"
+    subprocess.run(
+        [sys.executable, script, "--seconds", "0.4", "--out", tmp_path], check=True, capture_output=True
+    )
+    assert (
+        tmp_path / "go1_trot_contacts.png"
+    ).stat().st_size > 10_000  # the GIF needs OpenGL, the plot does not
