@@ -11,9 +11,9 @@ import numpy as np
 from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecEnvWrapper
 
-from .encoding import NanPolicy, PIEncoder
+from .encoding import NanPolicy
 from .registration import shared_proprio_kwargs
-from .wrappers import ProprioObservation, _check_window, _image_spaces, _proprio_attrs
+from .wrappers import BatchEncoder, ProprioObservation
 
 
 class PIVecEnv(VecEnvWrapper):
@@ -48,42 +48,32 @@ class PIVecEnv(VecEnvWrapper):
         alpha: float = 1.0,
         margin: float = 0.05,
     ) -> None:
-        window = _check_window(window)
-        self.layout, self.bounds = _proprio_attrs(venv.get_attr, "VecEnv")
-        self.include_proprio = include_proprio
-        self.encoder = PIEncoder(
-            self.bounds.groups(self.layout),
-            window,
-            venv.num_envs,
-            alpha=alpha,
-            margin=margin,
-            nan_policy=nan_policy,
+        self.pi = BatchEncoder(
+            venv.get_attr, "VecEnv", venv.num_envs, window, include_proprio, nan_policy, alpha, margin
         )
-        super().__init__(venv, observation_space=_image_spaces(self.layout, window, include_proprio))
-
-    def _observation(self, images: dict[str, NDArray], samples: NDArray) -> dict[str, NDArray]:
-        return {**images, "proprio": samples} if self.include_proprio else images
+        self.layout, self.bounds, self.encoder = self.pi.layout, self.pi.bounds, self.pi.encoder
+        super().__init__(venv, observation_space=self.pi.single_space)
 
     def reset(self) -> dict[str, NDArray]:
         """Reset every sub-environment; every history starts from its first sample."""
         samples = self.venv.reset()
-        return self._observation(self.encoder.reset(samples), samples)
+        return self.pi.observation(self.encoder.reset(samples), samples)
 
     def step_wait(self) -> tuple[dict[str, NDArray], NDArray, NDArray, list[dict[str, Any]]]:
         """Collect the step of every sub-environment and encode them in one call."""
         samples, rewards, dones, infos = self.venv.step_wait()
         if not dones.any():
-            return self._observation(self.encoder.push(samples), samples), rewards, dones, infos
+            return self.pi.observation(self.encoder.push(samples), samples), rewards, dones, infos
         last = np.array(samples, copy=True)
         for i in np.flatnonzero(dones):
             last[i] = infos[i]["terminal_observation"]
         final = self.encoder.push(last)
         for i in np.flatnonzero(dones):
-            infos[i]["terminal_observation"] = self._observation(
+            infos[i]["terminal_observation"] = self.pi.observation(
                 {k: v[i].copy() for k, v in final.items()}, last[i]
             )
         images = self.encoder.reset(samples, mask=np.asarray(dones, dtype=bool))
-        return self._observation(images, samples), rewards, dones, infos
+        return self.pi.observation(images, samples), rewards, dones, infos
 
 
 def _proprio_env(env_id: str, env_kwargs: dict[str, Any], proprio_kwargs: dict[str, Any]) -> gym.Env:

@@ -349,6 +349,45 @@ def _proprio_attrs(get_attr: Any, what: str) -> tuple[Layout, Bounds]:
     return shared_layout(list(layouts), list(bounds))
 
 
+class BatchEncoder:
+    """The encoding stage of the vector wrappers: one encoder for the samples of every sub-environment.
+
+    Args:
+        get_attr: The vector env's ``get_attr``, to read the sub-environments' layout and bounds.
+        what: What the vector env is, for error messages.
+        num_envs: Number of sub-environments.
+        window, include_proprio, nan_policy, alpha, margin: As for :class:`PIObservation`.
+    """
+
+    def __init__(
+        self,
+        get_attr: Any,
+        what: str,
+        num_envs: int,
+        window: int,
+        include_proprio: bool,
+        nan_policy: NanPolicy,
+        alpha: float,
+        margin: float,
+    ) -> None:
+        window = _check_window(window)
+        self.layout, self.bounds = _proprio_attrs(get_attr, what)
+        self.include_proprio = include_proprio
+        self.encoder = PIEncoder(
+            self.bounds.groups(self.layout),
+            window,
+            num_envs,
+            alpha=alpha,
+            margin=margin,
+            nan_policy=nan_policy,
+        )
+        self.single_space = _image_spaces(self.layout, window, include_proprio)
+
+    def observation(self, images: dict[str, NDArray[np.uint8]], samples: NDArray) -> dict[str, NDArray]:
+        """The batched observation: the images, and the raw samples if asked."""
+        return {**images, "proprio": samples} if self.include_proprio else images
+
+
 class PIVectorObservation(VectorWrapper):
     """Proprioceptive Images for a Gymnasium vector env, all sub-environments encoded in one batched call.
 
@@ -385,24 +424,14 @@ class PIVectorObservation(VectorWrapper):
         margin: float = 0.05,
     ) -> None:
         super().__init__(env)
-        window = _check_window(window)
-        self.layout, self.bounds = _proprio_attrs(env.get_attr, "vector env")
-        self.include_proprio = include_proprio
-        self.encoder = PIEncoder(
-            self.bounds.groups(self.layout),
-            window,
-            env.num_envs,
-            alpha=alpha,
-            margin=margin,
-            nan_policy=nan_policy,
+        self.pi = BatchEncoder(
+            env.get_attr, "vector env", env.num_envs, window, include_proprio, nan_policy, alpha, margin
         )
-        self.single_observation_space = _image_spaces(self.layout, window, include_proprio)
+        self.layout, self.bounds, self.encoder = self.pi.layout, self.pi.bounds, self.pi.encoder
+        self.single_observation_space = self.pi.single_space
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, env.num_envs)
         self._mode = AutoresetMode(env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP))
         self._restart = np.zeros(env.num_envs, dtype=bool)
-
-    def _observation(self, images: dict[str, NDArray[np.uint8]], samples: NDArray) -> dict[str, NDArray]:
-        return {**images, "proprio": samples} if self.include_proprio else images
 
     def reset(
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
@@ -412,7 +441,7 @@ class PIVectorObservation(VectorWrapper):
         samples, info = self.env.reset(seed=seed, options=options)
         images = self.encoder.reset(samples, None if mask is None else np.asarray(mask, dtype=bool))
         self._restart[:] = False
-        return self._observation(images, samples), info
+        return self.pi.observation(images, samples), info
 
     def step(self, actions: Any) -> tuple[dict[str, NDArray], NDArray, NDArray, NDArray, dict[str, Any]]:
         """Step every sub-environment and encode all of them in one call."""
@@ -427,8 +456,10 @@ class PIVectorObservation(VectorWrapper):
             final_images = self.encoder.push(final)
             info["final_obs"] = np.array([None] * self.num_envs, dtype=object)
             for i in np.flatnonzero(done):
-                info["final_obs"][i] = self._observation({k: v[i] for k, v in final_images.items()}, final[i])
+                info["final_obs"][i] = self.pi.observation(
+                    {k: v[i] for k, v in final_images.items()}, final[i]
+                )
             images = self.encoder.reset(samples, mask=done)
         else:
             images = self.encoder.push(samples)
-        return self._observation(images, samples), rewards, terminated, truncated, info
+        return self.pi.observation(images, samples), rewards, terminated, truncated, info
