@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -98,7 +99,7 @@ class Layout:
             start += size
         return out
 
-    @property
+    @functools.cached_property
     def size(self) -> int:
         """Length of the sample vector."""
         return sum(int(np.prod(self.shape(s))) for s in self.signals)

@@ -132,12 +132,14 @@ class MujocoSource:
         self._feet = np.array([_body_id(model, leg.foot, f"leg {leg.name!r} foot") for _, leg in self._legs])
         self._offsets = np.array([leg.foot_offset for _, leg in self._legs])
         self._foot_cells = np.array([i for i, _ in self._legs])
-        self._leg_of_body = {
-            body: n for n, foot in enumerate(self._feet) for body in self._foot_link(model, foot)
-        }
+        self._leg_index = np.full(model.nbody, -1, dtype=np.int64)  # body -> leg whose foot link it is, or -1
+        for n, foot in enumerate(self._feet):
+            self._leg_index[self._foot_link(model, foot)] = n
         self._model = model
         self._six = np.zeros(6)
         self._force = np.zeros(6)
+        self.last_contacts: tuple[NDArray[np.float64], NDArray[np.bool_]] | None = None
+        """The foot contacts found while reading the last sample with ``foot_force`` (see :meth:`contacts`)."""
         self._buf = np.zeros(layout.size)
         self._blocks = [(s, self._buf[sl].reshape(-1, 3)) for s, sl in layout.slices().items()]
         slices = layout.slices()
@@ -172,7 +174,8 @@ class MujocoSource:
         )  # fmt: skip
         for signal, block in self._blocks:
             if signal == "foot_force":
-                block[self._foot_cells] = self.contacts(d)[0]
+                self.last_contacts = self.contacts(d)
+                block[self._foot_cells] = self.last_contacts[0]
             elif signal == "base_ang_vel":
                 mujoco.mj_objectVelocity(m, d, self._imu[0], self._imu[1], self._six, 1)
                 block[0] = self._six[:3]
@@ -188,25 +191,20 @@ class MujocoSource:
 
         Forces are in newtons in the base frame; the contacts are those of the last physics step.
         """
-        forces, touching = self._foot_forces(d)
-        return forces @ d.xmat[self._base].reshape(3, 3), touching
-
-    def _foot_forces(self, d: mujoco.MjData) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-        """World-frame force on each foot link from contacts with bodies that are not the robot's."""
         m = self._model
         forces = np.zeros((len(self._feet), 3))
         touching = np.zeros(len(self._feet), dtype=bool)
-        for c in range(d.ncon):
-            contact = d.contact[c]
-            b1, b2 = int(m.geom_bodyid[contact.geom1]), int(m.geom_bodyid[contact.geom2])
-            for body, other, sign in ((b1, b2, -1.0), (b2, b1, 1.0)):
-                leg = self._leg_of_body.get(body)
-                if leg is not None and m.body_rootid[other] != self._root:
-                    # the contact force acts along the frame's normal, from geom1 onto geom2
-                    mujoco.mj_contactForce(m, d, c, self._force)
-                    forces[leg] += sign * (contact.frame.reshape(3, 3).T @ self._force[:3])
-                    touching[leg] = True
-        return forces, touching
+        if d.ncon:
+            bodies = m.geom_bodyid[d.contact.geom]  # (ncon, 2)
+            legs = self._leg_index[bodies]
+            world = m.body_rootid[bodies] != self._root
+            # a foot link's contact with the world; the force acts along the frame's normal, from geom1 onto geom2
+            for c, side in zip(*np.nonzero((legs >= 0) & world[:, ::-1]), strict=True):
+                mujoco.mj_contactForce(m, d, c, self._force)
+                force = d.contact.frame[c].reshape(3, 3).T @ self._force[:3]
+                forces[legs[c, side]] += force if side == 1 else -force
+                touching[legs[c, side]] = True
+        return forces @ d.xmat[self._base].reshape(3, 3), touching
 
 
 class ObservationSource:

@@ -302,7 +302,7 @@ class LocomotionEnv(gym.Env):
             if self._noise_std.any()
             else clean
         )
-        forces, touching = self.source.contacts(d)
+        forces, touching = self.source.last_contacts  # found while reading foot_force
         for i, (foot, radius) in enumerate(zip(self._feet, self._foot_radius, strict=True)):
             # the horizontal velocity of the bottom of the foot sphere: zero while it rolls without slipping
             mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_XBODY, foot, self._velocity, 0)
