@@ -139,7 +139,7 @@ class MujocoSource:
         self._six = np.zeros(6)
         self._force = np.zeros(6)
         self.last_contacts: tuple[NDArray[np.float64], NDArray[np.bool_]] | None = None
-        """The foot contacts found while reading the last sample with ``foot_force`` (see :meth:`contacts`)."""
+        """The foot contacts found while reading the last sample with ``foot_force`` (see ``contacts``)."""
         self._buf = np.zeros(layout.size)
         self._blocks = [(s, self._buf[sl].reshape(-1, 3)) for s, sl in layout.slices().items()]
         slices = layout.slices()
@@ -198,7 +198,7 @@ class MujocoSource:
             bodies = m.geom_bodyid[d.contact.geom]  # (ncon, 2)
             legs = self._leg_index[bodies]
             world = m.body_rootid[bodies] != self._root
-            # a foot link's contact with the world; the force acts along the frame's normal, from geom1 onto geom2
+            # a foot link's contact with the world; the force acts along the normal, from geom1 onto geom2
             for c, side in zip(*np.nonzero((legs >= 0) & world[:, ::-1]), strict=True):
                 mujoco.mj_contactForce(m, d, c, self._force)
                 force = d.contact.frame[c].reshape(3, 3).T @ self._force[:3]
