@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import gymnasium as gym
 
@@ -107,6 +109,53 @@ def _print_stats(rows: list[dict]) -> None:
         )
 
 
+def train_contact_cmd(args: argparse.Namespace) -> None:
+    """Train a contact classifier on rollout datasets."""
+    import torch
+
+    from .contact.train import TrainConfig, train_contact
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    config = TrainConfig(
+        data=args.data,
+        model=args.model,
+        window=args.window,
+        signals=args.signals,
+        gaits=args.gait,
+        frictions=args.friction,
+        split_seed=args.split_seed,
+        first=args.first,
+        stride=args.stride,
+        epochs=args.epochs,
+        batch_size=args.batch_size,
+        lr=args.lr,
+        seed=args.seed,
+        name=args.name or Path(args.out).name,
+    )
+    card = train_contact(config, args.out, progress=not args.no_progress)
+    print(json.dumps(card["metrics"]["test"]))
+
+
+def eval_contact_cmd(args: argparse.Namespace) -> None:
+    """Evaluate a saved contact model; the last line is the metrics as JSON with --json."""
+    from .contact.train import evaluate_model
+
+    metrics = evaluate_model(
+        args.model, args.data, args.split, args.friction, args.gait, log=lambda m: print(m, file=sys.stderr)
+    )
+    if args.json:
+        print(json.dumps(metrics))
+        return
+    legs = " ".join(f"{leg} {v:.4f}" for leg, v in metrics["leg_accuracy"].items())
+    f1 = " ".join(f"{leg} {v:.4f}" for leg, v in metrics["foot_f1"].items())
+    print(
+        f"{metrics['samples']} windows: state accuracy {metrics['state_accuracy']:.4f}, state macro F1 "
+        f"{metrics['state_macro_f1']:.4f}\nleg accuracy {legs} (mean {metrics['leg_avg_accuracy']:.4f})\n"
+        f"foot F1 {f1} (mean {metrics['foot_f1_mean']:.4f})"
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``pi-gym``."""
     parser = argparse.ArgumentParser(prog="pi-gym", description="Proprioceptive Images for legged-robot RL.")
@@ -151,6 +200,35 @@ def main(argv: Sequence[str] | None = None) -> None:
     p = commands.add_parser("stats", help="contact statistics of a rollout dataset")
     p.add_argument("data", help="dataset directory")
     p.set_defaults(run=stats_cmd)
+
+    p = commands.add_parser("train-contact", help="train a contact classifier (the paper's recipe)")
+    p.add_argument("--data", type=_names, required=True, help="dataset directories, comma-separated")
+    p.add_argument("--out", required=True, help="output directory: weights, card, metrics.csv, tensorboard/")
+    p.add_argument("--model", default="concat_cnn", choices=["concat_cnn", "lin_cnn", "mlp"])
+    p.add_argument("--window", type=int, default=None, help="default: 10 (concat_cnn, mlp), 150 (lin_cnn)")
+    p.add_argument("--signals", type=_signals, default=DEFAULT_SIGNALS)
+    p.add_argument("--gait", type=_names, default=None, help="keep only these gaits")
+    p.add_argument("--friction", type=_floats, default=None, help="train on these frictions only")
+    p.add_argument("--epochs", type=int, default=40)
+    p.add_argument("--batch-size", type=int, default=64)
+    p.add_argument("--lr", type=float, default=1e-4)
+    p.add_argument("--stride", type=int, default=1, help="steps between training windows")
+    p.add_argument("--first", type=int, default=None, help="step at which an episode's first window ends")
+    p.add_argument("--split-seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
+    p.add_argument("--name", default=None, help="name in the model card (default: the --out folder)")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(run=train_contact_cmd)
+
+    p = commands.add_parser("eval-contact", help="contact metrics of a saved model on a dataset")
+    p.add_argument("--model", required=True, help="a bundled head's name or a train-contact directory")
+    p.add_argument("--data", required=True, help="dataset directory")
+    p.add_argument("--split", default="test", choices=["all", "train", "val", "test"])
+    p.add_argument("--gait", type=_names, default=None, help="default: the model's training gaits")
+    p.add_argument("--friction", type=_floats, default=None)
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON line")
+    p.set_defaults(run=eval_contact_cmd)
 
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)

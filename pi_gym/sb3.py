@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import partial
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -13,7 +13,10 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv,
 
 from .encoding import NanPolicy
 from .registration import shared_proprio_kwargs
-from .wrappers import BatchEncoder, ProprioObservation
+from .wrappers import BatchEncoder, ProprioObservation, load_contact_head
+
+if TYPE_CHECKING:
+    from .contact.head import ContactHead
 
 
 class PIVecEnv(VecEnvWrapper):
@@ -30,6 +33,8 @@ class PIVecEnv(VecEnvWrapper):
         nan_policy: See :class:`~pi_gym.PIObservation`.
         alpha: Spike-gate sensitivity.
         margin: Local-range widening.
+        contact_head: Add per-foot contact probabilities (see :class:`~pi_gym.PIObservation`; the
+            sub-environments must use the head's bounds, as :func:`make_sb3_vec_env` arranges).
 
     Example:
         >>> from stable_baselines3.common.vec_env import DummyVecEnv
@@ -47,10 +52,12 @@ class PIVecEnv(VecEnvWrapper):
         nan_policy: NanPolicy = "raise",
         alpha: float = 1.0,
         margin: float = 0.05,
+        contact_head: str | ContactHead | None = None,
     ) -> None:
         self.pi = BatchEncoder(
-            venv.get_attr, "VecEnv", venv.num_envs, window, include_proprio, nan_policy, alpha, margin
-        )
+            venv.get_attr, "VecEnv", venv.num_envs, window, include_proprio, nan_policy, alpha, margin,
+            contact_head,
+        )  # fmt: skip
         self.layout, self.bounds, self.encoder = self.pi.layout, self.pi.bounds, self.pi.encoder
         super().__init__(venv, observation_space=self.pi.single_space)
 
@@ -67,11 +74,9 @@ class PIVecEnv(VecEnvWrapper):
         last = np.array(samples, copy=True)
         for i in np.flatnonzero(dones):
             last[i] = infos[i]["terminal_observation"]
-        final = self.encoder.push(last)
+        final = self.pi.observation(self.encoder.push(last), last)
         for i in np.flatnonzero(dones):
-            infos[i]["terminal_observation"] = self.pi.observation(
-                {k: v[i].copy() for k, v in final.items()}, last[i]
-            )
+            infos[i]["terminal_observation"] = {k: v[i].copy() for k, v in final.items()}
         images = self.encoder.reset(samples, mask=np.asarray(dones, dtype=bool))
         return self.pi.observation(images, samples), rewards, dones, infos
 
@@ -89,6 +94,7 @@ def make_sb3_vec_env(
     window: int = 10,
     include_proprio: bool = False,
     nan_policy: NanPolicy = "raise",
+    contact_head: str | ContactHead | None = None,
     **proprio_kwargs: Any,
 ) -> PIVecEnv:
     """An SB3 ``VecEnv`` of ``env_id`` with PI observations; bounds resolved once and shared by all workers.
@@ -99,6 +105,9 @@ def make_sb3_vec_env(
         (3, 40, 40)
     """
     env_kwargs = env_kwargs or {}
-    shared = shared_proprio_kwargs(env_id, env_kwargs, proprio_kwargs)
+    head = load_contact_head(contact_head)
+    shared = shared_proprio_kwargs(env_id, env_kwargs, proprio_kwargs, head)
     factory: Callable[[], gym.Env] = partial(_proprio_env, env_id, env_kwargs, shared)
-    return PIVecEnv(vec_env_cls([factory] * n_envs), window, include_proprio, nan_policy=nan_policy)
+    return PIVecEnv(
+        vec_env_cls([factory] * n_envs), window, include_proprio, nan_policy=nan_policy, contact_head=head
+    )

@@ -9,7 +9,7 @@ batched call.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any, SupportsFloat
+from typing import TYPE_CHECKING, Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -23,6 +23,9 @@ from .encoding import NanPolicy, PIEncoder
 from .morphology import Morphology
 from .signals import DEFAULT_SIGNALS, Layout, check_signals
 from .sources import MujocoSource, ObservationSource
+
+if TYPE_CHECKING:
+    from .contact.head import ContactHead
 
 ObservationSpec = Mapping[str, tuple[str | None, ArrayLike]]
 """Where each signal sits in an env's own observation: ``signal -> (key, indices)``, see ObservationSource."""
@@ -218,13 +221,39 @@ class ProprioObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return self._read(obs), reward, terminated, truncated, info
 
 
-def _image_spaces(layout: Layout, window: int, include_proprio: bool) -> spaces.Dict:
+def load_contact_head(contact_head: str | ContactHead | None) -> ContactHead | None:
+    """A contact head from its bundled name or directory (loaded here: torch is imported only when used)."""
+    if contact_head is None or not isinstance(contact_head, str):
+        return contact_head
+    from .contact.head import ContactHead
+
+    return ContactHead.from_pretrained(contact_head)
+
+
+def contact_head_bounds(head: ContactHead, env: gym.Env) -> Bounds:
+    """The bounds ``head`` was trained with for the robot of ``env``.
+
+    Raises:
+        ValueError: If pi-gym cannot tell the robot of ``env``; the message says how to give the bounds.
+    """
+    robot = robot_name(env)
+    if robot is None:
+        raise ValueError(
+            f"cannot tell which robot {env.unwrapped.__class__.__name__} is, so not which of the contact "
+            f"head's bounds (robots {list(head.card['bounds'])}) to use: pass bounds=head.bounds(robot)"
+        )
+    return head.bounds(robot)
+
+
+def _image_spaces(layout: Layout, window: int, include_proprio: bool, n_contacts: int = 0) -> spaces.Dict:
     shapes = {
         s: (3, 2 * window * layout.shape(s)[0], 2 * window * layout.shape(s)[1]) for s in layout.signals
     }
     entries: dict[str, spaces.Space] = {s: spaces.Box(0, 255, shape, np.uint8) for s, shape in shapes.items()}
     if include_proprio:
         entries["proprio"] = spaces.Box(-np.inf, np.inf, (layout.size,), np.float64)
+    if n_contacts:
+        entries["contact"] = spaces.Box(0.0, 1.0, (n_contacts,), np.float32)
     return spaces.Dict(entries)
 
 
@@ -239,8 +268,9 @@ class PIObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     The observation is a ``Dict`` with one ``Box(0, 255, (3, rows*2w, cols*2w), uint8)`` per leg signal
     (a quadruped's legs tiled ``LF RF / LH RH``) and one ``Box(0, 255, (3, 2w, 2w), uint8)`` per trunk signal,
-    plus the raw sample under ``"proprio"`` when ``include_proprio``. At reset every window is filled with the
-    first sample; each step appends one.
+    plus the raw sample under ``"proprio"`` when ``include_proprio``, and per-foot contact probabilities
+    ``Box(0, 1, (n_legs,), float32)`` under ``"contact"`` when ``contact_head`` is given. At reset every
+    window is filled with the first sample; each step appends one.
 
     Args:
         env: Any legged environment (see :class:`ProprioObservation`), or a ProprioObservation (then
@@ -256,6 +286,10 @@ class PIObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         alpha: Spike-gate sensitivity.
         margin: Local-range widening.
         calibration_steps: Length of the calibration rollout for signals no other source bounds.
+        contact_head: A pretrained contact head (its name, e.g. ``"b2"``, a directory written by
+            ``pi-gym train-contact``, or a :class:`~pi_gym.contact.ContactHead`) whose per-foot contact
+            probabilities are added under ``"contact"``. Its bounds are used unless ``bounds`` is given, and
+            the PIs must be those it was trained on (signals, legs, window, bounds), else ``ValueError``.
 
     Example:
         >>> import gymnasium as gym
@@ -279,13 +313,17 @@ class PIObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         alpha: float = 1.0,
         margin: float = 0.05,
         calibration_steps: int = 2000,
+        contact_head: str | ContactHead | None = None,
     ) -> None:
         gym.utils.RecordConstructorArgs.__init__(
             self, window=window, signals=signals, include_proprio=include_proprio, morphology=morphology,
             bounds=bounds, source=source, nan_policy=nan_policy, alpha=alpha, margin=margin,
-            calibration_steps=calibration_steps,
+            calibration_steps=calibration_steps, contact_head=contact_head,
         )  # fmt: skip
         window = _check_window(window)
+        self.contact_head = load_contact_head(contact_head)
+        if self.contact_head is not None and bounds is None and not isinstance(env, ProprioObservation):
+            bounds = contact_head_bounds(self.contact_head, env)
         if not isinstance(env, ProprioObservation):
             env = ProprioObservation(
                 env,
@@ -301,12 +339,18 @@ class PIObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.encoder = PIEncoder(
             self.bounds.groups(self.layout), window, 1, alpha=alpha, margin=margin, nan_policy=nan_policy
         )
-        self.observation_space = _image_spaces(self.layout, window, include_proprio)
+        n_contacts = 0
+        if self.contact_head is not None:
+            self.contact_head.check(self.layout, self.bounds, window)
+            n_contacts = len(self.contact_head.legs)
+        self.observation_space = _image_spaces(self.layout, window, include_proprio, n_contacts)
 
     def _observation(self, images: dict[str, NDArray[np.uint8]], sample: NDArray) -> dict[str, NDArray]:
         obs: dict[str, NDArray] = {name: image[0] for name, image in images.items()}
         if self.include_proprio:
             obs["proprio"] = sample
+        if self.contact_head is not None:
+            obs["contact"] = self.contact_head.predict(images)[0]
         return obs
 
     def reset(
@@ -356,7 +400,9 @@ class BatchEncoder:
         get_attr: The vector env's ``get_attr``, to read the sub-environments' layout and bounds.
         what: What the vector env is, for error messages.
         num_envs: Number of sub-environments.
-        window, include_proprio, nan_policy, alpha, margin: As for :class:`PIObservation`.
+        window, include_proprio, nan_policy, alpha, margin, contact_head: As for :class:`PIObservation`;
+            the sub-environments must already use the contact head's bounds (``pi_gym.make_vec(...,
+            contact_head=...)`` sees to it).
     """
 
     def __init__(
@@ -369,9 +415,11 @@ class BatchEncoder:
         nan_policy: NanPolicy,
         alpha: float,
         margin: float,
+        contact_head: str | ContactHead | None = None,
     ) -> None:
         window = _check_window(window)
         self.layout, self.bounds = _proprio_attrs(get_attr, what)
+        self.contact_head = load_contact_head(contact_head)
         self.include_proprio = include_proprio
         self.encoder = PIEncoder(
             self.bounds.groups(self.layout),
@@ -381,11 +429,20 @@ class BatchEncoder:
             margin=margin,
             nan_policy=nan_policy,
         )
-        self.single_space = _image_spaces(self.layout, window, include_proprio)
+        n_contacts = 0
+        if self.contact_head is not None:
+            self.contact_head.check(self.layout, self.bounds, window)
+            n_contacts = len(self.contact_head.legs)
+        self.single_space = _image_spaces(self.layout, window, include_proprio, n_contacts)
 
     def observation(self, images: dict[str, NDArray[np.uint8]], samples: NDArray) -> dict[str, NDArray]:
-        """The batched observation: the images, and the raw samples if asked."""
-        return {**images, "proprio": samples} if self.include_proprio else images
+        """The batched observation: the images, the raw samples and the contacts, as asked."""
+        obs = dict(images)
+        if self.include_proprio:
+            obs["proprio"] = samples
+        if self.contact_head is not None:
+            obs["contact"] = self.contact_head.predict(images)
+        return obs
 
 
 class PIVectorObservation(VectorWrapper):
@@ -404,6 +461,8 @@ class PIVectorObservation(VectorWrapper):
         nan_policy: See :class:`PIObservation`.
         alpha: Spike-gate sensitivity.
         margin: Local-range widening.
+        contact_head: Add per-foot contact probabilities, all sub-environments in one batched call (see
+            :class:`PIObservation`; the sub-environments must use the head's bounds).
 
     Example:
         >>> import gymnasium as gym
@@ -422,11 +481,13 @@ class PIVectorObservation(VectorWrapper):
         nan_policy: NanPolicy = "raise",
         alpha: float = 1.0,
         margin: float = 0.05,
+        contact_head: str | ContactHead | None = None,
     ) -> None:
         super().__init__(env)
         self.pi = BatchEncoder(
-            env.get_attr, "vector env", env.num_envs, window, include_proprio, nan_policy, alpha, margin
-        )
+            env.get_attr, "vector env", env.num_envs, window, include_proprio, nan_policy, alpha, margin,
+            contact_head,
+        )  # fmt: skip
         self.layout, self.bounds, self.encoder = self.pi.layout, self.pi.bounds, self.pi.encoder
         self.single_observation_space = self.pi.single_space
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, env.num_envs)
@@ -455,10 +516,9 @@ class PIVectorObservation(VectorWrapper):
             final[done] = np.stack(info["final_obs"][done])
             final_images = self.encoder.push(final)
             info["final_obs"] = np.array([None] * self.num_envs, dtype=object)
+            final_obs = self.pi.observation(final_images, final)
             for i in np.flatnonzero(done):
-                info["final_obs"][i] = self.pi.observation(
-                    {k: v[i] for k, v in final_images.items()}, final[i]
-                )
+                info["final_obs"][i] = {k: v[i].copy() for k, v in final_obs.items()}
             images = self.encoder.reset(samples, mask=done)
         else:
             images = self.encoder.push(samples)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import itertools
 import json
-from collections.abc import Iterator, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from ..bounds import Bounds
 from ..encoding import ENCODING_VERSION, PIEncoder
 from ..morphology import Leg, Morphology
-from ..signals import Layout, check_signals
+from ..signals import SIGNALS, Layout, check_signals
 
 FORMAT = "pi-gym rollouts"
 FORMAT_VERSION = 1
@@ -41,6 +41,40 @@ def contact_state(contact: NDArray[np.bool_]) -> NDArray[np.int64]:
     """
     contact = np.asarray(contact, dtype=np.int64)
     return contact @ (1 << np.arange(contact.shape[-1] - 1, -1, -1))
+
+
+def tile_names(layout: Layout) -> list[str]:
+    """Names of the PI tiles of ``layout``, in model input order: ``joint_pos/LF``, ..., ``base_ang_vel``."""
+    return [
+        f"{s}/{leg.name}" if SIGNALS[s].per_leg else s
+        for s in layout.signals
+        for leg in (layout.morphology.legs if SIGNALS[s].per_leg else [None])
+    ]
+
+
+def pi_tiles(images: Mapping[str, NDArray[np.uint8]], layout: Layout) -> NDArray[np.uint8]:
+    """Split leg grids into per-leg images: ``{signal: (..., 3, H, W)}`` -> ``(..., N, 3, 2w, 2w)``.
+
+    The tiles follow :func:`tile_names`: for each leg signal one tile per leg (cut from the leg's grid
+    cell), then one per trunk signal.
+
+    Example:
+        >>> import gymnasium as gym, pi_gym
+        >>> env = pi_gym.PIObservation(gym.make("Ant-v5"))
+        >>> pi_tiles(env.reset(seed=0)[0], env.layout).shape
+        (18, 3, 20, 20)
+    """
+    tiles = []
+    for s in layout.signals:
+        image = images[s]
+        if not SIGNALS[s].per_leg:
+            tiles.append(image)
+            continue
+        size = image.shape[-1] // layout.morphology.grid[1]
+        for leg in layout.morphology.legs:
+            r, c = leg.cell
+            tiles.append(image[..., r * size : (r + 1) * size, c * size : (c + 1) * size])
+    return np.stack(tiles, axis=-4)
 
 
 def write_shard(path: str | Path, episodes: Sequence[dict[str, Any]], meta: dict[str, Any]) -> Path:
@@ -222,51 +256,75 @@ class RolloutDataset:
                 g["contact"][:], bool
             )
 
-    def raw_windows(self) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
-        """All windows as ``(N, w, D)`` float32 (oldest first), and the contacts ``(N, 4)`` at their end."""
+    def _window_ends(self, steps: int, first: int | None, stride: int) -> NDArray[np.intp]:
+        """Steps at which the windows of an episode of ``steps`` steps end."""
+        first = self.window - 1 if first is None else first
+        if first < self.window - 1 or stride < 1:
+            raise ValueError(
+                f"windows end at first >= window - 1 = {self.window - 1} every stride >= 1 steps, "
+                f"got first={first}, stride={stride}"
+            )
+        return np.arange(first, steps, stride)
+
+    def raw_windows(
+        self, first: int | None = None, stride: int = 1
+    ) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
+        """Raw windows ``(N, w, D)`` float32 (oldest step first) and the contacts ``(N, 4)`` at their end.
+
+        Args:
+            first: Step of each episode at which the first window ends (default ``w - 1``); give the same
+                ``first`` to datasets of different windows to get the same labelled samples.
+            stride: Steps between the ends of consecutive windows.
+        """
         xs, ys = [], []
-        w = self.window
         for episode in self.episodes:
             x, contact = self._episode_arrays(episode)
-            if len(x) < w:
-                continue
-            xs.append(
-                np.lib.stride_tricks.sliding_window_view(x, w, axis=0).transpose(0, 2, 1).astype(np.float32)
-            )
-            ys.append(contact[w - 1 :])
+            ends = self._window_ends(len(x), first, stride)
+            if len(ends):
+                windows = np.lib.stride_tricks.sliding_window_view(x, self.window, axis=0)
+                xs.append(windows[ends - self.window + 1].transpose(0, 2, 1).astype(np.float32))
+                ys.append(contact[ends])
+        if not xs:
+            raise ValueError(f"no episode of this dataset is long enough for windows ending at step {first}")
         return np.concatenate(xs), np.concatenate(ys)
 
-    def pi_batches(
-        self, bounds: Bounds, batch_size: int = 256, shuffle: bool = False, seed: int = 0
-    ) -> Iterator[dict[str, NDArray]]:
-        """Batches of PI windows: ``{"images": {signal: (B, 3, H, W)}, "contact": (B, 4), "state": (B,)}``.
+    def pi_windows(
+        self, bounds: Bounds, first: int | None = None, stride: int = 1
+    ) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:
+        """PI tiles of windows ``(N, n_tiles, 3, 2w, 2w)`` (see :func:`pi_tiles`) and the contacts ``(N, 4)``.
 
-        Episodes are streamed through the PI encoder (the window at step ``t`` holds steps ``t - w + 1 ..
-        t``), so the images equal those an env wrapper would have produced. With ``shuffle``, episodes come in
-        a random order and each batch mixes windows of several episodes.
+        The same windows as :meth:`raw_windows` with the same ``first`` and ``stride``; each is encoded as an
+        env wrapper would have encoded it at that step.
         """
-        rng = np.random.default_rng(seed)
-        order = rng.permutation(len(self.episodes)) if shuffle else np.arange(len(self.episodes))
         groups = bounds.groups(self.layout)
-        pending: list[tuple[dict[str, NDArray], NDArray]] = []
-        count = 0
-        for i in order:
-            x, contact = self._episode_arrays(self.episodes[i])
-            if len(x) < self.window:
-                continue
-            images = _encode_episode(groups, x, self.window)
-            pending.append((images, contact[self.window - 1 :]))
-            count += len(contact) - self.window + 1
-            while count >= batch_size:
-                batch, pending, count = _take(pending, batch_size, rng if shuffle else None)
-                yield batch
-        if count:
-            yield _take(pending, count, rng if shuffle else None)[0]
+        xs, ys = [], []
+        for episode in self.episodes:
+            x, contact = self._episode_arrays(episode)
+            ends = self._window_ends(len(x), first, stride)
+            if len(ends):
+                windows = np.lib.stride_tricks.sliding_window_view(x, self.window, axis=0)
+                xs.append(pi_tiles(_encode_windows(groups, windows[ends - self.window + 1]), self.layout))
+                ys.append(contact[ends])
+        if not xs:
+            raise ValueError(f"no episode of this dataset is long enough for windows ending at step {first}")
+        return np.concatenate(xs), np.concatenate(ys)
+
+    def samples(
+        self, first: int | None = None, stride: int = 1
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Sample vectors ``(N, D)`` and contacts ``(N, 4)`` where the windows of :meth:`raw_windows` end."""
+        xs, ys = [], []
+        for episode in self.episodes:
+            x, contact = self._episode_arrays(episode)
+            ends = self._window_ends(len(x), first, stride)
+            xs.append(x[ends])
+            ys.append(contact[ends])
+        return np.concatenate(xs), np.concatenate(ys)
 
 
-def _encode_episode(groups: list, x: NDArray[np.float64], window: int) -> dict[str, NDArray[np.uint8]]:
-    """PIs of every window of one episode ``x (T, D)``: all windows encoded as one batch."""
-    windows = np.lib.stride_tricks.sliding_window_view(x, window, axis=0)  # (T - w + 1, D, w)
+def _encode_windows(groups: list, windows: NDArray[np.float64]) -> dict[str, NDArray[np.uint8]]:
+    """PIs of windows ``(N, D, w)``, encoded as one batch of ``N`` streams."""
+    window = windows.shape[-1]
     encoder = PIEncoder(groups, window, len(windows))
     out = encoder.reset(np.ascontiguousarray(windows[:, :, 0]))
     for k in range(1, window):

@@ -1,0 +1,116 @@
+"""The PI paper's Table II protocol on a rollout dataset: contact estimation on stable and slippery ground.
+
+For each gait: train on stable ground (friction 1.0) and test on the stable, slippery (0.2) and fused test
+episodes; train on fused (both) and test on fused. Every model sees the same labelled samples (windows end
+at step ``--first`` of an episode or later, every ``--stride`` steps) of the same split by episode. Finished
+runs are kept in ``--out`` and skipped when the script is run again.
+
+    python benchmarks/contact.py --data data/b2 --out runs/table2 --gaits trot
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from pi_gym.contact.baselines import GRFThreshold, vertical_forces
+from pi_gym.contact.metrics import contact_metrics
+from pi_gym.contact.train import TrainConfig, evaluate_model, keep_frictions, load_splits, train_contact
+
+STABLE, SLIPPERY = 1.0, 0.2
+TRAIN_SETS = {"stable": (STABLE,), "fused": None}
+TEST_SETS = {"stable": ["stable", "slippery", "fused"], "fused": ["fused"]}
+FRICTIONS = {"stable": (STABLE,), "slippery": (SLIPPERY,), "fused": None}
+NAMES = {
+    "concat_cnn": "PI ConcatCNN",
+    "lin_cnn": "Lin et al. CNN",
+    "mlp": "MLP (10 steps)",
+    "grf": "GRF threshold",
+}
+
+
+def grf_rows(args: argparse.Namespace, gait: str) -> list[dict]:
+    parts = load_splits(args.data, 10, ("foot_force",), (gait,), TrainConfig.split, 0)
+    rows = []
+    for train_set, frictions in TRAIN_SETS.items():
+        start = time.perf_counter()
+        forces, states = vertical_forces(keep_frictions(parts["train"], frictions), args.first, args.stride)
+        model = GRFThreshold().fit(forces, states)
+        seconds = time.perf_counter() - start
+        for test_set in TEST_SETS[train_set]:
+            f, s = vertical_forces(
+                keep_frictions(parts["test"], FRICTIONS[test_set]), args.first, args.stride
+            )
+            rows.append(
+                {"gait": gait, "model": "grf", "train": train_set, "test": test_set, "seconds": seconds,
+                 "threshold": model.threshold, **contact_metrics(model.predict(f), s)}
+            )  # fmt: skip
+    return rows
+
+
+def learned_rows(args: argparse.Namespace, gait: str, kind: str) -> list[dict]:
+    rows = []
+    for train_set, frictions in TRAIN_SETS.items():
+        out = Path(args.out) / f"{gait}-{train_set}-{kind}"
+        if not (out / "card.json").is_file():
+            config = TrainConfig(
+                data=(args.data,), model=kind, gaits=(gait,), frictions=frictions, first=args.first,
+                stride=args.stride, epochs=args.epochs, seed=args.seed, name=out.name,
+            )  # fmt: skip
+            train_contact(config, out, progress=args.progress)
+        card = json.loads((out / "card.json").read_text())
+        for test_set in TEST_SETS[train_set]:
+            metrics = evaluate_model(out, args.data, "test", FRICTIONS[test_set])
+            rows.append(
+                {"gait": gait, "model": kind, "train": train_set, "test": test_set,
+                 "seconds": card["training"]["seconds"], "train_windows": card["training"]["train_windows"],
+                 "epochs": card["training"]["epochs_run"], **metrics}
+            )  # fmt: skip
+    return rows
+
+
+def print_table(rows: list[dict]) -> None:
+    print(
+        "| gait - test | model | train | state acc. | state F1 | LF | RF | LH | RH | leg avg | foot F1 | "
+        "train time |"
+    )
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    order = {"stable": 0, "slippery": 1, "fused": 2}
+    for r in sorted(
+        rows, key=lambda r: (r["gait"], order[r["test"]], r["model"] != "concat_cnn", r["model"])
+    ):
+        legs = " | ".join(f"{100 * v:.2f}" for v in r["leg_accuracy"].values())
+        print(
+            f"| {r['gait']} - {r['test']} | {NAMES[r['model']]} | {r['train']} | "
+            f"{100 * r['state_accuracy']:.2f} | {r['state_macro_f1']:.4f} | {legs} | "
+            f"{100 * r['leg_avg_accuracy']:.2f} | {r['foot_f1_mean']:.4f} | {r['seconds'] / 60:.1f} min |"
+        )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", default="data/b2")
+    parser.add_argument("--out", default="runs/table2")
+    parser.add_argument("--gaits", default="trot,crawl")
+    parser.add_argument("--models", default="concat_cnn,lin_cnn,mlp,grf")
+    parser.add_argument(
+        "--first", type=int, default=149, help="Lin et al.'s window needs 150 steps of history"
+    )
+    parser.add_argument("--stride", type=int, default=4)
+    parser.add_argument("--epochs", type=int, default=40)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--progress", action="store_true")
+    args = parser.parse_args()
+    rows = []
+    for gait in args.gaits.split(","):
+        for kind in args.models.split(","):
+            rows += grf_rows(args, gait) if kind == "grf" else learned_rows(args, gait, kind)
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    (Path(args.out) / f"results-{args.gaits.replace(',', '-')}.json").write_text(json.dumps(rows, indent=1))
+    print_table(rows)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,68 @@
+"""Contact-estimation metrics, as the PI paper and MI-HGNN report them, computed the same way for every model.
+
+States are the 16-class codes of :func:`pi_gym.contact.data.contact_state` (``8 LF + 4 RF + 2 LH + RH``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+LEGS = ("LF", "RF", "LH", "RH")
+"""Leg order of the contact bits, most significant first."""
+
+
+def state_bits(states: ArrayLike, n_legs: int = 4) -> NDArray[np.bool_]:
+    """Per-leg contacts ``(N, n_legs)`` of 16-class states ``(N,)``: bit ``n_legs - 1 - i`` is leg ``i``."""
+    states = np.asarray(states, dtype=np.int64)
+    return (states[:, None] >> np.arange(n_legs - 1, -1, -1)) & 1 == 1
+
+
+def _f1(pred: NDArray[np.bool_], true: NDArray[np.bool_]) -> float:
+    """Binary F1 of the positive class; 1.0 when there is no positive in either (nothing to get wrong)."""
+    tp = np.sum(pred & true)
+    denominator = np.sum(pred) + np.sum(true)
+    return 1.0 if denominator == 0 else float(2 * tp / denominator)
+
+
+def contact_metrics(pred: ArrayLike, true: ArrayLike, legs: Sequence[str] = LEGS) -> dict[str, Any]:
+    """Every metric of a set of predicted and true contact states.
+
+    Args:
+        pred: Predicted states ``(N,)`` (ints in ``[0, 2**len(legs))``).
+        true: True states ``(N,)``.
+        legs: Leg names, in bit order (most significant first).
+
+    Returns:
+        ``state_accuracy`` (all feet right), ``state_macro_f1`` (mean one-vs-rest F1 over the states that
+        occur in ``true`` or ``pred``), ``leg_accuracy`` and ``foot_f1`` (dicts by leg, contact is the
+        positive class), ``leg_avg_accuracy``, ``foot_f1_mean`` and ``samples``.
+
+    Example:
+        >>> m = contact_metrics([15, 0, 9], [15, 0, 8])
+        >>> round(m["state_accuracy"], 3), m["leg_accuracy"]["RH"], m["leg_accuracy"]["LF"]
+        (0.667, 0.6666666666666666, 1.0)
+    """
+    pred, true = np.asarray(pred, dtype=np.int64).ravel(), np.asarray(true, dtype=np.int64).ravel()
+    if pred.shape != true.shape or pred.size == 0:
+        raise ValueError(f"expected two equal, non-empty sets of states, got {pred.shape} and {true.shape}")
+    n = len(legs)
+    for name, s in (("pred", pred), ("true", true)):
+        if s.min() < 0 or s.max() >= 1 << n:
+            raise ValueError(f"{name} states must lie in [0, {1 << n}), got [{s.min()}, {s.max()}]")
+    classes = np.union1d(pred, true)
+    pred_bits, true_bits = state_bits(pred, n), state_bits(true, n)
+    leg_accuracy = {leg: float(np.mean(pred_bits[:, i] == true_bits[:, i])) for i, leg in enumerate(legs)}
+    foot_f1 = {leg: _f1(pred_bits[:, i], true_bits[:, i]) for i, leg in enumerate(legs)}
+    return {
+        "state_accuracy": float(np.mean(pred == true)),
+        "state_macro_f1": float(np.mean([_f1(pred == c, true == c) for c in classes])),
+        "leg_accuracy": leg_accuracy,
+        "leg_avg_accuracy": float(np.mean(list(leg_accuracy.values()))),
+        "foot_f1": foot_f1,
+        "foot_f1_mean": float(np.mean(list(foot_f1.values()))),
+        "samples": len(true),
+    }

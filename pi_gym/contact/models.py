@@ -1,0 +1,221 @@
+"""Contact-state classifiers: the paper's ConcatCNN on PIs, and the baselines on raw windows.
+
+Every model takes its raw input (uint8 PI tiles, or float windows of raw signals) and does its own
+normalisation, so a saved model is all that is needed to use it; every model outputs logits over the
+``2 ** n_legs`` contact states.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import torch
+from torch import nn
+
+
+class MaxPool2x2(nn.Module):
+    """``nn.MaxPool2d(2)`` as the elementwise maximum of four strided views (odd sides floor).
+
+    The same numbers, about ten times faster on CPU for PI-sized maps.
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Pool ``(..., H, W)`` to ``(..., H // 2, W // 2)``."""
+        h, w = x.shape[-2] // 2 * 2, x.shape[-1] // 2 * 2
+        x = x[..., :h, :w]
+        return torch.maximum(
+            torch.maximum(x[..., 0::2, 0::2], x[..., 1::2, 0::2]),
+            torch.maximum(x[..., 0::2, 1::2], x[..., 1::2, 1::2]),
+        )
+
+
+class ConcatCNN(nn.Module):
+    """The PI paper's contact classifier: a shared CNN per PI tile, channel concatenation, a fusion conv.
+
+    Each ``3 x 2w x 2w`` tile goes through the shared encoder (two 3x3 convs with padding 1, each followed by
+    GroupNorm, LeakyReLU and a 2x2 max-pool) to ``channels[1] x w/2 x w/2``; the ``N`` maps are concatenated
+    to ``N * channels[1]`` channels, fused by a 3x3 conv to ``fusion`` channels, flattened, and classified by
+    two fully connected layers (``hidden``, ReLU, dropout). Shapes are derived with a dummy forward pass.
+
+    Args:
+        n_images: Number of tiles ``N`` (18 for a quadruped's six paper signals).
+        image_size: Tile side ``2w``.
+        n_classes: Contact states, ``2 ** n_legs``.
+        channels: Widths of the two encoder convs (the paper fixes the second at 16).
+        fusion: Channels of the fusion conv.
+        hidden: Width of the hidden fully connected layer.
+        dropout: Dropout rate of the fully connected layers.
+        groups: GroupNorm groups.
+
+    Example:
+        >>> model = ConcatCNN(18, 20)
+        >>> model(torch.zeros(2, 18, 3, 20, 20, dtype=torch.uint8)).shape
+        torch.Size([2, 16])
+    """
+
+    kind = "concat_cnn"
+
+    def __init__(
+        self,
+        n_images: int,
+        image_size: int,
+        n_classes: int = 16,
+        channels: tuple[int, int] = (8, 16),
+        fusion: int = 32,
+        hidden: int = 128,
+        dropout: float = 0.3,
+        groups: int = 4,
+    ) -> None:
+        super().__init__()
+        if image_size < 4:
+            raise ValueError(f"image_size must be >= 4 (two 2x2 pools), got {image_size}")
+        self.config = {
+            "n_images": n_images, "image_size": image_size, "n_classes": n_classes,
+            "channels": list(channels), "fusion": fusion, "hidden": hidden, "dropout": dropout,
+            "groups": groups,
+        }  # fmt: skip
+        c1, c2 = channels
+        self.encoder = nn.Sequential(
+            nn.Conv2d(3, c1, 3, padding=1),
+            nn.GroupNorm(min(groups, c1), c1),
+            nn.LeakyReLU(),
+            MaxPool2x2(),
+            nn.Conv2d(c1, c2, 3, padding=1),
+            nn.GroupNorm(min(groups, c2), c2),
+            nn.LeakyReLU(),
+            MaxPool2x2(),
+        )
+        with torch.no_grad():
+            side = self.encoder(torch.zeros(1, 3, image_size, image_size)).shape[-1]
+        self.fusion = nn.Sequential(nn.Conv2d(n_images * c2, fusion, 3, padding=1), nn.LeakyReLU())
+        self.head = nn.Sequential(
+            nn.Flatten(),
+            nn.Linear(fusion * side * side, hidden),
+            nn.ReLU(),
+            nn.Dropout(dropout),
+            nn.Linear(hidden, n_classes),
+        )
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """The encoder's maps of every tile, concatenated: ``(B, N, 3, S, S)`` -> ``(B, N * c2, s, s)``."""
+        if x.dtype == torch.uint8:
+            x = x.float() / 255.0
+        b, n = x.shape[:2]
+        maps = self.encoder(x.reshape(b * n, *x.shape[2:]))
+        return maps.reshape(b, n * maps.shape[1], *maps.shape[2:])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Logits ``(B, n_classes)`` of tiles ``(B, N, 3, S, S)`` (uint8 0..255 or float 0..1)."""
+        return self.head(self.fusion(self.features(x)))
+
+
+class LinCNN(nn.Module):
+    """The Lin et al. 2021 contact CNN on raw windows (default 150 steps), each window z-scored per feature.
+
+    Two blocks of 1-D convolutions over time (``features -> 64 -> 64`` and ``64 -> 128 -> 128``, kernel 3,
+    ReLU, each block ending in a max-pool of 2), then fully connected ``2048 -> 512 -> n_classes``.
+
+    Example:
+        >>> LinCNN(54, 150)(torch.zeros(2, 150, 54)).shape
+        torch.Size([2, 16])
+    """
+
+    kind = "lin_cnn"
+
+    def __init__(self, n_features: int, window: int = 150, n_classes: int = 16, dropout: float = 0.2) -> None:
+        super().__init__()
+        self.config = {"n_features": n_features, "window": window, "n_classes": n_classes, "dropout": dropout}
+
+        def block(c_in: int, c_out: int) -> list[nn.Module]:
+            return [
+                nn.Conv1d(c_in, c_out, 3, padding=1), nn.ReLU(),
+                nn.Conv1d(c_out, c_out, 3, padding=1), nn.ReLU(), nn.MaxPool1d(2),
+            ]  # fmt: skip
+
+        self.conv = nn.Sequential(*block(n_features, 64), *block(64, 128))
+        with torch.no_grad():
+            flat = self.conv(torch.zeros(1, n_features, window)).numel()
+        self.head = nn.Sequential(
+            nn.Flatten(),
+            nn.Linear(flat, 2048),
+            nn.ReLU(),
+            nn.Dropout(dropout),
+            nn.Linear(2048, 512),
+            nn.ReLU(),
+            nn.Dropout(dropout),
+            nn.Linear(512, n_classes),
+        )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Logits of raw windows ``(B, T, D)``, oldest step first."""
+        x = (x - x.mean(dim=1, keepdim=True)) / (x.std(dim=1, keepdim=True) + 1e-6)
+        return self.head(self.conv(x.transpose(1, 2)))
+
+
+class WindowMLP(nn.Module):
+    """An MLP on the flattened raw window, features standardised with the training set's mean and std.
+
+    Example:
+        >>> WindowMLP(54, 10)(torch.zeros(2, 10, 54)).shape
+        torch.Size([2, 16])
+    """
+
+    kind = "mlp"
+
+    def __init__(
+        self,
+        n_features: int,
+        window: int = 10,
+        n_classes: int = 16,
+        hidden: tuple[int, ...] = (256, 256),
+        dropout: float = 0.1,
+    ) -> None:
+        super().__init__()
+        self.config = {
+            "n_features": n_features, "window": window, "n_classes": n_classes, "hidden": list(hidden),
+            "dropout": dropout,
+        }  # fmt: skip
+        self.register_buffer("mean", torch.zeros(n_features))
+        self.register_buffer("std", torch.ones(n_features))
+        layers: list[nn.Module] = [nn.Flatten()]
+        width = n_features * window
+        for h in hidden:
+            layers += [nn.Linear(width, h), nn.ReLU(), nn.Dropout(dropout)]
+            width = h
+        self.net = nn.Sequential(*layers, nn.Linear(width, n_classes))
+
+    def standardise(self, x: torch.Tensor) -> None:
+        """Set the feature mean and std from training windows ``(N, T, D)``."""
+        flat = x.reshape(-1, x.shape[-1]).double()
+        self.mean.copy_(flat.mean(0).float())
+        self.std.copy_(flat.std(0).float().clamp_min(1e-6))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Logits of raw windows ``(B, T, D)``."""
+        return self.net((x - self.mean) / self.std)
+
+
+MODELS: dict[str, type[nn.Module]] = {m.kind: m for m in (ConcatCNN, LinCNN, WindowMLP)}
+"""Model classes by kind, as saved in a model card."""
+
+
+def build_model(kind: str, config: Mapping[str, Any]) -> nn.Module:
+    """The model of ``kind`` with the constructor arguments ``config`` (as saved in its card)."""
+    if kind not in MODELS:
+        raise ValueError(f"unknown model kind {kind!r}; expected one of {list(MODELS)}")
+    return MODELS[kind](**{k: tuple(v) if isinstance(v, list) else v for k, v in config.items()})
+
+
+def contact_probabilities(logits: torch.Tensor, n_legs: int = 4) -> torch.Tensor:
+    """Per-foot contact probabilities ``(B, n_legs)``: marginals of the softmax over the states.
+
+    Example:
+        >>> p = contact_probabilities(torch.full((1, 16), -30.0).index_fill(1, torch.tensor([9]), 30.0))
+        >>> p.round().tolist()
+        [[1.0, 0.0, 0.0, 1.0]]
+    """
+    probs = torch.softmax(logits, dim=-1)
+    states = torch.arange(probs.shape[-1], device=logits.device)
+    bits = ((states[:, None] >> torch.arange(n_legs - 1, -1, -1, device=logits.device)) & 1).to(probs.dtype)
+    return probs @ bits

@@ -1,0 +1,370 @@
+"""Train and evaluate contact classifiers the paper's way, on rollout datasets written by ``pi-gym collect``.
+
+The recipe: cross-entropy over the 16 contact states, AdamW (lr 1e-4), batch 64, ReduceLROnPlateau on the
+validation loss (factor 0.2, patience 3), the checkpoint with the best validation loss kept. Datasets are
+split by episode, so no window is in two splits; the split depends only on the data, the gait filter and the
+split seed, so models trained on different friction subsets of one dataset share its test episodes.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import json
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm.auto import tqdm
+
+from ..bounds import Bounds, percentile_bounds
+from ..encoding import ENCODING_VERSION
+from ..signals import DEFAULT_SIGNALS
+from .data import RolloutDataset, contact_state
+from .head import load_model, save_model
+from .metrics import contact_metrics
+from .models import ConcatCNN, LinCNN, WindowMLP
+
+DEFAULT_WINDOWS = {"concat_cnn": 10, "lin_cnn": 150, "mlp": 10}
+"""Window length of each model kind unless given: the paper's 10 steps, Lin et al.'s 150."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """A contact-classifier training run.
+
+    Args:
+        data: Dataset directories (one per robot; several train one model across robots).
+        model: ``concat_cnn`` (PIs), ``lin_cnn`` or ``mlp`` (raw windows).
+        window: Window length (default per model, see :data:`DEFAULT_WINDOWS`).
+        signals: Signals the model sees.
+        gaits: Keep only these gaits (before the split).
+        frictions: Train and validate only on these frictions (after the split).
+        split: Train, validation and test fractions of the episodes.
+        split_seed: Seed of the split by episode.
+        first: Step of each episode at which the first window ends (default ``window - 1``); the same value
+            for every model gives every model the same labelled samples.
+        stride: Steps between consecutive windows of the training and validation sets.
+        epochs, batch_size, lr, weight_decay, patience, factor: The optimisation recipe.
+        seed: Seed of initialisation, shuffling and dropout.
+        name: Name recorded in the model card.
+    """
+
+    data: tuple[str, ...]
+    model: str = "concat_cnn"
+    window: int | None = None
+    signals: tuple[str, ...] = DEFAULT_SIGNALS
+    gaits: tuple[str, ...] | None = None
+    frictions: tuple[float, ...] | None = None
+    split: tuple[float, float, float] = (0.7, 0.15, 0.15)
+    split_seed: int = 0
+    first: int | None = None
+    stride: int = 1
+    epochs: int = 40
+    batch_size: int = 64
+    lr: float = 1e-4
+    weight_decay: float = 1e-2
+    patience: int = 3
+    factor: float = 0.2
+    seed: int = 0
+    name: str = "contact"
+
+    def __post_init__(self) -> None:
+        if self.model not in DEFAULT_WINDOWS:
+            raise ValueError(f"model must be one of {list(DEFAULT_WINDOWS)}, got {self.model!r}")
+        if not self.data:
+            raise ValueError("give at least one dataset directory")
+        if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
+            raise ValueError(
+                "epochs and batch_size must be >= 1 and lr > 0, got "
+                f"{self.epochs}, {self.batch_size}, {self.lr}"
+            )
+
+    @property
+    def window_length(self) -> int:
+        """The window length in use."""
+        return self.window or DEFAULT_WINDOWS[self.model]
+
+
+def load_splits(
+    path: str | Path,
+    window: int,
+    signals: Sequence[str],
+    gaits: Sequence[str] | None,
+    split: Sequence[float],
+    split_seed: int,
+) -> dict[str, RolloutDataset]:
+    """``{"train", "val", "test"}`` parts of one dataset directory, split by episode."""
+    dataset = RolloutDataset(path, window, signals)
+    if gaits:
+        dataset = dataset.subset([i for i, e in enumerate(dataset.episodes) if e.attrs["gait"] in gaits])
+        if not dataset.episodes:
+            raise ValueError(f"{path} has no episode of gaits {list(gaits)}")
+    return dict(zip(("train", "val", "test"), dataset.split(split, seed=split_seed), strict=True))
+
+
+def keep_frictions(dataset: RolloutDataset, frictions: Sequence[float] | None) -> RolloutDataset:
+    """The episodes of ``dataset`` on one of ``frictions`` (all if None)."""
+    if not frictions:
+        return dataset
+    return dataset.subset(
+        [i for i, e in enumerate(dataset.episodes) if np.isclose(frictions, e.attrs["friction"]).any()]
+    )
+
+
+def dataset_bounds(dataset: RolloutDataset, stride: int = 10) -> Bounds:
+    """Percentile bounds of a dataset's signals (every ``stride``-th step), as a head trained on it uses."""
+    bounds = percentile_bounds(dataset.samples(stride=stride)[0], dataset.layout)
+    bounds.meta["robot"] = dataset.robot
+    return bounds
+
+
+def model_inputs(
+    kind: str, dataset: RolloutDataset, bounds: Bounds | None, first: int | None, stride: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The inputs of a model of ``kind`` (PI tiles or raw windows) and the true states, as tensors."""
+    if kind == "concat_cnn":
+        if bounds is None:
+            raise ValueError("a PI model needs bounds to encode its windows")
+        x, contact = dataset.pi_windows(bounds, first, stride)
+    else:
+        x, contact = dataset.raw_windows(first, stride)
+    return torch.from_numpy(x), torch.from_numpy(contact_state(contact))
+
+
+def build(kind: str, window: int, n_inputs: int) -> nn.Module:
+    """A fresh model: ``n_inputs`` is the number of PI tiles, or of raw features."""
+    if kind == "concat_cnn":
+        return ConcatCNN(n_inputs, 2 * window)
+    return LinCNN(n_inputs, window) if kind == "lin_cnn" else WindowMLP(n_inputs, window)
+
+
+@torch.inference_mode()
+def predict_logits(model: nn.Module, x: torch.Tensor, batch_size: int = 1024) -> torch.Tensor:
+    """Logits of ``x`` in evaluation mode, in batches."""
+    model.eval()
+    return torch.cat([model(x[i : i + batch_size]) for i in range(0, len(x), batch_size)])
+
+
+def fit(
+    model: nn.Module,
+    train: tuple[torch.Tensor, torch.Tensor],
+    val: tuple[torch.Tensor, torch.Tensor],
+    config: TrainConfig,
+    out: Path | None = None,
+    progress: bool = True,
+) -> list[dict[str, float]]:
+    """Train ``model`` in place with the paper's recipe; keep the weights of the best validation loss.
+
+    Writes ``metrics.csv`` (one row per epoch) and TensorBoard logs under ``out`` when given.
+    Returns the per-epoch history.
+    """
+    torch.manual_seed(config.seed)
+    generator = torch.Generator().manual_seed(config.seed)
+    optimiser = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(
+        optimiser, factor=config.factor, patience=config.patience
+    )
+    writer = _summary_writer(out)
+    history: list[dict[str, float]] = []
+    best, best_state = float("inf"), copy.deepcopy(model.state_dict())
+    x, y = train
+    for epoch in range(1, config.epochs + 1):
+        start = time.perf_counter()
+        model.train()
+        order = torch.randperm(len(y), generator=generator)
+        total = 0.0
+        batches = range(0, len(y), config.batch_size)
+        for i in tqdm(batches, desc=f"epoch {epoch}/{config.epochs}", disable=not progress, leave=False):
+            index = order[i : i + config.batch_size]
+            loss = nn.functional.cross_entropy(model(x[index]), y[index])
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            total += loss.item() * len(index)
+        logits = predict_logits(model, val[0])
+        val_loss = float(nn.functional.cross_entropy(logits, val[1]))
+        scheduler.step(val_loss)
+        row = {
+            "epoch": epoch,
+            "train_loss": total / len(y),
+            "val_loss": val_loss,
+            "val_state_accuracy": float((logits.argmax(1) == val[1]).float().mean()),
+            "lr": optimiser.param_groups[0]["lr"],
+            "seconds": time.perf_counter() - start,
+        }
+        history.append(row)
+        if val_loss < best:
+            best, best_state = val_loss, copy.deepcopy(model.state_dict())
+        if writer is not None:
+            for key, value in row.items():
+                if key != "epoch":
+                    writer.add_scalar(key, value, epoch)
+        if out is not None:
+            _write_csv(out / "metrics.csv", history)
+        if progress:
+            tqdm.write(
+                f"epoch {epoch}: train loss {row['train_loss']:.4f}, val loss {val_loss:.4f}, "
+                f"val state accuracy {row['val_state_accuracy']:.4f}, {row['seconds']:.0f} s"
+            )
+    if writer is not None:
+        writer.close()
+    model.load_state_dict(best_state)
+    return history
+
+
+def _summary_writer(out: Path | None) -> Any:
+    if out is None:
+        return None
+    from torch.utils.tensorboard import SummaryWriter  # imported here: TensorBoard is slow to import
+
+    return SummaryWriter(str(out / "tensorboard"))
+
+
+def _write_csv(path: Path, rows: list[dict[str, float]]) -> None:
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def train_contact(
+    config: TrainConfig, out: str | Path, progress: bool = True, log: Callable[[str], None] = print
+) -> dict[str, Any]:
+    """Train one model on ``config.data``, evaluate it on the test split, save it with its card in ``out``.
+
+    Returns the card (whose ``metrics`` hold the test metrics).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    w, kind = config.window_length, config.model
+    parts = [
+        load_splits(p, w, config.signals, config.gaits, config.split, config.split_seed) for p in config.data
+    ]
+    robots = [p["train"].robot for p in parts]
+    if len(set(robots)) != len(robots):
+        raise ValueError(f"give one dataset directory per robot, got robots {robots}")
+    bounds = {p["train"].robot: dataset_bounds(keep_frictions(p["train"], config.frictions)) for p in parts}
+    torch.manual_seed(config.seed)
+
+    def inputs(part: str, frictions: Sequence[float] | None) -> tuple[torch.Tensor, torch.Tensor]:
+        xs, ys = zip(
+            *(
+                model_inputs(kind, keep_frictions(p[part], frictions), bounds[p[part].robot], first, stride)
+                for p in parts
+            ),
+            strict=True,
+        )
+        return torch.cat(xs), torch.cat(ys)
+
+    start = time.perf_counter()
+    first, stride = config.first, config.stride
+    train, val = inputs("train", config.frictions), inputs("val", config.frictions)
+    test = inputs("test", None)
+    log(
+        f"{kind}: {len(train[1])} training, {len(val[1])} validation, {len(test[1])} test windows "
+        f"({time.perf_counter() - start:.0f} s to build)"
+    )
+    model = build(kind, w, train[0].shape[1] if kind == "concat_cnn" else train[0].shape[-1])
+    if isinstance(model, WindowMLP):
+        model.standardise(train[0])
+    start = time.perf_counter()
+    history = fit(model, train, val, config, out, progress)
+    seconds = time.perf_counter() - start
+    metrics = contact_metrics(predict_logits(model, test[0]).argmax(1).numpy(), test[1].numpy())
+    card = {
+        "name": config.name,
+        "model": {"kind": kind, "config": model.config},
+        "robots": robots,
+        "signals": list(config.signals),
+        "window": w,
+        "legs": parts[0]["train"].legs,
+        "grid": list(parts[0]["train"].layout.morphology.grid),
+        "encoding_version": ENCODING_VERSION,
+        "bounds": {robot: b.to_dict() for robot, b in bounds.items()} if kind == "concat_cnn" else None,
+        "dataset": {
+            "dirs": [str(p) for p in config.data],
+            "commands": [_dataset_command(p["train"]) for p in parts],
+        },
+        "training": {
+            **asdict(replace(config, data=tuple(str(p) for p in config.data))),
+            "train_windows": len(train[1]),
+            "val_windows": len(val[1]),
+            "seconds": round(seconds, 1),
+            "epochs_run": len(history),
+            "best_val_loss": min(h["val_loss"] for h in history),
+            "torch_threads": torch.get_num_threads(),
+        },
+        "metrics": {"test": metrics},
+    }
+    save_model(model, card, out)
+    log(f"test: state accuracy {metrics['state_accuracy']:.4f}, foot F1 {metrics['foot_f1_mean']:.4f}")
+    return card
+
+
+def _dataset_command(dataset: RolloutDataset) -> str:
+    """The ``pi-gym collect`` command that wrote a dataset, rebuilt from the config its shards record."""
+    import h5py
+
+    with h5py.File(dataset.episodes[0].shard, "r") as f:
+        config = json.loads(f.attrs["config"])
+    return (
+        f"pi-gym collect --robot {config['robot']} --terrain {','.join(config['terrains'])} "
+        f"--gait {','.join(config['gaits'])} --friction {','.join(map(str, config['frictions']))} "
+        f"--samples {config['samples']} --seed {config['seed']} --out {config['out']}"
+    )
+
+
+def evaluate_model(
+    name_or_dir: str | Path,
+    data: str | Path,
+    split: str = "test",
+    frictions: Sequence[float] | None = None,
+    gaits: Sequence[str] | None = None,
+    log: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Metrics of a saved model on a dataset directory.
+
+    Args:
+        name_or_dir: A saved model directory or the name of a bundled head.
+        data: A dataset directory.
+        split: ``"all"`` episodes, or the ``"train"``, ``"val"`` or ``"test"`` part of the split the model was
+            trained with (same fractions, seed and gait filter).
+        frictions: Keep only episodes on these frictions.
+        gaits: Keep only these gaits (default: the model's training gaits).
+        log: Where messages go.
+
+    A PI model encodes with its card's bounds for the dataset's robot; for a robot it was not trained on, with
+    percentile bounds of the evaluated signals themselves (a calibration without labels), which is logged.
+    """
+    model, card = load_model(name_or_dir)
+    kind, training = card["model"]["kind"], card["training"]
+    if split not in ("all", "train", "val", "test"):
+        raise ValueError(f"split must be all, train, val or test, got {split!r}")
+    gaits = gaits or training["gaits"]
+    parts = load_splits(
+        data, card["window"], card["signals"], gaits, training["split"], training["split_seed"]
+    )
+    dataset = keep_frictions(parts[split] if split != "all" else _union(parts), frictions)
+    bounds = None
+    if kind == "concat_cnn":
+        if dataset.robot in card["bounds"]:
+            bounds = Bounds.from_dict(card["bounds"][dataset.robot])
+        else:
+            bounds = dataset_bounds(dataset)
+            log(f"{dataset.robot} is not among the model's robots {card['robots']}: bounds from its signals")
+    x, y = model_inputs(kind, dataset, bounds, training["first"], training["stride"])
+    return contact_metrics(predict_logits(model, x).argmax(1).numpy(), y.numpy())
+
+
+def _union(parts: dict[str, RolloutDataset]) -> RolloutDataset:
+    first = parts["train"]
+    everything = object.__new__(RolloutDataset)
+    everything.__dict__.update(first.__dict__)
+    everything.episodes = [e for p in parts.values() for e in p.episodes]
+    return everything

@@ -1,0 +1,261 @@
+"""Contact estimation: metrics on hand-made cases, the models' shapes, training, saved models and heads."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from pi_gym import DEFAULT_SIGNALS, PIObservation, make_vec
+from pi_gym.cli import main
+from pi_gym.contact import (
+    ConcatCNN,
+    ContactHead,
+    GRFThreshold,
+    LinCNN,
+    RolloutDataset,
+    TrainConfig,
+    WindowMLP,
+    contact_metrics,
+    contact_probabilities,
+    evaluate_model,
+    load_model,
+    pi_tiles,
+    pretrained_names,
+    tile_names,
+    train_contact,
+)
+from pi_gym.contact.baselines import vertical_forces
+from pi_gym.contact.collect import CollectConfig, collect
+from pi_gym.contact.models import MaxPool2x2
+from pi_gym.contact.train import dataset_bounds
+from pi_gym.envs import LocomotionEnv
+
+# --- metrics -------------------------------------------------------------------------------------------
+
+
+def test_metrics_of_a_perfect_prediction_are_one():
+    m = contact_metrics([0, 15, 9, 6], [0, 15, 9, 6])
+    assert m["state_accuracy"] == m["state_macro_f1"] == m["leg_avg_accuracy"] == m["foot_f1_mean"] == 1.0
+    assert m["samples"] == 4
+
+
+def test_metrics_of_one_wrong_foot_by_hand():
+    # true: LF+RH (9) twice, all four (15) twice; predicted: the second 9 misses RH (8)
+    m = contact_metrics([9, 8, 15, 15], [9, 9, 15, 15])
+    assert m["state_accuracy"] == 0.75
+    assert m["leg_accuracy"] == {"LF": 1.0, "RF": 1.0, "LH": 1.0, "RH": 0.75}
+    assert m["leg_avg_accuracy"] == pytest.approx(0.9375)
+    # RH: 3 true positives, 0 false positives, 1 false negative -> F1 = 6 / 7
+    assert m["foot_f1"]["RH"] == pytest.approx(6 / 7)
+    assert m["foot_f1"]["LF"] == 1.0
+    # states 8, 9, 15: F1 of 8 is 0 (a false positive only), of 9 is 2/3, of 15 is 1
+    assert m["state_macro_f1"] == pytest.approx((0 + 2 / 3 + 1) / 3)
+
+
+def test_metrics_foot_never_in_contact_and_never_predicted_counts_as_right():
+    m = contact_metrics([0, 0], [0, 0])
+    assert m["foot_f1"]["LF"] == 1.0
+
+
+def test_metrics_refuse_bad_states():
+    with pytest.raises(ValueError, match="equal, non-empty"):
+        contact_metrics([1, 2], [1])
+    with pytest.raises(ValueError, match=r"\[0, 16\)"):
+        contact_metrics([16], [1])
+
+
+# --- models --------------------------------------------------------------------------------------------
+
+
+def test_pool_equals_torch_maxpool_on_even_and_odd_sides():
+    for side in (20, 5):
+        x = torch.randn(3, 4, side, side)
+        assert torch.equal(MaxPool2x2()(x), torch.nn.MaxPool2d(2)(x))
+
+
+@pytest.mark.parametrize("window", [3, 10, 16])
+def test_concat_cnn_derives_its_shapes_from_the_window(window):
+    model = ConcatCNN(7, 2 * window)
+    assert model(torch.zeros(2, 7, 3, 2 * window, 2 * window, dtype=torch.uint8)).shape == (2, 16)
+
+
+def test_uint8_and_float_inputs_give_the_same_logits():
+    model = ConcatCNN(3, 20).eval()
+    x = torch.randint(0, 256, (2, 3, 3, 20, 20), dtype=torch.uint8)
+    assert torch.allclose(model(x), model(x.float() / 255))
+
+
+def test_baselines_shapes():
+    assert LinCNN(54, 150)(torch.randn(3, 150, 54)).shape == (3, 16)
+    assert WindowMLP(54, 10)(torch.randn(3, 10, 54)).shape == (3, 16)
+
+
+def test_contact_probabilities_are_the_marginals_of_the_states():
+    logits = torch.log(torch.tensor([[0.0] * 9 + [0.5] + [0.0] * 5 + [0.5]]) + 1e-30)
+    # half on state 9 (LF, RH), half on 15 (all): LF and RH always, RF and LH half the time
+    assert torch.allclose(contact_probabilities(logits), torch.tensor([[1.0, 0.5, 0.5, 1.0]]), atol=1e-6)
+
+
+def test_tiles_cut_each_leg_from_its_grid_cell():
+    env = PIObservation(LocomotionEnv("go1"))
+    obs, _ = env.reset(seed=0)
+    tiles = pi_tiles(obs, env.layout)
+    names = tile_names(env.layout)
+    assert tiles.shape == (18, 3, 20, 20) and len(names) == 18
+    assert names[:5] == ["joint_pos/LF", "joint_pos/RF", "joint_pos/LH", "joint_pos/RH", "joint_vel/LF"]
+    assert np.array_equal(tiles[names.index("joint_pos/RH")], obs["joint_pos"][:, 20:, 20:])
+    assert np.array_equal(tiles[names.index("foot_vel/RF")], obs["foot_vel"][:, :20, 20:])
+    assert np.array_equal(tiles[-1], obs["base_lin_acc"])
+    env.close()
+
+
+# --- data, training and saved models -------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("contact") / "go1"
+    config = CollectConfig(
+        "go1", gaits=("trot", "crawl"), frictions=(1.0, 0.2), samples=3000, out=str(out),
+        episodes_per_shard=4, seconds=4.0,
+    )  # fmt: skip
+    collect(config, progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def trained(data_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("model") / "go1-head"
+    config = TrainConfig(data=(str(data_dir),), epochs=2, batch_size=64, lr=1e-3, name="go1-test")
+    card = train_contact(config, out, progress=False, log=lambda _: None)
+    return out, card
+
+
+def test_windows_of_every_model_share_labels(data_dir):
+    pi = RolloutDataset(data_dir, 10, DEFAULT_SIGNALS)
+    raw = RolloutDataset(data_dir, 150)
+    bounds = dataset_bounds(pi)
+    x_pi, c_pi = pi.pi_windows(bounds, first=149, stride=7)
+    x_raw, c_raw = raw.raw_windows(first=149, stride=7)
+    assert x_pi.shape[1:] == (18, 3, 20, 20) and x_raw.shape[1:] == (150, 78)
+    assert len(x_pi) == len(x_raw) and np.array_equal(c_pi, c_raw)
+    # the PI window ending at step t holds steps t-9..t: the same as the last 10 steps of the raw window
+    x_short, _ = RolloutDataset(data_dir, 10).raw_windows(first=149, stride=7)
+    assert np.array_equal(x_short, x_raw[:, -10:])
+    with pytest.raises(ValueError, match="first >= window - 1"):
+        raw.raw_windows(first=10)
+
+
+def test_training_writes_weights_card_logs_and_test_metrics(trained):
+    out, card = trained
+    assert {"model.safetensors", "card.json", "metrics.csv", "tensorboard"} <= {p.name for p in out.iterdir()}
+    rows = (out / "metrics.csv").read_text().splitlines()
+    assert rows[0].startswith("epoch,train_loss,val_loss") and len(rows) == 3
+    test = card["metrics"]["test"]
+    assert set(test) == {
+        "state_accuracy", "state_macro_f1", "leg_accuracy", "leg_avg_accuracy", "foot_f1", "foot_f1_mean",
+        "samples",
+    }  # fmt: skip
+    # two epochs on a tiny dataset: better than always predicting "no foot down"
+    assert test["leg_avg_accuracy"] > 0.6
+    assert card["robots"] == ["go1"] and card["window"] == 10 and "go1" in card["bounds"]
+
+
+def test_training_is_repeatable_with_a_seed(data_dir, trained, tmp_path):
+    _, card = trained
+    config = TrainConfig(data=(str(data_dir),), epochs=2, batch_size=64, lr=1e-3, name="go1-test")
+    again = train_contact(config, tmp_path / "again", progress=False, log=lambda _: None)
+    assert again["metrics"] == card["metrics"]
+
+
+def test_evaluation_reproduces_the_test_metrics_of_training(trained, data_dir):
+    out, card = trained
+    assert evaluate_model(out, data_dir, "test") == card["metrics"]["test"]
+
+
+def test_eval_contact_prints_json_on_its_last_line(trained, data_dir, capsys):
+    out, card = trained
+    main(["eval-contact", "--model", str(out), "--data", str(data_dir), "--json"])
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == card["metrics"]["test"]
+
+
+def test_split_by_episode_shares_no_episode(data_dir):
+    parts = RolloutDataset(data_dir, 10).split((0.7, 0.15, 0.15), seed=0)
+    keys = [{(e.shard, e.key) for e in p.episodes} for p in parts]
+    assert not (keys[0] & keys[1]) and not (keys[0] & keys[2]) and not (keys[1] & keys[2])
+
+
+def test_grf_threshold_separates_stance_from_swing(data_dir):
+    ds = RolloutDataset(data_dir, 10, ("foot_force",))
+    forces, states = vertical_forces(ds)
+    model = GRFThreshold().fit(forces, states)
+    assert contact_metrics(model.predict(forces), states)["leg_avg_accuracy"] > 0.9
+
+
+def test_head_predicts_per_foot_probabilities_and_feeds_the_wrappers(trained):
+    out, _ = trained
+    head = ContactHead.from_pretrained(out)
+    env = PIObservation(LocomotionEnv("go1"), contact_head=head)
+    assert env.observation_space["contact"].shape == (4,)
+    obs, _ = env.reset(seed=0)
+    obs, *_ = env.step(env.action_space.sample())
+    assert obs["contact"].shape == (4,) and obs["contact"].dtype == np.float32
+    assert ((obs["contact"] >= 0) & (obs["contact"] <= 1)).all()
+    assert np.allclose(obs["contact"], head.predict(obs)[0])
+    assert env.observation_space.contains(obs)
+    env.close()
+    venv = make_vec("pi_gym/Go1-v0", 2, contact_head=head)
+    obs, _ = venv.reset(seed=0)
+    obs, *_ = venv.step(venv.action_space.sample())
+    assert obs["contact"].shape == (2, 4)
+    venv.close()
+
+
+def test_head_refuses_other_bounds_window_or_robot(trained):
+    out, _ = trained
+    head = ContactHead.from_pretrained(out)
+    with pytest.raises(ValueError, match="not those the contact head"):
+        PIObservation(LocomotionEnv("go1"), contact_head=head, bounds={"joint_pos": (-1, 1)})
+    with pytest.raises(ValueError, match="expects window 10, got 12"):
+        PIObservation(LocomotionEnv("go1"), window=12, contact_head=head)
+    with pytest.raises(ValueError, match="trained on robots \\['go1'\\], not 'b2'"):
+        PIObservation(LocomotionEnv("b2"), contact_head=head)
+
+
+def test_corrupt_truncated_or_mismatched_files_give_clear_errors(trained, tmp_path):
+    out, _ = trained
+    bad = tmp_path / "bad"
+    shutil.copytree(out, bad)
+    weights = (bad / "model.safetensors").read_bytes()
+    (bad / "model.safetensors").write_bytes(weights[: len(weights) // 2])
+    with pytest.raises(ValueError, match="corrupt or truncated"):
+        load_model(bad)
+    (bad / "model.safetensors").write_bytes(b"\x80\x04not a safetensors file")  # a pickle header
+    with pytest.raises(ValueError, match="corrupt or truncated"):
+        load_model(bad)
+    shutil.copy(out / "model.safetensors", bad / "model.safetensors")
+    card = json.loads((bad / "card.json").read_text())
+    card["model"]["config"]["hidden"] = 64
+    (bad / "card.json").write_text(json.dumps(card))
+    with pytest.raises(ValueError, match="does not fit the model"):
+        load_model(bad)
+    card["encoding_version"] = 0
+    (bad / "card.json").write_text(json.dumps(card))
+    with pytest.raises(ValueError, match="encoding version 0"):
+        load_model(bad)
+    with pytest.raises(ValueError, match="neither a saved model directory nor a bundled head"):
+        load_model("no-such-head")
+
+
+@pytest.mark.parametrize("name", pretrained_names())
+def test_bundled_heads_load_and_match_their_robots(name):
+    head = ContactHead.from_pretrained(name)
+    for robot in head.card["robots"]:
+        env = PIObservation(LocomotionEnv(robot), contact_head=head)
+        obs, _ = env.reset(seed=0)
+        assert env.observation_space.contains(obs)
+        env.close()
