@@ -15,6 +15,8 @@ import json
 import time
 from pathlib import Path
 
+import torch
+
 from pi_gym.contact.baselines import GRFThreshold, vertical_forces
 from pi_gym.contact.metrics import contact_metrics
 from pi_gym.contact.train import TrainConfig, evaluate_model, keep_frictions, load_splits, train_contact
@@ -57,7 +59,7 @@ def learned_rows(args: argparse.Namespace, gait: str, kind: str) -> list[dict]:
         if not (out / "card.json").is_file():
             config = TrainConfig(
                 data=(args.data,), model=kind, gaits=(gait,), frictions=frictions, first=args.first,
-                stride=args.stride, epochs=args.epochs, seed=args.seed, name=out.name,
+                stride=args.stride, epochs=args.epochs, lr=args.lr, seed=args.seed, name=out.name,
             )  # fmt: skip
             train_contact(config, out, progress=args.progress)
         card = json.loads((out / "card.json").read_text())
@@ -98,11 +100,14 @@ def main() -> None:
     parser.add_argument(
         "--first", type=int, default=149, help="Lin et al.'s window needs 150 steps of history"
     )
-    parser.add_argument("--stride", type=int, default=4)
-    parser.add_argument("--epochs", type=int, default=40)
+    parser.add_argument("--stride", type=int, default=10)
+    parser.add_argument("--epochs", type=int, default=10)
+    parser.add_argument("--lr", type=float, default=1e-3)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads of this process")
     parser.add_argument("--progress", action="store_true")
     args = parser.parse_args()
+    torch.set_num_threads(args.threads)
     rows = []
     for gait in args.gaits.split(","):
         for kind in args.models.split(","):

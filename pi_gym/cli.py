@@ -156,6 +156,30 @@ def eval_contact_cmd(args: argparse.Namespace) -> None:
     )
 
 
+def train_cmd(args: argparse.Namespace) -> None:
+    """Train an SB3 agent on raw, stacked or PI observations."""
+    from .policies.train import RunConfig, train
+
+    config = RunConfig(
+        env_id=args.env, algo=args.algo, obs=args.obs, timesteps=args.timesteps, seed=args.seed,
+        n_envs=args.n_envs, window=args.window, env_kwargs=json.loads(args.env_kwargs),
+        contact_head=args.contact_head, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
+        checkpoint_freq=args.checkpoint_freq, algo_kwargs=json.loads(args.algo_kwargs),
+    )  # fmt: skip
+    record = train(config, args.out, progress=not args.no_progress)
+    print(
+        f"{args.out}: {record['steps_per_second']:.0f} steps/s, final return "
+        f"{record['final']['mean_return']:.1f} +- {record['final']['std_return']:.1f}"
+    )
+
+
+def evaluate_cmd(args: argparse.Namespace) -> None:
+    """Evaluate a saved run; the last line is the result as JSON."""
+    from .policies.train import evaluate
+
+    print(json.dumps(evaluate(args.run_dir, args.episodes, not args.stochastic)))
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``pi-gym``."""
     parser = argparse.ArgumentParser(prog="pi-gym", description="Proprioceptive Images for legged-robot RL.")
@@ -229,6 +253,30 @@ def main(argv: Sequence[str] | None = None) -> None:
     p.add_argument("--friction", type=_floats, default=None)
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON line")
     p.set_defaults(run=eval_contact_cmd)
+
+    p = commands.add_parser("train", help="train a PPO or SAC agent on raw, stacked or PI observations")
+    p.add_argument("--env", required=True, help="a Gymnasium id, e.g. Ant-v5 or pi_gym/B2-v0")
+    p.add_argument("--algo", default="ppo", choices=["ppo", "sac"])
+    p.add_argument("--obs", default="pi", choices=["raw", "stack", "pi", "pi+contact"])
+    p.add_argument("--timesteps", type=int, default=1_000_000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="run directory")
+    p.add_argument("--n-envs", type=int, default=4)
+    p.add_argument("--window", type=int, default=10, help="PI window, and frames stacked by --obs stack")
+    p.add_argument("--env-kwargs", default="{}", help="JSON keyword arguments of gym.make")
+    p.add_argument("--algo-kwargs", default="{}", help="JSON keyword arguments of the SB3 algorithm")
+    p.add_argument("--contact-head", default="b2", help="head used by --obs pi+contact")
+    p.add_argument("--eval-freq", type=int, default=20_000, help="environment steps between evaluations")
+    p.add_argument("--eval-episodes", type=int, default=5)
+    p.add_argument("--checkpoint-freq", type=int, default=100_000)
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(run=train_cmd)
+
+    p = commands.add_parser("evaluate", help="returns of a saved run's agent")
+    p.add_argument("run_dir", metavar="RUN", help="run directory written by pi-gym train")
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
+    p.set_defaults(run=evaluate_cmd)
 
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)

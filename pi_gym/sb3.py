@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecEnvWrapper
 
 from .encoding import NanPolicy
@@ -37,7 +38,8 @@ class PIVecEnv(VecEnvWrapper):
             sub-environments must use the head's bounds, as :func:`make_sb3_vec_env` arranges).
 
     Example:
-        >>> from stable_baselines3.common.vec_env import DummyVecEnv
+        >>> from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
         >>> venv = PIVecEnv(DummyVecEnv([lambda: ProprioObservation(gym.make("Ant-v5"))] * 2))
         >>> venv.reset()["joint_vel"].shape
         (2, 3, 40, 40)
@@ -82,7 +84,8 @@ class PIVecEnv(VecEnvWrapper):
 
 
 def _proprio_env(env_id: str, env_kwargs: dict[str, Any], proprio_kwargs: dict[str, Any]) -> gym.Env:
-    return ProprioObservation(gym.make(env_id, **env_kwargs), **proprio_kwargs)
+    """One sub-environment: raw proprioception, episode returns recorded by SB3's ``Monitor``."""
+    return Monitor(ProprioObservation(gym.make(env_id, **env_kwargs), **proprio_kwargs))
 
 
 def make_sb3_vec_env(

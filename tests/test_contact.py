@@ -30,7 +30,6 @@ from pi_gym.contact import (
 )
 from pi_gym.contact.baselines import vertical_forces
 from pi_gym.contact.collect import CollectConfig, collect
-from pi_gym.contact.models import MaxPool2x2
 from pi_gym.contact.train import dataset_bounds
 from pi_gym.envs import LocomotionEnv
 
@@ -69,12 +68,6 @@ def test_metrics_refuse_bad_states():
 
 
 # --- models --------------------------------------------------------------------------------------------
-
-
-def test_pool_equals_torch_maxpool_on_even_and_odd_sides():
-    for side in (20, 5):
-        x = torch.randn(3, 4, side, side)
-        assert torch.equal(MaxPool2x2()(x), torch.nn.MaxPool2d(2)(x))
 
 
 @pytest.mark.parametrize("window", [3, 10, 16])

@@ -7,6 +7,7 @@ normalisation, so a saved model is all that is needed to use it; every model out
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -14,39 +15,71 @@ import torch
 from torch import nn
 
 
-class MaxPool2x2(nn.Module):
-    """``nn.MaxPool2d(2)`` as the elementwise maximum of four strided views (odd sides floor).
+class TileEncoder(nn.Module):
+    """ConcatCNN's image stage: one shared CNN over every PI tile, then a fusion conv over their maps.
 
-    The same numbers, about ten times faster on CPU for PI-sized maps.
+    Each ``3 x S x S`` tile goes through the shared encoder (two 3x3 convs with padding 1, each followed by
+    GroupNorm, LeakyReLU and a 2x2 max-pool) to ``channels[1] x S/4 x S/4``; the ``N`` maps are concatenated
+    to ``N * channels[1]`` channels and fused by a 3x3 conv (LeakyReLU) to ``fusion`` channels. Shapes are
+    derived with a dummy forward pass: :attr:`out_shape`.
+
+    Args:
+        n_images: Number of tiles ``N``.
+        image_size: Tile side ``S = 2w``.
+        channels: Widths of the two encoder convs (the paper fixes the second at 16).
+        fusion: Channels of the fusion conv.
+        groups: GroupNorm groups.
     """
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """Pool ``(..., H, W)`` to ``(..., H // 2, W // 2)``."""
-        h, w = x.shape[-2] // 2 * 2, x.shape[-1] // 2 * 2
-        x = x[..., :h, :w]
-        return torch.maximum(
-            torch.maximum(x[..., 0::2, 0::2], x[..., 1::2, 0::2]),
-            torch.maximum(x[..., 0::2, 1::2], x[..., 1::2, 1::2]),
+    def __init__(
+        self,
+        n_images: int,
+        image_size: int,
+        channels: tuple[int, int] = (8, 16),
+        fusion: int = 32,
+        groups: int = 4,
+    ) -> None:
+        super().__init__()
+        if image_size < 4:
+            raise ValueError(f"image_size must be >= 4 (two 2x2 pools), got {image_size}")
+        c1, c2 = channels
+        self.encoder = nn.Sequential(
+            nn.Conv2d(3, c1, 3, padding=1),
+            nn.GroupNorm(min(groups, c1), c1),
+            nn.LeakyReLU(),
+            nn.MaxPool2d(2),
+            nn.Conv2d(c1, c2, 3, padding=1),
+            nn.GroupNorm(min(groups, c2), c2),
+            nn.LeakyReLU(),
+            nn.MaxPool2d(2),
         )
+        self.fusion = nn.Sequential(nn.Conv2d(n_images * c2, fusion, 3, padding=1), nn.LeakyReLU())
+        with torch.no_grad():
+            dummy = torch.zeros(1, n_images, 3, image_size, image_size)
+            self.out_shape = tuple(TileEncoder.forward(self, dummy).shape[1:])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Fused maps ``(B, fusion, s, s)`` of tiles ``(B, N, 3, S, S)`` (uint8 0..255 or float 0..1)."""
+        if x.dtype == torch.uint8:
+            x = x.float() / 255.0
+        b, n = x.shape[:2]
+        # channels-last: CPU max-pooling (and its backward) is several times faster in this layout
+        maps = self.encoder(x.reshape(b * n, *x.shape[2:]).contiguous(memory_format=torch.channels_last))
+        return self.fusion(maps.reshape(b, n * maps.shape[1], *maps.shape[2:]))
 
 
-class ConcatCNN(nn.Module):
-    """The PI paper's contact classifier: a shared CNN per PI tile, channel concatenation, a fusion conv.
+class ConcatCNN(TileEncoder):
+    """The PI paper's contact classifier: a :class:`TileEncoder`, then two fully connected layers.
 
-    Each ``3 x 2w x 2w`` tile goes through the shared encoder (two 3x3 convs with padding 1, each followed by
-    GroupNorm, LeakyReLU and a 2x2 max-pool) to ``channels[1] x w/2 x w/2``; the ``N`` maps are concatenated
-    to ``N * channels[1]`` channels, fused by a 3x3 conv to ``fusion`` channels, flattened, and classified by
-    two fully connected layers (``hidden``, ReLU, dropout). Shapes are derived with a dummy forward pass.
+    The fused maps are flattened and classified by ``Linear(hidden)``, ReLU, dropout, ``Linear(n_classes)``.
 
     Args:
         n_images: Number of tiles ``N`` (18 for a quadruped's six paper signals).
         image_size: Tile side ``2w``.
         n_classes: Contact states, ``2 ** n_legs``.
-        channels: Widths of the two encoder convs (the paper fixes the second at 16).
-        fusion: Channels of the fusion conv.
+        channels, fusion, groups: See :class:`TileEncoder`.
         hidden: Width of the hidden fully connected layer.
         dropout: Dropout rate of the fully connected layers.
-        groups: GroupNorm groups.
 
     Example:
         >>> model = ConcatCNN(18, 20)
@@ -67,47 +100,23 @@ class ConcatCNN(nn.Module):
         dropout: float = 0.3,
         groups: int = 4,
     ) -> None:
-        super().__init__()
-        if image_size < 4:
-            raise ValueError(f"image_size must be >= 4 (two 2x2 pools), got {image_size}")
+        super().__init__(n_images, image_size, channels, fusion, groups)
         self.config = {
             "n_images": n_images, "image_size": image_size, "n_classes": n_classes,
             "channels": list(channels), "fusion": fusion, "hidden": hidden, "dropout": dropout,
             "groups": groups,
         }  # fmt: skip
-        c1, c2 = channels
-        self.encoder = nn.Sequential(
-            nn.Conv2d(3, c1, 3, padding=1),
-            nn.GroupNorm(min(groups, c1), c1),
-            nn.LeakyReLU(),
-            MaxPool2x2(),
-            nn.Conv2d(c1, c2, 3, padding=1),
-            nn.GroupNorm(min(groups, c2), c2),
-            nn.LeakyReLU(),
-            MaxPool2x2(),
-        )
-        with torch.no_grad():
-            side = self.encoder(torch.zeros(1, 3, image_size, image_size)).shape[-1]
-        self.fusion = nn.Sequential(nn.Conv2d(n_images * c2, fusion, 3, padding=1), nn.LeakyReLU())
         self.head = nn.Sequential(
             nn.Flatten(),
-            nn.Linear(fusion * side * side, hidden),
+            nn.Linear(math.prod(self.out_shape), hidden),
             nn.ReLU(),
             nn.Dropout(dropout),
             nn.Linear(hidden, n_classes),
         )
 
-    def features(self, x: torch.Tensor) -> torch.Tensor:
-        """The encoder's maps of every tile, concatenated: ``(B, N, 3, S, S)`` -> ``(B, N * c2, s, s)``."""
-        if x.dtype == torch.uint8:
-            x = x.float() / 255.0
-        b, n = x.shape[:2]
-        maps = self.encoder(x.reshape(b * n, *x.shape[2:]))
-        return maps.reshape(b, n * maps.shape[1], *maps.shape[2:])
-
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Logits ``(B, n_classes)`` of tiles ``(B, N, 3, S, S)`` (uint8 0..255 or float 0..1)."""
-        return self.head(self.fusion(self.features(x)))
+        return self.head(super().forward(x))
 
 
 class LinCNN(nn.Module):

@@ -1,0 +1,125 @@
+"""SB3 policies on PIs: the extractor's tiles and shapes, PPO and SAC, vector envs, saved runs."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.vec_env import SubprocVecEnv
+
+from pi_gym import PIObservation
+from pi_gym.cli import main
+from pi_gym.contact import ContactHead, pi_tiles, pretrained_names, tile_names
+from pi_gym.policies import PIExtractor, PIPolicy
+from pi_gym.policies.train import RunConfig, evaluate, load_agent, train
+from pi_gym.sb3 import make_sb3_vec_env
+
+SHORT = {"max_episode_steps": 50}
+
+
+def test_extractor_cuts_each_image_into_the_tiles_of_its_grid():
+    env = PIObservation(gym.make("Ant-v5"), include_proprio=True)
+    obs, _ = env.reset(seed=0)
+    extractor = PIExtractor(env.observation_space)
+    tiles = extractor._tiles({k: torch.as_tensor(v[None]).float() for k, v in obs.items()})[0].numpy()
+    expected = pi_tiles(obs, env.layout)  # in the layout's signal order; the extractor goes by key
+    start = 0
+    for key in extractor.image_keys:
+        n = int(np.prod(extractor.grids[key]))
+        signal_tiles = [i for i, name in enumerate(tile_names(env.layout)) if name.split("/")[0] == key]
+        assert np.array_equal(tiles[start : start + n], expected[signal_tiles])
+        start += n
+    assert extractor.vector_keys == ["proprio"]
+    assert extractor.features_dim == 256 + 64
+    features = extractor({k: torch.as_tensor(v[None]).float() for k, v in obs.items()})
+    assert features.shape == (1, 320)
+    env.close()
+
+
+def test_extractor_errors_name_the_key_and_shape():
+    image = spaces.Box(0, 255, (3, 20, 20), np.uint8)
+    with pytest.raises(ValueError, match="'flags' is MultiBinary"):
+        PIExtractor(spaces.Dict({"a": image, "flags": spaces.MultiBinary(3)}))
+    with pytest.raises(ValueError, match=r"'b' of shape \(3, 30, 30\) is not a grid of 20 x 20"):
+        PIExtractor(spaces.Dict({"a": image, "b": spaces.Box(0, 255, (3, 30, 30), np.uint8)}))
+    with pytest.raises(ValueError, match=r"channel-first \(3, H, W\), got shape \(20, 20, 3\)"):
+        PIExtractor(spaces.Dict({"a": spaces.Box(0, 255, (20, 20, 3), np.uint8)}))
+    with pytest.raises(ValueError, match="Dict observation space"):
+        PIExtractor(image)
+
+
+def test_ppo_learns_saves_and_reloads_on_the_batched_pi_vec_env(tmp_path):
+    venv = make_sb3_vec_env("Ant-v5", 2, env_kwargs=SHORT)
+    agent = PPO(PIPolicy, venv, n_steps=32, batch_size=32, n_epochs=1, seed=0)
+    before = [p.detach().clone() for p in agent.policy.parameters()]
+    agent.learn(64)
+    assert any(not torch.equal(a, b) for a, b in zip(before, agent.policy.parameters(), strict=True))
+    obs = venv.reset()
+    actions, _ = agent.predict(obs, deterministic=True)
+    agent.save(tmp_path / "ppo.zip")
+    again = PPO.load(tmp_path / "ppo.zip", env=venv)
+    assert np.allclose(again.predict(obs, deterministic=True)[0], actions)
+    venv.close()
+
+
+def test_sac_and_multi_input_policy_take_the_extractor():
+    venv = make_sb3_vec_env("Ant-v5", 1, env_kwargs=SHORT)
+    SAC("PIPolicy", venv, buffer_size=200, learning_starts=10, batch_size=16, seed=0).learn(20)
+    PPO("MultiInputPolicy", venv, n_steps=16, batch_size=16, n_epochs=1,
+        policy_kwargs={"features_extractor_class": PIExtractor}).learn(16)  # fmt: skip
+    venv.close()
+
+
+def test_subprocess_workers_extract_and_the_main_process_encodes():
+    venv = make_sb3_vec_env("Ant-v5", 2, vec_env_cls=SubprocVecEnv, env_kwargs=SHORT)
+    PPO("PIPolicy", venv, n_steps=16, batch_size=32, n_epochs=1).learn(32)
+    venv.close()
+
+
+@pytest.mark.parametrize("name", pretrained_names())
+def test_extractor_starts_from_a_pretrained_head(name):
+    head = ContactHead.from_pretrained(name)
+    env = PIObservation(gym.make("Ant-v5"))
+    extractor = PIExtractor(env.observation_space, contact_head=name)
+    for a, b in zip(extractor.tiles.encoder.parameters(), head.model.encoder.parameters(), strict=True):
+        assert torch.equal(a, b)
+    env.close()
+
+
+def test_train_command_writes_a_run_that_evaluate_reloads(tmp_path, capsys):
+    out = tmp_path / "run"
+    main([
+        "train", "--env", "Ant-v5", "--obs", "pi", "--timesteps", "64", "--n-envs", "2", "--out", str(out),
+        "--env-kwargs", json.dumps(SHORT), "--eval-freq", "32", "--eval-episodes", "1", "--no-progress",
+        "--algo-kwargs", json.dumps({"n_steps": 32, "batch_size": 32, "n_epochs": 1}),
+    ])  # fmt: skip
+    assert {"run.json", "model.zip", "best_model.zip", "evaluations.npz", "tensorboard"} <= {
+        p.name for p in out.iterdir()
+    }
+    main(["evaluate", str(out), "--episodes", "2"])
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert result["episodes"] == 2 and np.isfinite(result["mean_return"])
+
+
+@pytest.mark.parametrize("obs", ["raw", "stack"])
+def test_raw_and_stacked_runs_use_sb3_mlp_policies(obs, tmp_path):
+    config = RunConfig(
+        "Ant-v5", obs=obs, timesteps=64, n_envs=2, env_kwargs=SHORT, eval_freq=10_000, eval_episodes=1,
+        algo_kwargs={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+    )  # fmt: skip
+    train(config, tmp_path, progress=False)
+    agent, _, env = load_agent(tmp_path)
+    expected = 105 * (10 if obs == "stack" else 1)
+    assert agent.observation_space.shape == (expected,)
+    assert np.isfinite(evaluate(tmp_path, episodes=1)["mean_return"])
+    env.close()
+
+
+def test_loading_refuses_a_directory_that_is_not_a_run(tmp_path):
+    with pytest.raises(ValueError, match="not a pi-gym training run"):
+        load_agent(tmp_path)
