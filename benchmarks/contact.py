@@ -1,9 +1,11 @@
 """The PI paper's Table II protocol on a rollout dataset: contact estimation on stable and slippery ground.
 
 For each gait: train on stable ground (friction 1.0) and test on the stable, slippery (0.2) and fused test
-episodes; train on fused (both) and test on fused. Every model sees the same labelled samples (windows end
-at step ``--first`` of an episode or later, every ``--stride`` steps) of the same split by episode. Finished
-runs are kept in ``--out`` and skipped when the script is run again.
+episodes; train on fused (both) and test on fused. Every model is tested on the same labelled samples
+(windows end at step ``--first`` of an episode or later, every ``--stride`` steps) of the same split by
+episode. Training takes every ``--stride``-th window of the stable episodes and every ``--fused-stride``-th of
+the fused ones (twice as many), so both training sets are about the same size. Finished runs are kept in
+``--out`` and skipped when the script is run again.
 
     python benchmarks/contact.py --data data/b2 --out runs/table2 --gaits trot
 """
@@ -57,9 +59,11 @@ def learned_rows(args: argparse.Namespace, gait: str, kind: str) -> list[dict]:
     for train_set, frictions in TRAIN_SETS.items():
         out = Path(args.out) / f"{gait}-{train_set}-{kind}"
         if not (out / "card.json").is_file():
+            stride = args.fused_stride if train_set == "fused" else args.stride
             config = TrainConfig(
                 data=(args.data,), model=kind, gaits=(gait,), frictions=frictions, first=args.first,
-                stride=args.stride, epochs=args.epochs, lr=args.lr, seed=args.seed, name=out.name,
+                stride=stride, eval_stride=args.stride, epochs=args.epochs, lr=args.lr, seed=args.seed,
+                name=out.name,
             )  # fmt: skip
             train_contact(config, out, progress=args.progress)
         card = json.loads((out / "card.json").read_text())
@@ -100,7 +104,10 @@ def main() -> None:
     parser.add_argument(
         "--first", type=int, default=149, help="Lin et al.'s window needs 150 steps of history"
     )
-    parser.add_argument("--stride", type=int, default=10)
+    parser.add_argument("--stride", type=int, default=10, help="steps between windows (test: always)")
+    parser.add_argument(
+        "--fused-stride", type=int, default=20, help="training stride on fused data (twice the episodes)"
+    )
     parser.add_argument("--epochs", type=int, default=10)
     parser.add_argument("--lr", type=float, default=1e-3)
     parser.add_argument("--seed", type=int, default=0)

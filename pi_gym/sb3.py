@@ -38,8 +38,7 @@ class PIVecEnv(VecEnvWrapper):
             sub-environments must use the head's bounds, as :func:`make_sb3_vec_env` arranges).
 
     Example:
-        >>> from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv
+        >>> from stable_baselines3.common.vec_env import DummyVecEnv
         >>> venv = PIVecEnv(DummyVecEnv([lambda: ProprioObservation(gym.make("Ant-v5"))] * 2))
         >>> venv.reset()["joint_vel"].shape
         (2, 3, 40, 40)

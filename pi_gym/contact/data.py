@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import itertools
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -320,6 +320,34 @@ class RolloutDataset:
             xs.append(x[ends])
             ys.append(contact[ends])
         return np.concatenate(xs), np.concatenate(ys)
+
+    def pi_batches(
+        self, bounds: Bounds, batch_size: int = 256, shuffle: bool = False, seed: int = 0
+    ) -> Iterator[dict[str, NDArray]]:
+        """Batches of PI windows: ``{"images": {signal: (B, 3, H, W)}, "contact": (B, 4), "state": (B,)}``.
+
+        Episodes are streamed through the PI encoder (the window at step ``t`` holds steps ``t - w + 1 ..
+        t``), so the images equal those an env wrapper would have produced. With ``shuffle``, episodes come in
+        a random order and each batch mixes windows of several episodes.
+        """
+        rng = np.random.default_rng(seed)
+        order = rng.permutation(len(self.episodes)) if shuffle else np.arange(len(self.episodes))
+        groups = bounds.groups(self.layout)
+        pending: list[tuple[dict[str, NDArray], NDArray]] = []
+        count = 0
+        for i in order:
+            x, contact = self._episode_arrays(self.episodes[i])
+            if len(x) < self.window:
+                continue
+            windows = np.lib.stride_tricks.sliding_window_view(x, self.window, axis=0)
+            images = _encode_windows(groups, windows)
+            pending.append((images, contact[self.window - 1 :]))
+            count += len(contact) - self.window + 1
+            while count >= batch_size:
+                batch, pending, count = _take(pending, batch_size, rng if shuffle else None)
+                yield batch
+        if count:
+            yield _take(pending, count, rng if shuffle else None)[0]
 
 
 def _encode_windows(groups: list, windows: NDArray[np.float64]) -> dict[str, NDArray[np.uint8]]:

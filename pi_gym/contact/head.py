@@ -100,9 +100,9 @@ class ContactHead:
         card: Its card (see :mod:`pi_gym.contact.head`).
 
     Example:
-        >>> import gymnasium as gym, pi_gym
+        >>> import pi_gym
         >>> head = ContactHead.from_pretrained("b2")
-        >>> env = pi_gym.PIObservation(pi_gym.make("pi_gym/B2-v0"), bounds=head.bounds("b2"))
+        >>> env = pi_gym.make("pi_gym/B2-v0", bounds=head.bounds("b2"))
         >>> head.predict(env.reset(seed=0)[0]).shape
         (1, 4)
     """

@@ -50,6 +50,7 @@ class TrainConfig:
         first: Step of each episode at which the first window ends (default ``window - 1``); the same value
             for every model gives every model the same labelled samples.
         stride: Steps between consecutive windows of the training and validation sets.
+        eval_stride: Steps between consecutive windows of the test set (default: ``stride``).
         epochs, batch_size, lr, weight_decay, patience, factor: The optimisation recipe.
         seed: Seed of initialisation, shuffling and dropout.
         name: Name recorded in the model card.
@@ -65,6 +66,7 @@ class TrainConfig:
     split_seed: int = 0
     first: int | None = None
     stride: int = 1
+    eval_stride: int | None = None
     epochs: int = 40
     batch_size: int = 64
     lr: float = 1e-4
@@ -91,6 +93,18 @@ class TrainConfig:
         return self.window or DEFAULT_WINDOWS[self.model]
 
 
+def load_dataset(
+    path: str | Path, window: int, signals: Sequence[str], gaits: Sequence[str] | None = None
+) -> RolloutDataset:
+    """The episodes of one dataset directory, of ``gaits`` only if given."""
+    dataset = RolloutDataset(path, window, signals)
+    if gaits:
+        dataset = dataset.subset([i for i, e in enumerate(dataset.episodes) if e.attrs["gait"] in gaits])
+        if not dataset.episodes:
+            raise ValueError(f"{path} has no episode of gaits {list(gaits)}")
+    return dataset
+
+
 def load_splits(
     path: str | Path,
     window: int,
@@ -100,12 +114,8 @@ def load_splits(
     split_seed: int,
 ) -> dict[str, RolloutDataset]:
     """``{"train", "val", "test"}`` parts of one dataset directory, split by episode."""
-    dataset = RolloutDataset(path, window, signals)
-    if gaits:
-        dataset = dataset.subset([i for i, e in enumerate(dataset.episodes) if e.attrs["gait"] in gaits])
-        if not dataset.episodes:
-            raise ValueError(f"{path} has no episode of gaits {list(gaits)}")
-    return dict(zip(("train", "val", "test"), dataset.split(split, seed=split_seed), strict=True))
+    parts = load_dataset(path, window, signals, gaits).split(split, seed=split_seed)
+    return dict(zip(("train", "val", "test"), parts, strict=True))
 
 
 def keep_frictions(dataset: RolloutDataset, frictions: Sequence[float] | None) -> RolloutDataset:
@@ -252,7 +262,9 @@ def train_contact(
     bounds = {p["train"].robot: dataset_bounds(keep_frictions(p["train"], config.frictions)) for p in parts}
     torch.manual_seed(config.seed)
 
-    def inputs(part: str, frictions: Sequence[float] | None) -> tuple[torch.Tensor, torch.Tensor]:
+    def inputs(
+        part: str, frictions: Sequence[float] | None, stride: int
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         xs, ys = zip(
             *(
                 model_inputs(kind, keep_frictions(p[part], frictions), bounds[p[part].robot], first, stride)
@@ -263,9 +275,12 @@ def train_contact(
         return torch.cat(xs), torch.cat(ys)
 
     start = time.perf_counter()
-    first, stride = config.first, config.stride
-    train, val = inputs("train", config.frictions), inputs("val", config.frictions)
-    test = inputs("test", None)
+    first = config.first
+    train, val = (
+        inputs("train", config.frictions, config.stride),
+        inputs("val", config.frictions, config.stride),
+    )
+    test = inputs("test", None, config.eval_stride or config.stride)
     log(
         f"{kind}: {len(train[1])} training, {len(val[1])} validation, {len(test[1])} test windows "
         f"({time.perf_counter() - start:.0f} s to build)"
@@ -347,10 +362,13 @@ def evaluate_model(
     if split not in ("all", "train", "val", "test"):
         raise ValueError(f"split must be all, train, val or test, got {split!r}")
     gaits = gaits or training["gaits"]
-    parts = load_splits(
-        data, card["window"], card["signals"], gaits, training["split"], training["split_seed"]
-    )
-    dataset = keep_frictions(parts[split] if split != "all" else _union(parts), frictions)
+    if split == "all":
+        dataset = load_dataset(data, card["window"], card["signals"], gaits)
+    else:
+        dataset = load_splits(
+            data, card["window"], card["signals"], gaits, training["split"], training["split_seed"]
+        )[split]
+    dataset = keep_frictions(dataset, frictions)
     bounds = None
     if kind == "concat_cnn":
         if dataset.robot in card["bounds"]:
@@ -358,13 +376,7 @@ def evaluate_model(
         else:
             bounds = dataset_bounds(dataset)
             log(f"{dataset.robot} is not among the model's robots {card['robots']}: bounds from its signals")
-    x, y = model_inputs(kind, dataset, bounds, training["first"], training["stride"])
+    x, y = model_inputs(
+        kind, dataset, bounds, training["first"], training.get("eval_stride") or training["stride"]
+    )
     return contact_metrics(predict_logits(model, x).argmax(1).numpy(), y.numpy())
-
-
-def _union(parts: dict[str, RolloutDataset]) -> RolloutDataset:
-    first = parts["train"]
-    everything = object.__new__(RolloutDataset)
-    everything.__dict__.update(first.__dict__)
-    everything.episodes = [e for p in parts.values() for e in p.episodes]
-    return everything

@@ -21,9 +21,9 @@ class PIPolicy(MultiInputActorCriticPolicy):
     """Actor-critic policy (PPO, A2C) on PI observations: :class:`PIExtractor` features.
 
     Example:
-        >>> import pi_gym
         >>> from stable_baselines3 import PPO
-        >>> model = PPO(PIPolicy, pi_gym.make_sb3_vec_env("Ant-v5", 2), n_steps=64, batch_size=64)
+        >>> from pi_gym.sb3 import make_sb3_vec_env
+        >>> model = PPO(PIPolicy, make_sb3_vec_env("Ant-v5", 2), n_steps=64, batch_size=64)
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:

@@ -1,0 +1,38 @@
+"""Train PPO on Proprioceptive Images with Stable-Baselines3, then watch the agent.
+
+Run ``python examples/train_ppo_pi.py`` (Ant-v5, 20k steps: a few minutes on a laptop CPU, enough to see the
+pieces work, far from enough to walk well) or ``--env pi_gym/B2-v0 --contact`` to add the bundled B2 contact
+head's per-foot probabilities to the observation.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from stable_baselines3 import PPO
+from stable_baselines3.common.evaluation import evaluate_policy
+
+from pi_gym.policies import PIPolicy
+from pi_gym.sb3 import make_sb3_vec_env
+
+parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+parser.add_argument("--env", default="Ant-v5")
+parser.add_argument("--timesteps", type=int, default=20_000)
+parser.add_argument("--contact", action="store_true", help="add the b2 contact head (B2 envs only)")
+parser.add_argument("--out", default="ppo_pi.zip")
+args = parser.parse_args()
+
+# 1. Four sub-environments whose proprioception is encoded as PIs in one batched call per step
+#    (and, with --contact, classified by the pretrained head in one batched call).
+venv = make_sb3_vec_env(args.env, n_envs=4, contact_head="b2" if args.contact else None)
+print({key: space.shape for key, space in venv.observation_space.spaces.items()})
+
+# 2. PPO with PIPolicy: a shared small CNN over every 20 x 20 PI tile (SB3's NatureCNN needs >= 36 x 36),
+#    fused, then SB3's actor and critic heads.
+model = PPO(PIPolicy, venv, n_steps=512, batch_size=128, seed=0, verbose=1)
+model.learn(args.timesteps, progress_bar=True)
+model.save(args.out)
+
+# 3. The deterministic policy's return over a few episodes.
+mean, std = evaluate_policy(model, venv, n_eval_episodes=4)
+print(f"mean return {mean:.1f} +- {std:.1f}; saved {args.out}")
