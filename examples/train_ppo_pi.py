@@ -18,7 +18,9 @@ from pi_gym.sb3 import make_sb3_vec_env
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--env", default="Ant-v5")
 parser.add_argument("--timesteps", type=int, default=20_000)
+parser.add_argument("--n-steps", type=int, default=512, help="PPO rollout length per env")
 parser.add_argument("--contact", action="store_true", help="add the b2 contact head (B2 envs only)")
+parser.add_argument("--eval-episodes", type=int, default=4)
 parser.add_argument("--out", default="ppo_pi.zip")
 args = parser.parse_args()
 
@@ -29,10 +31,10 @@ print({key: space.shape for key, space in venv.observation_space.spaces.items()}
 
 # 2. PPO with PIPolicy: a shared small CNN over every 20 x 20 PI tile (SB3's NatureCNN needs >= 36 x 36),
 #    fused, then SB3's actor and critic heads.
-model = PPO(PIPolicy, venv, n_steps=512, batch_size=128, seed=0, verbose=1)
+model = PPO(PIPolicy, venv, n_steps=args.n_steps, batch_size=128, seed=0, verbose=1)
 model.learn(args.timesteps, progress_bar=True)
 model.save(args.out)
 
 # 3. The deterministic policy's return over a few episodes.
-mean, std = evaluate_policy(model, venv, n_eval_episodes=4)
+mean, std = evaluate_policy(model, venv, n_eval_episodes=args.eval_episodes)
 print(f"mean return {mean:.1f} +- {std:.1f}; saved {args.out}")

@@ -252,3 +252,23 @@ def test_bundled_heads_load_and_match_their_robots(name):
         obs, _ = env.reset(seed=0)
         assert env.observation_space.contains(obs)
         env.close()
+
+
+@pytest.mark.skipif("b2" not in pretrained_names(), reason="the b2 head is not bundled")
+def test_bundled_b2_head_finds_the_feet_of_a_trotting_b2():
+    from pi_gym.contact.collect import DEFAULT_NOISE
+    from pi_gym.envs.gaits import GaitController
+
+    base = LocomotionEnv("b2", command=(0.5, 0.0, 0.0), noise=DEFAULT_NOISE, action_scale=1.0)
+    env = PIObservation(base, contact_head="b2")
+    env.reset(seed=0)
+    controller = GaitController(base, "trot")
+    estimate, truth = [], []
+    for _ in range(250):
+        obs, _, terminated, _, info = env.step(controller.action())
+        estimate.append(obs["contact"] > 0.5)
+        truth.append(info["contact"])
+        assert not terminated
+    # the head was never shown this episode; a trot on flat ground is its easiest case
+    assert (np.array(estimate)[20:] == np.array(truth)[20:]).mean() > 0.85
+    env.close()

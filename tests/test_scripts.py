@@ -45,3 +45,21 @@ def test_trot_example_writes_its_pictures(tmp_path):
     assert (
         tmp_path / "go1_trot_contacts.png"
     ).stat().st_size > 10_000  # the GIF needs OpenGL, the plot does not
+
+
+def test_contact_head_example_plots_the_estimate(tmp_path):
+    script = ROOT / "examples" / "contact_head.py"
+    result = subprocess.run(
+        [sys.executable, script, "--seconds", "0.6", "--out", tmp_path], check=True, capture_output=True,
+        text=True,
+    )  # fmt: skip
+    assert "per-foot accuracy" in result.stdout
+    assert (tmp_path / "b2_contact_head.png").stat().st_size > 10_000
+
+
+def test_train_ppo_example_trains_saves_and_evaluates(tmp_path):
+    script = ROOT / "examples" / "train_ppo_pi.py"
+    command = [sys.executable, script, "--timesteps", "64", "--n-steps", "16", "--eval-episodes", "1",
+               "--env", "pi_gym/Go1-v0", "--out", tmp_path / "ppo.zip"]  # fmt: skip
+    result = subprocess.run(command, check=True, capture_output=True, text=True, cwd=tmp_path)
+    assert "mean return" in result.stdout and (tmp_path / "ppo.zip").exists()
