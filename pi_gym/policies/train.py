@@ -76,6 +76,18 @@ class RunConfig:
             raise ValueError(f"timesteps and n_envs must be >= 1, got {self.timesteps} and {self.n_envs}")
 
 
+class _TimedEval(EvalCallback):
+    """SB3's ``EvalCallback``, also counting the seconds spent evaluating (left out of the training rate)."""
+
+    seconds = 0.0
+
+    def _on_step(self) -> bool:
+        start = time.perf_counter()
+        result = super()._on_step()
+        self.seconds += time.perf_counter() - start
+        return result
+
+
 def make_env(config: RunConfig, n_envs: int, seed: int) -> VecEnv:
     """The vector env of a run: its observations as ``config.obs`` says, every sub-env in a ``Monitor``."""
     if config.obs in ("raw", "stack"):
@@ -99,7 +111,8 @@ def policy_for(config: RunConfig, env: VecEnv) -> Any:
 def train(config: RunConfig, out: str | Path, progress: bool = True) -> dict[str, Any]:
     """Train one agent with evaluation and checkpoint callbacks; save it and ``run.json`` in ``out``.
 
-    Returns the run record: the config, wall time, steps per second and the final evaluation.
+    Returns the run record: the config, wall time (and how much of it went to evaluations), training steps
+    per second (evaluation time left out) and the final evaluation.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -108,13 +121,14 @@ def train(config: RunConfig, out: str | Path, progress: bool = True) -> dict[str
         policy_for(config, env), env, seed=config.seed, tensorboard_log=str(out / "tensorboard"),
         **config.algo_kwargs,
     )  # fmt: skip
+    evaluation = _TimedEval(
+        eval_env, n_eval_episodes=config.eval_episodes, log_path=str(out), best_model_save_path=str(out),
+        eval_freq=max(config.eval_freq // config.n_envs, 1), verbose=0,
+    )  # fmt: skip
     callbacks = [
-        EvalCallback(
-            eval_env, n_eval_episodes=config.eval_episodes, log_path=str(out), best_model_save_path=str(out),
-            eval_freq=max(config.eval_freq // config.n_envs, 1), verbose=0,
-        ),
+        evaluation,
         CheckpointCallback(max(config.checkpoint_freq // config.n_envs, 1), str(out / "checkpoints")),
-    ]  # fmt: skip
+    ]
     start = time.perf_counter()
     agent.learn(config.timesteps, callback=callbacks, progress_bar=progress)
     seconds = time.perf_counter() - start
@@ -125,7 +139,8 @@ def train(config: RunConfig, out: str | Path, progress: bool = True) -> dict[str
     record = {
         "config": asdict(config),
         "seconds": seconds,
-        "steps_per_second": config.timesteps / seconds,
+        "evaluation_seconds": evaluation.seconds,
+        "steps_per_second": config.timesteps / (seconds - evaluation.seconds),
         "final": {"mean_return": float(np.mean(returns)), "std_return": float(np.std(returns)),
                   "mean_length": float(np.mean(lengths)), "episodes": len(returns)},
     }  # fmt: skip
