@@ -272,3 +272,15 @@ def test_bundled_b2_head_finds_the_feet_of_a_trotting_b2():
     # the head was never shown this episode; a trot on flat ground is its easiest case
     assert (np.array(estimate)[20:] == np.array(truth)[20:]).mean() > 0.85
     env.close()
+
+
+def test_train_contact_command_trains_a_baseline_and_prints_its_metrics(data_dir, tmp_path, capsys):
+    out = tmp_path / "mlp"
+    main(["train-contact", "--data", str(data_dir), "--model", "mlp", "--epochs", "1", "--out", str(out),
+          "--gait", "trot", "--no-progress"])  # fmt: skip
+    metrics = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    card = json.loads((out / "card.json").read_text())
+    assert card["model"]["kind"] == "mlp" and card["training"]["gaits"] == ["trot"]
+    assert metrics == card["metrics"]["test"] and metrics["samples"] > 0
+    with pytest.raises(SystemExit):
+        main(["train-contact", "--data", str(data_dir), "--model", "transformer", "--out", str(out)])
