@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import itertools
 import json
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -220,14 +220,18 @@ class RolloutDataset:
         return other
 
     def filter(self, **attrs: Any) -> RolloutDataset:
-        """The episodes whose attributes equal the given ones, e.g. ``filter(gait="trot", friction=0.2)``."""
+        """The episodes whose attributes equal the given ones, or one of them where a tuple or list is given.
+
+        Example: ``filter(gait="trot", friction=(1.0, 0.2))``; floats compare with ``np.isclose``.
+        """
+
+        def matches(value: Any, wanted: Any) -> bool:
+            if isinstance(wanted, list | tuple):
+                return any(matches(value, w) for w in wanted)
+            return bool(np.isclose(value, wanted)) if isinstance(wanted, float) else value == wanted
+
         keep = [
-            i
-            for i, e in enumerate(self.episodes)
-            if all(
-                np.isclose(e.attrs[k], v) if isinstance(v, float) else e.attrs[k] == v
-                for k, v in attrs.items()
-            )
+            i for i, e in enumerate(self.episodes) if all(matches(e.attrs[k], v) for k, v in attrs.items())
         ]
         return self.subset(keep)
 
@@ -266,6 +270,26 @@ class RolloutDataset:
             )
         return np.arange(first, steps, stride)
 
+    def _at_window_ends(
+        self, first: int | None, stride: int, transform: Callable[[NDArray[np.float64]], NDArray]
+    ) -> tuple[NDArray, NDArray[np.bool_]]:
+        """Windows ending every ``stride`` steps from ``first``, each episode's ``(n, D, w)`` transformed.
+
+        Returns the transformed windows of all episodes, concatenated, and the contacts ``(N, 4)`` at their
+        ends.
+        """
+        xs, ys = [], []
+        for episode in self.episodes:
+            x, contact = self._episode_arrays(episode)
+            ends = self._window_ends(len(x), first, stride)
+            if len(ends):
+                windows = np.lib.stride_tricks.sliding_window_view(x, self.window, axis=0)
+                xs.append(transform(windows[ends - self.window + 1]))
+                ys.append(contact[ends])
+        if not xs:
+            raise ValueError(f"no episode of this dataset is long enough for windows ending at step {first}")
+        return np.concatenate(xs), np.concatenate(ys)
+
     def raw_windows(
         self, first: int | None = None, stride: int = 1
     ) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
@@ -276,17 +300,7 @@ class RolloutDataset:
                 ``first`` to datasets of different windows to get the same labelled samples.
             stride: Steps between the ends of consecutive windows.
         """
-        xs, ys = [], []
-        for episode in self.episodes:
-            x, contact = self._episode_arrays(episode)
-            ends = self._window_ends(len(x), first, stride)
-            if len(ends):
-                windows = np.lib.stride_tricks.sliding_window_view(x, self.window, axis=0)
-                xs.append(windows[ends - self.window + 1].transpose(0, 2, 1).astype(np.float32))
-                ys.append(contact[ends])
-        if not xs:
-            raise ValueError(f"no episode of this dataset is long enough for windows ending at step {first}")
-        return np.concatenate(xs), np.concatenate(ys)
+        return self._at_window_ends(first, stride, lambda w: w.transpose(0, 2, 1).astype(np.float32))
 
     def pi_windows(
         self, bounds: Bounds, first: int | None = None, stride: int = 1
@@ -297,29 +311,15 @@ class RolloutDataset:
         env wrapper would have encoded it at that step.
         """
         groups = bounds.groups(self.layout)
-        xs, ys = [], []
-        for episode in self.episodes:
-            x, contact = self._episode_arrays(episode)
-            ends = self._window_ends(len(x), first, stride)
-            if len(ends):
-                windows = np.lib.stride_tricks.sliding_window_view(x, self.window, axis=0)
-                xs.append(pi_tiles(_encode_windows(groups, windows[ends - self.window + 1]), self.layout))
-                ys.append(contact[ends])
-        if not xs:
-            raise ValueError(f"no episode of this dataset is long enough for windows ending at step {first}")
-        return np.concatenate(xs), np.concatenate(ys)
+        return self._at_window_ends(
+            first, stride, lambda w: pi_tiles(_encode_windows(groups, w), self.layout)
+        )
 
     def samples(
         self, first: int | None = None, stride: int = 1
     ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Sample vectors ``(N, D)`` and contacts ``(N, 4)`` where the windows of :meth:`raw_windows` end."""
-        xs, ys = [], []
-        for episode in self.episodes:
-            x, contact = self._episode_arrays(episode)
-            ends = self._window_ends(len(x), first, stride)
-            xs.append(x[ends])
-            ys.append(contact[ends])
-        return np.concatenate(xs), np.concatenate(ys)
+        return self._at_window_ends(first, stride, lambda w: w[:, :, -1])
 
     def pi_batches(
         self, bounds: Bounds, batch_size: int = 256, shuffle: bool = False, seed: int = 0

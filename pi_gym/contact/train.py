@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+import h5py
 import torch
 from torch import nn
 from tqdm.auto import tqdm
@@ -99,7 +99,7 @@ def load_dataset(
     """The episodes of one dataset directory, of ``gaits`` only if given."""
     dataset = RolloutDataset(path, window, signals)
     if gaits:
-        dataset = dataset.subset([i for i, e in enumerate(dataset.episodes) if e.attrs["gait"] in gaits])
+        dataset = dataset.filter(gait=tuple(gaits))
         if not dataset.episodes:
             raise ValueError(f"{path} has no episode of gaits {list(gaits)}")
     return dataset
@@ -120,11 +120,7 @@ def load_splits(
 
 def keep_frictions(dataset: RolloutDataset, frictions: Sequence[float] | None) -> RolloutDataset:
     """The episodes of ``dataset`` on one of ``frictions`` (all if None)."""
-    if not frictions:
-        return dataset
-    return dataset.subset(
-        [i for i, e in enumerate(dataset.episodes) if np.isclose(frictions, e.attrs["friction"]).any()]
-    )
+    return dataset.filter(friction=tuple(float(f) for f in frictions)) if frictions else dataset
 
 
 def dataset_bounds(dataset: RolloutDataset, stride: int = 10) -> Bounds:
@@ -324,8 +320,6 @@ def train_contact(
 
 def _dataset_command(dataset: RolloutDataset) -> str:
     """The ``pi-gym collect`` command that wrote a dataset, rebuilt from the config its shards record."""
-    import h5py
-
     with h5py.File(dataset.episodes[0].shard, "r") as f:
         config = json.loads(f.attrs["config"])
     return (
