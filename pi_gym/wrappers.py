@@ -245,16 +245,32 @@ def contact_head_bounds(head: ContactHead, env: gym.Env) -> Bounds:
     return head.bounds(robot)
 
 
-def _image_spaces(layout: Layout, window: int, include_proprio: bool, n_contacts: int = 0) -> spaces.Dict:
+def _observation_space(
+    layout: Layout, bounds: Bounds, window: int, include_proprio: bool, head: ContactHead | None
+) -> spaces.Dict:
+    """One env's PI observation space; refuses a contact head not trained on these PIs."""
     shapes = {
         s: (3, 2 * window * layout.shape(s)[0], 2 * window * layout.shape(s)[1]) for s in layout.signals
     }
     entries: dict[str, spaces.Space] = {s: spaces.Box(0, 255, shape, np.uint8) for s, shape in shapes.items()}
     if include_proprio:
         entries["proprio"] = spaces.Box(-np.inf, np.inf, (layout.size,), np.float64)
-    if n_contacts:
-        entries["contact"] = spaces.Box(0.0, 1.0, (n_contacts,), np.float32)
+    if head is not None:
+        head.check(layout, bounds, window)
+        entries["contact"] = spaces.Box(0.0, 1.0, (len(head.legs),), np.float32)
     return spaces.Dict(entries)
+
+
+def _batch_observation(
+    images: dict[str, NDArray[np.uint8]], samples: NDArray, include_proprio: bool, head: ContactHead | None
+) -> dict[str, NDArray]:
+    """The batched observation: the images, the raw samples and the contacts, as asked."""
+    obs = dict(images)
+    if include_proprio:
+        obs["proprio"] = samples
+    if head is not None:
+        obs["contact"] = head.predict(images)
+    return obs
 
 
 def _check_window(window: int) -> int:
@@ -339,19 +355,13 @@ class PIObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.encoder = PIEncoder(
             self.bounds.groups(self.layout), window, 1, alpha=alpha, margin=margin, nan_policy=nan_policy
         )
-        n_contacts = 0
-        if self.contact_head is not None:
-            self.contact_head.check(self.layout, self.bounds, window)
-            n_contacts = len(self.contact_head.legs)
-        self.observation_space = _image_spaces(self.layout, window, include_proprio, n_contacts)
+        self.observation_space = _observation_space(
+            self.layout, self.bounds, window, include_proprio, self.contact_head
+        )
 
     def _observation(self, images: dict[str, NDArray[np.uint8]], sample: NDArray) -> dict[str, NDArray]:
-        obs: dict[str, NDArray] = {name: image[0] for name, image in images.items()}
-        if self.include_proprio:
-            obs["proprio"] = sample
-        if self.contact_head is not None:
-            obs["contact"] = self.contact_head.predict(images)[0]
-        return obs
+        batch = _batch_observation(images, sample[None], self.include_proprio, self.contact_head)
+        return {name: value[0] for name, value in batch.items()}
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -429,20 +439,13 @@ class BatchEncoder:
             margin=margin,
             nan_policy=nan_policy,
         )
-        n_contacts = 0
-        if self.contact_head is not None:
-            self.contact_head.check(self.layout, self.bounds, window)
-            n_contacts = len(self.contact_head.legs)
-        self.single_space = _image_spaces(self.layout, window, include_proprio, n_contacts)
+        self.single_space = _observation_space(
+            self.layout, self.bounds, window, include_proprio, self.contact_head
+        )
 
     def observation(self, images: dict[str, NDArray[np.uint8]], samples: NDArray) -> dict[str, NDArray]:
         """The batched observation: the images, the raw samples and the contacts, as asked."""
-        obs = dict(images)
-        if self.include_proprio:
-            obs["proprio"] = samples
-        if self.contact_head is not None:
-            obs["contact"] = self.contact_head.predict(images)
-        return obs
+        return _batch_observation(images, samples, self.include_proprio, self.contact_head)
 
 
 class PIVectorObservation(VectorWrapper):
