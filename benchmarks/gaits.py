@@ -31,7 +31,7 @@ def evaluate(robot: str, gait: str, terrain: str, friction: float, episodes: int
         velocities = []
         for step in range(steps):
             _, _, terminated, _, _ = env.step(controller.action())
-            rot = env.data.xmat[env._base].reshape(3, 3)
+            rot = env.data.xmat[env.base_body].reshape(3, 3)
             if step * env.dt >= 1.0:  # after the first second
                 velocities.append(np.r_[(rot.T @ env.data.qvel[:3])[:2], env.data.qvel[5]])
             walked += env.dt
@@ -39,7 +39,7 @@ def evaluate(robot: str, gait: str, terrain: str, friction: float, episodes: int
                 falls += 1
                 break
         if velocities:
-            errors.append(np.abs(np.mean(velocities, axis=0) - env._command))
+            errors.append(np.abs(np.mean(velocities, axis=0) - env.command))
     error = np.mean(errors, axis=0)
     return {
         "robot": robot,

@@ -40,8 +40,8 @@ def test_each_robot_stands_on_its_feet(robot):
         _, _, terminated, _, info = env.step(np.zeros(12, np.float32))
         assert not terminated
     assert info["contact"].all()
-    weight = env.model.body_subtreemass[env._base] * 9.81
-    rot = env.data.xmat[env._base].reshape(3, 3)
+    weight = env.model.body_subtreemass[env.base_body] * 9.81
+    rot = env.data.xmat[env.base_body].reshape(3, 3)
     total = (info["contact_force"] @ rot.T).sum(axis=0)
     np.testing.assert_allclose(total[2], weight, rtol=0.15)  # the feet carry the robot (it still settles)
 
@@ -146,7 +146,7 @@ def test_inverse_kinematics_inverts_mujoco_forward_kinematics(robot):
     m, d = env.model, env.data
     rng = np.random.default_rng(0)
     for _ in range(20):
-        q = env._home_q + rng.uniform(-0.3, 0.3, 12)
+        q = env.standing_q + rng.uniform(-0.3, 0.3, 12)
         d.qpos[:7] = [0, 0, 0, 1, 0, 0, 0]
         d.qpos[7:] = q
         mujoco.mj_kinematics(m, d)
@@ -164,5 +164,5 @@ def test_gaits_walk_20_seconds_on_flat_ground(robot, gait):
     forward = []
     for _ in range(round(20 / env.dt)):
         assert not env.step(controller.action())[2], "fell"
-        forward.append((env.data.xmat[env._base].reshape(3, 3).T @ env.data.qvel[:3])[0])
+        forward.append((env.data.xmat[env.base_body].reshape(3, 3).T @ env.data.qvel[:3])[0])
     assert np.mean(forward) > 0.4 * 0.8  # it walks the way it is told, not just stands

@@ -144,7 +144,7 @@ def rollout(config: CollectConfig, episode: int) -> dict[str, Any]:
         "encoding_version": ENCODING_VERSION,
         "fell": fell,
         "steps": len(arrays["signals"]),
-        "command": env._command,
+        "command": env.command,
     }
     return arrays
 

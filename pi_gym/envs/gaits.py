@@ -142,7 +142,7 @@ class GaitController:
         self.env, self.gait = env, get_gait(gait)
         model = env.model
         legs = env.layout.morphology.legs
-        stand = env._home_q.reshape(len(legs), 3)
+        stand = env.standing_q.reshape(len(legs), 3)
         self.legs = [
             LegIK(model, leg.joints, self._body(model, leg.foot), stand[i]) for i, leg in enumerate(legs)
         ]
@@ -160,11 +160,11 @@ class GaitController:
     def _com_offset(env: LocomotionEnv) -> float:
         """Forward offset of the robot's centre of mass from the base origin in the standing pose."""
         data = mujoco.MjData(env.model)
-        data.qpos[:] = env._home_qpos
+        data.qpos[:] = env.standing_qpos
         mujoco.mj_kinematics(env.model, data)
         mujoco.mj_comPos(env.model, data)
-        rot = data.xmat[env._base].reshape(3, 3)
-        return float((rot.T @ (data.subtree_com[env._base] - data.xpos[env._base]))[0])
+        rot = data.xmat[env.base_body].reshape(3, 3)
+        return float((rot.T @ (data.subtree_com[env.base_body] - data.xpos[env.base_body]))[0])
 
     @staticmethod
     def _body(model: mujoco.MjModel, foot: str | int) -> int:
@@ -174,10 +174,10 @@ class GaitController:
         """Foot points (legs, 3) in the base frame for the current phase, and advance the phase."""
         env, gait = self.env, self.gait
         d = env.data
-        rot = d.xmat[env._base].reshape(3, 3)
+        rot = d.xmat[env.base_body].reshape(3, 3)
         velocity = (rot.T @ d.qvel[:3])[:2]
         self.time += env.dt
-        command = env._command * min(1.0, self.time / self.ramp_time)  # start from standing smoothly
+        command = env.command * min(1.0, self.time / self.ramp_time)  # start from standing smoothly
         sweep = np.abs(command[:2]) + abs(command[2]) * np.abs(self.nominal[:, 1::-1]).max(axis=0)
         frequency = max(self.frequency, float(np.max(gait.duty * sweep / self.max_stride)))
         stance_time = gait.duty / frequency
@@ -226,4 +226,4 @@ class GaitController:
         """The env action (normalised joint targets) for this control step."""
         targets = self.foot_targets()
         q = np.concatenate([ik.inverse(p) for ik, p in zip(self.legs, targets, strict=True)])
-        return np.clip((q - self.env._home_q) / self.env.action_scale, -1.0, 1.0).astype(np.float32)
+        return np.clip((q - self.env.standing_q) / self.env.action_scale, -1.0, 1.0).astype(np.float32)

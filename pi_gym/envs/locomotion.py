@@ -73,6 +73,14 @@ class LocomotionEnv(gym.Env):
             motors' torque limits).
         action_scale: Radians per unit action in position mode.
         control_dt: Seconds per env step (a multiple of the model's 2 ms physics step).
+
+    Attributes:
+        standing_qpos: The standing pose (``qpos``: base position, quaternion, joints) on flat ground.
+        standing_q: Its joint angles, in actuator order.
+        standing_height: Base height of the standing pose above the ground (m).
+        base_body: MuJoCo body id of the base (trunk).
+        foot_bodies: MuJoCo body ids of the feet, in leg order (LF, RF, LH, RH).
+        foot_radius: Radius of each foot's contact sphere (m).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 50}
@@ -138,18 +146,18 @@ class LocomotionEnv(gym.Env):
             ]
         )
         self._noise_std[np.concatenate([self.layout.padded(s).ravel() for s in self.layout.signals])] = 0.0
-        self._home_qpos = self._standing_pose()
-        self._home_q = self._home_qpos[7:]
-        self._standing_height = float(self._home_qpos[2])
+        self.standing_qpos = self._standing_pose()
+        self.standing_q = self.standing_qpos[7:]
+        self.standing_height = float(self.standing_qpos[2])
         nu = self.model.nu
-        self._base = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, self.layout.morphology.base)
-        self._feet = [
+        self.base_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, self.layout.morphology.base)
+        self.foot_bodies = [
             mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, leg.foot)
             for leg in self.layout.morphology.legs
         ]
-        self._foot_radius = [self._sphere_radius(foot) for foot in self._feet]
+        self.foot_radius = [self._sphere_radius(foot) for foot in self.foot_bodies]
         self._velocity = np.zeros(6)
-        self._foot_speed = np.zeros(len(self._feet))
+        self._foot_speed = np.zeros(len(self.foot_bodies))
         self.action_space = spaces.Box(-1.0, 1.0, (nu,), np.float32)
         self.observation_space = spaces.Dict(
             {
@@ -164,6 +172,11 @@ class LocomotionEnv(gym.Env):
         self._friction = self.friction_range[0]
         self._last_action = np.zeros(nu, dtype=np.float32)
         self._renderer: mujoco.Renderer | None = None
+
+    @property
+    def command(self) -> NDArray[np.float64]:
+        """The current episode's command (vx m/s, vy m/s, yaw rate rad/s), a copy."""
+        return self._command.copy()
 
     # -- model ---------------------------------------------------------------------------------------------
 
@@ -266,10 +279,10 @@ class LocomotionEnv(gym.Env):
             else np.array([rng.uniform(lo, hi) for lo, hi in self.command_range])
         )
         mujoco.mj_resetData(m, d)
-        d.qpos[:] = self._home_qpos
+        d.qpos[:] = self.standing_qpos
         d.qpos[2] += terrains.height_at(self._heights, 0.0, 0.0)
         d.qpos[7:] += rng.uniform(-0.05, 0.05, m.nq - 7)
-        d.ctrl[:] = self._home_q if self.action_type == "position" else 0.0
+        d.ctrl[:] = self.standing_q if self.action_type == "position" else 0.0
         mujoco.mj_forward(m, d)
         self._last_action[:] = 0.0
         return self._observe()
@@ -281,7 +294,7 @@ class LocomotionEnv(gym.Env):
         if action.shape != (m.nu,):
             raise ValueError(f"expected an action of shape ({m.nu},), got {action.shape}")
         if self.action_type == "position":
-            d.ctrl[:] = np.clip(self._home_q + self.action_scale * action, *self._joint_range.T)
+            d.ctrl[:] = np.clip(self.standing_q + self.action_scale * action, *self._joint_range.T)
         else:
             d.ctrl[:] = action * self._limits
         mujoco.mj_step(m, d, nstep=self.decimation)
@@ -289,9 +302,9 @@ class LocomotionEnv(gym.Env):
         previous = self._last_action.copy()
         self._last_action[:] = action
         obs, info = self._observe()
-        upright = d.xmat[self._base, 8]
+        upright = d.xmat[self.base_body, 8]
         height = d.qpos[2] - terrains.height_at(self._heights, d.qpos[0], d.qpos[1])
-        terminated = bool(diverged or upright < 0.5 or height < 0.4 * self._standing_height)
+        terminated = bool(diverged or upright < 0.5 or height < 0.4 * self.standing_height)
         return obs, (0.0 if diverged else self._reward(previous)), terminated, False, info
 
     def _observe(self) -> tuple[dict[str, NDArray], dict[str, Any]]:
@@ -303,7 +316,7 @@ class LocomotionEnv(gym.Env):
             else clean
         )
         forces, touching = self.source.last_contacts  # found while reading foot_force
-        for i, (foot, radius) in enumerate(zip(self._feet, self._foot_radius, strict=True)):
+        for i, (foot, radius) in enumerate(zip(self.foot_bodies, self.foot_radius, strict=True)):
             # the horizontal velocity of the bottom of the foot sphere: zero while it rolls without slipping
             mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_XBODY, foot, self._velocity, 0)
             w, v = self._velocity[:3], self._velocity[3:]
@@ -322,7 +335,7 @@ class LocomotionEnv(gym.Env):
 
     def _reward(self, previous: NDArray) -> float:
         d = self.data
-        rot = d.xmat[self._base].reshape(3, 3)
+        rot = d.xmat[self.base_body].reshape(3, 3)
         v = rot.T @ d.qvel[:3]
         w = d.qvel[3:6]
         cmd = self._command
@@ -344,7 +357,7 @@ class LocomotionEnv(gym.Env):
             self._renderer = mujoco.Renderer(self.model, 240, 320)
         camera = mujoco.MjvCamera()
         camera.lookat[:] = self.data.qpos[:3]
-        camera.distance, camera.azimuth, camera.elevation = 1.5 + 2 * self._standing_height, 120.0, -20.0
+        camera.distance, camera.azimuth, camera.elevation = 1.5 + 2 * self.standing_height, 120.0, -20.0
         self._renderer.update_scene(self.data, camera)
         return self._renderer.render()
 
