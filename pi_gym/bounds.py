@@ -28,9 +28,19 @@ BoundsLike = Mapping[str, tuple[ArrayLike, ArrayLike]]
 """Bounds as a mapping from signal name to ``(lo, hi)``, each broadcastable to the signal's block shape."""
 
 
-@dataclass
+@dataclass(eq=False)
 class Bounds:
     """Global ``(lo, hi)`` of every signal, each of the signal's block shape ``(rows, cols, 3)``.
+
+    Two bounds are equal (``==``) when they bound the same signals with exactly the same float64 values:
+    the images are a function of the bounds, and a bound one bit off can move a pixel, so no tolerance.
+    JSON round-trips float64 exactly, so bounds saved and loaded compare equal. ``sources`` and ``meta``
+    record where the values came from and are not compared.
+
+    Example:
+        >>> a = Bounds({"base_ang_vel": (-np.ones((1, 1, 3)), np.ones((1, 1, 3)))})
+        >>> Bounds.from_dict(a.to_dict()) == a
+        True
 
     Attributes:
         values: ``signal -> (lo, hi)``.
@@ -41,6 +51,18 @@ class Bounds:
     values: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]
     sources: dict[str, str] = field(default_factory=dict)
     meta: dict[str, Any] = field(default_factory=dict)
+
+    def __eq__(self, other: object) -> bool:
+        """Same signals, bit-identical ``lo`` and ``hi`` (see the class docstring)."""
+        if not isinstance(other, Bounds):
+            return NotImplemented
+        return self.values.keys() == other.values.keys() and all(
+            np.array_equal(a, b)
+            for s, pair in self.values.items()
+            for a, b in zip(pair, other.values[s], strict=True)
+        )
+
+    __hash__ = None  # mutable
 
     def groups(self, layout: Layout) -> list[SignalGroup]:
         """One encoder group per signal of ``layout``, with these bounds and the layout's scalar names."""

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -84,6 +86,67 @@ class Morphology:
         names = [leg.name for leg in self.legs]
         if len(set(names)) != len(names):
             raise ValueError(f"leg names must be unique, got {names}")
+
+    @property
+    def placement(self) -> tuple[tuple[int, int], tuple[tuple[str, tuple[int, int]], ...]]:
+        """What the images depend on: the grid and every leg's ``(name, cell)``.
+
+        Two morphologies with equal placements tile their PIs alike, so a contact head trained on one takes
+        the PIs of the other; ``==`` compares everything (base, joints, feet), e.g. the sub-environments of
+        one batch.
+        """
+        return self.grid, tuple((leg.name, leg.cell) for leg in self.legs)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dictionary; :meth:`from_dict` inverts it.
+
+        Example:
+            >>> m = Morphology("trunk", (Leg("L", (0, 0), ("hip",)), Leg("R", (0, 1))), grid=(1, 2))
+            >>> Morphology.from_dict(m.to_dict()) == m
+            True
+        """
+        return {
+            "base": self.base,
+            "grid": list(self.grid),
+            "legs": [
+                {
+                    "name": leg.name,
+                    "cell": list(leg.cell),
+                    "joints": list(leg.joints),
+                    "foot": leg.foot,
+                    "foot_offset": list(leg.foot_offset),
+                }
+                for leg in self.legs
+            ],
+            "imu_site": self.imu_site,
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Morphology:
+        """Inverse of :meth:`to_dict`.
+
+        A leg may also be the pair ``[name, [row, col]]`` and ``base`` may be missing (``"base"``): the
+        placement-only form that contact-head cards and dataset shards hold.
+
+        Raises:
+            ValueError: If ``data`` lacks ``grid`` or ``legs``, or a leg is neither form.
+        """
+        if not isinstance(data, Mapping) or "grid" not in data or "legs" not in data:
+            raise ValueError(
+                f"expected a morphology dictionary with 'grid' and 'legs' entries, got {data!r:.200}"
+            )
+        legs = []
+        for entry in data["legs"]:
+            if isinstance(entry, Mapping):
+                legs.append(Leg(**entry))
+            elif isinstance(entry, list | tuple) and len(entry) == 2:
+                legs.append(Leg(str(entry[0]), tuple(entry[1])))
+            else:
+                raise ValueError(
+                    f"a leg is {{'name', 'cell', 'joints', 'foot', 'foot_offset'}} or [name, [row, col]], "
+                    f"got {entry!r}"
+                )
+        return cls(str(data.get("base", "base")), tuple(legs), tuple(data["grid"]), data.get("imu_site"))
 
     def cell_legs(self) -> list[Leg | None]:
         """The leg of every grid cell, row by row (``None`` for an empty cell)."""

@@ -382,13 +382,8 @@ def shared_layout(layouts: Sequence[Layout], bounds: Sequence[Bounds]) -> tuple[
         raise ValueError(
             "sub-environments observe different signals or morphologies; a batch needs one layout"
         )
-    reference = bounds[0].values
-    for b in bounds[1:]:
-        if any(
-            not (np.array_equal(reference[s][0], v[0]) and np.array_equal(reference[s][1], v[1]))
-            for s, v in b.values.items()
-        ):
-            raise ValueError("sub-environments use different bounds; pass bounds=... so all share one set")
+    if any(b != bounds[0] for b in bounds[1:]):
+        raise ValueError("sub-environments use different bounds; pass bounds=... so all share one set")
     return layouts[0], bounds[0]
 
 

@@ -22,7 +22,7 @@ from torch import nn
 
 from ..bounds import Bounds
 from ..encoding import ENCODING_VERSION
-from ..morphology import Leg, Morphology
+from ..morphology import Morphology
 from ..signals import Layout
 from .data import pi_tiles
 from .models import build_model, contact_probabilities
@@ -114,9 +114,7 @@ class ContactHead:
             )
         self.model, self.card = model.eval(), card
         self.window, self.signals = int(card["window"]), tuple(card["signals"])
-        self.morphology = Morphology(
-            "base", tuple(Leg(n, tuple(c)) for n, c in card["legs"]), tuple(card["grid"])
-        )
+        self.morphology = Morphology.from_dict(card)
         self.layout = Layout(self.signals, self.morphology)
 
     @classmethod
@@ -146,15 +144,16 @@ class ContactHead:
         """
         if tuple(layout.signals) != self.signals:
             raise ValueError(f"contact head expects signals {list(self.signals)}, got {list(layout.signals)}")
-        legs = [(leg.name, tuple(leg.cell)) for leg in layout.morphology.legs]
-        ours = [(leg.name, tuple(leg.cell)) for leg in self.morphology.legs]
-        if legs != ours:
-            raise ValueError(f"contact head expects legs (name, grid cell) {ours}, got {legs}")
+        if layout.morphology.placement != self.morphology.placement:
+            raise ValueError(
+                f"contact head expects (grid, legs (name, cell)) {self.morphology.placement}, got "
+                f"{layout.morphology.placement}"
+            )
         if window != self.window:
             raise ValueError(f"contact head expects window {self.window}, got {window}")
         robot = bounds.meta.get("robot")
         known = {r: Bounds.from_dict(b) for r, b in self.card["bounds"].items()}
-        if not any(_same_bounds(bounds, b) for b in known.values()):
+        if not any(bounds == b for b in known.values()):
             raise ValueError(
                 f"the bounds in use (robot {robot!r}) are not those the contact head {self.card['name']!r} "
                 f"was trained with (robots {list(known)}): pass bounds=head.bounds(robot) to the wrapper"
@@ -171,10 +170,3 @@ class ContactHead:
         x = torch.from_numpy(np.ascontiguousarray(tiles))
         logits = self.model(x if x.ndim == 5 else x[None])
         return contact_probabilities(logits, len(self.legs)).numpy().astype(np.float32)
-
-
-def _same_bounds(a: Bounds, b: Bounds) -> bool:
-    return a.values.keys() == b.values.keys() and all(
-        np.allclose(a.values[s][0], b.values[s][0]) and np.allclose(a.values[s][1], b.values[s][1])
-        for s in a.values
-    )

@@ -1,0 +1,34 @@
+"""Bounds: one serialisation, one equality."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import pi_gym
+from pi_gym import Bounds
+
+
+def test_to_dict_from_dict_round_trip_is_equal_and_keeps_sources_and_meta():
+    bounds = pi_gym.ProprioObservation(gym.make("Ant-v5")).bounds
+    again = Bounds.from_dict(bounds.to_dict())
+    assert again == bounds
+    assert again.sources == bounds.sources and again.meta == bounds.meta
+
+
+def test_equality_is_exact_and_ignores_provenance():
+    lo, hi = -np.ones((1, 1, 3)), np.ones((1, 1, 3))
+    a = Bounds({"base_ang_vel": (lo, hi)}, {"base_ang_vel": "user"}, {"robot": "x"})
+    assert a == Bounds({"base_ang_vel": (lo.copy(), hi.copy())}, {"base_ang_vel": "calibrated"})
+    assert a != Bounds({"base_ang_vel": (lo, np.nextafter(hi, 2.0))})  # one bit off can move a pixel
+    assert a != Bounds({"base_lin_acc": (lo, hi)})
+    assert a != Bounds({"base_ang_vel": (lo, hi), "base_lin_acc": (lo, hi)})
+    assert a.__eq__("bounds") is NotImplemented
+
+
+def test_bad_dictionary_is_refused():
+    with pytest.raises(ValueError, match="'signals' entry, got list"):
+        Bounds.from_dict([])
+    with pytest.raises(ValueError, match="need 'lo' and 'hi'"):
+        Bounds.from_dict({"signals": {"joint_pos": {"lo": [0.0]}}})
