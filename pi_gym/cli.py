@@ -44,7 +44,7 @@ def view(args: argparse.Namespace) -> None:
 
 def calibrate_cmd(args: argparse.Namespace) -> None:
     """Calibrate global bounds on a random-action rollout and save them as JSON."""
-    from .wrappers import calibrate
+    from .bounds import calibrate
 
     env = gym.make(args.env_id)
     bounds = calibrate(env, args.steps, args.signals, seed=args.seed)

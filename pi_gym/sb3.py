@@ -4,17 +4,18 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import partial
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
-import numpy as np
+from gymnasium.vector import AutoresetMode
 from numpy.typing import NDArray
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecEnvWrapper
 
 from .encoding import NanPolicy
-from .registration import shared_proprio_kwargs
-from .wrappers import BatchEncoder, ProprioObservation, load_contact_head
+from .wrappers.encoder import BatchEncoder, load_head, sub_env_layout
+from .wrappers.proprio import ProprioObservation, shared_extraction
 
 if TYPE_CHECKING:
     from .contact.head import ContactHead
@@ -25,15 +26,12 @@ class PIVecEnv(VecEnvWrapper):
 
     Every step encodes all sub-environments in one batched call. When a sub-environment's episode ends, SB3
     has already reset it: its history restarts from the new episode's first sample, and
-    ``infos[i]["terminal_observation"]`` holds the PI of the episode's last window (for bootstrapping).
+    ``infos[i]["terminal_observation"]`` holds the PI observation of the episode's last window (for
+    bootstrapping); :class:`~pi_gym.wrappers.encoder.BatchEncoder` does both, in its same-step mode.
 
     Args:
         venv: e.g. ``SubprocVecEnv([lambda: ProprioObservation(gym.make("Ant-v5")), ...])``.
-        window: Window length ``w >= 3``.
-        include_proprio: Also return the raw samples under ``"proprio"``.
-        nan_policy: See :class:`~pi_gym.PIObservation`.
-        alpha: Spike-gate sensitivity.
-        margin: Local-range widening.
+        window, include_proprio, nan_policy, alpha, margin: As for :class:`~pi_gym.PIObservation`.
         contact_head: Add per-foot contact probabilities (see :class:`~pi_gym.PIObservation`; the
             sub-environments must use the head's bounds, as :func:`make_sb3_vec_env` arranges).
 
@@ -47,44 +45,40 @@ class PIVecEnv(VecEnvWrapper):
     def __init__(
         self,
         venv: VecEnv,
+        *,
         window: int = 10,
         include_proprio: bool = False,
-        *,
         nan_policy: NanPolicy = "raise",
         alpha: float = 1.0,
         margin: float = 0.05,
-        contact_head: str | ContactHead | None = None,
+        contact_head: str | Path | ContactHead | None = None,
     ) -> None:
+        self.layout, self.bounds = sub_env_layout(venv.env_method, venv.get_attr, "VecEnv")
+        self.contact_head = load_head(contact_head)
         self.pi = BatchEncoder(
-            venv.get_attr, "VecEnv", venv.num_envs, window, include_proprio, nan_policy, alpha, margin,
-            contact_head,
+            venv.observation_space, self.layout, self.bounds, venv.num_envs, window=window,
+            include_proprio=include_proprio, nan_policy=nan_policy, alpha=alpha, margin=margin,
+            contact_head=self.contact_head, autoreset_mode=AutoresetMode.SAME_STEP,
         )  # fmt: skip
-        self.layout, self.bounds, self.encoder = self.pi.layout, self.pi.bounds, self.pi.encoder
-        super().__init__(venv, observation_space=self.pi.single_space)
+        self.encoder = self.pi.encoder
+        super().__init__(venv, observation_space=self.pi.single_observation_space)
 
     def reset(self) -> dict[str, NDArray]:
         """Reset every sub-environment; every history starts from its first sample."""
-        samples = self.venv.reset()
-        return self.pi.observation(self.encoder.reset(samples), samples)
+        return self.pi.reset(self.venv.reset())
 
     def step_wait(self) -> tuple[dict[str, NDArray], NDArray, NDArray, list[dict[str, Any]]]:
         """Collect the step of every sub-environment and encode them in one call."""
-        samples, rewards, dones, infos = self.venv.step_wait()
-        if not dones.any():
-            return self.pi.observation(self.encoder.push(samples), samples), rewards, dones, infos
-        last = np.array(samples, copy=True)
-        for i in np.flatnonzero(dones):
-            last[i] = infos[i]["terminal_observation"]
-        final = self.pi.observation(self.encoder.push(last), last)
-        for i in np.flatnonzero(dones):
-            infos[i]["terminal_observation"] = {k: v[i].copy() for k, v in final.items()}
-        images = self.encoder.reset(samples, mask=np.asarray(dones, dtype=bool))
-        return self.pi.observation(images, samples), rewards, dones, infos
+        obs, rewards, dones, infos = self.venv.step_wait()
+        pi, finals = self.pi.step(obs, dones, [info.get("terminal_observation") for info in infos])
+        for i, final in finals.items():
+            infos[i]["terminal_observation"] = final
+        return pi, rewards, dones, infos
 
 
-def _proprio_env(env_id: str, env_kwargs: dict[str, Any], proprio_kwargs: dict[str, Any]) -> gym.Env:
+def _proprio_env(env_id: str, env_kwargs: dict[str, Any], extraction: dict[str, Any]) -> gym.Env:
     """One sub-environment: raw proprioception, episode returns recorded by SB3's ``Monitor``."""
-    return Monitor(ProprioObservation(gym.make(env_id, **env_kwargs), **proprio_kwargs))
+    return Monitor(ProprioObservation(gym.make(env_id, **env_kwargs), **extraction))
 
 
 def make_sb3_vec_env(
@@ -96,10 +90,16 @@ def make_sb3_vec_env(
     window: int = 10,
     include_proprio: bool = False,
     nan_policy: NanPolicy = "raise",
-    contact_head: str | ContactHead | None = None,
-    **proprio_kwargs: Any,
+    alpha: float = 1.0,
+    margin: float = 0.05,
+    contact_head: str | Path | ContactHead | None = None,
+    **extraction: Any,
 ) -> PIVecEnv:
     """An SB3 ``VecEnv`` of ``env_id`` with PI observations; bounds resolved once and shared by all workers.
+
+    Takes the arguments of :func:`pi_gym.make_vec`: the encoding ones here, and ``extraction``
+    (``signals``, ``morphology``, ``bounds``, ``source``, ``passthrough``, ``calibration_steps``) for
+    every sub-environment's :class:`~pi_gym.ProprioObservation`.
 
     Example:
         >>> venv = make_sb3_vec_env("Ant-v5", n_envs=2)
@@ -107,9 +107,11 @@ def make_sb3_vec_env(
         (3, 40, 40)
     """
     env_kwargs = env_kwargs or {}
-    head = load_contact_head(contact_head)
-    shared = shared_proprio_kwargs(env_id, env_kwargs, proprio_kwargs, head)
+    head = load_head(contact_head)
+    probe, shared = shared_extraction(gym.make(env_id, **env_kwargs), head, **extraction)
+    probe.close()
     factory: Callable[[], gym.Env] = partial(_proprio_env, env_id, env_kwargs, shared)
     return PIVecEnv(
-        vec_env_cls([factory] * n_envs), window, include_proprio, nan_policy=nan_policy, contact_head=head
-    )
+        vec_env_cls([factory] * n_envs), window=window, include_proprio=include_proprio,
+        nan_policy=nan_policy, alpha=alpha, margin=margin, contact_head=head,
+    )  # fmt: skip

@@ -6,16 +6,28 @@ alone; it knows nothing about images.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
+import gymnasium as gym
 import mujoco
 import numpy as np
+from gymnasium import spaces
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from .adapters import find_adapter, mujoco_state
 from .morphology import Morphology
-from .signals import SIGNALS, Layout
+from .signals import SIGNALS, Layout, check_signals
+
+if TYPE_CHECKING:
+    from .bounds import Bounds
+
+ObservationSpec = Mapping[str, tuple[str | None, ArrayLike]]
+"""Where each signal sits in an env's own observation: ``signal -> (key, indices)``, see ObservationSource."""
+
+SAMPLE_KEY = "proprio"
+"""The key of the raw sample in a PI observation and, with pass-through entries, in a ProprioObservation."""
 
 _KINEMATIC = ("joint_pos", "joint_vel", "joint_torque", "foot_pos", "foot_vel")
 """The signals :func:`_legs_kernel` fills, in the order of its ``starts``."""
@@ -267,3 +279,103 @@ class ObservationSource:
                 )
             out[sl][slots] = values[index]
         return out
+
+
+def build_source(
+    env: gym.Env, signals: Sequence[str], morphology: Morphology | None, source: ObservationSpec | None
+) -> tuple[Layout, MujocoSource | ObservationSource]:
+    """Layout and source for an env: MuJoCo state where reachable, else an observation spec.
+
+    An env that reports its own (noisy) sensors offers ``pi_source() -> (morphology, spec)``, which is used
+    unless a source is given.
+
+    Raises:
+        ValueError: If neither the MuJoCo state nor a source is available, or an observation source comes
+            without a morphology.
+    """
+    if source is None and hasattr(env.unwrapped, "pi_source"):
+        own_morphology, source = env.unwrapped.pi_source()
+        morphology = morphology or own_morphology
+    state = mujoco_state(env)
+    if source is None and state is None:
+        raise ValueError(
+            f"cannot reach the MuJoCo model and data of {env.unwrapped!r} (no pi_gym.adapters entry fits); "
+            "give source={signal: (observation_key, indices)} to read the signals from its observation, "
+            "together with morphology=Morphology(...)"
+        )
+    if morphology is None:
+        if state is None:
+            raise ValueError(
+                "an observation source needs an explicit morphology=Morphology(...) (legs and grid)"
+            )
+        morphology = Morphology.from_mujoco(state[0])
+    layout = Layout(check_signals(signals), morphology)
+    if source is not None:
+        return layout, ObservationSource(layout, source)
+    return layout, MujocoSource(state[0], layout)
+
+
+def passthrough_keys(env: gym.Env, passthrough: Sequence[str] | None) -> tuple[str, ...]:
+    """The entries of ``env``'s ``Dict`` observation that PI observations carry on unchanged.
+
+    ``None`` picks the default: for an env that reports its own sensors (``pi_source()``, as pi-gym's
+    locomotion envs do), every entry its signals are not read from (``command``, ``last_action``); for any
+    other env none. ``()`` passes nothing.
+
+    Example:
+        >>> import pi_gym
+        >>> passthrough_keys(gym.make("pi_gym/B2-v0"), None)
+        ('command', 'last_action')
+
+    Raises:
+        ValueError: If a key is not an entry of the observation, or would clash with a PI key.
+    """
+    space = env.observation_space
+    entries = space.spaces if isinstance(space, spaces.Dict) else {}
+    if passthrough is None:
+        if not hasattr(env.unwrapped, "pi_source"):
+            return ()
+        read = {key for key, _ in env.unwrapped.pi_source()[1].values()}
+        return tuple(k for k in entries if k not in read)
+    keys = (passthrough,) if isinstance(passthrough, str) else tuple(passthrough)
+    missing = [k for k in keys if k not in entries]
+    if missing:
+        raise ValueError(
+            f"passthrough={list(keys)}: {missing} are not entries of the observation, which has "
+            f"{list(entries) if entries else type(space).__name__}"
+        )
+    clash = [k for k in keys if k in SIGNALS or k in (SAMPLE_KEY, "contact")]
+    if clash:
+        raise ValueError(
+            f"passthrough keys {clash} clash with PI observation keys; pass them under other names"
+        )
+    return keys
+
+
+class SampleReader:
+    """Reads one sample vector per observation from an env, padded scalars at the midpoint of their bounds.
+
+    Args:
+        env: The env (its MuJoCo data is read after every step where the source is a MuJoCo source).
+        layout: Signals and morphology.
+        source: Where the signals come from.
+        bounds: Global bounds (only their midpoints are used, for padded scalars).
+    """
+
+    def __init__(
+        self, env: gym.Env, layout: Layout, source: MujocoSource | ObservationSource, bounds: Bounds
+    ) -> None:
+        self.source = source
+        self._adapter, self._unwrapped = find_adapter(env), env.unwrapped
+        mids = np.concatenate([((lo + hi) / 2).ravel() for lo, hi in bounds.values.values()])
+        self.pad = np.concatenate([layout.padded(s).ravel() for s in layout.signals])
+        self.pad_values = mids[self.pad]
+        self.size = layout.size
+
+    def __call__(self, observation: Any) -> NDArray[np.float64]:
+        """The sample of the env's current state (MuJoCo source) or of ``observation``."""
+        out = np.empty(self.size)
+        out[self.pad] = self.pad_values
+        if isinstance(self.source, MujocoSource):
+            return self.source.read(self._adapter.handles(self._unwrapped)[1], out)
+        return self.source.read(observation, out)

@@ -13,6 +13,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch
 from numpy.typing import NDArray
@@ -20,6 +21,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import nn
 
+from ..adapters import robot_name
 from ..bounds import Bounds
 from ..encoding import ENCODING_VERSION
 from ..morphology import Morphology
@@ -136,6 +138,20 @@ class ContactHead:
             )
         return Bounds.from_dict(self.card["bounds"][robot])
 
+    def bounds_for(self, env: gym.Env) -> Bounds:
+        """The bounds this head's PIs of the robot of ``env`` were encoded with.
+
+        Raises:
+            ValueError: If pi-gym cannot tell the robot of ``env``; the message says how to give the bounds.
+        """
+        robot = robot_name(env)
+        if robot is None:
+            raise ValueError(
+                f"cannot tell which robot {env.unwrapped.__class__.__name__} is, so not which of the contact "
+                f"head's bounds (robots {list(self.card['bounds'])}) to use: pass bounds=head.bounds(robot)"
+            )
+        return self.bounds(robot)
+
     def check(self, layout: Layout, bounds: Bounds, window: int) -> None:
         """Refuse PIs this head was not trained on: other signals, legs, window or bounds.
 
@@ -170,3 +186,13 @@ class ContactHead:
         x = torch.from_numpy(np.ascontiguousarray(tiles))
         logits = self.model(x if x.ndim == 5 else x[None])
         return contact_probabilities(logits, len(self.legs)).numpy().astype(np.float32)
+
+
+def load_contact_head(contact_head: str | Path | ContactHead) -> ContactHead:
+    """A contact head from its bundled name or directory, or the head itself.
+
+    The wrappers import this module only when a head is asked for, so they run without torch.
+    """
+    return (
+        contact_head if isinstance(contact_head, ContactHead) else ContactHead.from_pretrained(contact_head)
+    )
