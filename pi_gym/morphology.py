@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -155,46 +156,68 @@ class Morphology:
 
     @classmethod
     def from_mujoco(cls, model: mujoco.MjModel, base: str | None = None) -> Morphology:
-        """Discover the legs of any MuJoCo model with a floating base.
+        """Discover the legs of any legged MuJoCo model, floating-base or planar.
 
-        The base is the body with a free joint (or ``base``). Every chain from a child body of the base to
-        a leaf body that has at least one hinge joint is a leg; its first three hinges, from the base out,
-        form its triplet. The foot is the leaf body, its tip the far end of the leaf's capsule (if it has
-        one). Legs go into the grid by where their feet are in the base frame at the model's reference pose
-        ``qpos0`` (x forward, y left): left and right columns, rows front to back.
+        The rules, applied at the model's reference pose ``qpos0`` (base frame: x forward, y left):
+
+        - **Base**: the body with a free joint, or, for a planar robot (HalfCheetah, Hopper, Walker2d), the
+          body its root joints move: a child of the world with slide joints, one of them vertical, and a
+          hinge. ``base`` names it explicitly.
+        - **Limbs**: the chains of bodies from the base to each leaf that carry a hinge. A body on the way to
+          several leaves (a humanoid's waist and pelvis) belongs to the trunk, never to a limb: a limb
+          starts below its chain's last branching. A branch without a hinge of its own (a sensor or toe
+          body off a shank) is no limb; of such branches the lowest leaf stays, as the limb's foot.
+        - **Legs are the long limbs**: those whose reach (base origin to foot tip) is at least half the
+          longest reach. A humanoid's arms reach about a third as far as its legs, so they are not legs.
+        - **Triplet**: a leg's first three hinges from the base out; a leg with more than three that has a
+          hinge about the base's forward axis (abduction), one about its lateral axis (flexion) and a later
+          one about the lateral axis (knee) takes those three (a humanoid's ``hip_x, hip_y, knee``).
+        - **Grid**: feet left (y > 0) and right (y < 0) form two columns, rows front to back: a quadruped
+          ``LF RF / LH RH`` (2 x 2), a biped ``L R`` (1 x 2), a hexapod 3 x 2. Feet all in the sagittal
+          plane (planar robots) form one column front to back (HalfCheetah ``F / H``, 2 x 1), or one row
+          in model order where they share their x too (Walker2d, Hopper), named after their foot bodies.
+
+        The foot is the limb's leaf body, its tip the far end of the leaf's capsule (if it has one).
 
         Raises:
-            ValueError: If the model has no floating base or no leg, or the legs cannot be split evenly into
-                a left and a right column; the message says how to give the morphology explicitly.
+            ValueError: If the model has no floating or planar base, or no leg, or the legs cannot be split
+                evenly into a left and a right column; the message says how to give the morphology.
+
+        Example:
+            >>> import gymnasium as gym
+            >>> m = Morphology.from_mujoco(gym.make("Walker2d-v5").unwrapped.model)
+            >>> m.grid, [leg.joints[-1] for leg in m.legs]
+            ((1, 2), ['foot_joint', 'foot_left_joint'])
         """
-        base_id = _find_base(model, base)
         data = mujoco.MjData(model)
         mujoco.mj_kinematics(model, data)
-        chains = [chain for chain in _leaf_chains(model, base_id) if _hinges(model, chain)]
-        if not chains:
+        base_id = _find_base(model, data, base)
+        rot, origin = data.xmat[base_id].reshape(3, 3), data.xpos[base_id]
+        limbs = _limbs(model, data, base_id)
+        if not limbs:
             raise ValueError(
                 f"body {model.body(base_id).name!r} has no leg (no chain with a hinge). {HOW_TO_OVERRIDE}"
             )
-        rot, origin = data.xmat[base_id].reshape(3, 3), data.xpos[base_id]
-        feet, offsets = [], []
-        for chain in chains:
-            offset = _foot_offset(model, chain[-1])
-            tip = data.xpos[chain[-1]] + data.xmat[chain[-1]].reshape(3, 3) @ offset
-            feet.append(rot.T @ (tip - origin))
-            offsets.append(offset)
-        cells, grid = _grid_cells(np.asarray(feet), [model.body(c[-1]).name for c in chains])
-        rows = ROW_NAMES.get(grid[0])
+        offsets = [_foot_offset(model, limb[-1]) for limb in limbs]
+        feet = np.array(
+            [
+                rot.T @ (data.xpos[limb[-1]] + data.xmat[limb[-1]].reshape(3, 3) @ offset - origin)
+                for limb, offset in zip(limbs, offsets, strict=True)
+            ]
+        )
+        reach = np.linalg.norm(feet, axis=1)
+        legs_at = [i for i in range(len(limbs)) if reach[i] >= 0.5 * reach.max()]
+        names = [model.body(limbs[i][-1]).name or f"leg{n}" for n, i in enumerate(legs_at)]
+        cells, grid, leg_names = _grid_cells(feet[legs_at], names)
         legs = []
-        for chain, cell, offset in zip(chains, cells, offsets, strict=True):
-            side = "LR"[cell[1]]
-            name = f"{side}{rows[cell[0]]}" if rows else f"{side}{cell[0]}"
-            joints = tuple(model.joint(j).name for j in _hinges(model, chain)[:3])
-            legs.append(Leg(name, cell, joints, _body_ref(model, chain[-1]), tuple(offset)))
+        for i, cell, name in zip(legs_at, cells, leg_names, strict=True):
+            joints = tuple(model.joint(j).name for j in _triplet(data, rot, _hinges(model, limbs[i])))
+            legs.append(Leg(name, cell, joints, _body_ref(model, limbs[i][-1]), tuple(offsets[i])))
         legs.sort(key=lambda leg: leg.cell)
         return cls(model.body(base_id).name, tuple(legs), grid, _imu_site(model, base_id))
 
 
-def _find_base(model: mujoco.MjModel, base: str | None) -> int:
+def _find_base(model: mujoco.MjModel, data: mujoco.MjData, base: str | None) -> int:
     if base is not None:
         body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, base)
         if body < 0:
@@ -204,10 +227,11 @@ def _find_base(model: mujoco.MjModel, base: str | None) -> int:
         int(model.jnt_bodyid[j])
         for j in range(model.njnt)
         if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE)
-    ]
+    ] or _planar_roots(model, data)
     if not free:
         raise ValueError(
-            f"the model has no floating base (no free joint), so it is not a legged robot. {HOW_TO_OVERRIDE}"
+            "the model has no floating base (no free joint) and no planar one (a body on the world with "
+            f"slide joints, one vertical, and a hinge), so it is not a legged robot. {HOW_TO_OVERRIDE}"
         )
     if len(free) > 1:
         names = [model.body(b).name for b in free]
@@ -215,6 +239,47 @@ def _find_base(model: mujoco.MjModel, base: str | None) -> int:
             f"the model has several free bodies {names}; pass base=... to pick the robot's trunk"
         )
     return free[0]
+
+
+def _planar_roots(model: mujoco.MjModel, data: mujoco.MjData) -> list[int]:
+    """Children of the world that move on slide joints, one of them vertical, and a hinge."""
+    roots = []
+    for body in range(1, model.nbody):
+        if model.body_parentid[body] != 0:
+            continue
+        joints = range(model.body_jntadr[body], model.body_jntadr[body] + model.body_jntnum[body])
+        types = [int(model.jnt_type[j]) for j in joints]
+        vertical = any(
+            t == int(mujoco.mjtJoint.mjJNT_SLIDE) and abs(data.xaxis[j][2]) > 0.9
+            for j, t in zip(joints, types, strict=True)
+        )
+        if vertical and int(mujoco.mjtJoint.mjJNT_HINGE) in types:
+            roots.append(body)
+    return roots
+
+
+def _limbs(model: mujoco.MjModel, data: mujoco.MjData, base: int) -> list[list[int]]:
+    """The limbs below ``base``: each leaf chain with a hinge, less the trunk bodies it shares with others."""
+    chains = [chain for chain in _leaf_chains(model, base) if _hinges(model, chain)]
+    while True:
+        shared = Counter(b for chain in chains for b in chain)
+        limbs = [[b for b in chain if shared[b] == 1] for chain in chains]
+        twigs = [i for i, limb in enumerate(limbs) if not _hinges(model, limb)]
+        if not twigs:
+            return limbs
+        del chains[max(twigs, key=lambda i: data.xpos[chains[i][-1]][2])]
+
+
+def _triplet(data: mujoco.MjData, rot: NDArray[np.float64], hinges: list[int]) -> list[int]:
+    """A leg's (HAA, HFE, KFE) hinges: the first three, or by their axes where a leg has more."""
+    if len(hinges) > 3:
+        axes = [np.abs(rot.T @ data.xaxis[j]) > 0.9 for j in hinges]
+        haa = next((k for k, a in enumerate(axes) if a[0]), None)
+        hfe = next((k for k, a in enumerate(axes) if a[1]), None)
+        kfe = None if hfe is None else next((k for k in range(hfe + 1, len(axes)) if axes[k][1]), None)
+        if haa is not None and kfe is not None:
+            return [hinges[haa], hinges[hfe], hinges[kfe]]
+    return hinges[:3]
 
 
 def _leaf_chains(model: mujoco.MjModel, base: int) -> list[list[int]]:
@@ -262,21 +327,32 @@ def _foot_offset(model: mujoco.MjModel, body: int) -> NDArray[np.float64]:
     return best
 
 
-def _grid_cells(feet: NDArray[np.float64], names: list[str]) -> tuple[list[tuple[int, int]], tuple[int, int]]:
-    """Cells from foot positions in the base frame: y > 0 left column, y < 0 right, rows by x descending."""
-    left = [i for i in range(len(feet)) if feet[i, 1] > 1e-6]
-    right = [i for i in range(len(feet)) if feet[i, 1] < -1e-6]
-    if len(left) != len(right) or len(left) + len(right) != len(feet):
-        where = {n: np.round(f, 3).tolist() for n, f in zip(names, feet, strict=True)}
+def _grid_cells(
+    feet: NDArray[np.float64], names: list[str]
+) -> tuple[list[tuple[int, int]], tuple[int, int], list[str]]:
+    """Cells, grid and leg names from the foot tips in the base frame (see :meth:`Morphology.from_mujoco`)."""
+    n = len(feet)
+    if np.all(np.abs(feet[:, 1]) <= 1e-6):  # a planar robot: every foot in the sagittal plane
+        if np.ptp(feet[:, 0]) <= 1e-6:
+            return [(0, i) for i in range(n)], (1, n), names
+        order = sorted(range(n), key=lambda i: -feet[i, 0])
+        cells = [(order.index(i), 0) for i in range(n)]
+        rows = ROW_NAMES.get(n, ()) if n > 1 else ()
+        return cells, (n, 1), [rows[r] if rows else names[i] for i, (r, _) in enumerate(cells)]
+    left = [i for i in range(n) if feet[i, 1] > 1e-6]
+    right = [i for i in range(n) if feet[i, 1] < -1e-6]
+    if len(left) != len(right) or len(left) + len(right) != n:
+        where = {name: np.round(f, 3).tolist() for name, f in zip(names, feet, strict=True)}
         raise ValueError(
             f"cannot split the legs evenly into left and right from their feet in the base frame {where}. "
             + HOW_TO_OVERRIDE
         )
-    cells: list[tuple[int, int]] = [(0, 0)] * len(feet)
+    cells: list[tuple[int, int]] = [(0, 0)] * n
     for col, side in enumerate((left, right)):
         for row, i in enumerate(sorted(side, key=lambda i: -feet[i, 0])):
             cells[i] = (row, col)
-    return cells, (len(left), 2)
+    rows = ROW_NAMES.get(len(left))
+    return cells, (len(left), 2), [f"{'LR'[c]}{rows[r] if rows else r}" for r, c in cells]
 
 
 def _body_ref(model: mujoco.MjModel, body: int) -> str | int:

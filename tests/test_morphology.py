@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import gymnasium as gym
+import numpy as np
 import pytest
 
-from pi_gym import Leg, Morphology
+from pi_gym import Leg, Morphology, PIObservation
 from pi_gym.adapters import mujoco_state
 
 
@@ -29,3 +30,69 @@ def test_bad_dictionary_is_refused():
         Morphology.from_dict({"legs": []})
     with pytest.raises(ValueError, match=r"\[name, \[row, col\]\], got 'LF'"):
         Morphology.from_dict({"legs": ["LF"], "grid": [1, 1]})
+
+
+LEGGED = {
+    "HalfCheetah-v5": ((2, 1), {"F": ("fthigh", "fshin", "ffoot"), "H": ("bthigh", "bshin", "bfoot")}),
+    "Hopper-v5": ((1, 1), {"foot": ("thigh_joint", "leg_joint", "foot_joint")}),
+    "Walker2d-v5": (
+        (1, 2),
+        {
+            "foot": ("thigh_joint", "leg_joint", "foot_joint"),
+            "foot_left": ("thigh_left_joint", "leg_left_joint", "foot_left_joint"),
+        },
+    ),
+    "Humanoid-v5": (
+        (1, 2),
+        {"L": ("left_hip_x", "left_hip_y", "left_knee"), "R": ("right_hip_x", "right_hip_y", "right_knee")},
+    ),
+    "HumanoidStandup-v5": (
+        (1, 2),
+        {"L": ("left_hip_x", "left_hip_y", "left_knee"), "R": ("right_hip_x", "right_hip_y", "right_knee")},
+    ),
+    "shimmy:dm_control/walker-walk-v0": (
+        (1, 2),
+        {"L": ("left_hip", "left_knee", "left_ankle"), "R": ("right_hip", "right_knee", "right_ankle")},
+    ),
+    "shimmy:dm_control/humanoid-walk-v0": (
+        (1, 2),
+        {"L": ("left_hip_x", "left_hip_y", "left_knee"), "R": ("right_hip_x", "right_hip_y", "right_knee")},
+    ),
+    "Ant-v5": (
+        (2, 2),
+        {
+            "LF": ("hip_1", "ankle_1"),
+            "RF": ("hip_4", "ankle_4"),
+            "LH": ("hip_2", "ankle_2"),
+            "RH": ("hip_3", "ankle_3"),
+        },
+    ),
+}
+
+
+@pytest.mark.parametrize("env_id", list(LEGGED))
+def test_the_joints_of_every_leg(env_id):
+    """Shared trunk joints (a humanoid's abdomen) and arms are in no leg; a biped is 1 x 2."""
+    grid, joints = LEGGED[env_id]
+    morphology = Morphology.from_mujoco(mujoco_state(gym.make(env_id))[0])
+    assert morphology.grid == grid
+    assert {leg.name: leg.joints for leg in morphology.legs} == joints
+    assert morphology.base == "torso"
+
+
+def test_a_planar_robot_reads_its_imu_from_the_base_the_root_joints_move():
+    env = PIObservation(gym.make("HalfCheetah-v5"), calibration_steps=50, include_proprio=True)
+    _, data = mujoco_state(env)
+    env.reset(seed=0)
+    data.qvel[:] = 0.0
+    data.qvel[2] = 1.3  # rooty: pitch rate about the base's y axis
+    sample = env.env._read(None)  # the MuJoCo source reads the state
+    np.testing.assert_allclose(sample[env.layout.slices()["base_ang_vel"]], [0.0, 1.3, 0.0], atol=1e-12)
+    obs, *_ = env.step(np.zeros(6))
+    assert env.observation_space.contains(obs)
+
+
+@pytest.mark.parametrize("env_id", ["InvertedPendulum-v5", "Swimmer-v5"])
+def test_a_robot_without_floating_or_planar_base_is_refused(env_id):
+    with pytest.raises(ValueError, match=r"no floating base.*no planar one.*Morphology\("):
+        Morphology.from_mujoco(mujoco_state(gym.make(env_id))[0])
