@@ -18,6 +18,7 @@ from pi_gym.contact import ContactHead, pi_tiles, pretrained_names, tile_names
 from pi_gym.policies import PIExtractor, PIPolicy
 from pi_gym.policies.train import RunConfig, evaluate, load_agent, train
 from pi_gym.sb3 import make_sb3_vec_env
+from pi_gym.wrappers import BatchEncoder
 
 SHORT = {"max_episode_steps": 50}
 
@@ -76,7 +77,15 @@ def test_sac_and_multi_input_policy_take_the_extractor():
 
 
 def test_subprocess_workers_extract_and_the_main_process_encodes():
-    venv = make_sb3_vec_env("Ant-v5", 2, vec_env_cls=SubprocVecEnv, env_kwargs=SHORT)
+    venv = make_sb3_vec_env("Ant-v5", 2, vec_env_cls=SubprocVecEnv, env_kwargs=SHORT, include_proprio=True)
+    workers = venv.venv
+    assert workers.observation_space == spaces.Box(-np.inf, np.inf, (venv.layout.size,), np.float64)
+    assert all(workers.env_method("has_wrapper_attr", "layout"))  # the workers extract ...
+    assert not any(workers.env_method("has_wrapper_attr", "encoder"))  # ... and hold no encoder
+    obs = venv.reset()
+    here = BatchEncoder(workers.observation_space, venv.layout, venv.bounds, 2).reset(obs["proprio"])
+    for signal, image in here.items():  # the images are this process's encoding of the workers' samples
+        np.testing.assert_array_equal(obs[signal], image)
     PPO("PIPolicy", venv, n_steps=16, batch_size=32, n_epochs=1).learn(32)
     venv.close()
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -438,3 +441,13 @@ def test_vector_wrappers_pass_entries_through(vectorised):
             *_, infos = venv.step(np.zeros((2, 12), np.float32))
         np.testing.assert_array_equal(infos[0]["terminal_observation"]["command"], commands[0])
     venv.close()
+
+
+def test_the_wrappers_run_without_importing_torch():
+    code = (
+        "import sys, gymnasium as gym, pi_gym\n"
+        "pi_gym.PIVectorObservation(gym.make_vec('Ant-v5', 2)).reset(seed=0)\n"
+        "pi_gym.make('pi_gym/Go1-v0').reset(seed=0)\n"
+        "assert 'torch' not in sys.modules, 'torch was imported'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
