@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 
@@ -96,3 +97,30 @@ def test_a_planar_robot_reads_its_imu_from_the_base_the_root_joints_move():
 def test_a_robot_without_floating_or_planar_base_is_refused(env_id):
     with pytest.raises(ValueError, match=r"no floating base.*no planar one.*Morphology\("):
         Morphology.from_mujoco(mujoco_state(gym.make(env_id))[0])
+
+
+def test_hexapod_and_biped_get_a_grid():
+    def robot(legs: list[tuple[float, float]]) -> mujoco.MjModel:
+        bodies = "".join(
+            f'<body pos="{x} {y} 0"><joint type="hinge" axis="1 0 0"/>'
+            '<geom type="capsule" size="0.02" fromto="0 0 0 0 0 -0.2"/>'
+            f'<body pos="0 0 -0.2"><joint type="hinge" axis="0 1 0"/><geom size="0.02"/></body></body>'
+            for x, y in legs
+        )
+        base = f'<body name="base"><freejoint/><geom size="0.1"/>{bodies}</body>'
+        xml = f"<mujoco><worldbody>{base}</worldbody></mujoco>"
+        return mujoco.MjModel.from_xml_string(xml)
+
+    hexapod = Morphology.from_mujoco(robot([(x, y) for x in (0.3, 0.0, -0.3) for y in (0.15, -0.15)]))
+    assert hexapod.grid == (3, 2) and [leg.name for leg in hexapod.legs] == [
+        "LF",
+        "RF",
+        "LM",
+        "RM",
+        "LH",
+        "RH",
+    ]
+    biped = Morphology.from_mujoco(robot([(0.0, 0.1), (0.0, -0.1)]))
+    assert biped.grid == (1, 2) and [leg.name for leg in biped.legs] == ["L", "R"]
+    with pytest.raises(ValueError, match="left and right"):
+        Morphology.from_mujoco(robot([(0.3, 0.1), (0.0, 0.1), (-0.3, -0.1)]))

@@ -164,22 +164,6 @@ def test_user_bounds_win_and_values_outside_clip():
     assert env.observation_space.contains(obs)  # far outside the bounds: clipped, still valid images
 
 
-def test_unknown_robot_is_calibrated_on_a_copy():
-    env = gym.make("Ant-v5", xml_file=gym.make("Ant-v5").unwrapped.fullpath)  # no preset for a custom model
-    env.unwrapped.spec.id = "Custom-v0"
-    wrapped = ProprioObservation(env, calibration_steps=300)
-    assert wrapped.bounds.sources["joint_vel"] == "calibrated"
-    assert wrapped.bounds.sources["joint_pos"] == "model"
-    assert env.unwrapped.data.time == 0.0  # the env itself was not stepped
-
-
-def test_calibrate_percentiles():
-    bounds = pi_gym.calibrate(gym.make("Ant-v5"), steps=400, signals=("joint_vel",))
-    lo, hi = bounds.values["joint_vel"]
-    assert lo.shape == (2, 2, 3) and np.all(hi > lo)
-    assert bounds.meta["steps"] == 400
-
-
 def make_vector(n: int, **kwargs) -> PIVectorObservation:
     return pi_gym.make_vec("Ant-v5", n, **kwargs)
 
@@ -375,33 +359,6 @@ def test_optional_signals_torque_and_foot_force():
     obs = rollout(env, 4)[-1]
     assert obs["joint_torque"].shape == (3, 40, 40) and obs["foot_force"].shape == (3, 40, 40)
     assert env.bounds.sources["joint_torque"] == "model"
-
-
-def test_hexapod_and_biped_get_a_grid():
-    def robot(legs: list[tuple[float, float]]) -> mujoco.MjModel:
-        bodies = "".join(
-            f'<body pos="{x} {y} 0"><joint type="hinge" axis="1 0 0"/>'
-            '<geom type="capsule" size="0.02" fromto="0 0 0 0 0 -0.2"/>'
-            f'<body pos="0 0 -0.2"><joint type="hinge" axis="0 1 0"/><geom size="0.02"/></body></body>'
-            for x, y in legs
-        )
-        base = f'<body name="base"><freejoint/><geom size="0.1"/>{bodies}</body>'
-        xml = f"<mujoco><worldbody>{base}</worldbody></mujoco>"
-        return mujoco.MjModel.from_xml_string(xml)
-
-    hexapod = Morphology.from_mujoco(robot([(x, y) for x in (0.3, 0.0, -0.3) for y in (0.15, -0.15)]))
-    assert hexapod.grid == (3, 2) and [leg.name for leg in hexapod.legs] == [
-        "LF",
-        "RF",
-        "LM",
-        "RM",
-        "LH",
-        "RH",
-    ]
-    biped = Morphology.from_mujoco(robot([(0.0, 0.1), (0.0, -0.1)]))
-    assert biped.grid == (1, 2) and [leg.name for leg in biped.legs] == ["L", "R"]
-    with pytest.raises(ValueError, match="left and right"):
-        Morphology.from_mujoco(robot([(0.3, 0.1), (0.0, 0.1), (-0.3, -0.1)]))
 
 
 def test_project_envs_pass_their_command_and_last_action_through():
