@@ -19,7 +19,8 @@ from pathlib import Path
 
 import torch
 
-from pi_gym.contact.baselines import GRFThreshold, vertical_forces
+from pi_gym.contact.baselines import GRFThreshold
+from pi_gym.contact.inputs import model_inputs
 from pi_gym.contact.metrics import contact_metrics
 from pi_gym.contact.train import TrainConfig, evaluate_model, keep_frictions, load_splits, train_contact
 
@@ -40,13 +41,13 @@ def grf_rows(args: argparse.Namespace, gait: str) -> list[dict]:
     rows = []
     for train_set, frictions in TRAIN_SETS.items():
         start = time.perf_counter()
-        forces, states = vertical_forces(keep_frictions(parts["train"], frictions), args.first, args.stride)
+        train = keep_frictions(parts["train"], frictions)
+        forces, states = model_inputs(GRFThreshold.input_kind, train, None, args.first, args.stride)
         model = GRFThreshold().fit(forces, states)
         seconds = time.perf_counter() - start
         for test_set in TEST_SETS[train_set]:
-            f, s = vertical_forces(
-                keep_frictions(parts["test"], FRICTIONS[test_set]), args.first, args.stride
-            )
+            test = keep_frictions(parts["test"], FRICTIONS[test_set])
+            f, s = model_inputs(GRFThreshold.input_kind, test, None, args.first, args.stride)
             rows.append(
                 {"gait": gait, "model": "grf", "train": train_set, "test": test_set, "seconds": seconds,
                  "threshold": model.threshold, **contact_metrics(model.predict(f), s)}

@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import pi_gym
-from pi_gym.contact.collect import DEFAULT_NOISE
+from pi_gym.datasets import DEFAULT_NOISE
 from pi_gym.envs import LocomotionEnv
 from pi_gym.envs.gaits import GaitController
 

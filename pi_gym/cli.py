@@ -66,8 +66,7 @@ def _names(text: str) -> tuple[str, ...]:
 
 def collect_cmd(args: argparse.Namespace) -> None:
     """Collect a rollout dataset with the reference gaits."""
-    from .contact.collect import CollectConfig, collect
-    from .contact.data import RolloutDataset, statistics
+    from .datasets import CollectConfig, RolloutDataset, collect, statistics
 
     config = CollectConfig(
         args.robot,
@@ -84,16 +83,16 @@ def collect_cmd(args: argparse.Namespace) -> None:
     summary = collect(config, workers=args.workers, ray_address=args.ray_address)
     print(
         f"{args.out}: {summary['samples']} samples in {summary['shards']} shards "
-        f"({summary['resumed']} resumed)"
+        f"({summary['resumed']} resumed, {summary['recollected']} re-collected)"
     )
     _print_stats(statistics(RolloutDataset(args.out)))
 
 
 def stats_cmd(args: argparse.Namespace) -> None:
     """Print the contact statistics of a rollout dataset."""
-    from .contact.data import RolloutDataset, statistics
+    from .datasets import RolloutDataset, statistics
 
-    _print_stats(statistics(RolloutDataset(args.data, skip_corrupt=True)))
+    _print_stats(statistics(RolloutDataset(args.data)))
 
 
 def _print_stats(rows: list[dict]) -> None:

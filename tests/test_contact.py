@@ -12,25 +12,24 @@ import torch
 from pi_gym import DEFAULT_SIGNALS, PIObservation, make_vec
 from pi_gym.cli import main
 from pi_gym.contact import (
+    MODELS,
     ConcatCNN,
     ContactHead,
     GRFThreshold,
     LinCNN,
-    RolloutDataset,
+    ModelInput,
     TrainConfig,
     WindowMLP,
     contact_metrics,
     contact_probabilities,
     evaluate_model,
     load_model,
-    pi_tiles,
+    model_inputs,
     pretrained_names,
-    tile_names,
     train_contact,
 )
-from pi_gym.contact.baselines import vertical_forces
-from pi_gym.contact.collect import CollectConfig, collect
 from pi_gym.contact.train import dataset_bounds
+from pi_gym.datasets import CollectConfig, RolloutDataset, collect, pi_tiles, tile_names
 from pi_gym.envs import LocomotionEnv
 
 # --- metrics -------------------------------------------------------------------------------------------
@@ -80,6 +79,21 @@ def test_uint8_and_float_inputs_give_the_same_logits():
     model = ConcatCNN(3, 20).eval()
     x = torch.randint(0, 256, (2, 3, 3, 20, 20), dtype=torch.uint8)
     assert torch.allclose(model(x), model(x.float() / 255))
+
+
+def test_every_model_says_what_it_takes_and_builds_itself_for_its_inputs():
+    assert {kind: m.input_kind for kind, m in MODELS.items()} == {
+        "concat_cnn": ModelInput.PI_TILES, "lin_cnn": ModelInput.RAW_WINDOWS, "mlp": ModelInput.RAW_WINDOWS,
+    }  # fmt: skip
+    assert GRFThreshold.input_kind is ModelInput.FOOT_FORCE
+    assert ConcatCNN.for_inputs(torch.zeros(2, 7, 3, 24, 24, dtype=torch.uint8), 12).config["n_images"] == 7
+    windows = torch.randn(50, 10, 6) * 3 + 2
+    mlp = MODELS["mlp"].for_inputs(windows, 10)
+    assert mlp.config["n_features"] == 6 and torch.allclose(
+        mlp.mean, windows.reshape(-1, 6).mean(0), atol=1e-5
+    )
+    with pytest.raises(ValueError, match="a contact head takes PIs"):
+        ContactHead(LinCNN(6, 10), {"model": {"kind": "lin_cnn"}})
 
 
 def test_baselines_shapes():
@@ -176,6 +190,14 @@ def test_eval_contact_prints_json_on_its_last_line(trained, data_dir, capsys):
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == card["metrics"]["test"]
 
 
+def test_eval_contact_on_a_friction_the_data_lacks_names_the_filter_and_the_values(trained, data_dir):
+    out, _ = trained
+    with pytest.raises(
+        ValueError, match=r"no episode matches friction in \(0\.5,\): .* have friction 0\.2, 1\.0"
+    ):
+        main(["eval-contact", "--model", str(out), "--data", str(data_dir), "--friction", "0.5"])
+
+
 def test_split_by_episode_shares_no_episode(data_dir):
     parts = RolloutDataset(data_dir, 10).split((0.7, 0.15, 0.15), seed=0)
     keys = [{(e.shard, e.key) for e in p.episodes} for p in parts]
@@ -184,7 +206,7 @@ def test_split_by_episode_shares_no_episode(data_dir):
 
 def test_grf_threshold_separates_stance_from_swing(data_dir):
     ds = RolloutDataset(data_dir, 10, ("foot_force",))
-    forces, states = vertical_forces(ds)
+    forces, states = model_inputs(GRFThreshold.input_kind, ds, None, None, 1)
     model = GRFThreshold().fit(forces, states)
     assert contact_metrics(model.predict(forces), states)["leg_avg_accuracy"] > 0.9
 
@@ -256,7 +278,7 @@ def test_bundled_heads_load_and_match_their_robots(name):
 
 @pytest.mark.skipif("b2" not in pretrained_names(), reason="the b2 head is not bundled")
 def test_bundled_b2_head_finds_the_feet_of_a_trotting_b2():
-    from pi_gym.contact.collect import DEFAULT_NOISE
+    from pi_gym.datasets import DEFAULT_NOISE
     from pi_gym.envs.gaits import GaitController
 
     base = LocomotionEnv("b2", command=(0.5, 0.0, 0.0), noise=DEFAULT_NOISE, action_scale=1.0)

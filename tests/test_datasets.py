@@ -1,6 +1,10 @@
-"""Rollout datasets: collection, resumption, the HDF5 shards, the readers and the Mini Cheetah .mat layout."""
+"""Rollout datasets: HDF5 shards, the reader, statistics, the contact code and the Lin et al. .mat files."""
 
 from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
 
 import h5py
 import numpy as np
@@ -9,9 +13,21 @@ import scipy.io
 
 from pi_gym import DEFAULT_SIGNALS, PIObservation
 from pi_gym.bounds import resolve
-from pi_gym.contact.collect import CollectConfig, collect, rollout
-from pi_gym.contact.data import RolloutDataset, check_shard, contact_state, statistics
-from pi_gym.contact.mini_cheetah import export_mat, import_mat, lin_state
+from pi_gym.cli import main
+from pi_gym.datasets import (
+    FORMAT_VERSION,
+    CollectConfig,
+    RolloutDataset,
+    check_shard,
+    collect,
+    contact_state,
+    export_mat,
+    import_mat,
+    lin_state,
+    rollout,
+    state_contacts,
+    statistics,
+)
 from pi_gym.envs import LocomotionEnv
 
 
@@ -40,6 +56,8 @@ def test_collection_writes_shards_of_episodes(dataset_dir):
     assert sum(e.steps for e in ds.episodes) >= 600
     combos = {(e.attrs["terrain"], e.attrs["gait"], float(e.attrs["friction"])) for e in ds.episodes}
     assert combos == set(dataset_dir.grid)
+    assert ds.meta.controller == "reference" and ds.meta.collection["robot"] == "go1"
+    assert ds.meta.format_version == FORMAT_VERSION and ds.robot == "go1"
     with h5py.File(dataset_dir.shard_path(0)) as f:
         episode = f["episodes/00000"]
         assert {"signals", "clean_signals", "contact", "contact_force", "foot_speed", "command"} <= set(
@@ -62,33 +80,6 @@ def test_episodes_are_reproducible(dataset_dir):
     np.testing.assert_array_equal(contact, again["contact"])
 
 
-def test_resume_after_a_kill_keeps_finished_shards(tmp_path):
-    cfg = config(tmp_path, samples=200)
-    collect(cfg, progress=False)
-    finished = sorted(p.name for p in (tmp_path / "data").glob("shard-*.h5"))
-    stamp = {p: (tmp_path / "data" / p).stat().st_mtime_ns for p in finished}
-    (tmp_path / "data" / "shard-00099.h5.partial").write_bytes(b"half a shard")  # a kill mid-write
-    summary = collect(config(tmp_path, samples=400), progress=False)
-    assert summary["resumed"] == len(finished) and summary["samples"] >= 400
-    assert all((tmp_path / "data" / p).stat().st_mtime_ns == stamp[p] for p in finished)  # untouched
-    assert not list((tmp_path / "data").glob("*.partial"))
-
-
-def test_a_truncated_shard_is_a_clear_error_and_others_stay_readable(tmp_path):
-    cfg = config(tmp_path, samples=200)
-    collect(cfg, progress=False)
-    victim = cfg.shard_path(1)
-    victim.write_bytes(victim.read_bytes()[:2000])
-    with pytest.raises(ValueError, match=r"shard-00001\.h5"):
-        RolloutDataset(cfg.out)
-    with pytest.raises(ValueError, match=r"shard-00001\.h5"):
-        check_shard(victim)
-    ds = RolloutDataset(cfg.out, skip_corrupt=True)
-    assert [p.name for p, _ in ds.skipped] == ["shard-00001.h5"] and len(ds) > 0
-    summary = collect(cfg, progress=False)  # rerunning collects the broken shard again
-    assert summary["samples"] >= 200 and check_shard(victim) > 0
-
-
 def test_windows_never_cross_episodes(dataset_dir):
     ds = RolloutDataset(dataset_dir.out, window=10, signals=("joint_pos", "base_ang_vel"))
     x, contact = ds.raw_windows()
@@ -99,6 +90,8 @@ def test_windows_never_cross_episodes(dataset_dir):
     np.testing.assert_allclose(x[ds.episodes[0].steps - 10], first[-10:], atol=1e-6)
     second, _ = ds.episode(1)
     np.testing.assert_allclose(x[ds.episodes[0].steps - 9], second[:10], atol=1e-6)  # starts a new episode
+    with pytest.raises(ValueError, match=r"long enough for a window ending at step 500 \(the longest has 50"):
+        ds.raw_windows(first=500)
 
 
 def test_pi_batches_equal_the_wrapper_streaming_the_same_episode(dataset_dir):
@@ -133,11 +126,24 @@ def test_split_by_episode(dataset_dir):
     assert {e.attrs["gait"] for e in ds.filter(gait="crawl").episodes} == {"crawl"}
 
 
-def test_contact_state_bits():
-    np.testing.assert_array_equal(
-        contact_state(np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [1, 1, 1, 1]], bool)),
-        [8, 4, 2, 1, 15],
-    )
+def test_a_filter_nothing_matches_names_the_filter_and_the_values_present(dataset_dir):
+    ds = RolloutDataset(dataset_dir.out)
+    assert len(ds.filter(friction=(0.2, 0.5)).episodes) == len(ds.episodes) // 2
+    with pytest.raises(
+        ValueError, match=r"no episode matches friction=0\.5: the 12 episodes have friction 0\.2, 1\.0"
+    ):
+        ds.filter(friction=0.5)
+    with pytest.raises(ValueError, match=r"gait in \('bound',\).*gait crawl, trot"):
+        ds.filter(gait=("bound",))
+
+
+def test_contact_state_bits_and_back():
+    contacts = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [1, 1, 1, 1]], bool)
+    np.testing.assert_array_equal(contact_state(contacts), [8, 4, 2, 1, 15])
+    np.testing.assert_array_equal(state_contacts(contact_state(contacts)), contacts)
+    every = np.arange(16)
+    np.testing.assert_array_equal(contact_state(state_contacts(every)), every)
+    assert state_contacts([5], n_legs=3).tolist() == [[True, False, True]]  # a hexapod half: 3 legs, 3 bits
 
 
 def test_statistics(dataset_dir):
@@ -151,6 +157,63 @@ def test_statistics(dataset_dir):
     duty = {r["gait"]: r["duty_factor_mean"] for r in rows if r["friction"] == 1.0}
     assert duty["crawl"] > duty["trot"]  # a crawl keeps three feet down, a trot two
     assert all(0 <= r["slip_fraction"] <= 1 for r in rows)
+
+
+@pytest.fixture
+def damaged(dataset_dir, tmp_path):
+    """A copy of the dataset whose shard 1 is cut after 2000 bytes."""
+    cfg = config(tmp_path)
+    shutil.copytree(dataset_dir.out, cfg.out)
+    victim = cfg.shard_path(1)
+    victim.write_bytes(victim.read_bytes()[:2000])
+    return cfg
+
+
+def test_every_reader_refuses_a_damaged_shard_naming_it(damaged, capsys):
+    victim = str(damaged.shard_path(1))
+    for read in (lambda: RolloutDataset(damaged.out), lambda: check_shard(damaged.shard_path(1))):
+        with pytest.raises(ValueError, match="truncated or corrupt") as err:
+            read()
+        assert str(err.value).count(victim) == 1
+    with pytest.raises(ValueError, match=r"shard-00001\.h5: not a readable HDF5 file"):
+        main(["stats", damaged.out])  # never a table of the other shards
+    assert "| gait |" not in capsys.readouterr().out
+
+
+def test_a_shard_of_another_format_version_is_refused_naming_both_versions(dataset_dir, tmp_path):
+    cfg = config(tmp_path)
+    (tmp_path / "data").mkdir()
+    old = cfg.shard_path(0)
+    old.write_bytes(dataset_dir.shard_path(0).read_bytes())
+    with h5py.File(old, "a") as f:
+        f.attrs["format_version"] = 1
+    message = rf"{old}: shard of format version 1; this pi-gym reads format version {FORMAT_VERSION}"
+    with pytest.raises(ValueError, match=message):
+        RolloutDataset(cfg.out)
+    with pytest.raises(ValueError, match=message):
+        collect(cfg, progress=False)  # never deletes it
+    assert old.exists()
+
+
+def test_missing_or_empty_dataset_directory(tmp_path):
+    with pytest.raises(ValueError, match="does not exist"):
+        RolloutDataset(tmp_path / "nothing")
+    with pytest.raises(ValueError, match=r"no shard-\*\.h5 files in"):
+        RolloutDataset(tmp_path)
+
+
+def test_stats_and_collect_never_import_torch(dataset_dir, tmp_path):
+    code = (
+        "import sys\n"
+        "from pi_gym.cli import main\n"
+        "main(['collect', '--robot', 'go1', '--samples', '20', '--seconds', '0.4',"
+        f" '--out', {str(tmp_path)!r}])\n"
+        f"main(['stats', {dataset_dir.out!r}])\n"
+        "assert 'torch' not in sys.modules, 'torch was imported'\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert "20 samples in 1 shards" in result.stdout and "| trot | 0.2 |" in result.stdout
 
 
 def test_mini_cheetah_mat_round_trip(tmp_path):
@@ -168,6 +231,7 @@ def test_mini_cheetah_mat_round_trip(tmp_path):
     scipy.io.savemat(tmp_path / "air_walk.mat", original)
     import_mat([tmp_path / "air_walk.mat"], tmp_path / "imported")
     ds = RolloutDataset(tmp_path / "imported", window=10)
+    assert ds.meta.collection is None and ds.meta.source.startswith("Lin et al. 2021")
     x, contact = ds.episode(0)
     np.testing.assert_allclose(x[:, 0:3], original["q"][:, 3:6], rtol=1e-6)  # LF is the .mat's second leg
     np.testing.assert_allclose(x[:, 3:6], original["q"][:, 0:3], rtol=1e-6)  # RF is its first
@@ -184,12 +248,3 @@ def test_mat_missing_field_is_named(tmp_path):
     scipy.io.savemat(tmp_path / "bad.mat", {"q": np.zeros((5, 12))})
     with pytest.raises(ValueError, match=r"bad.mat: missing fields \['qd'"):
         import_mat([tmp_path / "bad.mat"], tmp_path / "out")
-
-
-def test_bad_collect_config():
-    with pytest.raises(ValueError, match="unknown robot"):
-        CollectConfig("spot")
-    with pytest.raises(ValueError, match="frictions must be > 0"):
-        CollectConfig("go1", frictions=(0.0,))
-    with pytest.raises(ValueError, match="unknown gait"):
-        CollectConfig("go1", gaits=("bound",))

@@ -14,7 +14,8 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 
 from pi_gym import PIObservation
 from pi_gym.cli import main
-from pi_gym.contact import ContactHead, pi_tiles, pretrained_names, tile_names
+from pi_gym.contact import ContactHead, pretrained_names
+from pi_gym.datasets import pi_tiles, tile_names
 from pi_gym.policies import PIExtractor, PIPolicy
 from pi_gym.policies.train import RunConfig, evaluate, load_agent, train
 from pi_gym.sb3 import make_sb3_vec_env

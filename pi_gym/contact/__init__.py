@@ -1,30 +1,34 @@
-"""Contact estimation: rollout datasets, ConcatCNN and baselines, training, metrics, pretrained heads."""
+"""Contact estimation: the ConcatCNN and its baselines, training, metrics, pretrained heads (needs torch).
+
+The data they learn from is :mod:`pi_gym.datasets` (torch-free): rollout shards, the reader, the 16-class
+contact code and the PI tiles.
+"""
 
 from __future__ import annotations
 
 from .baselines import GRFThreshold
-from .data import RolloutDataset, contact_state, pi_tiles, tile_names
 from .head import ContactHead, load_model, pretrained_names, save_model
+from .inputs import ModelInput, model_inputs, vertical_forces
 from .metrics import contact_metrics
-from .models import ConcatCNN, LinCNN, WindowMLP, contact_probabilities
+from .models import MODELS, ConcatCNN, LinCNN, WindowMLP, contact_probabilities
 from .train import TrainConfig, evaluate_model, train_contact
 
 __all__ = [
+    "MODELS",
     "ConcatCNN",
     "ContactHead",
     "GRFThreshold",
     "LinCNN",
-    "RolloutDataset",
+    "ModelInput",
     "TrainConfig",
     "WindowMLP",
     "contact_metrics",
     "contact_probabilities",
-    "contact_state",
     "evaluate_model",
     "load_model",
-    "pi_tiles",
+    "model_inputs",
     "pretrained_names",
     "save_model",
-    "tile_names",
     "train_contact",
+    "vertical_forces",
 ]

@@ -13,26 +13,14 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from .data import RolloutDataset, contact_state
-
-
-def vertical_forces(
-    dataset: RolloutDataset, first: int | None = None, stride: int = 1
-) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Vertical foot forces ``(N, n_legs)`` (``foot_force/<leg>/z``, base frame) and the true states.
-
-    Taken at the steps where the windows of a dataset with the same ``first`` and ``stride`` end.
-    """
-    if "foot_force" not in dataset.signals:
-        raise ValueError(f"the GRF baseline needs the foot_force signal; the dataset reads {dataset.signals}")
-    names = dataset.layout.feature_names
-    columns = [names.index(f"foot_force/{leg.name}/z") for leg in dataset.layout.morphology.legs]
-    x, contact = dataset.samples(first, stride)
-    return x[:, columns], contact_state(contact)
+from ..datasets import contact_state, state_contacts
+from .inputs import ModelInput
 
 
 class GRFThreshold:
     """Contact where the vertical foot force exceeds one threshold, swept on training data.
+
+    Its inputs are :func:`~pi_gym.contact.inputs.vertical_forces`.
 
     Example:
         >>> f = np.array([[0.0, 50, 3, 80]]); s = GRFThreshold().fit(f, [5]).threshold
@@ -41,6 +29,7 @@ class GRFThreshold:
     """
 
     kind = "grf_threshold"
+    input_kind = ModelInput.FOOT_FORCE
 
     def __init__(self, threshold: float | None = None) -> None:
         self.threshold = threshold
@@ -49,11 +38,10 @@ class GRFThreshold:
         self, forces: NDArray[np.float64], states: Sequence[int], candidates: NDArray | None = None
     ) -> GRFThreshold:
         """Pick the threshold with the best leg-average accuracy on ``forces (N, n_legs)``."""
-        n = forces.shape[1]
-        bits = (np.asarray(states)[:, None] >> np.arange(n - 1, -1, -1)) & 1 == 1
+        contacts = state_contacts(states, forces.shape[1])
         if candidates is None:
             candidates = np.unique(np.percentile(forces, np.linspace(0, 100, 401)))
-        accuracy = [np.mean((forces > c) == bits) for c in candidates]
+        accuracy = [np.mean((forces > c) == contacts) for c in candidates]
         self.threshold = float(candidates[int(np.argmax(accuracy))])
         return self
 

@@ -21,10 +21,11 @@ from safetensors.torch import load_file, save_file
 from torch import nn
 
 from ..bounds import Bounds
+from ..datasets.tiles import pi_tiles
 from ..encoding import ENCODING_VERSION
 from ..morphology import Leg, Morphology
 from ..signals import Layout
-from .data import pi_tiles
+from .inputs import ModelInput
 from .models import build_model, contact_probabilities
 
 WEIGHTS, CARD = "model.safetensors", "card.json"
@@ -108,9 +109,9 @@ class ContactHead:
     """
 
     def __init__(self, model: nn.Module, card: dict[str, Any]) -> None:
-        if card["model"]["kind"] != "concat_cnn":
+        if getattr(model, "input_kind", None) is not ModelInput.PI_TILES:
             raise ValueError(
-                f"a contact head takes PIs: expected a concat_cnn model, got {card['model']['kind']!r}"
+                f"a contact head takes PIs: expected a model of PI tiles, got {card['model']['kind']!r}"
             )
         self.model, self.card = model.eval(), card
         self.window, self.signals = int(card["window"]), tuple(card["signals"])

@@ -1,6 +1,6 @@
 """Contact-estimation metrics, as the PI paper and MI-HGNN report them, computed the same way for every model.
 
-States are the 16-class codes of :func:`pi_gym.contact.data.contact_state` (``8 LF + 4 RF + 2 LH + RH``).
+States are the 16-class codes of :func:`pi_gym.datasets.contact_state` (``8 LF + 4 RF + 2 LH + RH``).
 """
 
 from __future__ import annotations
@@ -11,14 +11,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..datasets import state_contacts
+
 LEGS = ("LF", "RF", "LH", "RH")
 """Leg order of the contact bits, most significant first."""
-
-
-def state_bits(states: ArrayLike, n_legs: int = 4) -> NDArray[np.bool_]:
-    """Per-leg contacts ``(N, n_legs)`` of 16-class states ``(N,)``: bit ``n_legs - 1 - i`` is leg ``i``."""
-    states = np.asarray(states, dtype=np.int64)
-    return (states[:, None] >> np.arange(n_legs - 1, -1, -1)) & 1 == 1
 
 
 def _f1(pred: NDArray[np.bool_], true: NDArray[np.bool_]) -> float:
@@ -54,7 +50,7 @@ def contact_metrics(pred: ArrayLike, true: ArrayLike, legs: Sequence[str] = LEGS
         if s.min() < 0 or s.max() >= 1 << n:
             raise ValueError(f"{name} states must lie in [0, {1 << n}), got [{s.min()}, {s.max()}]")
     classes = np.union1d(pred, true)
-    pred_bits, true_bits = state_bits(pred, n), state_bits(true, n)
+    pred_bits, true_bits = state_contacts(pred, n), state_contacts(true, n)
     leg_accuracy = {leg: float(np.mean(pred_bits[:, i] == true_bits[:, i])) for i, leg in enumerate(legs)}
     foot_f1 = {leg: _f1(pred_bits[:, i], true_bits[:, i]) for i, leg in enumerate(legs)}
     return {

@@ -1,18 +1,24 @@
 """Contact-state classifiers: the paper's ConcatCNN on PIs, and the baselines on raw windows.
 
-Every model takes its raw input (uint8 PI tiles, or float windows of raw signals) and does its own
-normalisation, so a saved model is all that is needed to use it; every model outputs logits over the
-``2 ** n_legs`` contact states.
+Every model takes its raw input (uint8 PI tiles, or float windows of raw signals; its class says which in
+``input_kind``) and does its own normalisation, so a saved model is all that is needed to use it; every model
+outputs logits over the ``2 ** n_legs`` contact states. ``kind`` names the model in its card,
+``default_window`` is its window length unless one is given, and ``for_inputs`` builds a fresh model for
+training inputs.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, ClassVar
 
+import numpy as np
 import torch
 from torch import nn
+
+from ..datasets import state_contacts
+from .inputs import ModelInput
 
 
 class TileEncoder(nn.Module):
@@ -88,6 +94,13 @@ class ConcatCNN(TileEncoder):
     """
 
     kind = "concat_cnn"
+    input_kind: ClassVar[ModelInput] = ModelInput.PI_TILES
+    default_window: ClassVar[int] = 10
+
+    @classmethod
+    def for_inputs(cls, x: torch.Tensor, window: int) -> ConcatCNN:
+        """A fresh model for PI tiles ``(N, n_tiles, 3, 2w, 2w)`` of windows of ``window`` steps."""
+        return cls(x.shape[1], 2 * window)
 
     def __init__(
         self,
@@ -131,6 +144,13 @@ class LinCNN(nn.Module):
     """
 
     kind = "lin_cnn"
+    input_kind: ClassVar[ModelInput] = ModelInput.RAW_WINDOWS
+    default_window: ClassVar[int] = 150
+
+    @classmethod
+    def for_inputs(cls, x: torch.Tensor, window: int) -> LinCNN:
+        """A fresh model for raw windows ``(N, window, D)``."""
+        return cls(x.shape[-1], window)
 
     def __init__(self, n_features: int, window: int = 150, n_classes: int = 16, dropout: float = 0.2) -> None:
         super().__init__()
@@ -171,6 +191,15 @@ class WindowMLP(nn.Module):
     """
 
     kind = "mlp"
+    input_kind: ClassVar[ModelInput] = ModelInput.RAW_WINDOWS
+    default_window: ClassVar[int] = 10
+
+    @classmethod
+    def for_inputs(cls, x: torch.Tensor, window: int) -> WindowMLP:
+        """A fresh model for raw windows ``(N, window, D)``, standardised with their mean and std."""
+        model = cls(x.shape[-1], window)
+        model.standardise(x)
+        return model
 
     def __init__(
         self,
@@ -205,15 +234,23 @@ class WindowMLP(nn.Module):
         return self.net((x - self.mean) / self.std)
 
 
-MODELS: dict[str, type[nn.Module]] = {m.kind: m for m in (ConcatCNN, LinCNN, WindowMLP)}
+ContactModel = ConcatCNN | LinCNN | WindowMLP
+"""A learned contact classifier."""
+
+MODELS: dict[str, type[ContactModel]] = {m.kind: m for m in (ConcatCNN, LinCNN, WindowMLP)}
 """Model classes by kind, as saved in a model card."""
+
+
+def get_model(kind: str) -> type[ContactModel]:
+    """The model class of ``kind``; an unknown kind lists the valid ones."""
+    if kind not in MODELS:
+        raise ValueError(f"unknown model kind {kind!r}; expected one of {list(MODELS)}")
+    return MODELS[kind]
 
 
 def build_model(kind: str, config: Mapping[str, Any]) -> nn.Module:
     """The model of ``kind`` with the constructor arguments ``config`` (as saved in its card)."""
-    if kind not in MODELS:
-        raise ValueError(f"unknown model kind {kind!r}; expected one of {list(MODELS)}")
-    return MODELS[kind](**{k: tuple(v) if isinstance(v, list) else v for k, v in config.items()})
+    return get_model(kind)(**{k: tuple(v) if isinstance(v, list) else v for k, v in config.items()})
 
 
 def contact_probabilities(logits: torch.Tensor, n_legs: int = 4) -> torch.Tensor:
@@ -225,6 +262,5 @@ def contact_probabilities(logits: torch.Tensor, n_legs: int = 4) -> torch.Tensor
         [[1.0, 0.0, 0.0, 1.0]]
     """
     probs = torch.softmax(logits, dim=-1)
-    states = torch.arange(probs.shape[-1], device=logits.device)
-    bits = ((states[:, None] >> torch.arange(n_legs - 1, -1, -1, device=logits.device)) & 1).to(probs.dtype)
-    return probs @ bits
+    contacts = state_contacts(np.arange(probs.shape[-1]), n_legs)  # (n_states, n_legs), the one bit order
+    return probs @ torch.as_tensor(contacts, dtype=probs.dtype, device=probs.device)

@@ -10,28 +10,24 @@ from __future__ import annotations
 
 import copy
 import csv
-import json
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import h5py
 import torch
 from torch import nn
 from tqdm.auto import tqdm
 
 from ..bounds import Bounds, percentile_bounds
+from ..datasets import RolloutDataset
 from ..encoding import ENCODING_VERSION
 from ..signals import DEFAULT_SIGNALS
-from .data import RolloutDataset, contact_state
 from .head import load_model, save_model
+from .inputs import ModelInput, model_inputs
 from .metrics import contact_metrics
-from .models import ConcatCNN, LinCNN, WindowMLP
-
-DEFAULT_WINDOWS = {"concat_cnn": 10, "lin_cnn": 150, "mlp": 10}
-"""Window length of each model kind unless given: the paper's 10 steps, Lin et al.'s 150."""
+from .models import MODELS, get_model
 
 
 @dataclass(frozen=True)
@@ -40,8 +36,10 @@ class TrainConfig:
 
     Args:
         data: Dataset directories (one per robot; several train one model across robots).
-        model: ``concat_cnn`` (PIs), ``lin_cnn`` or ``mlp`` (raw windows).
-        window: Window length (default per model, see :data:`DEFAULT_WINDOWS`).
+        model: A kind of :data:`~pi_gym.contact.models.MODELS`: ``concat_cnn`` (PIs), ``lin_cnn`` or ``mlp``
+            (raw windows).
+        window: Window length (default: the model's ``default_window``, the paper's 10 steps, Lin et al.'s
+            150).
         signals: Signals the model sees.
         gaits: Keep only these gaits (before the split).
         frictions: Train and validate only on these frictions (after the split).
@@ -77,8 +75,8 @@ class TrainConfig:
     name: str = "contact"
 
     def __post_init__(self) -> None:
-        if self.model not in DEFAULT_WINDOWS:
-            raise ValueError(f"model must be one of {list(DEFAULT_WINDOWS)}, got {self.model!r}")
+        if self.model not in MODELS:
+            raise ValueError(f"model must be one of {list(MODELS)}, got {self.model!r}")
         if not self.data:
             raise ValueError("give at least one dataset directory")
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
@@ -90,7 +88,7 @@ class TrainConfig:
     @property
     def window_length(self) -> int:
         """The window length in use."""
-        return self.window or DEFAULT_WINDOWS[self.model]
+        return self.window or MODELS[self.model].default_window
 
 
 def load_dataset(
@@ -98,11 +96,12 @@ def load_dataset(
 ) -> RolloutDataset:
     """The episodes of one dataset directory, of ``gaits`` only if given."""
     dataset = RolloutDataset(path, window, signals)
-    if gaits:
-        dataset = dataset.filter(gait=tuple(gaits))
-        if not dataset.episodes:
-            raise ValueError(f"{path} has no episode of gaits {list(gaits)}")
-    return dataset
+    if not gaits:
+        return dataset
+    try:
+        return dataset.filter(gait=tuple(gaits))
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from None
 
 
 def load_splits(
@@ -130,24 +129,12 @@ def dataset_bounds(dataset: RolloutDataset, stride: int = 10) -> Bounds:
     return bounds
 
 
-def model_inputs(
-    kind: str, dataset: RolloutDataset, bounds: Bounds | None, first: int | None, stride: int
+def tensor_inputs(
+    kind: ModelInput, dataset: RolloutDataset, bounds: Bounds | None, first: int | None, stride: int
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """The inputs of a model of ``kind`` (PI tiles or raw windows) and the true states, as tensors."""
-    if kind == "concat_cnn":
-        if bounds is None:
-            raise ValueError("a PI model needs bounds to encode its windows")
-        x, contact = dataset.pi_windows(bounds, first, stride)
-    else:
-        x, contact = dataset.raw_windows(first, stride)
-    return torch.from_numpy(x), torch.from_numpy(contact_state(contact))
-
-
-def build(kind: str, window: int, n_inputs: int) -> nn.Module:
-    """A fresh model: ``n_inputs`` is the number of PI tiles, or of raw features."""
-    if kind == "concat_cnn":
-        return ConcatCNN(n_inputs, 2 * window)
-    return LinCNN(n_inputs, window) if kind == "lin_cnn" else WindowMLP(n_inputs, window)
+    """:func:`~pi_gym.contact.inputs.model_inputs` as tensors."""
+    x, states = model_inputs(kind, dataset, bounds, first, stride)
+    return torch.from_numpy(x), torch.from_numpy(states)
 
 
 @torch.inference_mode()
@@ -248,7 +235,8 @@ def train_contact(
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    w, kind = config.window_length, config.model
+    w, model_class = config.window_length, get_model(config.model)
+    uses_pis = model_class.input_kind is ModelInput.PI_TILES
     parts = [
         load_splits(p, w, config.signals, config.gaits, config.split, config.split_seed) for p in config.data
     ]
@@ -263,7 +251,13 @@ def train_contact(
     ) -> tuple[torch.Tensor, torch.Tensor]:
         xs, ys = zip(
             *(
-                model_inputs(kind, keep_frictions(p[part], frictions), bounds[p[part].robot], first, stride)
+                tensor_inputs(
+                    model_class.input_kind,
+                    keep_frictions(p[part], frictions),
+                    bounds[p[part].robot],
+                    first,
+                    stride,
+                )
                 for p in parts
             ),
             strict=True,
@@ -278,26 +272,24 @@ def train_contact(
     )
     test = inputs("test", None, config.eval_stride or config.stride)
     log(
-        f"{kind}: {len(train[1])} training, {len(val[1])} validation, {len(test[1])} test windows "
+        f"{config.model}: {len(train[1])} training, {len(val[1])} validation, {len(test[1])} test windows "
         f"({time.perf_counter() - start:.0f} s to build)"
     )
-    model = build(kind, w, train[0].shape[1] if kind == "concat_cnn" else train[0].shape[-1])
-    if isinstance(model, WindowMLP):
-        model.standardise(train[0])
+    model = model_class.for_inputs(train[0], w)
     start = time.perf_counter()
     history = fit(model, train, val, config, out, progress)
     seconds = time.perf_counter() - start
     metrics = contact_metrics(predict_logits(model, test[0]).argmax(1).numpy(), test[1].numpy())
     card = {
         "name": config.name,
-        "model": {"kind": kind, "config": model.config},
+        "model": {"kind": config.model, "config": model.config},
         "robots": robots,
         "signals": list(config.signals),
         "window": w,
-        "legs": parts[0]["train"].legs,
+        "legs": [[leg.name, list(leg.cell)] for leg in parts[0]["train"].layout.morphology.legs],
         "grid": list(parts[0]["train"].layout.morphology.grid),
         "encoding_version": ENCODING_VERSION,
-        "bounds": {robot: b.to_dict() for robot, b in bounds.items()} if kind == "concat_cnn" else None,
+        "bounds": {robot: b.to_dict() for robot, b in bounds.items()} if uses_pis else None,
         "dataset": {
             "dirs": [str(p) for p in config.data],
             "commands": [_dataset_command(p["train"]) for p in parts],
@@ -318,10 +310,14 @@ def train_contact(
     return card
 
 
-def _dataset_command(dataset: RolloutDataset) -> str:
-    """The ``pi-gym collect`` command that wrote a dataset, rebuilt from the config its shards record."""
-    with h5py.File(dataset.episodes[0].shard, "r") as f:
-        config = json.loads(f.attrs["config"])
+def _dataset_command(dataset: RolloutDataset) -> str | None:
+    """The ``pi-gym collect`` command that wrote a dataset, rebuilt from the settings its shards record.
+
+    None for data pi-gym did not collect (e.g. imported ``.mat`` files).
+    """
+    config = dataset.meta.collection
+    if config is None:
+        return None
     return (
         f"pi-gym collect --robot {config['robot']} --terrain {','.join(config['terrains'])} "
         f"--gait {','.join(config['gaits'])} --friction {','.join(map(str, config['frictions']))} "
@@ -352,7 +348,7 @@ def evaluate_model(
     percentile bounds of the evaluated signals themselves (a calibration without labels), which is logged.
     """
     model, card = load_model(name_or_dir)
-    kind, training = card["model"]["kind"], card["training"]
+    kind, training = model.input_kind, card["training"]
     if split not in ("all", "train", "val", "test"):
         raise ValueError(f"split must be all, train, val or test, got {split!r}")
     gaits = gaits or training["gaits"]
@@ -362,15 +358,18 @@ def evaluate_model(
         dataset = load_splits(
             data, card["window"], card["signals"], gaits, training["split"], training["split_seed"]
         )[split]
-    dataset = keep_frictions(dataset, frictions)
+    try:
+        dataset = keep_frictions(dataset, frictions)
+    except ValueError as err:
+        raise ValueError(f"{data} ({split} episodes): {err}") from None
     bounds = None
-    if kind == "concat_cnn":
+    if kind is ModelInput.PI_TILES:
         if dataset.robot in card["bounds"]:
             bounds = Bounds.from_dict(card["bounds"][dataset.robot])
         else:
             bounds = dataset_bounds(dataset)
             log(f"{dataset.robot} is not among the model's robots {card['robots']}: bounds from its signals")
-    x, y = model_inputs(
+    x, y = tensor_inputs(
         kind, dataset, bounds, training["first"], training.get("eval_stride") or training["stride"]
     )
     return contact_metrics(predict_logits(model, x).argmax(1).numpy(), y.numpy())

@@ -1,11 +1,10 @@
-"""The layout of the real Mini Cheetah contact dataset (Lin et al. 2021), to and from shards.
+"""The ``.mat`` files of the real Mini Cheetah contact dataset (Lin et al. 2021), to and from shards.
 
 Its ``.mat`` files hold, per time step, ``q`` and ``qd`` (12 joint angles and velocities), ``imu_acc`` and
 ``imu_omega`` (3 each), ``p`` and ``v`` (12 foot positions and velocities) and ``contacts`` (4 booleans),
 with the legs ordered RF, LF, RH, LH (three joints or x, y, z per leg) and the contact class
 ``8 RF + 4 LF + 2 RH + LH``. pi-gym orders legs LF, RF, LH, RH (class ``8 LF + 4 RF + 2 LH + RH``). Files
-are read with ``scipy.io.loadmat``,
-which unpickles nothing.
+are read with ``scipy.io.loadmat``, which unpickles nothing.
 """
 
 from __future__ import annotations
@@ -20,13 +19,16 @@ from numpy.typing import NDArray
 from ..encoding import ENCODING_VERSION
 from ..morphology import Leg, Morphology
 from ..signals import DEFAULT_SIGNALS, Layout
-from .data import RolloutDataset, write_shard
+from .contact_states import contact_state
+from .format import ShardMeta, shard_name, write_shard
+from .reader import RolloutDataset
 
 LIN_LEGS = ("RF", "LF", "RH", "LH")
 """Leg order of the .mat files."""
 
 TO_PI_GYM = np.array([1, 0, 3, 2])
-"""Column ``i`` of pi-gym's leg order (LF, RF, LH, RH) is column ``TO_PI_GYM[i]`` of the .mat order."""
+"""Column ``i`` of pi-gym's leg order (LF, RF, LH, RH) is column ``TO_PI_GYM[i]`` of the .mat order, and back
+(the swap is its own inverse)."""
 
 FIELDS = {
     "joint_pos": "q",
@@ -42,6 +44,8 @@ LEGS = tuple(
     Leg(name, cell) for name, cell in (("LF", (0, 0)), ("RF", (0, 1)), ("LH", (1, 0)), ("RH", (1, 1)))
 )
 
+SOURCE = "Lin et al. 2021 Mini Cheetah contact dataset (.mat)"
+
 
 def lin_state(contact: NDArray[np.bool_]) -> NDArray[np.int64]:
     """The .mat class ``8 RF + 4 LF + 2 RH + LH`` of pi-gym-ordered contacts ``(..., 4)`` (LF, RF, LH, RH).
@@ -50,12 +54,11 @@ def lin_state(contact: NDArray[np.bool_]) -> NDArray[np.int64]:
         >>> int(lin_state(np.array([True, False, False, False])))  # only the left front foot
         4
     """
-    ordered = np.asarray(contact, dtype=np.int64)[..., np.argsort(TO_PI_GYM)]  # back to RF, LF, RH, LH
-    return ordered @ np.array([8, 4, 2, 1])
+    return contact_state(np.asarray(contact)[..., TO_PI_GYM])
 
 
 def _legs(array: NDArray, width: int) -> NDArray:
-    """Reorder ``(T, 4 * width)`` from .mat leg order to pi-gym's and back (the swap is its own inverse)."""
+    """Reorder ``(T, 4 * width)`` from .mat leg order to pi-gym's and back."""
     return array.reshape(len(array), 4, width)[:, TO_PI_GYM].reshape(len(array), 4 * width)
 
 
@@ -67,6 +70,10 @@ def import_mat(paths: Sequence[str | Path], out: str | Path, dt: float | None = 
 
     Raises:
         ValueError: If a file lacks a field or its arrays disagree in length; the message names the file.
+
+    Example:
+        >>> import_mat(["air_walking_gait.mat"], "data/mini_cheetah")  # doctest: +SKIP
+        PosixPath('data/mini_cheetah/shard-00000.h5')
     """
     layout = Layout(DEFAULT_SIGNALS, Morphology("base", LEGS, (2, 2)))
     episodes = []
@@ -88,15 +95,13 @@ def import_mat(paths: Sequence[str | Path], out: str | Path, dt: float | None = 
                 )
             columns.append(_legs(value, 3) if value.shape[1] == 12 else value)
         signals = np.concatenate(columns, axis=1).astype(np.float32)
-        contact = _legs(np.asarray(mat["contacts"]).astype(bool), 1)
-        nan = np.full((steps, 4), np.nan, np.float32)
         episodes.append(
             {
                 "signals": signals,
                 "clean_signals": signals,
-                "contact": contact,
+                "contact": _legs(np.asarray(mat["contacts"]).astype(bool), 1),
                 "contact_force": np.full((steps, 4, 3), np.nan, np.float32),
-                "foot_speed": nan,
+                "foot_speed": np.full((steps, 4), np.nan, np.float32),
                 "command": np.full((steps, 3), np.nan, np.float32),
                 "attrs": {
                     "robot": "mini_cheetah",
@@ -108,24 +113,28 @@ def import_mat(paths: Sequence[str | Path], out: str | Path, dt: float | None = 
                     "encoding_version": ENCODING_VERSION,
                     "fell": False,
                     "steps": steps,
-                    "source": f"Lin et al. 2021 .mat: {Path(path).name}",
+                    "source": f"{SOURCE}: {Path(path).name}",
                 },
             }
         )
-    meta = {
-        "robot": "mini_cheetah",
-        "signals": list(layout.signals),
-        "feature_names": list(layout.feature_names),
-        "legs": [[leg.name, list(leg.cell)] for leg in LEGS],
-        "grid": [2, 2],
-        "dt": np.nan if dt is None else dt,
-    }
+    meta = ShardMeta(
+        robot="mini_cheetah",
+        layout=layout,
+        dt=np.nan if dt is None else dt,
+        controller="unknown (real robot)",
+        source=SOURCE,
+    )
     Path(out).mkdir(parents=True, exist_ok=True)
-    return write_shard(Path(out) / "shard-00000.h5", episodes, meta)
+    return write_shard(Path(out) / shard_name(0), episodes, meta)
 
 
 def export_mat(dataset: RolloutDataset, episode: int, path: str | Path) -> Path:
-    """Write one episode of a dataset as a .mat file in the Lin et al. layout."""
+    """Write one episode of a dataset as a .mat file in the Lin et al. layout.
+
+    Example:
+        >>> export_mat(RolloutDataset("data/go1"), 0, "go1-episode-0.mat")  # doctest: +SKIP
+        PosixPath('go1-episode-0.mat')
+    """
     missing = sorted(set(DEFAULT_SIGNALS) - set(dataset.file_signals))
     if missing:
         raise ValueError(f"the .mat layout needs signals {missing}, which the dataset lacks")

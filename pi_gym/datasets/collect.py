@@ -1,0 +1,385 @@
+"""Collect rollout datasets: a controller walks the locomotion environments, episodes are written as shards.
+
+Episode ``i`` walks configuration ``i mod n`` of the (terrain, gait, friction) grid with seed ``seed + i``;
+shard ``k`` holds episodes ``k * E, k * E + 1, ...`` (``E`` episodes, fewer in the last shard of a wave).
+Collection runs in waves: each wave plans just enough episodes for the missing samples as if none fell, so the
+dataset ends within one episode of the samples asked for, and the plan depends only on the settings and the
+shards already written, never on the workers: one process, a process pool and a Ray cluster write the same
+shards. Shards are written atomically, so a killed collection leaves every finished shard readable, and
+rerunning the same command keeps them, collects damaged ones again and resumes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import json
+import math
+import multiprocessing
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..encoding import ENCODING_VERSION
+from ..envs import LocomotionEnv
+from ..envs.gaits import GaitController, get_gait
+from ..envs.robots import get_robot
+from ..envs.terrain import check_terrain
+from .format import (
+    SHARD_GLOB,
+    STEP_FIELDS,
+    ShardError,
+    ShardMeta,
+    ShardVersionError,
+    check_shard,
+    shard_index,
+    shard_name,
+    write_shard,
+)
+
+DEFAULT_NOISE = {
+    "joint_pos": 0.01,
+    "joint_vel": 0.2,
+    "foot_pos": 0.005,
+    "foot_vel": 0.05,
+    "joint_torque": 0.5,
+    "foot_force": 2.0,
+    "base_ang_vel": 0.05,
+    "base_lin_acc": 0.2,
+}
+"""Default Gaussian sensor noise (standard deviation, in each signal's unit)."""
+
+
+class Controller(Protocol):
+    """What collection needs of a controller: the next action of the env it was built for."""
+
+    def action(self) -> NDArray[np.float32]:
+        """The action for the env's next step."""
+        ...
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A controller collection can drive.
+
+    Args:
+        build: ``build(env, gait, **settings)`` returns the controller of one episode.
+        env_kwargs: Arguments the controller needs of :class:`~pi_gym.envs.LocomotionEnv`.
+    """
+
+    build: Callable[..., Controller]
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+
+
+CONTROLLERS: dict[str, ControllerSpec] = {
+    "reference": ControllerSpec(GaitController, {"action_scale": 1.0}),
+}
+"""Controllers by name: ``reference`` is the trot and crawl of :mod:`pi_gym.envs.gaits` (joint targets of up
+to 1 rad from the standing pose, hence ``action_scale=1``)."""
+
+
+def get_controller(name: str) -> ControllerSpec:
+    """The controller of that name; an unknown name lists the valid ones."""
+    if name not in CONTROLLERS:
+        raise ValueError(f"unknown controller {name!r}; choose from {list(CONTROLLERS)}")
+    return CONTROLLERS[name]
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """What to collect.
+
+    Args:
+        robot: Robot name.
+        terrains: Terrain names.
+        gaits: Gait names.
+        frictions: Ground friction coefficients (> 0).
+        samples: Steps to collect: the dataset ends with at least this many, and less than one episode more.
+        out: Output directory.
+        episodes_per_shard: Episodes in one shard file.
+        seconds: Length of an episode, seconds.
+        control_dt: Seconds per step.
+        noise: Sensor noise per signal (see :data:`DEFAULT_NOISE`); an empty mapping for none.
+        seed: Seed of episode 0.
+        controller: Name of the controller that walks the episodes (see :data:`CONTROLLERS`).
+        controller_settings: Keyword arguments of the controller.
+
+    Example:
+        >>> CollectConfig("go1", gaits=("trot", "crawl"), samples=2000, seconds=4.0).grid
+        [('flat', 'trot', 1.0), ('flat', 'crawl', 1.0)]
+    """
+
+    robot: str
+    terrains: tuple[str, ...] = ("flat",)
+    gaits: tuple[str, ...] = ("trot",)
+    frictions: tuple[float, ...] = (1.0,)
+    samples: int = 10_000
+    out: str = "data"
+    episodes_per_shard: int = 10
+    seconds: float = 20.0
+    control_dt: float = 0.02
+    noise: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_NOISE))
+    seed: int = 0
+    controller: str = "reference"
+    controller_settings: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        get_robot(self.robot)
+        for t in self.terrains:
+            check_terrain(t)
+        for g in self.gaits:
+            get_gait(g)
+        get_controller(self.controller)
+        if not self.terrains or not self.gaits or not self.frictions:
+            raise ValueError("give at least one terrain, gait and friction")
+        bad = [f for f in self.frictions if not f > 0]
+        if bad:
+            raise ValueError(f"frictions must be > 0, got {bad}")
+        if self.samples < 1 or self.episodes_per_shard < 1 or self.episode_steps < 1:
+            raise ValueError(
+                "samples, episodes_per_shard and the steps of an episode (seconds / control_dt) must be "
+                f"positive, got {self.samples}, {self.episodes_per_shard} and "
+                f"{self.seconds} / {self.control_dt}"
+            )
+
+    @property
+    def grid(self) -> list[tuple[str, str, float]]:
+        """The (terrain, gait, friction) configurations, in episode order."""
+        return list(itertools.product(self.terrains, self.gaits, self.frictions))
+
+    @property
+    def episode_steps(self) -> int:
+        """Steps of an episode that does not fall."""
+        return round(self.seconds / self.control_dt)
+
+    def shard_path(self, index: int) -> Path:
+        """File of shard ``index``."""
+        return Path(self.out) / shard_name(index)
+
+    def settings(self) -> dict[str, Any]:
+        """The settings that decide what the episodes hold (all but ``samples`` and ``out``), JSON values."""
+        return _settings(asdict(self))
+
+
+def _settings(collection: Mapping[str, Any]) -> dict[str, Any]:
+    """Collection settings (a :class:`CollectConfig` as a dict) but ``samples`` and ``out``, JSON values."""
+    return json.loads(json.dumps({k: v for k, v in collection.items() if k not in ("samples", "out")}))
+
+
+_ENVS: dict[tuple, LocomotionEnv] = {}  # one env per (settings, terrain, friction) in each worker process
+
+
+def _env(config: CollectConfig, terrain: str, friction: float) -> LocomotionEnv:
+    env_kwargs = dict(get_controller(config.controller).env_kwargs)
+    key = (config.robot, terrain, friction, config.control_dt, json.dumps([config.noise, env_kwargs]))
+    if key not in _ENVS:
+        _ENVS[key] = LocomotionEnv(
+            config.robot,
+            terrain=terrain,
+            friction=friction,
+            noise=config.noise,
+            control_dt=config.control_dt,
+            **env_kwargs,
+        )
+    return _ENVS[key]
+
+
+def rollout(config: CollectConfig, episode: int) -> dict[str, Any]:
+    """Walk episode ``episode`` with the controller; return its arrays (:data:`STEP_FIELDS`) and ``attrs``."""
+    terrain, gait, friction = config.grid[episode % len(config.grid)]
+    env = _env(config, terrain, friction)
+    seed = config.seed + episode
+    obs, info = env.reset(seed=seed)
+    controller = get_controller(config.controller).build(env, gait, **config.controller_settings)
+    record: dict[str, list] = {k: [] for k in STEP_FIELDS}
+    fell = False
+    for _ in range(config.episode_steps):
+        obs, _, terminated, _, info = env.step(controller.action())
+        record["signals"].append(obs["proprio"])
+        record["clean_signals"].append(info["clean_proprio"])
+        record["contact"].append(info["contact"])
+        record["contact_force"].append(info["contact_force"])
+        record["foot_speed"].append(info["foot_speed"])
+        record["command"].append(obs["command"])
+        if terminated:
+            fell = True
+            break
+    arrays: dict[str, Any] = {
+        k: np.asarray(v, dtype=bool if k == "contact" else np.float32) for k, v in record.items()
+    }
+    arrays["attrs"] = {
+        "robot": config.robot,
+        "terrain": terrain,
+        "gait": gait,
+        "friction": friction,
+        "seed": seed,
+        "dt": env.dt,
+        "encoding_version": ENCODING_VERSION,
+        "fell": fell,
+        "steps": len(arrays["signals"]),
+        "command": env.command,
+    }
+    return arrays
+
+
+def collect_shard(config: CollectConfig, index: int, episodes: int) -> tuple[int, int]:
+    """Collect and write shard ``index`` of ``episodes`` episodes; return ``(index, steps)``."""
+    first = index * config.episodes_per_shard
+    data = [rollout(config, e) for e in range(first, first + episodes)]
+    terrain, _, friction = config.grid[first % len(config.grid)]
+    env = _env(config, terrain, friction)
+    meta = ShardMeta(
+        robot=config.robot,
+        layout=env.layout,
+        dt=env.dt,
+        controller=config.controller,
+        controller_settings=config.controller_settings,
+        collection=json.loads(json.dumps(asdict(config))),
+    )
+    write_shard(config.shard_path(index), data, meta)
+    return index, sum(len(e["signals"]) for e in data)
+
+
+def _shard_job(args: tuple[CollectConfig, int, int]) -> tuple[int, int]:
+    return collect_shard(*args)
+
+
+Runner = Callable[[Sequence[tuple[CollectConfig, int, int]]], Iterable[tuple[int, int]]]
+"""Runs shard jobs, yielding ``(index, steps)`` as each shard is written."""
+
+
+def collect(
+    config: CollectConfig,
+    workers: int = 1,
+    ray_address: str | None = None,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Collect shards until ``config.out`` holds at least ``config.samples`` steps; resume what exists.
+
+    Finished shards found in ``config.out`` are kept (they must have been collected with the same settings,
+    ``samples`` aside); a damaged one (truncated, corrupt) is deleted, logged once and collected again in
+    full.
+
+    Args:
+        config: What to collect.
+        workers: Worker processes (on this machine).
+        ray_address: Run the shards on Ray instead: the address of a running cluster (``"auto"`` for the one
+            this machine belongs to), or ``"local"`` for a local runtime; if Ray is already initialised in
+            this process, that runtime is used. Needs ``pip install 'pi-gym[ray]'``; the workers must see
+            ``config.out``.
+        progress: Show a progress bar of the samples.
+        log: Where messages go.
+
+    Returns:
+        ``{"shards", "samples", "resumed", "recollected", "collected"}``: shards and steps in ``config.out``,
+        finished shards that were kept, damaged shards collected again, shards written (these included).
+
+    Raises:
+        ValueError: If a shard in ``config.out`` has other settings, or another format version.
+    """
+    out = Path(config.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for partial in out.glob(SHARD_GLOB + ".partial"):
+        partial.unlink()  # a shard interrupted while being written: collected again below
+    done: dict[int, int] = {}
+    damaged: list[int] = []
+    for path in sorted(out.glob(SHARD_GLOB)):
+        try:
+            meta, steps = check_shard(path)
+        except ShardVersionError:
+            raise
+        except ShardError as err:
+            log(f"re-collecting {path.name} (damaged: {err.reason})")
+            path.unlink()
+            damaged.append(shard_index(path))
+            continue
+        if meta.collection is None or _settings(meta.collection) != config.settings():
+            raise ValueError(
+                f"{path} was collected with other settings ({meta.collection}); collect into another "
+                "directory, or repeat those settings to resume it"
+            )
+        done[shard_index(path)] = steps
+    resumed, total, written = len(done), sum(done.values()), 0
+    with contextlib.ExitStack() as stack:
+        bar = stack.enter_context(_progress(config.samples, total)) if progress else None
+        run = _runner(stack, workers, ray_address)
+        jobs = [(i, config.episodes_per_shard) for i in damaged]  # collected again in full
+        while jobs or total < config.samples:
+            jobs += _plan(config, total, jobs, set(done))
+            for index, steps in run([(config, i, n) for i, n in jobs]):
+                done[index] = steps
+                total += steps
+                written += 1
+                if bar is not None:
+                    bar.update(min(steps, bar.total - bar.n))
+            jobs = []
+        if bar is not None and total > bar.total:
+            bar.total = bar.n = total  # less than one episode over the samples asked for: end at the truth
+            bar.refresh()
+    return {
+        "shards": len(done),
+        "samples": total,
+        "resumed": resumed,
+        "recollected": len(damaged),
+        "collected": written,
+    }
+
+
+def _plan(
+    config: CollectConfig, total: int, jobs: Sequence[tuple[int, int]], done: set[int]
+) -> list[tuple[int, int]]:
+    """Shards ``(index, episodes)`` for the samples still missing once ``jobs`` are done, if no episode falls.
+
+    Shards go to the lowest free indices; the last one planned holds just the episodes needed.
+    """
+    planned = total + sum(n for _, n in jobs) * config.episode_steps
+    needed = max(0, math.ceil((config.samples - planned) / config.episode_steps))
+    taken = done | {i for i, _ in jobs}
+    plan, index = [], 0
+    while needed:
+        if index not in taken:
+            n = min(config.episodes_per_shard, needed)
+            plan.append((index, n))
+            needed -= n
+        index += 1
+    return plan
+
+
+def _runner(stack: contextlib.ExitStack, workers: int, ray_address: str | None) -> Runner:
+    """The runner of shard jobs: Ray, a pool of ``workers`` processes, or this process."""
+    if ray_address is not None:
+        return _ray_runner(stack, ray_address)
+    if workers > 1:
+        pool = stack.enter_context(multiprocessing.get_context("spawn").Pool(workers))
+        return lambda jobs: pool.imap_unordered(_shard_job, jobs)
+    return lambda jobs: map(_shard_job, jobs)
+
+
+def _ray_runner(stack: contextlib.ExitStack, address: str) -> Runner:
+    try:
+        import ray
+    except ImportError as err:
+        raise ImportError("the Ray backend needs Ray: pip install 'pi-gym[ray]'") from err
+    if not ray.is_initialized():
+        ray.init(address=None if address == "local" else address)
+        stack.callback(ray.shutdown)
+    remote = ray.remote(_shard_job)
+
+    def run(jobs: Sequence[tuple[CollectConfig, int, int]]) -> Iterator[tuple[int, int]]:
+        pending = [remote.remote(job) for job in jobs]
+        while pending:
+            ready, pending = ray.wait(pending)
+            yield from ray.get(ready)
+
+    return run
+
+
+def _progress(total: int, initial: int) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=min(initial, total), unit="step", desc="collect")

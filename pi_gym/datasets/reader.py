@@ -1,0 +1,275 @@
+"""The reader of rollout datasets: episodes, filters and splits, and windows of raw signals or PI tiles.
+
+Windows never cross episode boundaries: a window ends at step ``t >= w - 1`` of one episode and holds steps
+``t - w + 1 .. t``; its label is the contact at step ``t``.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..bounds import Bounds
+from ..encoding import PIEncoder
+from ..signals import Layout, check_signals
+from .contact_states import contact_state
+from .format import EpisodeInfo, ShardMeta, read_episode, read_index, shard_paths
+from .tiles import pi_tiles
+
+
+class RolloutDataset:
+    """The episodes of a directory of shards, read as windows with contact labels.
+
+    Every shard is opened when the dataset is built: a truncated or corrupt shard, or one of another format
+    version, is an error that names it (collect it again with ``pi-gym collect``); nothing is skipped.
+
+    Args:
+        root: A directory of ``shard-*.h5`` files, or a list of shard paths.
+        window: Window length ``w``.
+        signals: Which signals to read (default: every signal of the files).
+        clean: Read the clean signals instead of the noisy ones.
+
+    Attributes:
+        meta: What the shards share (robot, layout of the files, controller, collection settings).
+        episodes: Where each episode lives, and its attributes.
+        layout: The layout of the signals read; ``file_layout`` that of the files.
+
+    Example:
+        >>> ds = RolloutDataset("data/b2", window=10)  # doctest: +SKIP
+        >>> for batch in ds.filter(gait="trot").pi_batches(bounds, batch_size=64):  # doctest: +SKIP
+        ...     images, states = batch["images"], batch["state"]
+    """
+
+    def __init__(
+        self,
+        root: str | Path | Sequence[str | Path],
+        window: int = 10,
+        signals: Sequence[str] | None = None,
+        *,
+        clean: bool = False,
+    ) -> None:
+        paths = shard_paths(root) if isinstance(root, str | Path) else [Path(p) for p in root]
+        if not paths:
+            raise ValueError("give at least one shard")
+        if window < 3:
+            raise ValueError(f"window must be >= 3, got {window}")
+        self.window, self.field = int(window), "clean_signals" if clean else "signals"
+        self.episodes: list[EpisodeInfo] = []
+        meta: ShardMeta | None = None
+        for path in paths:
+            file_meta, episodes = read_index(path)
+            if meta is not None and (file_meta.robot, file_meta.layout) != (meta.robot, meta.layout):
+                raise ValueError(
+                    f"{path} holds robot {file_meta.robot!r} with signals {list(file_meta.layout.signals)}, "
+                    f"the shards before it robot {meta.robot!r} with {list(meta.layout.signals)}: one "
+                    "dataset, one robot and one layout"
+                )
+            meta = file_meta
+            self.episodes += episodes
+        assert meta is not None
+        self.meta = meta
+        self.robot = meta.robot
+        self.file_layout = meta.layout
+        self.file_signals = meta.layout.signals
+        self.signals = check_signals(signals) if signals is not None else self.file_signals
+        missing = sorted(set(self.signals) - set(self.file_signals))
+        if missing:
+            raise ValueError(f"signals {missing} are not in the dataset, which has {list(self.file_signals)}")
+        self.layout = Layout(self.signals, meta.morphology)
+
+    def __len__(self) -> int:
+        """Number of windows."""
+        return sum(max(e.steps - self.window + 1, 0) for e in self.episodes)
+
+    def subset(self, episodes: Sequence[int]) -> RolloutDataset:
+        """A dataset of some of the episodes (indices into :attr:`episodes`), e.g. for a split by episode."""
+        other = object.__new__(RolloutDataset)
+        other.__dict__.update(self.__dict__)
+        other.episodes = [self.episodes[i] for i in episodes]
+        return other
+
+    def filter(self, **attrs: Any) -> RolloutDataset:
+        """The episodes whose attributes equal the given ones, or one of them where a tuple or list is given.
+
+        Floats compare with ``np.isclose``.
+
+        Raises:
+            ValueError: If no episode matches, naming the filter and the values the episodes have.
+
+        Example:
+            >>> ds.filter(gait="trot", friction=(1.0, 0.2))  # doctest: +SKIP
+        """
+
+        def matches(value: Any, wanted: Any) -> bool:
+            if isinstance(wanted, list | tuple):
+                return any(matches(value, w) for w in wanted)
+            return bool(np.isclose(value, wanted)) if isinstance(wanted, float) else value == wanted
+
+        keep = [
+            i for i, e in enumerate(self.episodes) if all(matches(e.attrs[k], v) for k, v in attrs.items())
+        ]
+        if not keep:
+            wanted = ", ".join(
+                f"{k} in {tuple(v)}" if isinstance(v, list | tuple) else f"{k}={v!r}"
+                for k, v in attrs.items()
+            )
+            present = "; ".join(
+                f"{k} {', '.join(map(str, sorted({e.attrs[k] for e in self.episodes})))}" for k in attrs
+            )
+            raise ValueError(
+                f"no episode matches {wanted}: the {len(self.episodes)} episodes have "
+                f"{present if self.episodes else 'nothing'}"
+            )
+        return self.subset(keep)
+
+    def split(self, fractions: Sequence[float] = (0.8, 0.1, 0.1), seed: int = 0) -> list[RolloutDataset]:
+        """Split by episode, so that no window is in two parts."""
+        order = np.random.default_rng(seed).permutation(len(self.episodes))
+        bounds = np.round(np.cumsum([0, *fractions]) / sum(fractions) * len(order)).astype(int)
+        return [self.subset(sorted(order[a:b])) for a, b in itertools.pairwise(bounds)]
+
+    def episode(
+        self, index: int, signals: Sequence[str] | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Episode ``index``: its signals ``(T, D)`` (the dataset's, or ``signals``) and its contacts."""
+        return self._episode_arrays(self.episodes[index], self.signals if signals is None else signals)
+
+    def read(self, index: int, fields: Sequence[str]) -> dict[str, NDArray]:
+        """Raw arrays of episode ``index`` (any of :data:`~pi_gym.datasets.format.STEP_FIELDS`)."""
+        return read_episode(self.episodes[index], fields)
+
+    def _episode_arrays(
+        self, episode: EpisodeInfo, signals: Sequence[str] | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        slices = self.file_layout.slices()
+        columns = np.concatenate(
+            [np.arange(slices[s].start, slices[s].stop) for s in signals or self.signals]
+        )
+        arrays = read_episode(episode, (self.field, "contact"))
+        return np.asarray(arrays[self.field], dtype=np.float64)[:, columns], arrays["contact"].astype(bool)
+
+    def _window_ends(self, steps: int, first: int | None, stride: int) -> NDArray[np.intp]:
+        """Steps at which the windows of an episode of ``steps`` steps end."""
+        first = self.window - 1 if first is None else first
+        if first < self.window - 1 or stride < 1:
+            raise ValueError(
+                f"windows end at first >= window - 1 = {self.window - 1} every stride >= 1 steps, "
+                f"got first={first}, stride={stride}"
+            )
+        return np.arange(first, steps, stride)
+
+    def _at_window_ends(
+        self, first: int | None, stride: int, transform: Callable[[NDArray[np.float64]], NDArray]
+    ) -> tuple[NDArray, NDArray[np.bool_]]:
+        """Windows ending every ``stride`` steps from ``first``, each episode's ``(n, D, w)`` transformed.
+
+        Returns the transformed windows of all episodes, concatenated, and the contacts ``(N, 4)`` at their
+        ends.
+        """
+        if not self.episodes:
+            raise ValueError("this dataset has no episode")
+        xs, ys = [], []
+        for episode in self.episodes:
+            ends = self._window_ends(episode.steps, first, stride)
+            if len(ends):
+                x, contact = self._episode_arrays(episode)
+                windows = np.lib.stride_tricks.sliding_window_view(x, self.window, axis=0)
+                xs.append(transform(windows[ends - self.window + 1]))
+                ys.append(contact[ends])
+        if not xs:
+            raise ValueError(
+                f"no episode of this dataset is long enough for a window ending at step "
+                f"{self.window - 1 if first is None else first} (the longest has "
+                f"{max(e.steps for e in self.episodes)} steps)"
+            )
+        return np.concatenate(xs), np.concatenate(ys)
+
+    def raw_windows(
+        self, first: int | None = None, stride: int = 1
+    ) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
+        """Raw windows ``(N, w, D)`` float32 (oldest step first) and the contacts ``(N, 4)`` at their end.
+
+        Args:
+            first: Step of each episode at which the first window ends (default ``w - 1``); give the same
+                ``first`` to datasets of different windows to get the same labelled samples.
+            stride: Steps between the ends of consecutive windows.
+        """
+        return self._at_window_ends(first, stride, lambda w: w.transpose(0, 2, 1).astype(np.float32))
+
+    def pi_windows(
+        self, bounds: Bounds, first: int | None = None, stride: int = 1
+    ) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:
+        """PI tiles of windows ``(N, n_tiles, 3, 2w, 2w)`` (see :func:`pi_tiles`) and the contacts ``(N, 4)``.
+
+        The same windows as :meth:`raw_windows` with the same ``first`` and ``stride``; each is encoded as an
+        env wrapper would have encoded it at that step.
+        """
+        groups = bounds.groups(self.layout)
+        return self._at_window_ends(
+            first, stride, lambda w: pi_tiles(_encode_windows(groups, w), self.layout)
+        )
+
+    def samples(
+        self, first: int | None = None, stride: int = 1
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Sample vectors ``(N, D)`` and contacts ``(N, 4)`` where the windows of :meth:`raw_windows` end."""
+        return self._at_window_ends(first, stride, lambda w: w[:, :, -1])
+
+    def pi_batches(
+        self, bounds: Bounds, batch_size: int = 256, shuffle: bool = False, seed: int = 0
+    ) -> Iterator[dict[str, NDArray]]:
+        """Batches of PI windows: ``{"images": {signal: (B, 3, H, W)}, "contact": (B, 4), "state": (B,)}``.
+
+        Episodes are streamed through the PI encoder (the window at step ``t`` holds steps ``t - w + 1 ..
+        t``), so the images equal those an env wrapper would have produced. With ``shuffle``, episodes come in
+        a random order and each batch mixes windows of several episodes.
+        """
+        rng = np.random.default_rng(seed)
+        order = rng.permutation(len(self.episodes)) if shuffle else np.arange(len(self.episodes))
+        groups = bounds.groups(self.layout)
+        pending: list[tuple[dict[str, NDArray], NDArray]] = []
+        count = 0
+        for i in order:
+            if self.episodes[i].steps < self.window:
+                continue
+            x, contact = self._episode_arrays(self.episodes[i])
+            windows = np.lib.stride_tricks.sliding_window_view(x, self.window, axis=0)
+            images = _encode_windows(groups, windows)
+            pending.append((images, contact[self.window - 1 :]))
+            count += len(contact) - self.window + 1
+            while count >= batch_size:
+                batch, pending, count = _take(pending, batch_size, rng if shuffle else None)
+                yield batch
+        if count:
+            yield _take(pending, count, rng if shuffle else None)[0]
+
+
+def _encode_windows(groups: list, windows: NDArray[np.float64]) -> dict[str, NDArray[np.uint8]]:
+    """PIs of windows ``(N, D, w)``, encoded as one batch of ``N`` streams."""
+    window = windows.shape[-1]
+    encoder = PIEncoder(groups, window, len(windows))
+    out = encoder.reset(np.ascontiguousarray(windows[:, :, 0]))
+    for k in range(1, window):
+        out = encoder.push(np.ascontiguousarray(windows[:, :, k]))
+    return out
+
+
+def _take(pending: list, n: int, rng: np.random.Generator | None) -> tuple[dict[str, NDArray], list, int]:
+    names = list(pending[0][0])
+    images = {s: np.concatenate([p[0][s] for p in pending]) for s in names}
+    contact = np.concatenate([p[1] for p in pending])
+    if rng is not None:
+        perm = rng.permutation(len(contact))
+        images, contact = {s: v[perm] for s, v in images.items()}, contact[perm]
+    batch = {
+        "images": {s: v[:n] for s, v in images.items()},
+        "contact": contact[:n],
+        "state": contact_state(contact[:n]),
+    }
+    rest = [({s: v[n:] for s, v in images.items()}, contact[n:])] if len(contact) > n else []
+    return batch, rest, len(contact) - n

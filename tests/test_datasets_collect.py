@@ -1,0 +1,102 @@
+"""Collecting rollout datasets: sample counts, resumption, damaged shards, worker processes and Ray."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pi_gym.datasets import CollectConfig, RolloutDataset, collect, read_index
+from pi_gym.datasets.format import STEP_FIELDS, read_episode
+
+
+def config(tmp_path, name="data", **kwargs) -> CollectConfig:
+    settings = {"gaits": ("trot", "crawl"), "samples": 200, "episodes_per_shard": 2, "seconds": 1.0}
+    return CollectConfig("go1", out=str(tmp_path / name), **{**settings, **kwargs})
+
+
+def test_the_sample_count_lands_within_one_episode_and_the_bar_ends_at_it(tmp_path, capsys):
+    cfg = config(tmp_path, samples=120)  # 50-step episodes: 3 of them, unless one falls
+    summary = collect(cfg, progress=True, log=lambda _: None)
+    steps = sum(e.steps for e in RolloutDataset(cfg.out).episodes)
+    assert summary["samples"] == steps and 120 <= steps < 120 + cfg.episode_steps
+    assert summary == {"shards": 2, "samples": steps, "resumed": 0, "recollected": 0, "collected": 2}
+    bar = capsys.readouterr().err.split("\r")[-1]
+    assert f"{steps}/{steps}" in bar and "100%" in bar
+
+
+def test_resume_after_a_kill_keeps_finished_shards(tmp_path):
+    cfg = config(tmp_path)
+    collect(cfg, progress=False)
+    out = tmp_path / "data"
+    finished = sorted(p.name for p in out.glob("shard-*.h5"))
+    stamp = {p: (out / p).stat().st_mtime_ns for p in finished}
+    (out / "shard-00099.h5.partial").write_bytes(b"half a shard")  # a kill mid-write
+    summary = collect(config(tmp_path, samples=400), progress=False)
+    assert summary["resumed"] == len(finished) and 400 <= summary["samples"] < 450
+    assert summary["collected"] == summary["shards"] - len(finished) and summary["recollected"] == 0
+    assert all((out / p).stat().st_mtime_ns == stamp[p] for p in finished)  # untouched
+    assert not list(out.glob("*.partial"))
+
+
+def test_a_damaged_shard_is_collected_again_and_counted_as_such(tmp_path):
+    cfg = config(tmp_path)
+    first = collect(cfg, progress=False)
+    victim = cfg.shard_path(1)
+    original = read_episode(read_index(victim)[1][0])
+    victim.write_bytes(victim.read_bytes()[:2000])
+    messages = []
+    summary = collect(cfg, progress=False, log=messages.append)
+    assert len(messages) == 1 and messages[0].startswith(
+        "re-collecting shard-00001.h5 (damaged: not a readable"
+    )
+    assert str(victim) not in messages[0] and messages[0].count("shard-00001.h5") == 1  # named once
+    assert summary["resumed"] == first["shards"] - 1 and summary["recollected"] == 1
+    assert summary["collected"] == 1 and summary["samples"] == first["samples"]
+    again = read_episode(read_index(victim)[1][0])
+    for name in STEP_FIELDS:
+        np.testing.assert_array_equal(again[name], original[name], err_msg=name)  # the same episode
+
+
+def test_resuming_with_other_settings_is_refused(tmp_path):
+    collect(config(tmp_path), progress=False)
+    with pytest.raises(ValueError, match=r"shard-00000\.h5 was collected with other settings"):
+        collect(config(tmp_path, gaits=("crawl",)), progress=False)
+
+
+def test_bad_collect_config():
+    with pytest.raises(ValueError, match="unknown robot"):
+        CollectConfig("spot")
+    with pytest.raises(ValueError, match="frictions must be > 0"):
+        CollectConfig("go1", frictions=(0.0,))
+    with pytest.raises(ValueError, match="unknown gait"):
+        CollectConfig("go1", gaits=("bound",))
+    with pytest.raises(ValueError, match=r"unknown controller 'mpc'; choose from \['reference'\]"):
+        CollectConfig("go1", controller="mpc")
+
+
+def test_ray_collects_the_same_shards_as_the_process_pool(tmp_path):
+    ray = pytest.importorskip("ray")
+    pool, remote = config(tmp_path, "pool", samples=150), config(tmp_path, "ray", samples=150)
+    collect(pool, workers=2, progress=False)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)  # a local runtime, nothing external
+    try:
+        collect(remote, ray_address="local", progress=False)
+    finally:
+        ray.shutdown()
+    names = sorted(p.name for p in Path(pool.out).glob("shard-*.h5"))
+    assert names == sorted(p.name for p in Path(remote.out).glob("shard-*.h5")) and len(names) == 2
+    for name in names:
+        (meta, episodes), (other_meta, other_episodes) = (
+            read_index(pool.shard_path(0).parent / name),
+            read_index(remote.shard_path(0).parent / name),
+        )
+        assert replace(meta, collection=None) == replace(other_meta, collection=None)
+        assert {**meta.collection, "out": ""} == {**other_meta.collection, "out": ""}  # all but the folder
+        for x, y in zip(episodes, other_episodes, strict=True):
+            assert x.attrs == y.attrs and x.steps == y.steps
+            arrays, others = read_episode(x), read_episode(y)
+            for field in STEP_FIELDS:
+                np.testing.assert_array_equal(arrays[field], others[field], err_msg=f"{name} {field}")
