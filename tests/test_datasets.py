@@ -210,6 +210,7 @@ def test_stats_and_collect_never_import_torch(dataset_dir, tmp_path):
         f" '--out', {str(tmp_path)!r}])\n"
         f"main(['stats', {dataset_dir.out!r}])\n"
         "assert 'torch' not in sys.modules, 'torch was imported'\n"
+        "assert 'pi_gym.contact' not in sys.modules, 'pi_gym.datasets imports pi_gym.contact'\n"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr

@@ -79,6 +79,7 @@ def test_bad_collect_config():
 
 def test_ray_collects_the_same_shards_as_the_process_pool(tmp_path):
     import ray  # in the dev extra: this test runs wherever the test suite does
+
     pool, remote = config(tmp_path, "pool", samples=150), config(tmp_path, "ray", samples=150)
     collect(pool, workers=2, progress=False)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)  # a local runtime, nothing external

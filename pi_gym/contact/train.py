@@ -286,8 +286,7 @@ def train_contact(
         "robots": robots,
         "signals": list(config.signals),
         "window": w,
-        "legs": [[leg.name, list(leg.cell)] for leg in parts[0]["train"].layout.morphology.legs],
-        "grid": list(parts[0]["train"].layout.morphology.grid),
+        **parts[0]["train"].layout.morphology.to_dict(),  # base, grid, legs: what Morphology.from_dict reads
         "encoding_version": ENCODING_VERSION,
         "bounds": {robot: b.to_dict() for robot, b in bounds.items()} if uses_pis else None,
         "dataset": {

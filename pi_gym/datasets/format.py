@@ -23,15 +23,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..encoding import ENCODING_VERSION
-from ..morphology import Leg, Morphology
+from ..morphology import Morphology
 from ..signals import Layout
 
 FORMAT = "pi-gym rollouts"
 """The ``format`` file attribute of every shard."""
 
 FORMAT_VERSION = 2
-"""Version of this layout. 2 added the ``controller``, ``collection`` (was ``config``) and ``source`` file
-attributes."""
+"""Version of this layout. 2 added the ``morphology`` (was ``legs`` and ``grid``), ``controller``,
+``collection`` (was ``config``) and ``source`` file attributes."""
 
 STEP_FIELDS = ("signals", "clean_signals", "contact", "contact_force", "foot_speed", "command")
 """Per-step datasets of an episode group, each ``(T, ...)``."""
@@ -133,7 +133,6 @@ class ShardMeta:
 
     def to_attrs(self) -> dict[str, Any]:
         """HDF5 file attributes (nested values as JSON)."""
-        legs = [[leg.name, list(leg.cell)] for leg in self.morphology.legs]
         return {
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
@@ -141,8 +140,7 @@ class ShardMeta:
             "robot": self.robot,
             "signals": json.dumps(list(self.layout.signals)),
             "feature_names": json.dumps(list(self.layout.feature_names)),
-            "legs": json.dumps(legs),
-            "grid": json.dumps(list(self.morphology.grid)),
+            "morphology": json.dumps(self.morphology.to_dict()),
             "dt": float(self.dt),
             "controller": json.dumps({"name": self.controller, "settings": dict(self.controller_settings)}),
             "collection": json.dumps(None if self.collection is None else dict(self.collection)),
@@ -163,11 +161,8 @@ class ShardMeta:
             raise ShardVersionError(path, version)
         try:
             controller = json.loads(attrs["controller"])
-            legs = tuple(Leg(name, tuple(cell)) for name, cell in json.loads(attrs["legs"]))
-            layout = Layout(
-                tuple(json.loads(attrs["signals"])),
-                Morphology("base", legs, tuple(json.loads(attrs["grid"]))),
-            )
+            morphology = Morphology.from_dict(json.loads(attrs["morphology"]))
+            layout = Layout(tuple(json.loads(attrs["signals"])), morphology)
             return cls(
                 robot=str(attrs["robot"]),
                 layout=layout,
