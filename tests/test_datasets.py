@@ -24,10 +24,13 @@ from pi_gym.datasets import (
     export_mat,
     import_mat,
     lin_state,
+    read_index,
     rollout,
     state_contacts,
     statistics,
+    write_shard,
 )
+from pi_gym.datasets.format import read_episode
 from pi_gym.envs import LocomotionEnv
 
 
@@ -193,6 +196,20 @@ def test_a_shard_of_another_format_version_is_refused_naming_both_versions(datas
     with pytest.raises(ValueError, match=message):
         collect(cfg, progress=False)  # never deletes it
     assert old.exists()
+
+
+def test_write_shard_checks_every_episode(dataset_dir, tmp_path):
+    meta, (info, *_) = read_index(dataset_dir.shard_path(0))
+    episode = {**read_episode(info), "attrs": info.attrs}
+    write_shard(tmp_path / "shard-00000.h5", [episode], meta)
+    assert check_shard(tmp_path / "shard-00000.h5") == (meta, info.steps)
+    with pytest.raises(ValueError, match=r"episode 1 lacks \['foot_speed'\]"):
+        write_shard(
+            tmp_path / "bad.h5", [episode, {k: v for k, v in episode.items() if k != "foot_speed"}], meta
+        )
+    with pytest.raises(ValueError, match=f"episode 0: steps {info.steps} and field lengths"):
+        write_shard(tmp_path / "bad.h5", [{**episode, "contact": episode["contact"][:-1]}], meta)
+    assert not list(tmp_path.glob("bad.h5*"))  # nothing written
 
 
 def test_missing_or_empty_dataset_directory(tmp_path):
