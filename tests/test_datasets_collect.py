@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pi_gym.datasets import CollectConfig, RolloutDataset, collect, read_index
+from pi_gym.datasets import CONTROLLERS, CollectConfig, ControllerSpec, RolloutDataset, collect, read_index
 from pi_gym.datasets.format import STEP_FIELDS, read_episode
+from pi_gym.envs.gaits import GaitController
 
 
 def config(tmp_path, name="data", **kwargs) -> CollectConfig:
@@ -64,6 +65,19 @@ def test_resuming_with_other_settings_is_refused(tmp_path):
     collect(config(tmp_path), progress=False)
     with pytest.raises(ValueError, match=r"shard-00000\.h5 was collected with other settings"):
         collect(config(tmp_path, gaits=("crawl",)), progress=False)
+
+
+def test_the_controller_is_a_parameter_recorded_in_every_shard(tmp_path, monkeypatch):
+    fast = ControllerSpec(GaitController, {"action_scale": 1.0, "control_dt": 0.01})  # the env it needs wins
+    monkeypatch.setitem(CONTROLLERS, "reference-100hz", fast)
+    cfg = config(
+        tmp_path, samples=100, controller="reference-100hz", controller_settings={"step_height": 0.05}
+    )
+    assert cfg.episode_steps == 100
+    collect(cfg, progress=False)
+    ds = RolloutDataset(cfg.out)
+    assert [e.steps for e in ds.episodes] == [100] and ds.meta.dt == pytest.approx(0.01)
+    assert (ds.meta.controller, ds.meta.controller_settings) == ("reference-100hz", {"step_height": 0.05})
 
 
 def test_bad_collect_config():

@@ -102,7 +102,7 @@ class CollectConfig:
         out: Output directory.
         episodes_per_shard: Episodes in one shard file.
         seconds: Length of an episode, seconds.
-        control_dt: Seconds per step.
+        control_dt: Seconds per step, unless the controller sets its own (its ``env_kwargs``).
         noise: Sensor noise per signal (see :data:`DEFAULT_NOISE`); an empty mapping for none.
         seed: Seed of episode 0.
         controller: Name of the controller that walks the episodes (see :data:`CONTROLLERS`).
@@ -143,7 +143,7 @@ class CollectConfig:
             raise ValueError(
                 "samples, episodes_per_shard and the steps of an episode (seconds / control_dt) must be "
                 f"positive, got {self.samples}, {self.episodes_per_shard} and "
-                f"{self.seconds} / {self.control_dt}"
+                f"{self.seconds} / {self.env_kwargs['control_dt']}"
             )
 
     @property
@@ -152,9 +152,18 @@ class CollectConfig:
         return list(itertools.product(self.terrains, self.gaits, self.frictions))
 
     @property
+    def env_kwargs(self) -> dict[str, Any]:
+        """Arguments of the :class:`~pi_gym.envs.LocomotionEnv` of every episode (the controller's win)."""
+        return {
+            "noise": self.noise,
+            "control_dt": self.control_dt,
+            **get_controller(self.controller).env_kwargs,
+        }
+
+    @property
     def episode_steps(self) -> int:
         """Steps of an episode that does not fall."""
-        return round(self.seconds / self.control_dt)
+        return round(self.seconds / self.env_kwargs["control_dt"])
 
     def shard_path(self, index: int) -> Path:
         """File of shard ``index``."""
@@ -174,17 +183,9 @@ _ENVS: dict[tuple, LocomotionEnv] = {}  # one env per (settings, terrain, fricti
 
 
 def _env(config: CollectConfig, terrain: str, friction: float) -> LocomotionEnv:
-    env_kwargs = dict(get_controller(config.controller).env_kwargs)
-    key = (config.robot, terrain, friction, config.control_dt, json.dumps([config.noise, env_kwargs]))
+    key = (config.robot, terrain, friction, json.dumps(config.env_kwargs, sort_keys=True))
     if key not in _ENVS:
-        _ENVS[key] = LocomotionEnv(
-            config.robot,
-            terrain=terrain,
-            friction=friction,
-            noise=config.noise,
-            control_dt=config.control_dt,
-            **env_kwargs,
-        )
+        _ENVS[key] = LocomotionEnv(config.robot, terrain=terrain, friction=friction, **config.env_kwargs)
     return _ENVS[key]
 
 
