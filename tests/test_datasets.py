@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -28,10 +30,12 @@ from pi_gym.datasets import (
     rollout,
     state_contacts,
     statistics,
+    upgrade,
     write_shard,
 )
 from pi_gym.datasets.format import read_episode
 from pi_gym.envs import LocomotionEnv
+from pi_gym.morphology import Morphology
 
 
 def config(tmp_path, **kwargs) -> CollectConfig:
@@ -196,6 +200,35 @@ def test_a_shard_of_another_format_version_is_refused_naming_both_versions(datas
     with pytest.raises(ValueError, match=message):
         collect(cfg, progress=False)  # never deletes it
     assert old.exists()
+
+
+def test_a_version_1_dataset_is_upgraded_in_place_and_reads_the_same(dataset_dir, tmp_path):
+    cfg = config(tmp_path)
+    shutil.copytree(dataset_dir.out, cfg.out)
+    for path in sorted(Path(cfg.out).glob("shard-*.h5")):  # as pi-gym wrote them before version 2
+        with h5py.File(path, "a") as f:
+            collection = json.loads(f.attrs["collection"])
+            morphology = Morphology.from_dict(json.loads(f.attrs["morphology"]))
+            for name in ("collection", "morphology", "controller", "source"):
+                del f.attrs[name]
+            f.attrs.update(
+                {
+                    "format_version": 1,
+                    "config": json.dumps({k: v for k, v in collection.items() if "controller" not in k}),
+                    "legs": json.dumps([[leg.name, list(leg.cell)] for leg in morphology.legs]),
+                    "grid": json.dumps(list(morphology.grid)),
+                }
+            )
+    with pytest.raises(ValueError, match=r"format version 1; .* upgrade its directory in place with"):
+        RolloutDataset(cfg.out)
+    assert len(upgrade(cfg.out)) == len(list(Path(cfg.out).glob("shard-*.h5"))) and upgrade(cfg.out) == []
+    old, new = RolloutDataset(dataset_dir.out), RolloutDataset(cfg.out)
+    assert (
+        new.meta.controller == "reference" and new.meta.morphology.placement == old.meta.morphology.placement
+    )
+    assert [e.attrs for e in new.episodes] == [e.attrs for e in old.episodes]
+    np.testing.assert_array_equal(new.raw_windows()[0], old.raw_windows()[0])
+    assert collect(cfg, progress=False)["resumed"] == len(list(Path(cfg.out).glob("shard-*.h5")))
 
 
 def test_write_shard_checks_every_episode(dataset_dir, tmp_path):

@@ -25,7 +25,16 @@ from .collect import (
     rollout,
 )
 from .contact_states import contact_state, state_contacts
-from .format import FORMAT_VERSION, EpisodeInfo, ShardError, ShardMeta, check_shard, read_index, write_shard
+from .format import (
+    FORMAT_VERSION,
+    EpisodeInfo,
+    ShardError,
+    ShardMeta,
+    check_shard,
+    read_index,
+    upgrade,
+    write_shard,
+)
 from .lin_mat import export_mat, import_mat, lin_state
 from .reader import RolloutDataset
 from .statistics import statistics
@@ -54,5 +63,6 @@ __all__ = [
     "state_contacts",
     "statistics",
     "tile_names",
+    "upgrade",
     "write_shard",
 ]

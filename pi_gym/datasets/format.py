@@ -39,6 +39,9 @@ STEP_FIELDS = ("signals", "clean_signals", "contact", "contact_force", "foot_spe
 EPISODE_ATTRS = ("robot", "terrain", "gait", "friction", "seed", "dt", "encoding_version", "fell", "steps")
 """Attributes every episode group has (collected episodes add ``command``, imported ones ``source``)."""
 
+UPGRADABLE = (1,)
+"""Format versions :func:`upgrade_shard` brings to :data:`FORMAT_VERSION`."""
+
 SHARD_GLOB = "shard-*.h5"
 """File names of the shards of a dataset directory."""
 
@@ -60,10 +63,16 @@ class ShardVersionError(ShardError):
     """A shard of another :data:`FORMAT_VERSION` (its version in :attr:`version`)."""
 
     def __init__(self, path: str | Path, version: int) -> None:
+        fix = (
+            f"upgrade its directory in place with pi_gym.datasets.upgrade({str(Path(path).parent)!r}) (only "
+            "file attributes change), or collect it again"
+            if version in UPGRADABLE
+            else "collect the dataset again with this pi-gym (`pi-gym collect`), or read it with the pi-gym "
+            "that wrote it"
+        )
         super().__init__(
             path,
-            f"shard of format version {version}; this pi-gym reads format version {FORMAT_VERSION}: collect "
-            "the dataset again with this pi-gym (`pi-gym collect`), or read it with the pi-gym that wrote it",
+            f"shard of format version {version}; this pi-gym reads format version {FORMAT_VERSION}: {fix}",
         )
         self.version = version
 
@@ -296,3 +305,59 @@ def _python(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         return value.tolist()
     return value.item() if isinstance(value, np.generic) else value
+
+
+def upgrade_shard(path: str | Path) -> bool:
+    """Bring a shard of an older format version (:data:`UPGRADABLE`) to :data:`FORMAT_VERSION`, in place.
+
+    Only file attributes change (version 1 -> 2: ``legs`` and ``grid`` become ``morphology``, ``config``
+    becomes ``collection`` with the ``reference`` controller, ``controller`` and ``source`` are added); the
+    episodes are untouched, so models evaluated on the old files score the same on the upgraded ones.
+
+    Returns:
+        Whether the shard was upgraded (False if it already was of this version).
+
+    Raises:
+        ShardError: If the file is not a readable shard, or of a version this pi-gym cannot upgrade.
+    """
+    try:
+        f = h5py.File(path, "r+")
+    except OSError as err:
+        raise ShardError(path, f"not a readable HDF5 file (truncated or corrupt?): {err}") from None
+    with f:
+        version = int(f.attrs.get("format_version", -1))
+        if f.attrs.get("format") != FORMAT or version == FORMAT_VERSION:
+            ShardMeta.from_attrs(path, f.attrs)  # refuses what is not a shard
+            return False
+        if version not in UPGRADABLE:
+            raise ShardVersionError(path, version)
+        collection = json.loads(f.attrs["config"]) if "config" in f.attrs else None
+        if collection is not None:
+            collection |= {"controller": "reference", "controller_settings": {}}
+        placement = {"legs": json.loads(f.attrs["legs"]), "grid": json.loads(f.attrs["grid"])}
+        for name in ("config", "legs", "grid"):
+            if name in f.attrs:
+                del f.attrs[name]
+        f.attrs.update(
+            {
+                "format_version": FORMAT_VERSION,
+                "morphology": json.dumps(Morphology.from_dict(placement).to_dict()),
+                "collection": json.dumps(collection),
+                "controller": json.dumps({"name": "reference" if collection else "unknown", "settings": {}}),
+                "source": "pi-gym collect" if collection else f"imported (format version {version})",
+            }
+        )
+    return True
+
+
+def upgrade(root: str | Path) -> list[Path]:
+    """Upgrade every shard of a dataset directory to :data:`FORMAT_VERSION` (see :func:`upgrade_shard`).
+
+    Returns:
+        The shards that were upgraded.
+
+    Example:
+        >>> upgrade("data/b2")  # doctest: +SKIP
+        [PosixPath('data/b2/shard-00000.h5'), ...]
+    """
+    return [path for path in shard_paths(root) if upgrade_shard(path)]

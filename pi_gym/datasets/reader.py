@@ -63,7 +63,7 @@ class RolloutDataset:
         meta: ShardMeta | None = None
         for path in paths:
             file_meta, episodes = read_index(path)
-            if meta is not None and (file_meta.robot, file_meta.layout) != (meta.robot, meta.layout):
+            if meta is not None and _layout_key(file_meta) != _layout_key(meta):
                 raise ValueError(
                     f"{path} holds robot {file_meta.robot!r} with signals {list(file_meta.layout.signals)}, "
                     f"the shards before it robot {meta.robot!r} with {list(meta.layout.signals)}: one "
@@ -247,6 +247,11 @@ class RolloutDataset:
                 yield batch
         if count:
             yield _take(pending, count, rng if shuffle else None)[0]
+
+
+def _layout_key(meta: ShardMeta) -> tuple:
+    """What the shards of one dataset share: robot, signals and the legs' placement (what the images show)."""
+    return meta.robot, meta.layout.signals, meta.morphology.placement
 
 
 def _encode_windows(groups: list, windows: NDArray[np.float64]) -> dict[str, NDArray[np.uint8]]:
