@@ -55,7 +55,14 @@ DEFAULT_NOISE = {
 
 
 class Controller(Protocol):
-    """What collection needs of a controller: the next action of the env it was built for."""
+    """What collection needs of a controller: the next action of the env it was built for.
+
+    Example:
+        >>> env = LocomotionEnv("go1", **CONTROLLERS["reference"].env_kwargs)
+        >>> _ = env.reset(seed=0)
+        >>> CONTROLLERS["reference"].build(env, "trot").action().shape
+        (12,)
+    """
 
     def action(self) -> NDArray[np.float32]:
         """The action for the env's next step."""
@@ -69,6 +76,10 @@ class ControllerSpec:
     Args:
         build: ``build(env, gait, **settings)`` returns the controller of one episode.
         env_kwargs: Arguments the controller needs of :class:`~pi_gym.envs.LocomotionEnv`.
+
+    Example:
+        >>> get_controller("reference").env_kwargs
+        {'action_scale': 1.0}
     """
 
     build: Callable[..., Controller]

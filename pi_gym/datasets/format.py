@@ -52,6 +52,11 @@ class ShardError(ValueError):
     Attributes:
         path: The file.
         reason: What is wrong with it, without the path.
+
+    Example:
+        >>> err = ShardError("data/shard-00001.h5", "truncated")
+        >>> str(err), err.reason
+        ('data/shard-00001.h5: truncated', 'truncated')
     """
 
     def __init__(self, path: str | Path, reason: str) -> None:
@@ -123,6 +128,13 @@ class ShardMeta:
         source: Where the data comes from.
         format_version: The version the shard was written in (always :data:`FORMAT_VERSION` when writing).
         encoding_version: The PI encoding version of the pi-gym that wrote it.
+
+    Example:
+        >>> from pi_gym.morphology import Leg
+        >>> legs = Morphology("pelvis", (Leg("L", (0, 0)), Leg("R", (0, 1))), grid=(1, 2))
+        >>> meta = ShardMeta("biped", Layout(("joint_pos", "base_ang_vel"), legs), dt=0.02)
+        >>> ShardMeta.from_attrs("shard-00000.h5", meta.to_attrs()) == meta
+        True
     """
 
     robot: str
@@ -250,7 +262,12 @@ def _open(path: str | Path) -> Iterator[tuple[h5py.File, ShardMeta]]:
 
 @dataclass(frozen=True)
 class EpisodeInfo:
-    """Where one episode lives and its attributes; its arrays are read by :func:`read_episode`."""
+    """Where one episode lives and its attributes; its arrays are read by :func:`read_episode`.
+
+    Example:
+        >>> EpisodeInfo(Path("data/shard-00000.h5"), "00003", {"gait": "trot"}, steps=1000).attrs["gait"]
+        'trot'
+    """
 
     shard: Path
     key: str
