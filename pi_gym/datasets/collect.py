@@ -55,23 +55,37 @@ DEFAULT_NOISE = {
 
 
 class Controller(Protocol):
-    """What collection needs of a controller: the next action of the env it was built for.
-
-    Example:
-        >>> env = LocomotionEnv("go1", **CONTROLLERS["reference"].env_kwargs)
-        >>> _ = env.reset(seed=0)
-        >>> CONTROLLERS["reference"].build(env, "trot").action().shape
-        (12,)
-    """
+    """What collection needs of a controller: the next action of the env it was built for."""
 
     def action(self) -> NDArray[np.float32]:
         """The action for the env's next step."""
         ...
 
 
+class ControllerFactory(Protocol):
+    """What :data:`CONTROLLERS` holds: a controller class, or anything called like one.
+
+    ``factory(env, gait, **settings)`` is the controller of one episode, ``factory.env_kwargs`` the
+    :class:`~pi_gym.envs.LocomotionEnv` arguments it needs (a controller class with an ``env_kwargs`` class
+    attribute is one).
+
+    Example:
+        >>> env = LocomotionEnv("go1", **CONTROLLERS["reference"].env_kwargs)
+        >>> _ = env.reset(seed=0)
+        >>> CONTROLLERS["reference"](env, "trot").action().shape
+        (12,)
+    """
+
+    env_kwargs: Mapping[str, Any]
+
+    def __call__(self, env: LocomotionEnv, gait: str, **settings: Any) -> Controller:
+        """The controller of one episode of ``env`` walking ``gait``."""
+        ...
+
+
 @dataclass(frozen=True)
 class ControllerSpec:
-    """A controller collection can drive.
+    """A :class:`ControllerFactory` of a controller class that does not say which env arguments it needs.
 
     Args:
         build: ``build(env, gait, **settings)`` returns the controller of one episode.
@@ -85,15 +99,19 @@ class ControllerSpec:
     build: Callable[..., Controller]
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
 
+    def __call__(self, env: LocomotionEnv, gait: str, **settings: Any) -> Controller:
+        """``build(env, gait, **settings)``."""
+        return self.build(env, gait, **settings)
 
-CONTROLLERS: dict[str, ControllerSpec] = {
+
+CONTROLLERS: dict[str, ControllerFactory] = {
     "reference": ControllerSpec(GaitController, {"action_scale": 1.0}),
 }
 """Controllers by name: ``reference`` is the trot and crawl of :mod:`pi_gym.envs.gaits` (joint targets of up
 to 1 rad from the standing pose, hence ``action_scale=1``)."""
 
 
-def get_controller(name: str) -> ControllerSpec:
+def get_controller(name: str) -> ControllerFactory:
     """The controller of that name; an unknown name lists the valid ones."""
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; choose from {list(CONTROLLERS)}")
@@ -206,7 +224,7 @@ def rollout(config: CollectConfig, episode: int) -> dict[str, Any]:
     env = _env(config, terrain, friction)
     seed = config.seed + episode
     obs, info = env.reset(seed=seed)
-    controller = get_controller(config.controller).build(env, gait, **config.controller_settings)
+    controller = get_controller(config.controller)(env, gait, **config.controller_settings)
     record: dict[str, list] = {k: [] for k in STEP_FIELDS}
     fell = False
     for _ in range(config.episode_steps):
