@@ -1,12 +1,26 @@
-"""The ``pi-gym`` command."""
+"""The ``pi-gym`` command.
+
+Every expected mistake (a bad argument, an unknown env id, a missing folder, a damaged file) ends the command
+with one line on stderr, ``pi-gym: error: ...``, and exit status 2; ``--debug`` shows the traceback instead.
+The options of ``collect``, ``train-contact`` and ``train`` are built from their config dataclasses
+(:class:`~pi_gym.contact.collect.CollectConfig`, :class:`~pi_gym.contact.train.TrainConfig`,
+:class:`~pi_gym.policies.train.RunConfig`): one option per field, its help from the field's docstring line,
+its default from the dataclass. Only the chosen command's arguments are built, so a command imports only
+what it runs (``collect`` and ``stats`` never import torch).
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import inspect
 import json
+import re
 import sys
-from collections.abc import Sequence
+import types
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Any, NamedTuple, Union, get_args, get_origin, get_type_hints
 
 import gymnasium as gym
 
@@ -14,9 +28,33 @@ from .adapters import step_seconds
 from .registration import PI_IDS, make
 from .signals import DEFAULT_SIGNALS, SIGNALS
 
+USER_ERRORS = (ValueError, OSError, gym.error.Error)
+"""What a command raises on a user's mistake: bad values, missing or damaged files, unknown env ids. Anything
+else is a bug and keeps its traceback."""
+
 
 def _signals(text: str) -> tuple[str, ...]:
     return tuple(SIGNALS) if text == "all" else tuple(s.strip() for s in text.split(",") if s.strip())
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _json_object(text: str) -> dict[str, Any]:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError:
+        value = None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object such as '{{\"key\": 1}}', got {text!r}")
+    return value
 
 
 def view(args: argparse.Namespace) -> None:
@@ -64,23 +102,26 @@ def _names(text: str) -> tuple[str, ...]:
     return tuple(v.strip() for v in text.split(",") if v.strip())
 
 
+def _names_from(choices: Sequence[str]) -> Callable[[str], tuple[str, ...]]:
+    """A parser of comma-separated names, each one of ``choices``."""
+
+    def parse(text: str) -> tuple[str, ...]:
+        names = _names(text)
+        if not names or any(n not in choices for n in names):
+            raise argparse.ArgumentTypeError(
+                f"expected comma-separated names from {', '.join(choices)}, got {text!r}"
+            )
+        return names
+
+    return parse
+
+
 def collect_cmd(args: argparse.Namespace) -> None:
     """Collect a rollout dataset with the reference gaits."""
     from .contact.collect import CollectConfig, collect
     from .contact.data import RolloutDataset, statistics
 
-    config = CollectConfig(
-        args.robot,
-        args.terrain,
-        args.gait,
-        args.friction,
-        args.samples,
-        args.out,
-        args.episodes_per_shard,
-        args.seconds,
-        noise={} if args.no_noise else CollectConfig.__dataclass_fields__["noise"].default_factory(),
-        seed=args.seed,
-    )
+    config = _config(CollectConfig, args, **({"noise": {}} if args.no_noise else {}))
     summary = collect(config, workers=args.workers, ray_address=args.ray_address)
     print(
         f"{args.out}: {summary['samples']} samples in {summary['shards']} shards "
@@ -117,22 +158,7 @@ def train_contact_cmd(args: argparse.Namespace) -> None:
 
     if args.threads:
         torch.set_num_threads(args.threads)
-    config = TrainConfig(
-        data=args.data,
-        model=args.model,
-        window=args.window,
-        signals=args.signals,
-        gaits=args.gait,
-        frictions=args.friction,
-        split_seed=args.split_seed,
-        first=args.first,
-        stride=args.stride,
-        epochs=args.epochs,
-        batch_size=args.batch_size,
-        lr=args.lr,
-        seed=args.seed,
-        name=args.name or Path(args.out).name,
-    )
+    config = _config(TrainConfig, args, name=args.name or Path(args.out).name)
     card = train_contact(config, args.out, progress=not args.no_progress)
     print(json.dumps(card["metrics"]["test"]))
 
@@ -160,13 +186,7 @@ def train_cmd(args: argparse.Namespace) -> None:
     """Train an SB3 agent on raw, stacked or PI observations."""
     from .policies.train import RunConfig, train
 
-    config = RunConfig(
-        env_id=args.env, algo=args.algo, obs=args.obs, timesteps=args.timesteps, seed=args.seed,
-        n_envs=args.n_envs, window=args.window, env_kwargs=json.loads(args.env_kwargs),
-        contact_head=args.contact_head, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
-        checkpoint_freq=args.checkpoint_freq, algo_kwargs=json.loads(args.algo_kwargs),
-    )  # fmt: skip
-    record = train(config, args.out, progress=not args.no_progress)
+    record = train(_config(RunConfig, args), args.out, progress=not args.no_progress)
     print(
         f"{args.out}: {record['steps_per_second']:.0f} steps/s, final return "
         f"{record['final']['mean_return']:.1f} +- {record['final']['std_return']:.1f}"
@@ -180,110 +200,303 @@ def evaluate_cmd(args: argparse.Namespace) -> None:
     print(json.dumps(evaluate(args.run_dir, args.episodes, not args.stochastic)))
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    """Entry point of ``pi-gym``."""
-    parser = argparse.ArgumentParser(prog="pi-gym", description="Proprioceptive Images for legged-robot RL.")
-    commands = parser.add_subparsers(dest="command", required=True)
+def field_docs(cls: type) -> dict[str, str]:
+    """Each field's line of a dataclass's Google-style ``Args:`` docstring section, as plain text.
 
-    p = commands.add_parser("view", help="render the PIs of a rollout (random actions) to a PNG or GIF")
-    p.add_argument("env_id", help="a Gymnasium id (e.g. Ant-v5) or a pi_gym/PI-* id")
-    p.add_argument("--steps", type=int, default=60, help="rollout length")
-    p.add_argument("--out", required=True, help="output file, *.png or *.gif")
-    p.add_argument("--window", type=int, default=10)
-    p.add_argument("--signals", type=_signals, default=DEFAULT_SIGNALS, help="comma-separated, or 'all'")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--rows", type=int, default=4, help="moments shown in a PNG")
-    p.add_argument("--fps", type=int, default=10, help="frames per second of a GIF")
-    p.set_defaults(run=view)
+    An entry may document several fields at once (``epochs, batch_size: The recipe.``); reST markup
+    (``code``, :data:`NAME`) is written plainly.
 
-    p = commands.add_parser("calibrate", help="global bounds from a random-action rollout, saved as JSON")
-    p.add_argument("env_id")
-    p.add_argument("--steps", type=int, default=20000)
-    p.add_argument("--signals", type=_signals, default=tuple(SIGNALS), help="comma-separated, or 'all'")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", required=True)
-    p.set_defaults(run=calibrate_cmd)
+    Example:
+        >>> from pi_gym.contact.collect import CollectConfig
+        >>> field_docs(CollectConfig)["seconds"]
+        'Length of an episode, seconds.'
+    """
+    docs: dict[str, str] = {}
+    names: list[str] = []
+    plain = re.sub(r":\w+:`~?([^`]*)`", r"\1", inspect.getdoc(cls) or "").replace("``", "")
+    lines = plain.splitlines()
+    start = lines.index("Args:") + 1 if "Args:" in lines else len(lines)
+    for line in lines[start:]:
+        if line and not line.startswith(" "):
+            break  # the next section
+        entry = re.fullmatch(r" {4}(\w+(?:, \w+)*): (.*)", line)
+        if entry:
+            names = entry[1].split(", ")
+            docs.update(dict.fromkeys(names, entry[2]))
+        elif line.strip():
+            docs.update({n: f"{docs[n]} {line.strip()}" for n in names})
+    return docs
 
-    p = commands.add_parser(
-        "collect", help="collect a rollout dataset (HDF5 shards) with the reference gaits"
+
+def _value_parser(hint: Any) -> Callable[[str], Any]:
+    """The parser of a command-line value of a field typed ``hint`` (``X | None`` parses as ``X``)."""
+    if get_origin(hint) in (Union, types.UnionType):
+        (hint,) = (a for a in get_args(hint) if a is not type(None))
+    if hint in (int, float, str):
+        return hint
+    origin, items = get_origin(hint), get_args(hint)
+    if origin is tuple and set(items) - {Ellipsis} == {float}:
+        return _floats
+    if origin is tuple and set(items) - {Ellipsis} == {str}:
+        return _names
+    if origin is dict:
+        return _json_object
+    raise TypeError(f"no command-line parser for a field of type {hint!r}")
+
+
+def add_config_arguments(
+    parser: argparse.ArgumentParser,
+    cls: type,
+    *,
+    flags: Mapping[str, str] | None = None,
+    choices: Mapping[str, Sequence[str]] | None = None,
+    parsers: Mapping[str, Callable[[str], Any]] | None = None,
+    required: Sequence[str] = (),
+    skip: Sequence[str] = (),
+) -> None:
+    """One option per field of the dataclass ``cls``, its default and help taken from the dataclass.
+
+    The option of field ``name`` is ``--name`` with ``-`` for ``_`` (or ``flags[name]``) and stores ``name``;
+    a field without default is a required option. Values are parsed by the field's type: numbers and strings
+    as themselves, tuples as comma-separated lists, dicts as JSON objects.
+
+    Args:
+        parser: The (sub)command's parser.
+        cls: The config dataclass.
+        flags: Option names that differ from the field names (``{"gaits": "--gait"}``).
+        choices: The valid values of a field; a tuple field takes a comma-separated list of them.
+        parsers: Value parsers that differ from the field type's.
+        required: Fields whose option is required although the dataclass has a default.
+        skip: Fields with no option (the command sets them itself, or leaves the default).
+
+    Example:
+        >>> from pi_gym.contact.collect import CollectConfig
+        >>> p = argparse.ArgumentParser()
+        >>> add_config_arguments(p, CollectConfig, flags={"gaits": "--gait"}, skip=("noise",))
+        >>> p.parse_args(["--robot", "b2", "--gait", "trot,crawl"]).gaits
+        ('trot', 'crawl')
+    """
+    flags, choices, parsers = flags or {}, choices or {}, parsers or {}
+    docs, hints = field_docs(cls), get_type_hints(cls)
+    for field in dataclasses.fields(cls):
+        if field.name in skip:
+            continue
+        has_default = (
+            field.default is not dataclasses.MISSING or field.default_factory is not dataclasses.MISSING
+        )
+        if field.default_factory is not dataclasses.MISSING:
+            default = field.default_factory()
+        else:
+            default = None if field.default is dataclasses.MISSING else field.default
+        kwargs: dict[str, Any] = {"type": parsers.get(field.name) or _value_parser(hints[field.name])}
+        help_text = docs.get(field.name, "")
+        if field.name in choices:
+            if kwargs["type"] is _names:
+                kwargs["type"] = _names_from(choices[field.name])
+                help_text += f" Comma-separated, from: {', '.join(choices[field.name])}."
+            else:
+                kwargs["choices"] = choices[field.name]
+        parser.add_argument(
+            flags.get(field.name, "--" + field.name.replace("_", "-")),
+            dest=field.name,
+            default=default,
+            required=not has_default or field.name in required,
+            help=help_text,
+            **kwargs,
+        )
+
+
+def _config(cls: type, args: argparse.Namespace, **values: Any) -> Any:
+    """``cls`` from the parsed options of its fields, ``values`` replacing or adding some."""
+    given = {f.name: getattr(args, f.name) for f in dataclasses.fields(cls) if hasattr(args, f.name)}
+    return cls(**{**given, **values})
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """Help texts taken literally, with each option's default (lists written as typed: comma-separated)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        help_text = (action.help or "").replace("%", "%%")
+        default = action.default
+        if action.required or default is None or default is False or default == argparse.SUPPRESS:
+            return help_text
+        if isinstance(default, tuple):
+            shown = ",".join(map(str, default))
+        elif isinstance(default, dict):
+            shown = json.dumps(default)
+        else:
+            shown = str(default)
+        return f"{help_text} (default: {shown.replace('%', '%%')})".lstrip()
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose usage errors are one line, ``pi-gym: error: ...``, and exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        command = self.prog.removeprefix("pi-gym").strip()
+        _fail(f"{command}: {message}" if command else message)
+
+
+def _fail(message: str) -> None:
+    print(f"pi-gym: error: {' '.join(message.split())}", file=sys.stderr)
+    sys.exit(2)
+
+
+def _view_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("env_id", help="A Gymnasium id (e.g. Ant-v5) or a pi_gym/PI-* id.")
+    p.add_argument("--steps", type=_positive_int, default=60, help="Rollout length.")
+    p.add_argument("--out", required=True, help="Output file, *.png or *.gif.")
+    p.add_argument("--window", type=int, default=10, help="Steps in a PI's window.")
+    p.add_argument("--signals", type=_signals, default=DEFAULT_SIGNALS, help="Comma-separated, or 'all'.")
+    p.add_argument("--seed", type=int, default=0, help="Seed of the env and the random actions.")
+    p.add_argument("--rows", type=_positive_int, default=4, help="Moments shown in a PNG.")
+    p.add_argument("--fps", type=_positive_int, default=10, help="Frames per second of a GIF.")
+
+
+def _calibrate_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("env_id", help="A Gymnasium id, e.g. Ant-v5.")
+    p.add_argument("--steps", type=_positive_int, default=20000, help="Rollout length.")
+    p.add_argument("--signals", type=_signals, default=tuple(SIGNALS), help="Comma-separated, or 'all'.")
+    p.add_argument("--seed", type=int, default=0, help="Seed of the env and the random actions.")
+    p.add_argument("--out", required=True, help="Output file, *.json.")
+
+
+def _collect_arguments(p: argparse.ArgumentParser) -> None:
+    from .contact.collect import CollectConfig
+    from .envs import ROBOTS, TERRAINS
+    from .envs.gaits import GAITS
+
+    add_config_arguments(
+        p, CollectConfig, flags={"terrains": "--terrain", "gaits": "--gait", "frictions": "--friction"},
+        choices={"robot": tuple(ROBOTS), "terrains": TERRAINS, "gaits": tuple(GAITS)},
+        required=("samples", "out"), skip=("noise",),
+    )  # fmt: skip
+    p.add_argument("--no-noise", action="store_true", help="No sensor noise.")
+    p.add_argument("--workers", type=_positive_int, default=1, help="Worker processes.")
+    p.add_argument("--ray-address", default=None, help="Run the shards on a Ray cluster (pi-gym[ray]).")
+
+
+def _stats_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("data", help="Dataset directory.")
+
+
+def _train_contact_arguments(p: argparse.ArgumentParser) -> None:
+    from .contact.train import DEFAULT_WINDOWS, TrainConfig
+
+    add_config_arguments(
+        p, TrainConfig, flags={"gaits": "--gait", "frictions": "--friction"},
+        choices={"model": tuple(DEFAULT_WINDOWS)}, parsers={"signals": _signals}, skip=("name",),
+    )  # fmt: skip
+    p.add_argument("--out", required=True, help="Output directory: weights, card, metrics.csv, tensorboard/.")
+    name_help = f"{field_docs(TrainConfig)['name']} (default: the --out folder's name)"
+    p.add_argument("--name", default=None, help=name_help)
+    p.add_argument("--threads", type=int, default=0, help="Torch threads (0: torch's default).")
+    p.add_argument("--no-progress", action="store_true", help="No progress bar.")
+
+
+def _eval_contact_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", required=True, help="A bundled head's name or a train-contact directory.")
+    p.add_argument("--data", required=True, help="Dataset directory.")
+    p.add_argument("--split", default="test", choices=["all", "train", "val", "test"], help="Episodes used.")
+    p.add_argument(
+        "--gait",
+        type=_names,
+        default=None,
+        help="Keep only these gaits (default: the model's training gaits).",
     )
-    p.add_argument("--robot", required=True)
-    p.add_argument("--terrain", type=_names, default=("flat",), help="comma-separated: flat,uneven,stairs")
-    p.add_argument("--gait", type=_names, default=("trot",), help="comma-separated: trot,crawl")
-    p.add_argument("--friction", type=_floats, default=(1.0,), help="comma-separated friction coefficients")
-    p.add_argument("--samples", type=int, required=True, help="steps to collect at least")
-    p.add_argument("--out", required=True, help="output directory (rerun to resume)")
-    p.add_argument("--workers", type=int, default=1, help="worker processes")
-    p.add_argument("--ray-address", default=None, help="run the shards on a Ray cluster (pi-gym[ray])")
-    p.add_argument("--episodes-per-shard", type=int, default=10)
-    p.add_argument("--seconds", type=float, default=20.0, help="episode length")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--no-noise", action="store_true", help="no sensor noise")
-    p.set_defaults(run=collect_cmd)
+    p.add_argument(
+        "--friction", type=_floats, default=None, help="Keep only these frictions (default: every friction)."
+    )
+    p.add_argument("--json", action="store_true", help="Print the metrics as one JSON line.")
 
-    p = commands.add_parser("stats", help="contact statistics of a rollout dataset")
-    p.add_argument("data", help="dataset directory")
-    p.set_defaults(run=stats_cmd)
 
-    p = commands.add_parser("train-contact", help="train a contact classifier (the paper's recipe)")
-    p.add_argument("--data", type=_names, required=True, help="dataset directories, comma-separated")
-    p.add_argument("--out", required=True, help="output directory: weights, card, metrics.csv, tensorboard/")
-    p.add_argument("--model", default="concat_cnn", choices=["concat_cnn", "lin_cnn", "mlp"])
-    p.add_argument("--window", type=int, default=None, help="default: 10 (concat_cnn, mlp), 150 (lin_cnn)")
-    p.add_argument("--signals", type=_signals, default=DEFAULT_SIGNALS)
-    p.add_argument("--gait", type=_names, default=None, help="keep only these gaits")
-    p.add_argument("--friction", type=_floats, default=None, help="train on these frictions only")
-    p.add_argument("--epochs", type=int, default=40)
-    p.add_argument("--batch-size", type=int, default=64)
-    p.add_argument("--lr", type=float, default=1e-4)
-    p.add_argument("--stride", type=int, default=1, help="steps between training windows")
-    p.add_argument("--first", type=int, default=None, help="step at which an episode's first window ends")
-    p.add_argument("--split-seed", type=int, default=0)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
-    p.add_argument("--name", default=None, help="name in the model card (default: the --out folder)")
-    p.add_argument("--no-progress", action="store_true")
-    p.set_defaults(run=train_contact_cmd)
+def _train_arguments(p: argparse.ArgumentParser) -> None:
+    from .policies.train import ALGOS, OBS_MODES, RunConfig
 
-    p = commands.add_parser("eval-contact", help="contact metrics of a saved model on a dataset")
-    p.add_argument("--model", required=True, help="a bundled head's name or a train-contact directory")
-    p.add_argument("--data", required=True, help="dataset directory")
-    p.add_argument("--split", default="test", choices=["all", "train", "val", "test"])
-    p.add_argument("--gait", type=_names, default=None, help="default: the model's training gaits")
-    p.add_argument("--friction", type=_floats, default=None)
-    p.add_argument("--json", action="store_true", help="print the metrics as one JSON line")
-    p.set_defaults(run=eval_contact_cmd)
+    add_config_arguments(
+        p, RunConfig, flags={"env_id": "--env"}, choices={"algo": tuple(ALGOS), "obs": OBS_MODES}
+    )
+    p.add_argument("--out", required=True, help="Run directory.")
+    p.add_argument("--no-progress", action="store_true", help="No progress bar.")
 
-    p = commands.add_parser("train", help="train a PPO or SAC agent on raw, stacked or PI observations")
-    p.add_argument("--env", required=True, help="a Gymnasium id, e.g. Ant-v5 or pi_gym/B2-v0")
-    p.add_argument("--algo", default="ppo", choices=["ppo", "sac"])
-    p.add_argument("--obs", default="pi", choices=["raw", "stack", "pi", "pi+contact"])
-    p.add_argument("--timesteps", type=int, default=1_000_000)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", required=True, help="run directory")
-    p.add_argument("--n-envs", type=int, default=4)
-    p.add_argument("--window", type=int, default=10, help="PI window, and frames stacked by --obs stack")
-    p.add_argument("--env-kwargs", default="{}", help="JSON keyword arguments of gym.make")
-    p.add_argument("--algo-kwargs", default="{}", help="JSON keyword arguments of the SB3 algorithm")
-    p.add_argument("--contact-head", default="b2", help="head used by --obs pi+contact")
-    p.add_argument("--eval-freq", type=int, default=20_000, help="environment steps between evaluations")
-    p.add_argument("--eval-episodes", type=int, default=5)
-    p.add_argument("--checkpoint-freq", type=int, default=100_000)
-    p.add_argument("--no-progress", action="store_true")
-    p.set_defaults(run=train_cmd)
 
-    p = commands.add_parser("evaluate", help="returns of a saved run's agent")
-    p.add_argument("run_dir", metavar="RUN", help="run directory written by pi-gym train")
-    p.add_argument("--episodes", type=int, default=10)
-    p.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
-    p.set_defaults(run=evaluate_cmd)
+def _evaluate_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("run_dir", metavar="RUN", help="Run directory written by pi-gym train.")
+    p.add_argument("--episodes", type=_positive_int, default=10, help="Episodes to average over.")
+    p.add_argument("--stochastic", action="store_true", help="Sample actions instead of the mean.")
 
+
+class _Command(NamedTuple):
+    help: str
+    arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], None]
+
+
+COMMANDS = {
+    "view": _Command("render the PIs of a rollout (random actions) to a PNG or GIF", _view_arguments, view),
+    "calibrate": _Command(
+        "global bounds from a random-action rollout, saved as JSON", _calibrate_arguments, calibrate_cmd
+    ),
+    "collect": _Command(
+        "collect a rollout dataset (HDF5 shards) with the reference gaits", _collect_arguments, collect_cmd
+    ),
+    "stats": _Command("contact statistics of a rollout dataset", _stats_arguments, stats_cmd),
+    "train-contact": _Command(
+        "train a contact classifier (the paper's recipe)", _train_contact_arguments, train_contact_cmd
+    ),
+    "eval-contact": _Command(
+        "contact metrics of a saved model on a dataset", _eval_contact_arguments, eval_contact_cmd
+    ),
+    "train": _Command(
+        "train a PPO or SAC agent on raw, stacked or PI observations", _train_arguments, train_cmd
+    ),
+    "evaluate": _Command("returns of a saved run's agent", _evaluate_arguments, evaluate_cmd),
+}
+"""The subcommands: help line, argument builder, function."""
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``pi-gym`` parser, with the arguments of ``command`` only (of none if None).
+
+    Example:
+        >>> build_parser("stats").parse_args(["stats", "data/b2"]).data
+        'data/b2'
+    """
+    debug = argparse.ArgumentParser(add_help=False)
+    debug.add_argument(
+        "--debug", action="store_true", default=argparse.SUPPRESS, help="Show the traceback of an error."
+    )
+    parser = _Parser(
+        prog="pi-gym", description="Proprioceptive Images for legged-robot RL.", parents=[debug],
+        formatter_class=_HelpFormatter,
+    )  # fmt: skip
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, spec in COMMANDS.items():
+        p = commands.add_parser(
+            name, help=spec.help, description=spec.help, parents=[debug], formatter_class=_HelpFormatter
+        )
+        if name == command:
+            spec.arguments(p)
+        p.set_defaults(run=spec.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Entry point of ``pi-gym``: run a command; a user's mistake exits with one line and status 2."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = parser.parse_args(argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    args = build_parser(command if command in COMMANDS else None).parse_args(argv)
     args.argv = argv
-    if getattr(args, "steps", 1) < 1:
-        parser.error(f"--steps must be positive, got {args.steps}")
-    args.run(args)
+    out = Path(args.out) if getattr(args, "out", None) else None
+    fresh = out is not None and not out.exists()
+    try:
+        args.run(args)
+    except USER_ERRORS as err:
+        if fresh and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()  # made by the failed command, and left empty: no stray run directory
+        if getattr(args, "debug", False):
+            raise
+        _fail(str(err) or type(err).__name__)
 
 
 if __name__ == "__main__":

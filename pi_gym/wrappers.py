@@ -48,10 +48,12 @@ def _build_source(
         morphology = morphology or own_morphology
     state = mujoco_state(env)
     if source is None and state is None:
+        name = env.spec.id if env.spec else type(env.unwrapped).__name__
         raise ValueError(
-            f"cannot reach the MuJoCo model and data of {env.unwrapped!r} (no pi_gym.adapters entry fits); "
-            "give source={signal: (observation_key, indices)} to read the signals from its observation, "
-            "together with morphology=Morphology(...)"
+            f"{name} is not a legged robot that pi-gym can read: cannot reach the MuJoCo model and data of "
+            f"{type(env.unwrapped).__name__} (no pi_gym.adapters entry fits); give source={{signal: "
+            "(observation_key, indices)} to read the signals from its observation, together with "
+            "morphology=Morphology(...)"
         )
     if morphology is None:
         if state is None:

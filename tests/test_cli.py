@@ -2,13 +2,22 @@
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import io
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from pi_gym import Bounds
-from pi_gym.cli import main
+from pi_gym.cli import _config, build_parser, field_docs, main
+from pi_gym.contact.collect import CollectConfig
+from pi_gym.contact.train import TrainConfig
+from pi_gym.policies.train import RunConfig
+
+PI_GYM = str(Path(sys.executable).with_name("pi-gym"))  # the console script installed beside this Python
 
 
 def test_view_writes_a_png_and_a_gif(tmp_path):
@@ -19,9 +28,11 @@ def test_view_writes_a_png_and_a_gif(tmp_path):
     assert gif[:6] == b"GIF89a" and gif.count(b"\x21\xf9\x04") == 3  # one graphic control block per frame
 
 
-def test_view_rejects_an_unknown_format(tmp_path):
-    with pytest.raises(ValueError, match=r"\.png or \.gif"):
+def test_view_rejects_an_unknown_format(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
         main(["view", "Ant-v5", "--steps", "2", "--out", str(tmp_path / "ant.jpg")])
+    assert exit_.value.code == 2
+    assert capsys.readouterr().err.startswith("pi-gym: error: expected an output path ending in .png or .gif")
 
 
 def test_calibrate_writes_loadable_bounds(tmp_path):
@@ -32,13 +43,96 @@ def test_calibrate_writes_loadable_bounds(tmp_path):
     assert bounds.meta["command"].startswith("pi-gym calibrate Ant-v5")
 
 
-def test_console_script_is_installed():
+def test_console_script_lists_the_commands():
+    result = subprocess.run([PI_GYM, "--help"], capture_output=True, text=True, check=True)
+    for command in ("view", "calibrate", "collect", "stats", "train-contact", "eval-contact", "train"):
+        assert f"\n    {command}" in result.stdout
+
+
+def test_user_errors_are_one_line_with_status_2_and_leave_no_run_directory(tmp_path):
+    kept = tmp_path / "kept"  # a folder the user made stays, even empty
+    kept.mkdir()
+    missing = str(tmp_path / "no-such-dataset")
+    cases = {
+        ("view", "Antt-v5", "--out", "a.gif"): "Environment `Antt` doesn't exist. Did you mean: `Ant`?",
+        ("view", "CartPole-v1", "--out", "a.gif"): "CartPole-v1 is not a legged robot",
+        ("view", "Pendulum-v1", "--out", "a.gif"): "Pendulum-v1 is not a legged robot",
+        ("view", "Ant-v5", "--steps", "0", "--out", "a.gif"): "--steps: expected a positive integer, got '0'",
+        ("train", "--env", "Antt-v5", "--out", "run1"): "Environment `Antt` doesn't exist",
+        ("train", "--env", "Antt-v5", "--out", str(kept)): "Environment `Antt` doesn't exist",
+        ("train", "--env", "Ant-v5", "--timesteps", "-5", "--out", "run2"): "timesteps",
+        ("train", "--env", "Ant-v5", "--env-kwargs", "[1]", "--out", "run3"): "expected a JSON object",
+        ("stats", missing): missing,
+        ("eval-contact", "--model", "b2", "--data", missing): missing,
+        ("collect", "--robot", "b3", "--samples", "10", "--out", "d"): "invalid choice: 'b3'",
+        ("collect", "--robot", "b2", "--gait", "gallop", "--samples", "10", "--out", "d"): "trot, crawl",
+        ("train-contact", "--data", missing, "--model", "transformer", "--out", "m"): "'concat_cnn'",
+    }
+    runs = {  # all at once: each is a fresh Python that imports pi-gym
+        case: subprocess.Popen(
+            [PI_GYM, *case], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+        for case in cases
+    }
+    for case, run in runs.items():
+        _, err = run.communicate()
+        assert run.returncode == 2, (case, err)
+        assert err.count("\n") == 1 and err.startswith("pi-gym: error: "), (case, err)
+        assert cases[case] in err, (case, err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["kept"]
+
+
+def test_debug_shows_the_traceback(tmp_path):
     result = subprocess.run(
-        [sys.executable, "-m", "pi_gym.cli", "--help"], capture_output=True, text=True, check=True
+        [PI_GYM, "view", "Antt-v5", "--out", "a.gif", "--debug"], cwd=tmp_path, capture_output=True, text=True
     )
-    assert "view" in result.stdout and "calibrate" in result.stdout
+    assert result.returncode == 1
+    assert "Traceback" in result.stderr and "gymnasium.error.NameNotFound" in result.stderr
 
 
-def test_bad_steps_is_a_usage_error(tmp_path):
-    with pytest.raises(SystemExit):
-        main(["view", "Ant-v5", "--steps", "0", "--out", str(tmp_path / "x.png")])
+def command_help(command: str) -> str:
+    """``pi-gym COMMAND --help``, its whitespace (line wrapping) normalised."""
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), pytest.raises(SystemExit):
+        build_parser(command).parse_args([command, "--help"])
+    return " ".join(out.getvalue().split())
+
+
+def test_help_shows_defaults_and_choices():
+    collect = command_help("collect")
+    assert "--robot {go1,go2,b2,aliengo,mini_cheetah}" in collect
+    assert "from: flat, uneven, stairs. (default: flat)" in collect
+    assert "from: trot, crawl. (default: trot)" in collect
+    assert "Length of an episode, seconds. (default: 20.0)" in collect
+    view = command_help("view")
+    assert "(default: 60)" in view and "(default: joint_pos," in view
+
+
+@pytest.mark.parametrize(
+    ("command", "cls", "given"),
+    [
+        ("collect", CollectConfig, ["--robot", "b2", "--samples", "10", "--out", "d"]),
+        ("train-contact", TrainConfig, ["--data", "d", "--out", "m", "--name", "contact"]),
+        ("train", RunConfig, ["--env", "Ant-v5", "--out", "r"]),
+    ],
+)
+def test_options_are_the_config_fields_with_their_defaults_and_docs(command, cls, given):
+    args = build_parser(command).parse_args([command, *given])
+    help_text = command_help(command)
+    names = {f.name for f in dataclasses.fields(cls)}
+    expected = {"robot": "b2", "samples": 10, "out": "d", "data": ("d",), "env_id": "Ant-v5"}
+    assert _config(cls, args) == cls(**{k: v for k, v in expected.items() if k in names})
+    documented = [f.name for f in dataclasses.fields(cls) if f.name in field_docs(cls)]
+    assert len(documented) == len(dataclasses.fields(cls))  # every field has its docstring line
+    for name in documented:
+        if hasattr(args, name):
+            assert " ".join(field_docs(cls)[name].split()) in help_text
+
+
+def test_field_docs_read_continued_and_shared_entries():
+    docs = field_docs(TrainConfig)
+    assert docs["epochs"] == docs["lr"] == "The optimisation recipe."
+    assert docs["first"].startswith(
+        "Step of each episode at which the first window ends (default window - 1);"
+    )
+    assert docs["first"].endswith("gives every model the same labelled samples.")
