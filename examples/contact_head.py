@@ -1,7 +1,8 @@
 """Add the pretrained contact head to an environment and compare its estimate with the simulator's truth.
 
 Run ``python examples/contact_head.py`` (B2 trotting on uneven ground) or ``--gait crawl --friction 0.2``.
-Writes ``docs/images/b2_contact_head.png``: per foot, the true contacts (grey) and the head's P(contact).
+Writes ``b2_contact_head.png`` into ``--out`` (``runs/examples``; ``--out docs/images`` for the docs): per
+foot, the true contacts (grey) and the head's P(contact).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ parser.add_argument("--terrain", default="uneven")
 parser.add_argument("--friction", type=float, default=1.0)
 parser.add_argument("--seconds", type=float, default=4.0)
 parser.add_argument("--seed", type=int, default=3)
-parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "docs" / "images")
+parser.add_argument("--out", type=Path, default=Path("runs/examples"), help="output folder")
 args = parser.parse_args()
 args.out.mkdir(parents=True, exist_ok=True)
 

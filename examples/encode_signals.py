@@ -1,7 +1,7 @@
 """Encode a synthetic trotting quadruped's joint signals into Proprioceptive Images and save them as PNGs.
 
-    python examples/encode_signals.py                 # writes docs/images/pi_trot.png and pi_components.png
-    python examples/encode_signals.py --out /tmp/pis  # somewhere else
+    python examples/encode_signals.py                    # writes runs/examples/pi_trot.png, pi_components.png
+    python examples/encode_signals.py --out docs/images  # the pictures of the docs
 
 Each PI is an RGB image: the red, green and blue channels hold the HAA, HFE and KFE joints of a leg, and
 the four legs sit where they are on the robot (LF RF on top, LH RH below).
@@ -22,7 +22,7 @@ from pi_gym.encoding import PIEncoder, SignalGroup
 from pi_gym.synthetic import JOINT_POS_BOUNDS, JOINT_VEL_BOUNDS, LEGS, trotting_joints
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "docs" / "images")
+parser.add_argument("--out", type=Path, default=Path("runs/examples"), help="output folder")
 parser.add_argument("--window", type=int, default=10)
 args = parser.parse_args()
 args.out.mkdir(parents=True, exist_ok=True)

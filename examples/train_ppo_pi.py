@@ -21,7 +21,7 @@ parser.add_argument("--timesteps", type=int, default=20_000)
 parser.add_argument("--n-steps", type=int, default=512, help="PPO rollout length per env")
 parser.add_argument("--contact", action="store_true", help="add the b2 contact head (B2 envs only)")
 parser.add_argument("--eval-episodes", type=int, default=4)
-parser.add_argument("--out", default="ppo_pi.zip")
+parser.add_argument("--out", default="runs/examples/ppo_pi.zip")
 args = parser.parse_args()
 
 # 1. Four sub-environments whose proprioception is encoded as PIs in one batched call per step

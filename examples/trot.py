@@ -26,7 +26,7 @@ parser.add_argument("--robot", default="go1")
 parser.add_argument("--gait", default="trot")
 parser.add_argument("--terrain", default="uneven")
 parser.add_argument("--seconds", type=float, default=3.0)
-parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "docs" / "images")
+parser.add_argument("--out", type=Path, default=Path("runs/examples"), help="output folder")
 args = parser.parse_args()
 args.out.mkdir(parents=True, exist_ok=True)
 

@@ -1,12 +1,14 @@
 """Wrap an existing legged Gymnasium environment so that its observations are Proprioceptive Images.
 
 Run ``python examples/wrap_env.py`` (Ant-v5) or ``python examples/wrap_env.py --env
-pi_gym/GymQuadruped-go1-v0``; it prints what the wrapper found and writes a picture of the rollout.
+pi_gym/GymQuadruped-go1-v0``; it prints what the wrapper found and writes a picture of the rollout and the
+bounds it used into ``--out`` (``runs/examples``).
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -17,7 +19,7 @@ from pi_gym.viz import save_rollout
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--env", default="Ant-v5")
 parser.add_argument("--steps", type=int, default=50)
-parser.add_argument("--out", default="wrapped_env.png")
+parser.add_argument("--out", type=Path, default=Path("runs/examples"), help="output folder")
 args = parser.parse_args()
 
 # 1. Wrap: the legs, the signals and their bounds are found from the MuJoCo model.
@@ -39,5 +41,6 @@ accelerometer = obs["proprio"][env.layout.slices()["base_lin_acc"]]
 print(f"last accelerometer reading (base frame, m/s^2): {np.round(accelerometer, 2)}")
 
 # 3. Save the bounds (they define the images) and a picture of the rollout.
-env.bounds.save("bounds.json")
-print("wrote", save_rollout(observations, env.layout, args.out), "and bounds.json")
+picture = save_rollout(observations, env.layout, args.out / "wrapped_env.png")
+env.bounds.save(args.out / "bounds.json")
+print(f"wrote {picture} and {args.out / 'bounds.json'}")

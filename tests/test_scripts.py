@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from pi_gym import Bounds
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -29,12 +31,23 @@ def test_encoder_benchmark_prints_json_summary():
     assert "| 64 |" in result.stdout
 
 
-def test_wrap_env_example_runs(tmp_path):
-    script = ROOT / "examples" / "wrap_env.py"
-    command = [sys.executable, script, "--steps", "5", "--out", tmp_path / "rollout.png"]
-    subprocess.run(command, check=True, cwd=tmp_path, capture_output=True)
-    assert (tmp_path / "rollout.png").stat().st_size > 10_000
-    assert (tmp_path / "bounds.json").exists()
+def test_wrap_env_example_writes_only_into_its_out_folder(tmp_path):
+    script, out, cwd = ROOT / "examples" / "wrap_env.py", tmp_path / "out", tmp_path / "cwd"
+    cwd.mkdir()
+    subprocess.run(
+        [sys.executable, script, "--steps", "5", "--out", out], check=True, cwd=cwd, capture_output=True
+    )
+    assert (out / "wrapped_env.png").stat().st_size > 10_000
+    assert Bounds.load(out / "bounds.json").values  # the bounds the wrapper used
+    assert not any(cwd.iterdir())
+
+
+def test_examples_write_into_a_scratch_folder_by_default(tmp_path):
+    subprocess.run([sys.executable, ROOT / "examples" / "encode_signals.py"], check=True, cwd=tmp_path)
+    assert sorted(p.name for p in (tmp_path / "runs" / "examples").iterdir()) == [
+        "pi_components.png",
+        "pi_trot.png",
+    ]
 
 
 def test_trot_example_writes_its_pictures(tmp_path):
@@ -63,3 +76,13 @@ def test_train_ppo_example_trains_saves_and_evaluates(tmp_path):
                "--env", "pi_gym/Go1-v0", "--out", tmp_path / "ppo.zip"]  # fmt: skip
     result = subprocess.run(command, check=True, capture_output=True, text=True, cwd=tmp_path)
     assert "mean return" in result.stdout and (tmp_path / "ppo.zip").exists()
+
+
+def test_ci_runs_the_readme_quickstart_as_written():
+    readme = (ROOT / "README.md").read_text()
+    block = readme[readme.index("## Quickstart") :].split("```bash\n", 1)[1].split("```", 1)[0]
+    result = subprocess.run(
+        ["bash", ROOT / ".ci" / "run", "--print-quickstart"], check=True, capture_output=True, text=True
+    )
+    assert result.stdout == block and block.count("\n") == 2
+    assert block.startswith("pip install torch==") and block.endswith("\npytest\n")  # CPU torch pinned first
