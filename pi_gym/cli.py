@@ -414,7 +414,7 @@ def _train_arguments(p: argparse.ArgumentParser) -> None:
     from .policies.train import ALGOS, OBS_MODES, RunConfig
 
     add_config_arguments(
-        p, RunConfig, flags={"env_id": "--env"}, choices={"algo": tuple(ALGOS), "obs": OBS_MODES}
+        p, RunConfig, flags={"env_id": "--env"}, choices={"algo": tuple(ALGOS), "obs": tuple(OBS_MODES)}
     )
     p.add_argument("--out", required=True, help="Run directory.")
     p.add_argument("--no-progress", action="store_true", help="No progress bar.")
