@@ -281,13 +281,9 @@ def add_config_arguments(
     for field in dataclasses.fields(cls):
         if field.name in skip:
             continue
-        has_default = (
-            field.default is not dataclasses.MISSING or field.default_factory is not dataclasses.MISSING
-        )
-        if field.default_factory is not dataclasses.MISSING:
-            default = field.default_factory()
-        else:
-            default = None if field.default is dataclasses.MISSING else field.default
+        has_factory = field.default_factory is not dataclasses.MISSING
+        default = field.default_factory() if has_factory else field.default
+        missing = default is dataclasses.MISSING
         kwargs: dict[str, Any] = {"type": parsers.get(field.name) or _value_parser(hints[field.name])}
         help_text = docs.get(field.name, "")
         if field.name in choices:
@@ -299,8 +295,8 @@ def add_config_arguments(
         parser.add_argument(
             flags.get(field.name, "--" + field.name.replace("_", "-")),
             dest=field.name,
-            default=default,
-            required=not has_default or field.name in required,
+            default=None if missing else default,
+            required=missing or field.name in required,
             help=help_text,
             **kwargs,
         )
