@@ -61,7 +61,6 @@ def test_user_errors_are_one_line_with_status_2_and_leave_no_run_directory(tmp_p
         ("train", "--env", "Antt-v5", "--out", "run1"): "Environment `Antt` doesn't exist",
         ("train", "--env", "Antt-v5", "--out", str(kept)): "Environment `Antt` doesn't exist",
         ("train", "--env", "Ant-v5", "--timesteps", "-5", "--out", "run2"): "timesteps",
-        ("train", "--env", "Ant-v5", "--env-kwargs", "[1]", "--out", "run3"): "expected a JSON object",
         ("stats", missing): missing,
         ("eval-contact", "--model", "b2", "--data", missing): missing,
         ("collect", "--robot", "b3", "--samples", "10", "--out", "d"): "invalid choice: 'b3'",
@@ -136,3 +135,17 @@ def test_field_docs_read_continued_and_shared_entries():
         "Step of each episode at which the first window ends (default window - 1);"
     )
     assert docs["first"].endswith("gives every model the same labelled samples.")
+
+
+def test_kwargs_options_take_json_objects(capsys):
+    parser = build_parser("train")
+    args = parser.parse_args(
+        ["train", "--env", "Ant-v5", "--out", "r", "--env-kwargs", '{"reset_noise_scale": 0}']
+    )
+    assert args.env_kwargs == {"reset_noise_scale": 0} and args.algo_kwargs == {}
+    with pytest.raises(SystemExit) as exit_:
+        parser.parse_args(["train", "--env", "Ant-v5", "--out", "r", "--algo-kwargs", "[1]"])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("pi-gym: error: train: argument --algo-kwargs: expected a JSON object")
+    assert err.endswith("got '[1]'\n") and err.count("\n") == 1
