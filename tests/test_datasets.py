@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -182,9 +183,11 @@ def test_every_reader_refuses_a_damaged_shard_naming_it(damaged, capsys):
         with pytest.raises(ValueError, match="truncated or corrupt") as err:
             read()
         assert str(err.value).count(victim) == 1
-    with pytest.raises(ValueError, match=r"shard-00001\.h5: not a readable HDF5 file"):
-        main(["stats", damaged.out])  # never a table of the other shards
-    assert "| gait |" not in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exit_:
+        main(["stats", damaged.out])  # one error line, never a table of the other shards
+    out, err = capsys.readouterr()
+    assert exit_.value.code == 2 and "| gait |" not in out
+    assert re.search(r"pi-gym: error: .*shard-00001\.h5: not a readable HDF5 file", err)
 
 
 def test_a_shard_of_another_format_version_is_refused_naming_both_versions(dataset_dir, tmp_path):
