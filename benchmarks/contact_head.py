@@ -1,17 +1,34 @@
-"""Cost of the contact head per step: ``ContactHead.predict`` at batch 1 and 64, and what it adds to a step.
+"""The contact head: its cost per step by backend, its first steps after a reset, its calibration.
 
-    python benchmarks/contact_head.py --head b2
+    python benchmarks/contact_head.py --json            # speed: one core, tables, then one JSON line
+    python benchmarks/contact_head.py --first-steps     # per-foot agreement right after reset
+    python benchmarks/contact_head.py --calibration     # per-foot ECE on fresh data, temperature scaling
 
-The process pins itself to one core and one torch thread. "predict" is the head alone on PI observations of
-the B2 environment (tiling, the ConcatCNN forward pass, the marginals); the wrapper rows are steps per second
-of ``pi_gym/B2-v0`` under ``PIObservation`` without and with ``contact_head``, side by side.
+Speed: the process pins itself to one core, one torch thread and one onnxruntime thread. Step rows are
+``PIObservation(pi_gym/B2-v0)`` steps without and with ``contact_head``, side by side in one run (so
+contention on a shared machine scales all rows alike); head rows are ``ContactHead.predict`` alone at batch 1
+and 64 on real B2 PI observations. Backends: ``torch`` (eager, under ``torch.inference_mode``, the layout the
+ConcatCNN already uses: channels-last), ``onnxruntime`` (the graph of ``ContactHead.export_onnx``); models:
+the bundled head, and the untrained ``LightCNN`` of the same inputs (its cost, not its accuracy).
+
+First steps: the bundled head's per-foot agreement (P > 0.5 against the simulator's contacts) over the first
+steps after a reset, over several seeds: standing (zero action), small random joint motions (uniform actions
+of 0.1 rad) and trotting (the reference gait controller).
+
+Calibration: fresh episodes (a seed the head never saw) collected like its training data; the per-foot
+expected calibration error of the head as it is, and after temperature scaling fitted on half the episodes
+(by softmax cross-entropy) and measured on the other half.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import platform
+import tempfile
 import time
+from collections.abc import Callable
 
 os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
 os.environ["NUMBA_NUM_THREADS"] = "1"
@@ -20,13 +37,17 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 import pi_gym  # noqa: E402
-from pi_gym.contact import ContactHead  # noqa: E402
+from pi_gym.contact import ContactHead, LightCNN, contact_probabilities  # noqa: E402
+from pi_gym.contact.metrics import expected_calibration_error  # noqa: E402
+from pi_gym.envs import LocomotionEnv  # noqa: E402
+from pi_gym.envs.gaits import GaitController  # noqa: E402
 from pi_gym.registration import LOCOMOTION_IDS  # noqa: E402
 
 torch.set_num_threads(1)
+BACKENDS = ("torch", "onnxruntime")
 
 
-def best_time(fn, repeats: int) -> float:
+def best_time(fn: Callable[[], object], repeats: int) -> float:
     """Best of five timings of ``repeats`` calls of ``fn``, in seconds per call."""
     fn()
     best = float("inf")
@@ -38,41 +59,188 @@ def best_time(fn, repeats: int) -> float:
     return best
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--head", default="b2")
-    args = parser.parse_args()
-    head = ContactHead.from_pretrained(args.head)
-    robot = head.card["robots"][0]
-    env_id = next(i for i, r in LOCOMOTION_IDS.items() if r == robot)
-    plain = pi_gym.make(env_id, bounds=head.bounds(robot))
-    obs, _ = plain.reset(seed=0)
-    print(f"head {args.head!r} ({sum(p.numel() for p in head.model.parameters())} parameters), torch "
-          f"{torch.__version__}, 1 thread")  # fmt: skip
-    print("| batch | predict per call | per env |")
-    print("|---:|---:|---:|")
-    for batch in (1, 64):
-        batched = {k: np.repeat(v[None], batch, axis=0) for k, v in obs.items()}
-        seconds = best_time(lambda b=batched: head.predict(b), max(2000 // batch, 20))
-        print(f"| {batch} | {seconds * 1e6:.0f} us | {seconds / batch * 1e6:.0f} us |")
-    with_head = pi_gym.make(env_id, contact_head=head)
-    actions = [plain.action_space.sample() for _ in range(200)]
-    rows = []
-    for name, env in (("PIObservation", plain), ("PIObservation + contact head", with_head)):
-        env.reset(seed=0)
-        it = iter(range(10**9))
+def light_head(head: ContactHead, backend: str) -> ContactHead:
+    """An untrained LightCNN head with ``head``'s inputs and card (for timing only)."""
+    torch.manual_seed(0)
+    model = LightCNN(head.model.config["n_images"], head.model.config["image_size"])
+    card = {
+        **head.card,
+        "name": "light_cnn (untrained)",
+        "model": {"kind": model.kind, "config": model.config},
+    }
+    return ContactHead(model, card, backend=backend)
 
-        def step(env=env, it=it) -> None:
-            _, _, terminated, truncated, _ = env.step(actions[next(it) % len(actions)])
+
+def env_of(head: ContactHead) -> tuple[str, str]:
+    """The first robot of ``head`` and its env id."""
+    robot = head.card["robots"][0]
+    return robot, next(i for i, r in LOCOMOTION_IDS.items() if r == robot)
+
+
+def speed(name: str) -> dict[str, object]:
+    """Head cost by model and backend at batch 1 and 64, and the step cost it adds, side by side."""
+    heads = {
+        f"{model} / {backend}": (
+            ContactHead.from_pretrained(name, backend=backend)
+            if model == name
+            else light_head(ContactHead.from_pretrained(name), backend)
+        )
+        for model in (name, "light_cnn")
+        for backend in BACKENDS
+    }
+    robot, env_id = env_of(next(iter(heads.values())))
+    plain = pi_gym.make(env_id, bounds=next(iter(heads.values())).bounds(robot))
+    obs, _ = plain.reset(seed=0)
+    for _ in range(20):
+        obs, *_ = plain.step(plain.action_space.sample())
+    predict = {}
+    for label, head in heads.items():
+        for batch in (1, 64):
+            batched = {k: np.repeat(v[None], batch, axis=0) for k, v in obs.items()}
+            seconds = best_time(lambda h=head, b=batched: h.predict(b), max(1000 // batch, 10))
+            predict[f"{label} @ {batch}"] = {"batch": batch, "us_per_call": seconds * 1e6,
+                                             "us_per_env": seconds / batch * 1e6}  # fmt: skip
+    actions = [plain.action_space.sample() for _ in range(200)]
+    envs = {"no head": plain, **{label: pi_gym.make(env_id, contact_head=h) for label, h in heads.items()}}
+    steps = {}
+    for label, env in envs.items():
+        env.reset(seed=0)
+        counter = iter(range(10**9))
+
+        def step(env=env, counter=counter) -> None:
+            _, _, terminated, truncated, _ = env.step(actions[next(counter) % len(actions)])
             if terminated or truncated:
                 env.reset()
 
-        rows.append((name, 1.0 / best_time(step, 300)))
-    print(f"\n| {env_id} | steps/s | µs per step |")
-    print("|---|---:|---:|")
-    for name, rate in rows:
-        print(f"| {name} | {rate:.0f} | {1e6 / rate:.0f} |")
-    print(f"\nthe head adds {1e6 / rows[1][1] - 1e6 / rows[0][1]:.0f} µs per step")
+        steps[label] = best_time(step, 200) * 1e6
+    base = steps["no head"]
+    step_rows = {k: {"us_per_step": v, "added": (v - base) / base} for k, v in steps.items()}
+    print(f"head {name!r}, torch {torch.__version__}, onnxruntime {_ort_version()}, 1 core, 1 thread, "
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")  # fmt: skip
+    print("\n| model / backend @ batch | µs per call | µs per env |\n|---|---:|---:|")
+    for k, v in predict.items():
+        print(f"| {k} | {v['us_per_call']:.0f} | {v['us_per_env']:.0f} |")
+    print(f"\n| {env_id} step, PIObservation + | µs per step | added to the step |\n|---|---:|---:|")
+    for k, v in step_rows.items():
+        print(f"| {k} | {v['us_per_step']:.0f} | {v['added']:+.0%} |")
+    return {"head": name, "env": env_id, "predict": predict, "step": step_rows}
+
+
+def _ort_version() -> str:
+    import onnxruntime
+
+    return onnxruntime.__version__
+
+
+def first_steps(name: str, steps: int = 50, seeds: int = 5) -> dict[str, object]:
+    """Per-foot agreement of the bundled head over the first ``steps`` steps after reset, by behaviour."""
+    head = ContactHead.from_pretrained(name, backend="torch")
+    robot, _ = env_of(head)
+    spans = {
+        "step 0": (0, 1),
+        "steps 1-4": (1, 5),
+        "steps 5-9": (5, 10),
+        f"steps 10-{steps - 1}": (10, steps),
+    }
+    rows: dict[str, dict[str, float]] = {}
+    for behaviour in ("standing", "small random joint motions", "trot"):
+        agree = []
+        for seed in range(seeds):
+            trotting = behaviour == "trot"
+            base = LocomotionEnv(robot, command=(0.5, 0.0, 0.0) if trotting else (0.0, 0.0, 0.0),
+                                 action_scale=1.0 if trotting else 0.5)  # fmt: skip
+            env = pi_gym.PIObservation(base, contact_head=head)
+            obs, info = env.reset(seed=seed)
+            rng = np.random.default_rng(seed)
+            controller = GaitController(base, "trot") if trotting else None
+            episode = [(obs["contact"] > 0.5) == info["contact"]]
+            for _ in range(steps - 1):
+                if controller is not None:
+                    action = controller.action()
+                elif behaviour == "standing":
+                    action = np.zeros(base.action_space.shape)
+                else:
+                    action = rng.uniform(-0.2, 0.2, base.action_space.shape)  # 0.1 rad at action_scale 0.5
+                obs, _, _, _, info = env.step(action)
+                episode.append((obs["contact"] > 0.5) == info["contact"])
+            agree.append(np.array(episode))
+            env.close()
+        runs = np.array(agree)  # (seeds, steps, legs)
+        rows[behaviour] = {span: float(runs[:, a:b].mean()) for span, (a, b) in spans.items()}
+    print(f"\nhead {name!r} on {robot}: per-foot agreement after reset ({seeds} seeds)")
+    print("| behaviour | " + " | ".join(spans) + " |\n|---|" + "---:|" * len(spans))
+    for behaviour, row in rows.items():
+        print(f"| {behaviour} | " + " | ".join(f"{v:.1%}" for v in row.values()) + " |")
+    return {"head": name, "robot": robot, "seeds": seeds, "agreement": rows}
+
+
+def calibration(name: str, samples: int, seed: int) -> dict[str, object]:
+    """Per-foot ECE of the head on fresh data, before and after temperature scaling."""
+    from pi_gym.datasets import CollectConfig, RolloutDataset, collect, contact_state
+
+    head = ContactHead.from_pretrained(name, backend="torch")
+    robot, _ = env_of(head)
+    with tempfile.TemporaryDirectory() as out:
+        config = CollectConfig(
+            robot, terrains=("flat", "uneven", "stairs"), gaits=("trot", "crawl"), frictions=(1.0, 0.2),
+            samples=samples, seconds=10.0, seed=seed, out=out,
+        )  # fmt: skip
+        collect(config, progress=False, log=lambda _: None)
+        parts = RolloutDataset(out, head.window, head.signals).split((0.5, 0.5), seed=0)
+        (fit_x, fit_contact), (x, contact) = (p.pi_windows(head.bounds(robot), None, 5) for p in parts)
+    with torch.inference_mode():
+        fit_logits, logits = (
+            torch.cat([head.model(torch.from_numpy(t)) for t in np.array_split(a, 32)]) for a in (fit_x, x)
+        )
+    states = torch.as_tensor(contact_state(fit_contact))
+    temperatures = np.round(np.arange(0.5, 3.01, 0.05), 2)
+    losses = [float(torch.nn.functional.cross_entropy(fit_logits / t, states)) for t in temperatures]
+    best = float(temperatures[int(np.argmin(losses))])
+    legs = head.legs
+    rows = {}
+    for label, t in (("as bundled (T = 1)", 1.0), (f"temperature {best}", best)):
+        p = contact_probabilities(logits / t, len(legs)).numpy()
+        ece = expected_calibration_error(p, contact, legs)
+        rows[label] = {**ece, "accuracy": float(((p > 0.5) == contact).mean())}
+    print(f"\nhead {name!r}: per-foot ECE on {len(contact)} fresh windows of {robot} (seed {seed}); "
+          f"temperature fitted on {len(fit_contact)} windows of other episodes")  # fmt: skip
+    print(
+        "| probabilities | "
+        + " | ".join(legs)
+        + " | mean | foot accuracy |\n|---|"
+        + "---:|" * (len(legs) + 2)
+    )
+    for label, row in rows.items():
+        print(
+            f"| {label} | "
+            + " | ".join(f"{row[leg]:.4f}" for leg in (*legs, "mean"))
+            + f" | {row['accuracy']:.2%} |"
+        )
+    return {"head": name, "robot": robot, "seed": seed, "windows": len(contact), "temperature": best,
+            "ece": rows}  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--head", default="b2")
+    parser.add_argument("--first-steps", action="store_true", help="measure the first steps after reset")
+    parser.add_argument("--calibration", action="store_true", help="measure ECE and temperature scaling")
+    parser.add_argument("--samples", type=int, default=20_000, help="fresh steps for --calibration")
+    parser.add_argument("--seed", type=int, default=1000, help="seed of the fresh episodes (--calibration)")
+    parser.add_argument("--json", action="store_true", help="end with the results as one JSON line")
+    args = parser.parse_args()
+    results: dict[str, object] = {
+        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, no GPU",
+        "load_average": os.getloadavg()[0],
+    }
+    if args.first_steps:
+        results["first_steps"] = first_steps(args.head)
+    if args.calibration:
+        results["calibration"] = calibration(args.head, args.samples, args.seed)
+    if not (args.first_steps or args.calibration):
+        results["speed"] = speed(args.head)
+    if args.json:
+        print(json.dumps(results))
 
 
 if __name__ == "__main__":

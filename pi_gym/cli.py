@@ -227,7 +227,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     p = commands.add_parser("train-contact", help="train a contact classifier (the paper's recipe)")
     p.add_argument("--data", type=_names, required=True, help="dataset directories, comma-separated")
     p.add_argument("--out", required=True, help="output directory: weights, card, metrics.csv, tensorboard/")
-    p.add_argument("--model", default="concat_cnn", choices=["concat_cnn", "lin_cnn", "mlp"])
+    p.add_argument("--model", default="concat_cnn", choices=["concat_cnn", "light_cnn", "lin_cnn", "mlp"])
     p.add_argument("--window", type=int, default=None, help="default: 10 (concat_cnn, mlp), 150 (lin_cnn)")
     p.add_argument("--signals", type=_signals, default=DEFAULT_SIGNALS)
     p.add_argument("--gait", type=_names, default=None, help="keep only these gaits")

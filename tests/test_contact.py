@@ -83,7 +83,8 @@ def test_uint8_and_float_inputs_give_the_same_logits():
 
 def test_every_model_says_what_it_takes_and_builds_itself_for_its_inputs():
     assert {kind: m.input_kind for kind, m in MODELS.items()} == {
-        "concat_cnn": ModelInput.PI_TILES, "lin_cnn": ModelInput.RAW_WINDOWS, "mlp": ModelInput.RAW_WINDOWS,
+        "concat_cnn": ModelInput.PI_TILES, "light_cnn": ModelInput.PI_TILES,
+        "lin_cnn": ModelInput.RAW_WINDOWS, "mlp": ModelInput.RAW_WINDOWS,
     }  # fmt: skip
     assert GRFThreshold.input_kind is ModelInput.FOOT_FORCE
     assert ConcatCNN.for_inputs(torch.zeros(2, 7, 3, 24, 24, dtype=torch.uint8), 12).config["n_images"] == 7

@@ -9,8 +9,8 @@ from __future__ import annotations
 from .baselines import GRFThreshold
 from .head import ContactHead, load_model, pretrained_names, save_model
 from .inputs import ModelInput, model_inputs, vertical_forces
-from .metrics import contact_metrics
-from .models import MODELS, ConcatCNN, LinCNN, WindowMLP, contact_probabilities
+from .metrics import contact_metrics, expected_calibration_error
+from .models import MODELS, ConcatCNN, LightCNN, LinCNN, WindowMLP, contact_probabilities
 from .train import TrainConfig, evaluate_model, train_contact
 
 __all__ = [
@@ -18,6 +18,7 @@ __all__ = [
     "ConcatCNN",
     "ContactHead",
     "GRFThreshold",
+    "LightCNN",
     "LinCNN",
     "ModelInput",
     "TrainConfig",
@@ -25,6 +26,7 @@ __all__ = [
     "contact_metrics",
     "contact_probabilities",
     "evaluate_model",
+    "expected_calibration_error",
     "load_model",
     "model_inputs",
     "pretrained_names",

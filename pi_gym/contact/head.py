@@ -2,16 +2,20 @@
 
 A saved model is a directory with ``model.safetensors`` (the weights; safetensors holds only tensors, so
 nothing is ever unpickled) and ``card.json``: the model kind and its constructor arguments, the robots,
-signals, window, legs, the bounds the PIs were encoded with, the encoding version, the dataset command and
-the test metrics. ``pi_gym/contact/pretrained/<name>/`` holds the bundled heads (``docs/contact.md``).
+signals, window, legs, the bounds the PIs were encoded with, the encoding version, the sample rate
+(``control_dt``), the dataset command and the test metrics; optionally a softmax ``temperature`` and the
+calibration that chose it. ``pi_gym/contact/pretrained/<name>/`` holds the bundled heads
+(``docs/contact.md``).
 """
 
 from __future__ import annotations
 
+import importlib.util
 import json
+import math
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -23,7 +27,7 @@ from torch import nn
 
 from ..adapters import robot_name
 from ..bounds import Bounds
-from ..datasets.tiles import pi_tiles
+from ..datasets.tiles import pi_tiles, tile_names
 from ..encoding import ENCODING_VERSION
 from ..morphology import Morphology
 from ..signals import Layout
@@ -32,6 +36,30 @@ from .models import build_model, contact_probabilities
 
 WEIGHTS, CARD = "model.safetensors", "card.json"
 CARD_KEYS = ("name", "model", "robots", "signals", "window", "legs", "grid", "encoding_version", "bounds")
+DEFAULT_CONTROL_DT = 0.02
+"""Seconds per step of a card that does not record its ``control_dt``: every dataset ``pi-gym collect``
+wrote before cards recorded it was collected at 50 Hz (``CollectConfig.control_dt``'s default)."""
+
+Backend = Literal["auto", "torch", "onnxruntime"]
+"""How a head runs: ``torch`` (eager), ``onnxruntime`` (its ONNX graph) or ``auto`` (onnxruntime when
+installed, the faster by ``benchmarks/contact_head.py``, else torch)."""
+
+
+def card_control_dt(card: dict[str, Any]) -> float:
+    """Seconds per step of the data a card's model learnt from (:data:`DEFAULT_CONTROL_DT` if unrecorded)."""
+    return float(card.get("control_dt") or DEFAULT_CONTROL_DT)
+
+
+def resolve_backend(backend: Backend) -> Literal["torch", "onnxruntime"]:
+    """The backend ``backend`` names; ``auto`` is onnxruntime when onnx and onnxruntime are installed."""
+    has_ort = all(importlib.util.find_spec(m) is not None for m in ("onnx", "onnxruntime"))
+    if backend == "auto":
+        return "onnxruntime" if has_ort else "torch"
+    if backend == "onnxruntime" and not has_ort:
+        raise ValueError("backend 'onnxruntime' needs onnx and onnxruntime: pip install pi-gym[onnx]")
+    if backend not in ("torch", "onnxruntime"):
+        raise ValueError(f"backend must be 'auto', 'torch' or 'onnxruntime', got {backend!r}")
+    return backend
 
 
 def pretrained_names() -> list[str]:
@@ -96,11 +124,13 @@ def load_model(name_or_dir: str | Path) -> tuple[nn.Module, dict[str, Any]]:
 
 
 class ContactHead:
-    """A trained ConcatCNN that turns PIs into per-foot contact probabilities.
+    """A trained PI contact model (ConcatCNN or LightCNN) that turns PIs into per-foot contact probabilities.
 
     Args:
-        model: A :class:`~pi_gym.contact.models.ConcatCNN`.
+        model: A model of PI tiles (:class:`~pi_gym.contact.models.ConcatCNN`, ``LightCNN``).
         card: Its card (see :mod:`pi_gym.contact.head`).
+        backend: How :meth:`predict` runs (see :data:`Backend`); onnxruntime runs the graph of
+            :meth:`export_onnx` with ``torch.get_num_threads()`` threads and matches torch within 1e-4.
 
     Example:
         >>> import pi_gym
@@ -110,7 +140,7 @@ class ContactHead:
         (1, 4)
     """
 
-    def __init__(self, model: nn.Module, card: dict[str, Any]) -> None:
+    def __init__(self, model: nn.Module, card: dict[str, Any], backend: Backend = "auto") -> None:
         if getattr(model, "input_kind", None) is not ModelInput.PI_TILES:
             raise ValueError(
                 f"a contact head takes PIs: expected a model of PI tiles, got {card['model']['kind']!r}"
@@ -119,11 +149,27 @@ class ContactHead:
         self.window, self.signals = int(card["window"]), tuple(card["signals"])
         self.morphology = Morphology.from_dict(card)
         self.layout = Layout(self.signals, self.morphology)
+        tiles, takes = len(tile_names(self.layout)), getattr(model, "config", {}).get("n_images")
+        if takes != tiles:
+            raise ValueError(
+                f"contact head {card['name']!r}: its model takes {takes} PI tiles, but its signals "
+                f"{list(self.signals)} on legs {self.legs} give {tiles}; the card does not describe the model"
+            )
+        self.control_dt = card_control_dt(card)
+        """Seconds per step of the PIs this head was trained on (see :data:`DEFAULT_CONTROL_DT`)."""
+        self.temperature = float(card.get("temperature", 1.0))
+        """The logits are divided by it before the softmax (1 unless the card was calibrated)."""
+        self.backend = resolve_backend(backend)
+        self._session: Any = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The head without its onnxruntime session (which cannot be copied; the copy builds its own)."""
+        return {**self.__dict__, "_session": None}
 
     @classmethod
-    def from_pretrained(cls, name_or_dir: str | Path) -> ContactHead:
+    def from_pretrained(cls, name_or_dir: str | Path, backend: Backend = "auto") -> ContactHead:
         """Load a bundled head by name (see :func:`pretrained_names`) or a directory written by training."""
-        return cls(*load_model(name_or_dir))
+        return cls(*load_model(name_or_dir), backend=backend)
 
     @property
     def legs(self) -> tuple[str, ...]:
@@ -153,6 +199,20 @@ class ContactHead:
             )
         return self.bounds(robot)
 
+    def check_rate(self, env: gym.Env) -> None:
+        """Refuse an env stepping at another rate than this head's data (envs that report no ``dt`` pass).
+
+        Raises:
+            ValueError: Naming both rates, if ``env.unwrapped.dt`` differs from :attr:`control_dt`.
+        """
+        dt = getattr(env.unwrapped, "dt", None)
+        if dt is not None and not math.isclose(float(dt), self.control_dt, rel_tol=1e-6):
+            raise ValueError(
+                f"contact head {self.card['name']!r} was trained on PIs sampled every {self.control_dt} s "
+                f"({1 / self.control_dt:g} Hz); this env steps every {dt} s, so its images span another "
+                f"time: make the env with control_dt={self.control_dt}, or train a head at its rate"
+            )
+
     def check(self, layout: Layout, bounds: Bounds, window: int) -> None:
         """Refuse PIs this head was not trained on: other signals, legs, window or bounds.
 
@@ -176,16 +236,69 @@ class ContactHead:
                 f"was trained with (robots {list(known)}): pass bounds=head.bounds(robot) to the wrapper"
             )
 
-    @torch.inference_mode()
+    def _images(self, observation: dict[str, NDArray[np.uint8]]) -> dict[str, NDArray[np.uint8]]:
+        """The head's PI images of ``observation``, batched; a clear error for missing ones."""
+        missing = [s for s in self.signals if s not in observation]
+        if missing:
+            raise ValueError(
+                f"contact head {self.card['name']!r} reads the PI images {list(self.signals)}; the "
+                f"observation lacks {missing} (it has {sorted(observation)})"
+            )
+        return {
+            s: np.ascontiguousarray(observation[s] if observation[s].ndim == 4 else observation[s][None])
+            for s in self.signals
+        }
+
+    def export_onnx(self, path: str | Path) -> Path:
+        """Write this head as one ONNX graph: its PI images in, per-foot probabilities out.
+
+        The inputs are named by their observation keys (:attr:`signals`), uint8 ``(B, 3, H, W)`` with any
+        ``B``; the output ``contact`` is ``(B, n_legs)`` float32, in :attr:`legs` order; the card is in the
+        graph's metadata under ``pi_gym_card``. Run it with onnxruntime alone (``docs/contact.md``).
+
+        Example:
+            >>> import tempfile, onnxruntime
+            >>> head = ContactHead.from_pretrained("b2")
+            >>> path = head.export_onnx(Path(tempfile.mkdtemp()) / "b2.onnx")
+            >>> [i.name for i in onnxruntime.InferenceSession(path).get_inputs()][:2]
+            ['joint_pos', 'joint_vel']
+        """
+        path = Path(path)
+        path.write_bytes(self._graph())
+        return path
+
+    def _graph(self) -> bytes:
+        from .onnx import HeadGraph, graph_bytes
+
+        examples = {
+            s: np.zeros((1, 3, *(2 * self.window * n for n in self.layout.shape(s)[:2])), np.uint8)
+            for s in self.signals
+        }
+        return graph_bytes(HeadGraph(self.model, self.layout, self.temperature), examples, self.card)
+
     def predict(self, observation: dict[str, NDArray[np.uint8]]) -> NDArray[np.float32]:
         """Per-foot contact probabilities ``(B, n_legs)`` of a PI observation, single or batched.
 
         Args:
             observation: The PI images by signal, each ``(3, H, W)`` or ``(B, 3, H, W)`` (other keys ignored).
+
+        Raises:
+            ValueError: If one of the head's PI images is missing.
         """
-        tiles = pi_tiles({s: observation[s] for s in self.signals}, self.layout)
-        x = torch.from_numpy(np.ascontiguousarray(tiles))
-        logits = self.model(x if x.ndim == 5 else x[None])
+        images = self._images(observation)
+        if self.backend == "torch":
+            return self._predict_torch(images)
+        if self._session is None:
+            from .onnx import session
+
+            self._session = session(self._graph(), torch.get_num_threads())
+        return self._session.run(None, images)[0]
+
+    @torch.inference_mode()
+    def _predict_torch(self, images: dict[str, NDArray[np.uint8]]) -> NDArray[np.float32]:
+        logits = self.model(torch.from_numpy(np.ascontiguousarray(pi_tiles(images, self.layout))))
+        if self.temperature != 1.0:
+            logits = logits / self.temperature
         return contact_probabilities(logits, len(self.legs)).numpy().astype(np.float32)
 
 

@@ -62,3 +62,45 @@ def contact_metrics(pred: ArrayLike, true: ArrayLike, legs: Sequence[str] = LEGS
         "foot_f1_mean": float(np.mean(list(foot_f1.values()))),
         "samples": len(true),
     }
+
+
+def expected_calibration_error(
+    prob: ArrayLike, contact: ArrayLike, legs: Sequence[str] = LEGS, bins: int = 10
+) -> dict[str, float]:
+    """Per-foot expected calibration error of contact probabilities, and its mean over the feet.
+
+    For each foot the probabilities are put in ``bins`` equal-width bins of ``[0, 1]`` (1.0 in the last);
+    the ECE is the mean over the bins, weighted by their share of the samples, of ``|mean probability -
+    contact frequency|``. 0 is perfectly calibrated: of the steps given P(contact) = 0.8, 80 % are contacts.
+
+    Args:
+        prob: Predicted P(contact) ``(N, n_legs)`` in ``[0, 1]``.
+        contact: True contacts ``(N, n_legs)`` (bools or 0/1).
+        legs: Leg names, in column order.
+        bins: Number of bins.
+
+    Returns:
+        The ECE by leg name, and ``"mean"`` over the legs.
+
+    Example:
+        >>> contact = [[1, 1], [1, 1], [1, 1], [1, 1], [1, 0]]  # the right foot is down 4 steps in 5
+        >>> ece = expected_calibration_error([[0.8, 0.9]] * 5, contact, legs=("L", "R"))
+        >>> {k: round(v, 3) for k, v in ece.items()}
+        {'L': 0.2, 'R': 0.1, 'mean': 0.15}
+    """
+    prob, contact = np.asarray(prob, dtype=np.float64), np.asarray(contact, dtype=np.float64)
+    if prob.ndim != 2 or prob.shape != contact.shape or prob.shape[1] != len(legs) or prob.shape[0] == 0:
+        raise ValueError(
+            f"expected probabilities and contacts of equal shape (N > 0, {len(legs)} legs), got {prob.shape} "
+            f"and {contact.shape}"
+        )
+    if not np.all((prob >= 0) & (prob <= 1)):
+        raise ValueError(f"probabilities must lie in [0, 1], got [{prob.min()}, {prob.max()}]")
+    if bins < 1:
+        raise ValueError(f"bins must be >= 1, got {bins}")
+    which = np.minimum((prob * bins).astype(np.int64), bins - 1)
+    ece = {}
+    for i, leg in enumerate(legs):
+        gap = np.bincount(which[:, i], prob[:, i] - contact[:, i], minlength=bins)
+        ece[leg] = float(np.sum(np.abs(gap)) / len(prob))
+    return {**ece, "mean": float(np.mean(list(ece.values())))}

@@ -1,4 +1,4 @@
-"""Contact-state classifiers: the paper's ConcatCNN on PIs, and the baselines on raw windows.
+"""Contact-state classifiers: the paper's ConcatCNN and a light CNN on PIs, and the baselines on raw windows.
 
 Every model takes its raw input (uint8 PI tiles, or float windows of raw signals; its class says which in
 ``input_kind``) and does its own normalisation, so a saved model is all that is needed to use it; every model
@@ -132,6 +132,77 @@ class ConcatCNN(TileEncoder):
         return self.head(super().forward(x))
 
 
+class LightCNN(nn.Module):
+    """A light PI contact classifier for CPU inference: patch convolutions, no GroupNorm, no pooling.
+
+    Each ``3 x S x S`` tile is cut into ``patch x patch`` patches by one shared strided convolution (kernel
+    and stride ``patch``, LeakyReLU) to ``channels x S/patch x S/patch``; the ``N`` maps are concatenated and
+    fused by a 1x1 convolution (LeakyReLU) to ``fusion`` channels, then classified as in :class:`ConcatCNN`.
+    Every layer is one matrix product, about 1.4 MFLOP a sample for a quadruped's 18 tiles of 20 x 20, some
+    8 times fewer than the ConcatCNN (``benchmarks/contact_head.py`` measures both).
+
+    Args:
+        n_images: Number of tiles ``N``.
+        image_size: Tile side ``2w``, a multiple of ``patch``.
+        n_classes: Contact states, ``2 ** n_legs``.
+        channels: Channels of the patch convolution.
+        patch: Patch side (kernel and stride).
+        fusion: Channels of the fusion convolution.
+        hidden: Width of the hidden fully connected layer.
+        dropout: Dropout rate of the fully connected layers.
+
+    Example:
+        >>> LightCNN(18, 20)(torch.zeros(2, 18, 3, 20, 20, dtype=torch.uint8)).shape
+        torch.Size([2, 16])
+    """
+
+    kind = "light_cnn"
+    input_kind: ClassVar[ModelInput] = ModelInput.PI_TILES
+    default_window: ClassVar[int] = 10
+
+    @classmethod
+    def for_inputs(cls, x: torch.Tensor, window: int) -> LightCNN:
+        """A fresh model for PI tiles ``(N, n_tiles, 3, 2w, 2w)`` of windows of ``window`` steps."""
+        return cls(x.shape[1], 2 * window)
+
+    def __init__(
+        self,
+        n_images: int,
+        image_size: int,
+        n_classes: int = 16,
+        channels: int = 16,
+        patch: int = 4,
+        fusion: int = 32,
+        hidden: int = 128,
+        dropout: float = 0.3,
+    ) -> None:
+        super().__init__()
+        if image_size % patch:
+            raise ValueError(f"image_size must be a multiple of patch {patch}, got {image_size}")
+        self.config = {
+            "n_images": n_images, "image_size": image_size, "n_classes": n_classes, "channels": channels,
+            "patch": patch, "fusion": fusion, "hidden": hidden, "dropout": dropout,
+        }  # fmt: skip
+        self.encoder = nn.Sequential(nn.Conv2d(3, channels, patch, stride=patch), nn.LeakyReLU())
+        self.fusion = nn.Sequential(nn.Conv2d(n_images * channels, fusion, 1), nn.LeakyReLU())
+        side = image_size // patch
+        self.head = nn.Sequential(
+            nn.Flatten(),
+            nn.Linear(fusion * side * side, hidden),
+            nn.ReLU(),
+            nn.Dropout(dropout),
+            nn.Linear(hidden, n_classes),
+        )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Logits ``(B, n_classes)`` of tiles ``(B, N, 3, S, S)`` (uint8 0..255 or float 0..1)."""
+        if x.dtype == torch.uint8:
+            x = x.float() / 255.0
+        b, n = x.shape[:2]
+        maps = self.encoder(x.reshape(b * n, *x.shape[2:]))
+        return self.head(self.fusion(maps.reshape(b, n * maps.shape[1], *maps.shape[2:])))
+
+
 class LinCNN(nn.Module):
     """The Lin et al. 2021 contact CNN on raw windows (default 150 steps), each window z-scored per feature.
 
@@ -234,10 +305,10 @@ class WindowMLP(nn.Module):
         return self.net((x - self.mean) / self.std)
 
 
-ContactModel = ConcatCNN | LinCNN | WindowMLP
+ContactModel = ConcatCNN | LightCNN | LinCNN | WindowMLP
 """A learned contact classifier."""
 
-MODELS: dict[str, type[ContactModel]] = {m.kind: m for m in (ConcatCNN, LinCNN, WindowMLP)}
+MODELS: dict[str, type[ContactModel]] = {m.kind: m for m in (ConcatCNN, LightCNN, LinCNN, WindowMLP)}
 """Model classes by kind, as saved in a model card."""
 
 

@@ -21,7 +21,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from ..bounds import Bounds, percentile_bounds
-from ..datasets import RolloutDataset
+from ..datasets import RolloutDataset, get_controller
 from ..encoding import ENCODING_VERSION
 from ..signals import DEFAULT_SIGNALS
 from .head import load_model, save_model
@@ -288,6 +288,7 @@ def train_contact(
         "window": w,
         **parts[0]["train"].layout.morphology.to_dict(),  # base, grid, legs: what Morphology.from_dict reads
         "encoding_version": ENCODING_VERSION,
+        "control_dt": _control_dt(parts[0]["train"]),
         "bounds": {robot: b.to_dict() for robot, b in bounds.items()} if uses_pis else None,
         "dataset": {
             "dirs": [str(p) for p in config.data],
@@ -307,6 +308,14 @@ def train_contact(
     save_model(model, card, out)
     log(f"test: state accuracy {metrics['state_accuracy']:.4f}, foot F1 {metrics['foot_f1_mean']:.4f}")
     return card
+
+
+def _control_dt(dataset: RolloutDataset) -> float | None:
+    """Seconds per step of a dataset pi-gym collected (a controller's own ``control_dt`` wins), else None."""
+    config = dataset.meta.collection
+    if config is None:
+        return None
+    return {**config, **get_controller(config["controller"]).env_kwargs}.get("control_dt")
 
 
 def _dataset_command(dataset: RolloutDataset) -> str | None:

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,11 +27,14 @@ def tile_names(layout: Layout) -> list[str]:
     ]
 
 
-def pi_tiles(images: Mapping[str, NDArray[np.uint8]], layout: Layout) -> NDArray[np.uint8]:
+def pi_tiles(
+    images: Mapping[str, NDArray[np.uint8]], layout: Layout, stack: Callable[..., Any] = np.stack
+) -> NDArray[np.uint8]:
     """Split leg grids into per-leg images: ``{signal: (..., 3, H, W)}`` -> ``(..., N, 3, 2w, 2w)``.
 
     The tiles follow :func:`tile_names`: for each leg signal one tile per leg (cut from the leg's grid
-    cell), then one per trunk signal.
+    cell), then one per trunk signal. ``stack`` joins them (called with ``axis=-4``); ``torch.stack`` tiles
+    torch tensors, as the contact head's ONNX graph does.
 
     Example:
         >>> import gymnasium as gym, pi_gym
@@ -48,4 +52,4 @@ def pi_tiles(images: Mapping[str, NDArray[np.uint8]], layout: Layout) -> NDArray
         for leg in layout.morphology.legs:
             r, c = leg.cell
             tiles.append(image[..., r * size : (r + 1) * size, c * size : (c + 1) * size])
-    return np.stack(tiles, axis=-4)
+    return stack(tiles, axis=-4)

@@ -60,7 +60,8 @@ class PIObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         contact_head: A pretrained contact head (its name, e.g. ``"b2"``, a directory written by
             ``pi-gym train-contact``, or a :class:`~pi_gym.contact.ContactHead`) whose per-foot contact
             probabilities are added under ``"contact"``. Its bounds are used unless ``bounds`` is given, and
-            the PIs must be those it was trained on (signals, legs, window, bounds), else ``ValueError``.
+            the PIs must be those it was trained on (signals, legs, window, bounds, sample rate), else
+            ``ValueError``.
 
     Example:
         >>> import gymnasium as gym
@@ -101,6 +102,8 @@ class PIObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 passthrough=passthrough, calibration_steps=calibration_steps,
             )  # fmt: skip
         gym.Wrapper.__init__(self, env)
+        if self.contact_head is not None:
+            self.contact_head.check_rate(env)
         self.layout, self.bounds = env.layout, env.bounds
         self.pi = BatchEncoder(
             env.observation_space, self.layout, self.bounds, 1, window=window,

@@ -120,6 +120,8 @@ def shared_extraction(
     then given, so all sub-environments of a batch share them; with a contact head and no ``bounds``, the
     head's bounds for the robot are used.
     """
+    if head is not None:
+        head.check_rate(env)
     if head is not None and extraction.get("bounds") is None:
         extraction = {**extraction, "bounds": head.bounds_for(env)}
     probe = ProprioObservation(env, **extraction)

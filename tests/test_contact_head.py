@@ -1,0 +1,135 @@
+"""The contact head deployed: ONNX export, backends, sample-rate checks, calibration error, LightCNN."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import onnxruntime
+import pytest
+import torch
+
+from pi_gym import PIObservation
+from pi_gym.contact import ContactHead, LightCNN, contact_probabilities, expected_calibration_error
+from pi_gym.contact.head import DEFAULT_CONTROL_DT, load_model, resolve_backend
+from pi_gym.datasets.tiles import pi_tiles
+from pi_gym.envs import LocomotionEnv
+
+
+def _observations(robot: str, head: ContactHead, steps: int = 12) -> dict[str, np.ndarray]:
+    """A batch of real PI observations of ``robot`` under random actions, the reset one first."""
+    env = PIObservation(LocomotionEnv(robot), bounds=head.bounds(robot))
+    env.action_space.seed(0)
+    batch = [env.reset(seed=0)[0]]
+    batch += [env.step(env.action_space.sample())[0] for _ in range(steps - 1)]
+    env.close()
+    return {k: np.stack([o[k] for o in batch]) for k in head.signals}
+
+
+@pytest.mark.parametrize(("name", "robot"), [("b2", "b2"), ("quadrupeds", "mini_cheetah")])
+def test_exported_graph_matches_predict_on_real_observations(name, robot, tmp_path):
+    head = ContactHead.from_pretrained(name, backend="torch")
+    obs = _observations(robot, head)
+    session = onnxruntime.InferenceSession(head.export_onnx(tmp_path / "head.onnx"))
+    assert [(i.name, i.type) for i in session.get_inputs()] == [(s, "tensor(uint8)") for s in head.signals]
+    assert session.get_inputs()[0].shape == ["batch", 3, 40, 40]
+    card = json.loads(session.get_modelmeta().custom_metadata_map["pi_gym_card"])
+    assert card == json.loads(json.dumps(head.card))
+    expected = head.predict(obs)
+    assert not head.model.training  # exporting leaves the head's own model as it was: dropout off
+    for batch in (1, len(expected)):  # the batch size is free
+        (p,) = session.run(None, {s: obs[s][:batch] for s in head.signals})
+        assert p.shape == (batch, len(head.legs)) and p.dtype == np.float32
+        np.testing.assert_allclose(p, expected[:batch], atol=1e-4, rtol=0)
+    # the probabilities move from step to step, so the comparison is not between two constants
+    assert np.ptp(expected, axis=0).max() > 0.05
+    fast = ContactHead.from_pretrained(name, backend="onnxruntime")
+    np.testing.assert_allclose(fast.predict(obs), expected, atol=1e-4, rtol=0)
+    copied = copy.deepcopy(fast)  # as gymnasium records a wrapper's arguments; the session is rebuilt
+    np.testing.assert_allclose(copied.predict(obs), expected, atol=1e-4, rtol=0)
+    np.testing.assert_allclose(fast.predict({s: obs[s][3] for s in head.signals}), expected[3:4], atol=1e-4)
+
+
+def test_missing_images_are_refused_by_predict_and_by_the_graph(tmp_path):
+    head = ContactHead.from_pretrained("b2")
+    obs = _observations("b2", head, steps=2)
+    partial = {k: v for k, v in obs.items() if k != "foot_vel"}
+    with pytest.raises(ValueError, match=r"lacks \['foot_vel'\]"):
+        head.predict(partial)
+    session = onnxruntime.InferenceSession(head.export_onnx(tmp_path / "b2.onnx"))
+    with pytest.raises(ValueError, match="foot_vel"):  # what a robot that forgets an image is told
+        session.run(None, partial)
+
+
+def test_a_card_that_does_not_fit_its_model_is_refused_before_export():
+    model, card = load_model("b2")
+    with pytest.raises(ValueError, match=r"takes 18 PI tiles, but its signals .* give 14"):
+        ContactHead(model, {**card, "signals": card["signals"][1:]})
+
+
+def test_torch_backend_is_the_model_itself_and_temperature_divides_the_logits(tmp_path):
+    model, card = load_model("b2")
+    obs = _observations("b2", ContactHead(model, card), steps=4)
+    with torch.inference_mode():
+        logits = model(torch.from_numpy(pi_tiles(obs, ContactHead(model, card).layout)))
+    torch_head = ContactHead(model, card, backend="torch")
+    assert np.array_equal(torch_head.predict(obs), contact_probabilities(logits).numpy())
+    warm = {**card, "temperature": 2.0}
+    expected = contact_probabilities(logits / 2.0).numpy()
+    assert np.array_equal(ContactHead(model, warm, backend="torch").predict(obs), expected)
+    fast = ContactHead(model, warm, backend="onnxruntime")
+    np.testing.assert_allclose(fast.predict(obs), expected, atol=1e-4)
+    assert not np.allclose(expected, torch_head.predict(obs), atol=1e-3)
+    with pytest.raises(ValueError, match="backend must be 'auto', 'torch' or 'onnxruntime', got 'tvm'"):
+        resolve_backend("tvm")
+    assert resolve_backend("auto") == "onnxruntime"  # installed here, and the faster
+
+
+def test_head_refuses_an_env_at_another_sample_rate():
+    head = ContactHead.from_pretrained("b2")
+    assert "control_dt" not in head.card and head.control_dt == DEFAULT_CONTROL_DT == 0.02
+    with pytest.raises(ValueError, match=r"sampled every 0.02 s \(50 Hz\); this env steps every 0.01 s"):
+        PIObservation(LocomotionEnv("b2", control_dt=0.01), contact_head=head)
+    model, card = load_model("b2")
+    at_100_hz = ContactHead(model, {**card, "control_dt": 0.01})
+    env = PIObservation(LocomotionEnv("b2", control_dt=0.01), contact_head=at_100_hz)
+    assert env.observation_space["contact"].shape == (4,)
+    from pi_gym import make_vec
+
+    with pytest.raises(ValueError, match=r"sampled every 0\.01 s"):
+        make_vec("pi_gym/B2-v0", 2, contact_head=at_100_hz)
+
+
+def test_expected_calibration_error_on_hand_made_cases():
+    legs = ("L", "R")
+    contact = np.array([[1, 0]] * 6 + [[0, 0]] * 4)
+    # the left foot is down 6 steps in 10 and always given 0.6: calibrated; the right is never down
+    ece = expected_calibration_error(np.tile([0.6, 0.0], (10, 1)), contact, legs)
+    assert ece == pytest.approx({"L": 0.0, "R": 0.0, "mean": 0.0}, abs=1e-12)
+    # certain and always right; certain and always wrong
+    assert expected_calibration_error(contact.astype(float), contact, legs)["mean"] == 0.0
+    assert expected_calibration_error(1.0 - contact, contact, legs)["mean"] == pytest.approx(1.0)
+    # two bins: 0.9 on 5 steps, 4 contacts (gap 0.1); 0.2 on 5 steps, 2 contacts (gap 0.2): ECE 0.15
+    prob = np.array([[0.9]] * 5 + [[0.2]] * 5)
+    true = np.array([[1], [1], [1], [1], [0], [1], [1], [0], [0], [0]])
+    assert expected_calibration_error(prob, true, ("F",))["F"] == pytest.approx(0.15)
+    # one bin pools both: mean 0.55 against 0.6
+    assert expected_calibration_error(prob, true, ("F",), bins=1)["F"] == pytest.approx(0.05)
+    with pytest.raises(ValueError, match=r"equal shape \(N > 0, 2 legs\), got \(10, 2\) and \(10, 1\)"):
+        expected_calibration_error(np.zeros((10, 2)), np.zeros((10, 1)), legs)
+    with pytest.raises(ValueError, match="must lie in"):
+        expected_calibration_error(np.full((3, 2), 1.5), np.zeros((3, 2)), legs)
+
+
+def test_light_cnn_is_a_head_and_exports(tmp_path):
+    model, card = load_model("b2")
+    light = LightCNN(18, 20).eval()
+    light_card = {**card, "model": {"kind": light.kind, "config": light.config}}
+    head = ContactHead(light, light_card, backend="torch")
+    obs = _observations("b2", head, steps=3)
+    session = onnxruntime.InferenceSession(head.export_onnx(tmp_path / "light.onnx"))
+    np.testing.assert_allclose(session.run(None, obs)[0], head.predict(obs), atol=1e-5)
+    assert sum(p.numel() for p in light.parameters()) < sum(p.numel() for p in model.parameters())
+    with pytest.raises(ValueError, match="image_size must be a multiple of patch 4, got 18"):
+        LightCNN(18, 18)
