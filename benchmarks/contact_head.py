@@ -4,12 +4,13 @@
     python benchmarks/contact_head.py --first-steps     # per-foot agreement right after reset
     python benchmarks/contact_head.py --calibration     # per-foot ECE on fresh data, temperature scaling
 
-Speed: the process pins itself to one core, one torch thread and one onnxruntime thread. Step rows are
-``PIObservation(pi_gym/B2-v0)`` steps without and with ``contact_head``, side by side in one run (so
-contention on a shared machine scales all rows alike); head rows are ``ContactHead.predict`` alone at batch 1
-and 64 on real B2 PI observations. Backends: ``torch`` (eager, under ``torch.inference_mode``, the layout the
-ConcatCNN already uses: channels-last), ``onnxruntime`` (the graph of ``ContactHead.export_onnx``); models:
-the bundled head, and the untrained ``LightCNN`` of the same inputs (its cost, not its accuracy).
+Speed: the process pins itself to one core, one torch thread and one onnxruntime thread, and counts CPU
+time (the best of 7 rounds that time every row in turn, so a shared machine's other load counts little).
+Step rows are ``PIObservation(pi_gym/B2-v0)`` steps without and with ``contact_head``; head rows are
+``ContactHead.predict`` alone at batch 1 and 64 on real B2 PI observations. Backends: ``torch`` (eager,
+under ``torch.inference_mode``, channels-last as the ConcatCNN already runs) and ``onnxruntime`` (the graph
+of ``ContactHead.export_onnx``); models: the bundled head, and an untrained ``LightCNN`` of the same inputs
+(its cost, not its accuracy).
 
 First steps: the bundled head's per-foot agreement (P > 0.5 against the simulator's contacts) over the first
 steps after a reset, over several seeds: standing (zero action), small random joint motions (uniform actions
@@ -33,12 +34,13 @@ from collections.abc import Callable
 os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
 os.environ["NUMBA_NUM_THREADS"] = "1"
 
+import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 import pi_gym  # noqa: E402
 from pi_gym.contact import ContactHead, LightCNN, contact_probabilities  # noqa: E402
-from pi_gym.contact.metrics import expected_calibration_error  # noqa: E402
+from pi_gym.contact.calibration import calibration_errors, fit_temperature  # noqa: E402
 from pi_gym.envs import LocomotionEnv  # noqa: E402
 from pi_gym.envs.gaits import GaitController  # noqa: E402
 from pi_gym.registration import LOCOMOTION_IDS  # noqa: E402
@@ -47,15 +49,21 @@ torch.set_num_threads(1)
 BACKENDS = ("torch", "onnxruntime")
 
 
-def best_time(fn: Callable[[], object], repeats: int) -> float:
-    """Best of five timings of ``repeats`` calls of ``fn``, in seconds per call."""
-    fn()
-    best = float("inf")
-    for _ in range(5):
-        start = time.perf_counter()
-        for _ in range(repeats):
-            fn()
-        best = min(best, (time.perf_counter() - start) / repeats)
+def best_times(fns: dict[str, Callable[[], object]], repeats: int, rounds: int = 7) -> dict[str, float]:
+    """Seconds of CPU time per call of each of ``fns``: the best of ``rounds`` interleaved rounds.
+
+    Each round times ``repeats`` calls of every function in turn, so all are measured side by side; CPU time
+    (``time.process_time``, one thread) leaves out the time other processes hold the shared core.
+    """
+    for fn in fns.values():
+        fn()
+    best = dict.fromkeys(fns, float("inf"))
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            start = time.process_time()
+            for _ in range(repeats):
+                fn()
+            best[name] = min(best[name], (time.process_time() - start) / repeats)
     return best
 
 
@@ -94,25 +102,27 @@ def speed(name: str) -> dict[str, object]:
     for _ in range(20):
         obs, *_ = plain.step(plain.action_space.sample())
     predict = {}
-    for label, head in heads.items():
-        for batch in (1, 64):
-            batched = {k: np.repeat(v[None], batch, axis=0) for k, v in obs.items()}
-            seconds = best_time(lambda h=head, b=batched: h.predict(b), max(1000 // batch, 10))
+    for batch in (1, 64):
+        batched = {k: np.repeat(v[None], batch, axis=0) for k, v in obs.items()}
+        calls = {label: lambda h=head, b=batched: h.predict(b) for label, head in heads.items()}
+        for label, seconds in best_times(calls, max(200 // batch, 5)).items():
             predict[f"{label} @ {batch}"] = {"batch": batch, "us_per_call": seconds * 1e6,
                                              "us_per_env": seconds / batch * 1e6}  # fmt: skip
     actions = [plain.action_space.sample() for _ in range(200)]
     envs = {"no head": plain, **{label: pi_gym.make(env_id, contact_head=h) for label, h in heads.items()}}
-    steps = {}
-    for label, env in envs.items():
+
+    def stepper(env: gym.Env) -> Callable[[], None]:
         env.reset(seed=0)
         counter = iter(range(10**9))
 
-        def step(env=env, counter=counter) -> None:
+        def step() -> None:
             _, _, terminated, truncated, _ = env.step(actions[next(counter) % len(actions)])
             if terminated or truncated:
                 env.reset()
 
-        steps[label] = best_time(step, 200) * 1e6
+        return step
+
+    steps = {k: v * 1e6 for k, v in best_times({k: stepper(e) for k, e in envs.items()}, 50).items()}
     base = steps["no head"]
     step_rows = {k: {"us_per_step": v, "added": (v - base) / base} for k, v in steps.items()}
     print(f"head {name!r}, torch {torch.__version__}, onnxruntime {_ort_version()}, 1 core, 1 thread, "
@@ -132,10 +142,10 @@ def _ort_version() -> str:
     return onnxruntime.__version__
 
 
-def first_steps(name: str, steps: int = 50, seeds: int = 5) -> dict[str, object]:
+def first_steps(name: str, robot: str | None, steps: int = 50, seeds: int = 5) -> dict[str, object]:
     """Per-foot agreement of the bundled head over the first ``steps`` steps after reset, by behaviour."""
     head = ContactHead.from_pretrained(name, backend="torch")
-    robot, _ = env_of(head)
+    robot = robot or env_of(head)[0]
     spans = {
         "step 0": (0, 1),
         "steps 1-4": (1, 5),
@@ -192,15 +202,13 @@ def calibration(name: str, samples: int, seed: int) -> dict[str, object]:
         fit_logits, logits = (
             torch.cat([head.model(torch.from_numpy(t)) for t in np.array_split(a, 32)]) for a in (fit_x, x)
         )
-    states = torch.as_tensor(contact_state(fit_contact))
-    temperatures = np.round(np.arange(0.5, 3.01, 0.05), 2)
-    losses = [float(torch.nn.functional.cross_entropy(fit_logits / t, states)) for t in temperatures]
-    best = float(temperatures[int(np.argmin(losses))])
+    temperature = fit_temperature(fit_logits, torch.as_tensor(contact_state(fit_contact)))
+    errors = calibration_errors(logits, torch.as_tensor(contact_state(contact)), temperature, head.legs)
     legs = head.legs
     rows = {}
-    for label, t in (("as bundled (T = 1)", 1.0), (f"temperature {best}", best)):
+    for (label, t), ece in zip((("as bundled (T = 1)", 1.0), (f"temperature {temperature}", temperature)),
+                               errors.values(), strict=True):  # fmt: skip
         p = contact_probabilities(logits / t, len(legs)).numpy()
-        ece = expected_calibration_error(p, contact, legs)
         rows[label] = {**ece, "accuracy": float(((p > 0.5) == contact).mean())}
     print(f"\nhead {name!r}: per-foot ECE on {len(contact)} fresh windows of {robot} (seed {seed}); "
           f"temperature fitted on {len(fit_contact)} windows of other episodes")  # fmt: skip
@@ -216,13 +224,14 @@ def calibration(name: str, samples: int, seed: int) -> dict[str, object]:
             + " | ".join(f"{row[leg]:.4f}" for leg in (*legs, "mean"))
             + f" | {row['accuracy']:.2%} |"
         )
-    return {"head": name, "robot": robot, "seed": seed, "windows": len(contact), "temperature": best,
+    return {"head": name, "robot": robot, "seed": seed, "windows": len(contact), "temperature": temperature,
             "ece": rows}  # fmt: skip
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--head", default="b2")
+    parser.add_argument("--robot", default=None, help="robot of --first-steps (default: the head's first)")
     parser.add_argument("--first-steps", action="store_true", help="measure the first steps after reset")
     parser.add_argument("--calibration", action="store_true", help="measure ECE and temperature scaling")
     parser.add_argument("--samples", type=int, default=20_000, help="fresh steps for --calibration")
@@ -234,7 +243,7 @@ def main() -> None:
         "load_average": os.getloadavg()[0],
     }
     if args.first_steps:
-        results["first_steps"] = first_steps(args.head)
+        results["first_steps"] = first_steps(args.head, args.robot)
     if args.calibration:
         results["calibration"] = calibration(args.head, args.samples, args.seed)
     if not (args.first_steps or args.calibration):

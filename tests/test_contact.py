@@ -171,6 +171,8 @@ def test_training_writes_weights_card_logs_and_test_metrics(trained):
     # two epochs on a tiny dataset: better than always predicting "no foot down"
     assert test["leg_avg_accuracy"] > 0.6
     assert card["robots"] == ["go1"] and card["window"] == 10 and "go1" in card["bounds"]
+    assert card["control_dt"] == 0.02 and 0.5 <= card["temperature"] <= 3.0
+    assert set(card["calibration"]["ece_at_temperature"]) == {"LF", "RF", "LH", "RH", "mean"}
 
 
 def test_training_is_repeatable_with_a_seed(data_dir, trained, tmp_path):

@@ -35,7 +35,7 @@ def test_exported_graph_matches_predict_on_real_observations(name, robot, tmp_pa
     assert [(i.name, i.type) for i in session.get_inputs()] == [(s, "tensor(uint8)") for s in head.signals]
     assert session.get_inputs()[0].shape == ["batch", 3, 40, 40]
     card = json.loads(session.get_modelmeta().custom_metadata_map["pi_gym_card"])
-    assert card == json.loads(json.dumps(head.card))
+    assert card == json.loads(json.dumps({**head.card, "control_dt": 0.02}))
     expected = head.predict(obs)
     assert not head.model.training  # exporting leaves the head's own model as it was: dropout off
     for batch in (1, len(expected)):  # the batch size is free
@@ -118,6 +118,8 @@ def test_expected_calibration_error_on_hand_made_cases():
     assert expected_calibration_error(prob, true, ("F",), bins=1)["F"] == pytest.approx(0.05)
     with pytest.raises(ValueError, match=r"equal shape \(N > 0, 2 legs\), got \(10, 2\) and \(10, 1\)"):
         expected_calibration_error(np.zeros((10, 2)), np.zeros((10, 1)), legs)
+    # float32 marginals may overshoot 1 by an ulp: taken as 1
+    assert expected_calibration_error(np.full((2, 1), 1.0000001), np.ones((2, 1)), ("F",))["F"] == 0.0
     with pytest.raises(ValueError, match="must lie in"):
         expected_calibration_error(np.full((3, 2), 1.5), np.zeros((3, 2)), legs)
 

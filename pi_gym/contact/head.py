@@ -253,8 +253,9 @@ class ContactHead:
         """Write this head as one ONNX graph: its PI images in, per-foot probabilities out.
 
         The inputs are named by their observation keys (:attr:`signals`), uint8 ``(B, 3, H, W)`` with any
-        ``B``; the output ``contact`` is ``(B, n_legs)`` float32, in :attr:`legs` order; the card is in the
-        graph's metadata under ``pi_gym_card``. Run it with onnxruntime alone (``docs/contact.md``).
+        ``B``; the output ``contact`` is ``(B, n_legs)`` float32, in :attr:`legs` order; the card, with its
+        :attr:`control_dt`, is in the graph's metadata under ``pi_gym_card``. Run it with onnxruntime alone
+        (``docs/contact.md``).
 
         Example:
             >>> import tempfile, onnxruntime
@@ -274,7 +275,8 @@ class ContactHead:
             s: np.zeros((1, 3, *(2 * self.window * n for n in self.layout.shape(s)[:2])), np.uint8)
             for s in self.signals
         }
-        return graph_bytes(HeadGraph(self.model, self.layout, self.temperature), examples, self.card)
+        card = {**self.card, "control_dt": self.control_dt}  # the rate a robot must sample at, resolved
+        return graph_bytes(HeadGraph(self.model, self.layout, self.temperature), examples, card)
 
     def predict(self, observation: dict[str, NDArray[np.uint8]]) -> NDArray[np.float32]:
         """Per-foot contact probabilities ``(B, n_legs)`` of a PI observation, single or batched.

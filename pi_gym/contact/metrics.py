@@ -94,8 +94,9 @@ def expected_calibration_error(
             f"expected probabilities and contacts of equal shape (N > 0, {len(legs)} legs), got {prob.shape} "
             f"and {contact.shape}"
         )
-    if not np.all((prob >= 0) & (prob <= 1)):
+    if not np.all((prob >= -1e-6) & (prob <= 1 + 1e-6)):  # float32 marginals may overshoot by an ulp
         raise ValueError(f"probabilities must lie in [0, 1], got [{prob.min()}, {prob.max()}]")
+    prob = np.clip(prob, 0.0, 1.0)
     if bins < 1:
         raise ValueError(f"bins must be >= 1, got {bins}")
     which = np.minimum((prob * bins).astype(np.int64), bins - 1)

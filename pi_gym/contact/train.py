@@ -24,6 +24,7 @@ from ..bounds import Bounds, percentile_bounds
 from ..datasets import RolloutDataset, get_controller
 from ..encoding import ENCODING_VERSION
 from ..signals import DEFAULT_SIGNALS
+from .calibration import calibration_errors, fit_temperature
 from .head import load_model, save_model
 from .inputs import ModelInput, model_inputs
 from .metrics import contact_metrics
@@ -279,7 +280,10 @@ def train_contact(
     start = time.perf_counter()
     history = fit(model, train, val, config, out, progress)
     seconds = time.perf_counter() - start
-    metrics = contact_metrics(predict_logits(model, test[0]).argmax(1).numpy(), test[1].numpy())
+    test_logits = predict_logits(model, test[0])
+    temperature = fit_temperature(predict_logits(model, val[0]), val[1])
+    metrics = contact_metrics(test_logits.argmax(1).numpy(), test[1].numpy())
+    legs = [leg.name for leg in parts[0]["train"].layout.morphology.legs]
     card = {
         "name": config.name,
         "model": {"kind": config.model, "config": model.config},
@@ -304,6 +308,8 @@ def train_contact(
             "torch_threads": torch.get_num_threads(),
         },
         "metrics": {"test": metrics},
+        "temperature": temperature,  # fitted on the validation split; heads divide their logits by it
+        "calibration": {"fitted_on": "val", **calibration_errors(test_logits, test[1], temperature, legs)},
     }
     save_model(model, card, out)
     log(f"test: state accuracy {metrics['state_accuracy']:.4f}, foot F1 {metrics['foot_f1_mean']:.4f}")
