@@ -184,12 +184,12 @@ def first_steps(name: str, robot: str | None, steps: int = 50, seeds: int = 5) -
     return {"head": name, "robot": robot, "seeds": seeds, "agreement": rows}
 
 
-def calibration(name: str, samples: int, seed: int) -> dict[str, object]:
+def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[str, object]:
     """Per-foot ECE of the head on fresh data, before and after temperature scaling."""
     from pi_gym.datasets import CollectConfig, RolloutDataset, collect, contact_state
 
     head = ContactHead.from_pretrained(name, backend="torch")
-    robot, _ = env_of(head)
+    robot = robot or env_of(head)[0]
     with tempfile.TemporaryDirectory() as out:
         config = CollectConfig(
             robot, terrains=("flat", "uneven", "stairs"), gaits=("trot", "crawl"), frictions=(1.0, 0.2),
@@ -231,7 +231,7 @@ def calibration(name: str, samples: int, seed: int) -> dict[str, object]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--head", default="b2")
-    parser.add_argument("--robot", default=None, help="robot of --first-steps (default: the head's first)")
+    parser.add_argument("--robot", default=None, help="robot (default: the head's first)")
     parser.add_argument("--first-steps", action="store_true", help="measure the first steps after reset")
     parser.add_argument("--calibration", action="store_true", help="measure ECE and temperature scaling")
     parser.add_argument("--samples", type=int, default=20_000, help="fresh steps for --calibration")
@@ -245,7 +245,7 @@ def main() -> None:
     if args.first_steps:
         results["first_steps"] = first_steps(args.head, args.robot)
     if args.calibration:
-        results["calibration"] = calibration(args.head, args.samples, args.seed)
+        results["calibration"] = calibration(args.head, args.robot, args.samples, args.seed)
     if not (args.first_steps or args.calibration):
         results["speed"] = speed(args.head)
     if args.json:

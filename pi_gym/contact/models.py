@@ -21,6 +21,37 @@ from ..datasets import state_contacts
 from .inputs import ModelInput
 
 
+def fused_maps(x: torch.Tensor, encoder: nn.Module, fusion: nn.Module) -> torch.Tensor:
+    """Tiles ``(B, N, 3, S, S)`` (uint8 0..255 or float 0..1) through a shared ``encoder``, then ``fusion``.
+
+    Each tile goes through ``encoder``; the ``N`` maps are concatenated along the channels and fused.
+    """
+    if x.dtype == torch.uint8:
+        x = x.float() / 255.0
+    b, n = x.shape[:2]
+    # channels-last: CPU max-pooling (and its backward) is several times faster in this layout
+    maps = encoder(x.reshape(b * n, *x.shape[2:]).contiguous(memory_format=torch.channels_last))
+    return fusion(maps.reshape(b, n * maps.shape[1], *maps.shape[2:]))
+
+
+def classifier(features: int, hidden: int, dropout: float, n_classes: int) -> nn.Sequential:
+    """The fully connected stage: flatten, ``Linear(hidden)``, ReLU, dropout, ``Linear(n_classes)``."""
+    layers = (nn.Linear(features, hidden), nn.ReLU(), nn.Dropout(dropout), nn.Linear(hidden, n_classes))
+    return nn.Sequential(nn.Flatten(), *layers)
+
+
+class TileModel(nn.Module):
+    """What the classifiers of PI tiles share: their input, default window and construction for inputs."""
+
+    input_kind: ClassVar[ModelInput] = ModelInput.PI_TILES
+    default_window: ClassVar[int] = 10
+
+    @classmethod
+    def for_inputs(cls, x: torch.Tensor, window: int) -> TileModel:
+        """A fresh model for PI tiles ``(N, n_tiles, 3, 2w, 2w)`` of windows of ``window`` steps."""
+        return cls(x.shape[1], 2 * window)
+
+
 class TileEncoder(nn.Module):
     """ConcatCNN's image stage: one shared CNN over every PI tile, then a fusion conv over their maps.
 
@@ -66,15 +97,10 @@ class TileEncoder(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Fused maps ``(B, fusion, s, s)`` of tiles ``(B, N, 3, S, S)`` (uint8 0..255 or float 0..1)."""
-        if x.dtype == torch.uint8:
-            x = x.float() / 255.0
-        b, n = x.shape[:2]
-        # channels-last: CPU max-pooling (and its backward) is several times faster in this layout
-        maps = self.encoder(x.reshape(b * n, *x.shape[2:]).contiguous(memory_format=torch.channels_last))
-        return self.fusion(maps.reshape(b, n * maps.shape[1], *maps.shape[2:]))
+        return fused_maps(x, self.encoder, self.fusion)
 
 
-class ConcatCNN(TileEncoder):
+class ConcatCNN(TileEncoder, TileModel):
     """The PI paper's contact classifier: a :class:`TileEncoder`, then two fully connected layers.
 
     The fused maps are flattened and classified by ``Linear(hidden)``, ReLU, dropout, ``Linear(n_classes)``.
@@ -94,13 +120,6 @@ class ConcatCNN(TileEncoder):
     """
 
     kind = "concat_cnn"
-    input_kind: ClassVar[ModelInput] = ModelInput.PI_TILES
-    default_window: ClassVar[int] = 10
-
-    @classmethod
-    def for_inputs(cls, x: torch.Tensor, window: int) -> ConcatCNN:
-        """A fresh model for PI tiles ``(N, n_tiles, 3, 2w, 2w)`` of windows of ``window`` steps."""
-        return cls(x.shape[1], 2 * window)
 
     def __init__(
         self,
@@ -119,20 +138,14 @@ class ConcatCNN(TileEncoder):
             "channels": list(channels), "fusion": fusion, "hidden": hidden, "dropout": dropout,
             "groups": groups,
         }  # fmt: skip
-        self.head = nn.Sequential(
-            nn.Flatten(),
-            nn.Linear(math.prod(self.out_shape), hidden),
-            nn.ReLU(),
-            nn.Dropout(dropout),
-            nn.Linear(hidden, n_classes),
-        )
+        self.head = classifier(math.prod(self.out_shape), hidden, dropout, n_classes)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Logits ``(B, n_classes)`` of tiles ``(B, N, 3, S, S)`` (uint8 0..255 or float 0..1)."""
         return self.head(super().forward(x))
 
 
-class LightCNN(nn.Module):
+class LightCNN(TileModel):
     """A light PI contact classifier for CPU inference: patch convolutions, no GroupNorm, no pooling.
 
     Each ``3 x S x S`` tile is cut into ``patch x patch`` patches by one shared strided convolution (kernel
@@ -157,13 +170,6 @@ class LightCNN(nn.Module):
     """
 
     kind = "light_cnn"
-    input_kind: ClassVar[ModelInput] = ModelInput.PI_TILES
-    default_window: ClassVar[int] = 10
-
-    @classmethod
-    def for_inputs(cls, x: torch.Tensor, window: int) -> LightCNN:
-        """A fresh model for PI tiles ``(N, n_tiles, 3, 2w, 2w)`` of windows of ``window`` steps."""
-        return cls(x.shape[1], 2 * window)
 
     def __init__(
         self,
@@ -185,22 +191,11 @@ class LightCNN(nn.Module):
         }  # fmt: skip
         self.encoder = nn.Sequential(nn.Conv2d(3, channels, patch, stride=patch), nn.LeakyReLU())
         self.fusion = nn.Sequential(nn.Conv2d(n_images * channels, fusion, 1), nn.LeakyReLU())
-        side = image_size // patch
-        self.head = nn.Sequential(
-            nn.Flatten(),
-            nn.Linear(fusion * side * side, hidden),
-            nn.ReLU(),
-            nn.Dropout(dropout),
-            nn.Linear(hidden, n_classes),
-        )
+        self.head = classifier(fusion * (image_size // patch) ** 2, hidden, dropout, n_classes)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Logits ``(B, n_classes)`` of tiles ``(B, N, 3, S, S)`` (uint8 0..255 or float 0..1)."""
-        if x.dtype == torch.uint8:
-            x = x.float() / 255.0
-        b, n = x.shape[:2]
-        maps = self.encoder(x.reshape(b * n, *x.shape[2:]))
-        return self.head(self.fusion(maps.reshape(b, n * maps.shape[1], *maps.shape[2:])))
+        return self.head(fused_maps(x, self.encoder, self.fusion))
 
 
 class LinCNN(nn.Module):
