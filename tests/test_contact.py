@@ -83,7 +83,8 @@ def test_uint8_and_float_inputs_give_the_same_logits():
 
 def test_every_model_says_what_it_takes_and_builds_itself_for_its_inputs():
     assert {kind: m.input_kind for kind, m in MODELS.items()} == {
-        "concat_cnn": ModelInput.PI_TILES, "lin_cnn": ModelInput.RAW_WINDOWS, "mlp": ModelInput.RAW_WINDOWS,
+        "concat_cnn": ModelInput.PI_TILES, "light_cnn": ModelInput.PI_TILES,
+        "lin_cnn": ModelInput.RAW_WINDOWS, "mlp": ModelInput.RAW_WINDOWS,
     }  # fmt: skip
     assert GRFThreshold.input_kind is ModelInput.FOOT_FORCE
     assert ConcatCNN.for_inputs(torch.zeros(2, 7, 3, 24, 24, dtype=torch.uint8), 12).config["n_images"] == 7
@@ -170,6 +171,8 @@ def test_training_writes_weights_card_logs_and_test_metrics(trained):
     # two epochs on a tiny dataset: better than always predicting "no foot down"
     assert test["leg_avg_accuracy"] > 0.6
     assert card["robots"] == ["go1"] and card["window"] == 10 and "go1" in card["bounds"]
+    assert card["control_dt"] == 0.02 and 0.5 <= card["temperature"] <= 3.0
+    assert set(card["calibration"]["ece_at_temperature"]) == {"LF", "RF", "LH", "RH", "mean"}
 
 
 def test_training_is_repeatable_with_a_seed(data_dir, trained, tmp_path):

@@ -1,4 +1,4 @@
-"""Contact-state classifiers: the paper's ConcatCNN on PIs, and the baselines on raw windows.
+"""Contact-state classifiers: the paper's ConcatCNN and a light CNN on PIs, and the baselines on raw windows.
 
 Every model takes its raw input (uint8 PI tiles, or float windows of raw signals; its class says which in
 ``input_kind``) and does its own normalisation, so a saved model is all that is needed to use it; every model
@@ -19,6 +19,37 @@ from torch import nn
 
 from ..datasets import state_contacts
 from .inputs import ModelInput
+
+
+def fused_maps(x: torch.Tensor, encoder: nn.Module, fusion: nn.Module) -> torch.Tensor:
+    """Tiles ``(B, N, 3, S, S)`` (uint8 0..255 or float 0..1) through a shared ``encoder``, then ``fusion``.
+
+    Each tile goes through ``encoder``; the ``N`` maps are concatenated along the channels and fused.
+    """
+    if x.dtype == torch.uint8:
+        x = x.float() / 255.0
+    b, n = x.shape[:2]
+    # channels-last: CPU max-pooling (and its backward) is several times faster in this layout
+    maps = encoder(x.reshape(b * n, *x.shape[2:]).contiguous(memory_format=torch.channels_last))
+    return fusion(maps.reshape(b, n * maps.shape[1], *maps.shape[2:]))
+
+
+def classifier(features: int, hidden: int, dropout: float, n_classes: int) -> nn.Sequential:
+    """The fully connected stage: flatten, ``Linear(hidden)``, ReLU, dropout, ``Linear(n_classes)``."""
+    layers = (nn.Linear(features, hidden), nn.ReLU(), nn.Dropout(dropout), nn.Linear(hidden, n_classes))
+    return nn.Sequential(nn.Flatten(), *layers)
+
+
+class TileModel(nn.Module):
+    """What the classifiers of PI tiles share: their input, default window and construction for inputs."""
+
+    input_kind: ClassVar[ModelInput] = ModelInput.PI_TILES
+    default_window: ClassVar[int] = 10
+
+    @classmethod
+    def for_inputs(cls, x: torch.Tensor, window: int) -> TileModel:
+        """A fresh model for PI tiles ``(N, n_tiles, 3, 2w, 2w)`` of windows of ``window`` steps."""
+        return cls(x.shape[1], 2 * window)
 
 
 class TileEncoder(nn.Module):
@@ -66,15 +97,10 @@ class TileEncoder(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Fused maps ``(B, fusion, s, s)`` of tiles ``(B, N, 3, S, S)`` (uint8 0..255 or float 0..1)."""
-        if x.dtype == torch.uint8:
-            x = x.float() / 255.0
-        b, n = x.shape[:2]
-        # channels-last: CPU max-pooling (and its backward) is several times faster in this layout
-        maps = self.encoder(x.reshape(b * n, *x.shape[2:]).contiguous(memory_format=torch.channels_last))
-        return self.fusion(maps.reshape(b, n * maps.shape[1], *maps.shape[2:]))
+        return fused_maps(x, self.encoder, self.fusion)
 
 
-class ConcatCNN(TileEncoder):
+class ConcatCNN(TileEncoder, TileModel):
     """The PI paper's contact classifier: a :class:`TileEncoder`, then two fully connected layers.
 
     The fused maps are flattened and classified by ``Linear(hidden)``, ReLU, dropout, ``Linear(n_classes)``.
@@ -94,13 +120,6 @@ class ConcatCNN(TileEncoder):
     """
 
     kind = "concat_cnn"
-    input_kind: ClassVar[ModelInput] = ModelInput.PI_TILES
-    default_window: ClassVar[int] = 10
-
-    @classmethod
-    def for_inputs(cls, x: torch.Tensor, window: int) -> ConcatCNN:
-        """A fresh model for PI tiles ``(N, n_tiles, 3, 2w, 2w)`` of windows of ``window`` steps."""
-        return cls(x.shape[1], 2 * window)
 
     def __init__(
         self,
@@ -119,17 +138,64 @@ class ConcatCNN(TileEncoder):
             "channels": list(channels), "fusion": fusion, "hidden": hidden, "dropout": dropout,
             "groups": groups,
         }  # fmt: skip
-        self.head = nn.Sequential(
-            nn.Flatten(),
-            nn.Linear(math.prod(self.out_shape), hidden),
-            nn.ReLU(),
-            nn.Dropout(dropout),
-            nn.Linear(hidden, n_classes),
-        )
+        self.head = classifier(math.prod(self.out_shape), hidden, dropout, n_classes)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Logits ``(B, n_classes)`` of tiles ``(B, N, 3, S, S)`` (uint8 0..255 or float 0..1)."""
         return self.head(super().forward(x))
+
+
+class LightCNN(TileModel):
+    """A light PI contact classifier for CPU inference: patch convolutions, no GroupNorm, no pooling.
+
+    Each ``3 x S x S`` tile is cut into ``patch x patch`` patches by one shared strided convolution (kernel
+    and stride ``patch``, LeakyReLU) to ``channels x S/patch x S/patch``; the ``N`` maps are concatenated and
+    fused by a 1x1 convolution (LeakyReLU) to ``fusion`` channels, then classified as in :class:`ConcatCNN`.
+    Every layer is one matrix product, about 1.4 MFLOP a sample for a quadruped's 18 tiles of 20 x 20, some
+    8 times fewer than the ConcatCNN (``benchmarks/contact_head.py`` measures both).
+
+    Args:
+        n_images: Number of tiles ``N``.
+        image_size: Tile side ``2w``, a multiple of ``patch``.
+        n_classes: Contact states, ``2 ** n_legs``.
+        channels: Channels of the patch convolution.
+        patch: Patch side (kernel and stride).
+        fusion: Channels of the fusion convolution.
+        hidden: Width of the hidden fully connected layer.
+        dropout: Dropout rate of the fully connected layers.
+
+    Example:
+        >>> LightCNN(18, 20)(torch.zeros(2, 18, 3, 20, 20, dtype=torch.uint8)).shape
+        torch.Size([2, 16])
+    """
+
+    kind = "light_cnn"
+
+    def __init__(
+        self,
+        n_images: int,
+        image_size: int,
+        n_classes: int = 16,
+        channels: int = 16,
+        patch: int = 4,
+        fusion: int = 32,
+        hidden: int = 128,
+        dropout: float = 0.3,
+    ) -> None:
+        super().__init__()
+        if image_size % patch:
+            raise ValueError(f"image_size must be a multiple of patch {patch}, got {image_size}")
+        self.config = {
+            "n_images": n_images, "image_size": image_size, "n_classes": n_classes, "channels": channels,
+            "patch": patch, "fusion": fusion, "hidden": hidden, "dropout": dropout,
+        }  # fmt: skip
+        self.encoder = nn.Sequential(nn.Conv2d(3, channels, patch, stride=patch), nn.LeakyReLU())
+        self.fusion = nn.Sequential(nn.Conv2d(n_images * channels, fusion, 1), nn.LeakyReLU())
+        self.head = classifier(fusion * (image_size // patch) ** 2, hidden, dropout, n_classes)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Logits ``(B, n_classes)`` of tiles ``(B, N, 3, S, S)`` (uint8 0..255 or float 0..1)."""
+        return self.head(fused_maps(x, self.encoder, self.fusion))
 
 
 class LinCNN(nn.Module):
@@ -234,10 +300,10 @@ class WindowMLP(nn.Module):
         return self.net((x - self.mean) / self.std)
 
 
-ContactModel = ConcatCNN | LinCNN | WindowMLP
+ContactModel = ConcatCNN | LightCNN | LinCNN | WindowMLP
 """A learned contact classifier."""
 
-MODELS: dict[str, type[ContactModel]] = {m.kind: m for m in (ConcatCNN, LinCNN, WindowMLP)}
+MODELS: dict[str, type[ContactModel]] = {m.kind: m for m in (ConcatCNN, LightCNN, LinCNN, WindowMLP)}
 """Model classes by kind, as saved in a model card."""
 
 

@@ -21,9 +21,10 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from ..bounds import Bounds, percentile_bounds
-from ..datasets import RolloutDataset
+from ..datasets import RolloutDataset, get_controller
 from ..encoding import ENCODING_VERSION
 from ..signals import DEFAULT_SIGNALS
+from .calibration import calibration_errors, fit_temperature
 from .head import load_model, save_model
 from .inputs import ModelInput, model_inputs
 from .metrics import contact_metrics
@@ -279,7 +280,10 @@ def train_contact(
     start = time.perf_counter()
     history = fit(model, train, val, config, out, progress)
     seconds = time.perf_counter() - start
-    metrics = contact_metrics(predict_logits(model, test[0]).argmax(1).numpy(), test[1].numpy())
+    test_logits = predict_logits(model, test[0])
+    temperature = fit_temperature(predict_logits(model, val[0]), val[1])
+    metrics = contact_metrics(test_logits.argmax(1).numpy(), test[1].numpy())
+    legs = [leg.name for leg in parts[0]["train"].layout.morphology.legs]
     card = {
         "name": config.name,
         "model": {"kind": config.model, "config": model.config},
@@ -288,6 +292,7 @@ def train_contact(
         "window": w,
         **parts[0]["train"].layout.morphology.to_dict(),  # base, grid, legs: what Morphology.from_dict reads
         "encoding_version": ENCODING_VERSION,
+        "control_dt": _control_dt(parts[0]["train"]),
         "bounds": {robot: b.to_dict() for robot, b in bounds.items()} if uses_pis else None,
         "dataset": {
             "dirs": [str(p) for p in config.data],
@@ -303,10 +308,20 @@ def train_contact(
             "torch_threads": torch.get_num_threads(),
         },
         "metrics": {"test": metrics},
+        "temperature": temperature,  # fitted on the validation split; heads divide their logits by it
+        "calibration": {"fitted_on": "val", **calibration_errors(test_logits, test[1], temperature, legs)},
     }
     save_model(model, card, out)
     log(f"test: state accuracy {metrics['state_accuracy']:.4f}, foot F1 {metrics['foot_f1_mean']:.4f}")
     return card
+
+
+def _control_dt(dataset: RolloutDataset) -> float | None:
+    """Seconds per step of a dataset pi-gym collected (a controller's own ``control_dt`` wins), else None."""
+    config = dataset.meta.collection
+    if config is None:
+        return None
+    return {**config, **get_controller(config["controller"]).env_kwargs}.get("control_dt")
 
 
 def _dataset_command(dataset: RolloutDataset) -> str | None:
