@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 
 import numpy as np
@@ -193,12 +194,15 @@ def test_eval_contact_prints_json_on_its_last_line(trained, data_dir, capsys):
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == card["metrics"]["test"]
 
 
-def test_eval_contact_on_a_friction_the_data_lacks_names_the_filter_and_the_values(trained, data_dir):
+def test_eval_contact_on_a_friction_the_data_lacks_names_the_filter_and_the_values(trained, data_dir, capsys):
     out, _ = trained
-    with pytest.raises(
-        ValueError, match=r"no episode matches friction in \(0\.5,\): .* have friction 0\.2, 1\.0"
-    ):
+    with pytest.raises(SystemExit) as exit_:
         main(["eval-contact", "--model", str(out), "--data", str(data_dir), "--friction", "0.5"])
+    assert exit_.value.code == 2
+    assert re.search(
+        r"pi-gym: error: .*no episode matches friction in \(0\.5,\): .* have friction 0\.2, 1\.0",
+        capsys.readouterr().err,
+    )
 
 
 def test_split_by_episode_shares_no_episode(data_dir):
