@@ -12,6 +12,9 @@ import pi_gym
 from pi_gym.envs import ROBOTS, LocomotionEnv
 from pi_gym.envs import terrain as terrains
 from pi_gym.envs.gaits import GaitController
+from pi_gym.registration import LOCOMOTION_IDS
+
+LOCOMOTION_ID = {robot: env_id for env_id, robot in LOCOMOTION_IDS.items()}
 
 
 def test_registered_env_passes_the_checker_and_wraps_unchanged():
@@ -132,6 +135,10 @@ def test_reward_prefers_tracking_the_command():
         (lambda: LocomotionEnv("go1", command=(2.0, 0.0, 0.0)), "outside command_range"),
         (lambda: LocomotionEnv("go1", noise={"lidar": 1.0}), "unknown signals"),
         (lambda: GaitController(LocomotionEnv("go1"), "gallop"), r"unknown gait 'gallop'.*'trot'"),
+        (lambda: LocomotionEnv("go1", action_type="residual"), "residual action needs the reference gait"),
+        (lambda: LocomotionEnv("go1", action_type="residual", gait="hop"), r"unknown gait 'hop'"),
+        (lambda: LocomotionEnv("go1", gait="trot"), "give action_type='residual'"),
+        (lambda: LocomotionEnv("go1", action_type="velocity"), r"action_type must be one of"),
     ],
 )
 def test_bad_input(make, match):
@@ -166,3 +173,30 @@ def test_gaits_walk_20_seconds_on_flat_ground(robot, gait):
         assert not env.step(controller.action())[2], "fell"
         forward.append((env.data.xmat[env.base_body].reshape(3, 3).T @ env.data.qvel[:3])[0])
     assert np.mean(forward) > 0.4 * 0.8  # it walks the way it is told, not just stands
+
+
+@pytest.mark.parametrize("robot", list(ROBOTS))
+@pytest.mark.parametrize("gait", ["trot", "crawl"])
+def test_a_zero_residual_walks_exactly_the_reference_gait(robot, gait):
+    residual = gym.make(LOCOMOTION_ID[robot], action_type="residual", gait=gait, command=(0.5, 0.1, 0.1))
+    reference = LocomotionEnv(robot, command=(0.5, 0.1, 0.1), action_scale=1.0)
+    residual.reset(seed=4)
+    reference.reset(seed=4)
+    controller = GaitController(reference, gait)
+    for _ in range(50):
+        residual.step(np.zeros(12, np.float32))
+        reference.step(controller.action())
+    # equal up to the float32 rounding of the position env's actions (the residual env adds float64 targets)
+    np.testing.assert_allclose(residual.unwrapped.data.qpos, reference.data.qpos, atol=1e-7)
+
+
+def test_residual_actions_are_bounded_offsets_of_the_reference():
+    env = LocomotionEnv("b2", action_type="residual", gait="trot", residual_scale=0.1)
+    env.reset(seed=0)
+    twin = GaitController(env, "trot")  # runs the same clock beside the env's own reference
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        q = twin.joint_targets()
+        env.step(rng.uniform(-3, 3, 12).astype(np.float32))  # out-of-range actions clip to [-1, 1]
+        offset = env.data.ctrl - np.clip(q, *env._joint_range.T)
+        assert np.abs(offset).max() <= 0.1 + 1e-12 and np.abs(offset).max() > 0.05

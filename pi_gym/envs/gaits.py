@@ -10,12 +10,14 @@ not an estimator).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from .locomotion import LocomotionEnv
+if TYPE_CHECKING:
+    from .locomotion import LocomotionEnv
 
 
 @dataclass(frozen=True)
@@ -124,6 +126,7 @@ class GaitController:
         raibert_gain: Touchdown correction per m/s of velocity error, seconds.
 
     Example:
+        >>> from pi_gym.envs import LocomotionEnv
         >>> env = LocomotionEnv("go1", command=(0.5, 0.0, 0.0))
         >>> obs, info = env.reset(seed=0)
         >>> controller = GaitController(env, "trot")
@@ -154,6 +157,10 @@ class GaitController:
         self.step_height = 0.22 * length if step_height is None else step_height
         self.raibert_gain = raibert_gain
         self.ramp_time = 1.0
+        self.phase = self.time = 0.0
+
+    def reset(self) -> None:
+        """Restart the gait clock (at an episode's start): the next step ramps up from standing again."""
         self.phase = self.time = 0.0
 
     @staticmethod
@@ -222,8 +229,12 @@ class GaitController:
             shift += weight * direction
         return gait.sway * self.env.robot.sway_gain * self.length * shift
 
+    def joint_targets(self) -> NDArray[np.float64]:
+        """Joint angle targets (actuator order, radians) for this control step; advances the phase."""
+        targets = self.foot_targets()
+        return np.concatenate([ik.inverse(p) for ik, p in zip(self.legs, targets, strict=True)])
+
     def action(self) -> NDArray[np.float32]:
         """The env action (normalised joint targets) for this control step."""
-        targets = self.foot_targets()
-        q = np.concatenate([ik.inverse(p) for ik, p in zip(self.legs, targets, strict=True)])
+        q = self.joint_targets()
         return np.clip((q - self.env.standing_q) / self.env.action_scale, -1.0, 1.0).astype(np.float32)

@@ -15,6 +15,7 @@ from ..morphology import Morphology
 from ..signals import SIGNALS, Layout
 from ..sources import MujocoSource
 from . import terrain as terrains
+from .gaits import GaitController, get_gait
 from .robots import get_robot
 
 COMMAND_RANGE = ((-1.0, 1.0), (-0.5, 0.5), (-0.3, 0.3))
@@ -22,6 +23,9 @@ COMMAND_RANGE = ((-1.0, 1.0), (-0.5, 0.5), (-0.3, 0.3))
 
 The paper commands base velocities in [-1, 1] m/s and yaw rates in [-0.3, 0.3] rad/s; pi-gym keeps that
 forward, and half of it sideways, where legs reach less far."""
+
+ACTION_TYPES = ("position", "torque", "residual")
+"""What an action means: see :class:`LocomotionEnv`'s ``action_type``."""
 
 REWARD_WEIGHTS = {
     "lin_vel": 1.0,  # exp(-|v_xy - cmd_xy|^2 / 0.25), base frame
@@ -69,10 +73,14 @@ class LocomotionEnv(gym.Env):
         command_range: Ranges of vx (m/s), vy (m/s), yaw rate (rad/s).
         noise: Standard deviation of Gaussian sensor noise per signal name, e.g. ``{"joint_vel": 0.1}``.
         action_type: ``"position"`` (joint position targets, PD-tracked; actions in [-1, 1] scale
-            ``action_scale`` radians around the standing pose) or ``"torque"`` (actions in [-1, 1] times the
-            motors' torque limits).
+            ``action_scale`` radians around the standing pose), ``"torque"`` (actions in [-1, 1] times the
+            motors' torque limits) or ``"residual"`` (the reference gait ``gait`` of
+            :class:`~pi_gym.envs.gaits.GaitController` gives joint targets; actions in [-1, 1] add up to
+            ``residual_scale`` radians to them, so a zero action walks exactly the reference gait).
         action_scale: Radians per unit action in position mode.
         control_dt: Seconds per env step (a multiple of the model's 2 ms physics step).
+        gait: The reference gait of residual mode (``"trot"``, ``"crawl"``); only for residual actions.
+        residual_scale: Radians per unit action in residual mode: the bound of the policy's offset.
 
     Attributes:
         standing_qpos: The standing pose (``qpos``: base position, quaternion, joints) on flat ground.
@@ -96,6 +104,8 @@ class LocomotionEnv(gym.Env):
         action_type: str = "position",
         action_scale: float = 0.5,
         control_dt: float = 0.02,
+        gait: str | None = None,
+        residual_scale: float = 0.2,
         render_mode: str | None = None,
     ) -> None:
         self.robot = get_robot(robot)
@@ -121,9 +131,20 @@ class LocomotionEnv(gym.Env):
             ]
             if outside:
                 raise ValueError(f"command {command!r} is outside command_range {self.command_range}")
-        if action_type not in ("position", "torque"):
-            raise ValueError(f"action_type must be 'position' or 'torque', got {action_type!r}")
+        if action_type not in ACTION_TYPES:
+            raise ValueError(f"action_type must be one of {list(ACTION_TYPES)}, got {action_type!r}")
+        if (gait is None) == (action_type == "residual"):
+            raise ValueError(
+                "a residual action needs the reference gait it adds to, e.g. gait='trot'"
+                if gait is None
+                else f"gait={gait!r} is the reference of residual actions; give action_type='residual'"
+            )
+        if gait is not None:
+            get_gait(gait)  # an unknown gait lists the valid ones before the model is built
+        if not residual_scale > 0:
+            raise ValueError(f"residual_scale must be > 0 radians, got {residual_scale!r}")
         self.action_type, self.action_scale = action_type, float(action_scale)
+        self.residual_scale = float(residual_scale)
         unknown = sorted(set(noise or {}) - set(SIGNALS))
         if unknown:
             raise ValueError(f"noise given for unknown signals {unknown}; signals are {list(SIGNALS)}")
@@ -172,6 +193,8 @@ class LocomotionEnv(gym.Env):
         self._friction = self.friction_range[0]
         self._last_action = np.zeros(nu, dtype=np.float32)
         self._renderer: mujoco.Renderer | None = None
+        self.reference = None if gait is None else GaitController(self, gait)
+        """The reference gait of residual actions (None in the other modes)."""
 
     @property
     def command(self) -> NDArray[np.float64]:
@@ -207,7 +230,7 @@ class LocomotionEnv(gym.Env):
             limits.append(
                 float(actuator.forcerange[1]) if limited else float(np.max(np.abs(actuator.ctrlrange)))
             )
-        if self.action_type == "position":
+        if self.action_type in ("position", "residual"):
             for actuator, limit in zip(spec.actuators, limits, strict=True):
                 actuator.set_to_position(kp=self.robot.kp, kv=self.robot.kd)
                 actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
@@ -282,7 +305,9 @@ class LocomotionEnv(gym.Env):
         d.qpos[:] = self.standing_qpos
         d.qpos[2] += terrains.height_at(self._heights, 0.0, 0.0)
         d.qpos[7:] += rng.uniform(-0.05, 0.05, m.nq - 7)
-        d.ctrl[:] = self.standing_q if self.action_type == "position" else 0.0
+        d.ctrl[:] = 0.0 if self.action_type == "torque" else self.standing_q
+        if self.reference is not None:
+            self.reference.reset()
         mujoco.mj_forward(m, d)
         self._last_action[:] = 0.0
         return self._observe()
@@ -295,6 +320,9 @@ class LocomotionEnv(gym.Env):
             raise ValueError(f"expected an action of shape ({m.nu},), got {action.shape}")
         if self.action_type == "position":
             d.ctrl[:] = np.clip(self.standing_q + self.action_scale * action, *self._joint_range.T)
+        elif self.reference is not None:
+            target = self.reference.joint_targets() + self.residual_scale * action.astype(np.float64)
+            d.ctrl[:] = np.clip(target, *self._joint_range.T)
         else:
             d.ctrl[:] = action * self._limits
         mujoco.mj_step(m, d, nstep=self.decimation)
