@@ -105,7 +105,7 @@ def test_torque_actions_apply_the_motor_limits():
     env = LocomotionEnv("go1", action_type="torque")
     env.reset(seed=0)
     env.step(np.ones(12, np.float32))
-    np.testing.assert_allclose(env.data.actuator_force, env._limits)
+    np.testing.assert_allclose(env.data.actuator_force, env.torque_limits)
 
 
 def test_a_fall_terminates():
@@ -198,5 +198,35 @@ def test_residual_actions_are_bounded_offsets_of_the_reference():
     for _ in range(20):
         q = twin.joint_targets()
         env.step(rng.uniform(-3, 3, 12).astype(np.float32))  # out-of-range actions clip to [-1, 1]
-        offset = env.data.ctrl - np.clip(q, *env._joint_range.T)
+        offset = env.data.ctrl - np.clip(q, *env.joint_range.T)
         assert np.abs(offset).max() <= 0.1 + 1e-12 and np.abs(offset).max() > 0.05
+
+
+def test_a_motor_command_with_the_robots_gains_is_position_control():
+    position, motor = LocomotionEnv("go2"), LocomotionEnv("go2", action_type="motor")
+    position.reset(seed=1)
+    motor.reset(seed=1)
+    rng = np.random.default_rng(1)
+    robot = motor.robot
+    for _ in range(30):
+        a = rng.uniform(-0.3, 0.3, 12).astype(np.float32)
+        q = np.clip(motor.standing_q + 0.5 * a, *motor.joint_range.T)
+        command = np.stack([q, np.zeros(12), np.full(12, robot.kp), np.full(12, robot.kd), np.zeros(12)])
+        assert motor.action_space.contains(command)
+        position.step(a)
+        _, _, _, _, info = motor.step(command)
+    np.testing.assert_allclose(motor.data.qpos, position.data.qpos, atol=1e-6)
+    np.testing.assert_allclose(info["clean_proprio"], position._observe()[1]["clean_proprio"], atol=1e-4)
+
+
+def test_motor_feedforward_torques_clamp_at_the_limits():
+    env = LocomotionEnv("b2", action_type="motor")
+    env.reset(seed=0)
+    zeros = np.zeros(12)
+    obs, *_ = env.step(np.stack([zeros, zeros, zeros, zeros, 3 * env.torque_limits]))
+    np.testing.assert_allclose(env.data.actuator_force, env.torque_limits)
+    np.testing.assert_allclose(obs["last_action"], 1.0)
+    with pytest.raises(ValueError, match=r"a motor command is an array \(5, 12\)"):
+        env.step(np.zeros(12))
+    with pytest.raises(ValueError, match="kp and kd must be >= 0"):
+        env.step(np.stack([zeros, zeros, -np.ones(12), zeros, zeros]))

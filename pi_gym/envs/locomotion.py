@@ -24,8 +24,13 @@ COMMAND_RANGE = ((-1.0, 1.0), (-0.5, 0.5), (-0.3, 0.3))
 The paper commands base velocities in [-1, 1] m/s and yaw rates in [-0.3, 0.3] rad/s; pi-gym keeps that
 forward, and half of it sideways, where legs reach less far."""
 
-ACTION_TYPES = ("position", "torque", "residual")
+ACTION_TYPES = ("position", "torque", "residual", "motor")
 """What an action means: see :class:`LocomotionEnv`'s ``action_type``."""
+
+MOTOR_FIELDS = ("q", "qd", "kp", "kd", "tau")
+"""Rows of a motor command (``action_type="motor"``), each per joint in actuator order: target position
+(rad), target velocity (rad/s), stiffness (N m / rad, >= 0), damping (N m s / rad, >= 0), feedforward torque
+(N m)."""
 
 REWARD_WEIGHTS = {
     "lin_vel": 1.0,  # exp(-|v_xy - cmd_xy|^2 / 0.25), base frame
@@ -76,7 +81,12 @@ class LocomotionEnv(gym.Env):
             ``action_scale`` radians around the standing pose), ``"torque"`` (actions in [-1, 1] times the
             motors' torque limits) or ``"residual"`` (the reference gait ``gait`` of
             :class:`~pi_gym.envs.gaits.GaitController` gives joint targets; actions in [-1, 1] add up to
-            ``residual_scale`` radians to them, so a zero action walks exactly the reference gait).
+            ``residual_scale`` radians to them, so a zero action walks exactly the reference gait) or
+            ``"motor"``: the command real quadrupeds' motor drivers take, an array ``(5, 12)`` with the rows
+            of :data:`MOTOR_FIELDS`; MuJoCo applies ``tau + kp (q* - q) + kd (qd* - qd)``, clamped to the
+            motor's torque limit, at every 2 ms physics step until the next command (so leg control can run
+            slower than the joint loop, as on the robots). ``last_action`` then holds the applied torques
+            over their limits.
         action_scale: Radians per unit action in position mode.
         control_dt: Seconds per env step (a multiple of the model's 2 ms physics step).
         gait: The reference gait of residual mode (``"trot"``, ``"crawl"``); only for residual actions.
@@ -89,6 +99,8 @@ class LocomotionEnv(gym.Env):
         base_body: MuJoCo body id of the base (trunk).
         foot_bodies: MuJoCo body ids of the feet, in leg order (LF, RF, LH, RH).
         foot_radius: Radius of each foot's contact sphere (m).
+        torque_limits: Each motor's torque limit (N m), in actuator order.
+        joint_range: Each actuated joint's (low, high) angle limits (rad), ``(12, 2)``; infinite if unlimited.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 50}
@@ -179,7 +191,13 @@ class LocomotionEnv(gym.Env):
         self.foot_radius = [self._sphere_radius(foot) for foot in self.foot_bodies]
         self._velocity = np.zeros(6)
         self._foot_speed = np.zeros(len(self.foot_bodies))
-        self.action_space = spaces.Box(-1.0, 1.0, (nu,), np.float32)
+        if action_type == "motor":
+            low = np.stack([self.joint_range[:, 0], *np.full((3, nu), -np.inf), -self.torque_limits])
+            low[2:4] = 0.0
+            high = np.stack([self.joint_range[:, 1], *np.full((3, nu), np.inf), self.torque_limits])
+            self.action_space = spaces.Box(low, high, dtype=np.float64)
+        else:
+            self.action_space = spaces.Box(-1.0, 1.0, (nu,), np.float32)
         self.observation_space = spaces.Dict(
             {
                 "proprio": spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float64),
@@ -236,12 +254,21 @@ class LocomotionEnv(gym.Env):
                 actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
                 actuator.forcerange = [-limit, limit]
                 actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        if self.action_type == "motor":  # force = ctrl - kp q - kd qd, the gains written at every command
+            for actuator, limit in zip(spec.actuators, limits, strict=True):
+                actuator.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+                actuator.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+                actuator.gainprm[:3] = [1.0, 0.0, 0.0]
+                actuator.biasprm[:3] = [0.0, 0.0, 0.0]
+                actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+                actuator.forcerange = [-limit, limit]
+                actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
         model = spec.compile()
-        self._limits = np.asarray(limits)
+        self.torque_limits = np.asarray(limits)
         self._floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         self._terrain_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "terrain")
         joints = model.actuator_trnid[:, 0]
-        self._joint_range = np.where(
+        self.joint_range = np.where(
             model.jnt_limited[joints, None], model.jnt_range[joints], [-np.inf, np.inf]
         )
         return model
@@ -305,7 +332,9 @@ class LocomotionEnv(gym.Env):
         d.qpos[:] = self.standing_qpos
         d.qpos[2] += terrains.height_at(self._heights, 0.0, 0.0)
         d.qpos[7:] += rng.uniform(-0.05, 0.05, m.nq - 7)
-        d.ctrl[:] = 0.0 if self.action_type == "torque" else self.standing_q
+        d.ctrl[:] = 0.0 if self.action_type in ("torque", "motor") else self.standing_q
+        if self.action_type == "motor":
+            m.actuator_biasprm[:, 1:3] = 0.0
         if self.reference is not None:
             self.reference.reset()
         mujoco.mj_forward(m, d)
@@ -315,25 +344,47 @@ class LocomotionEnv(gym.Env):
     def step(self, action: NDArray[np.floating]):
         """Apply the action for ``control_dt`` seconds of physics."""
         m, d = self.model, self.data
-        action = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
-        if action.shape != (m.nu,):
-            raise ValueError(f"expected an action of shape ({m.nu},), got {action.shape}")
-        if self.action_type == "position":
-            d.ctrl[:] = np.clip(self.standing_q + self.action_scale * action, *self._joint_range.T)
-        elif self.reference is not None:
-            target = self.reference.joint_targets() + self.residual_scale * action.astype(np.float64)
-            d.ctrl[:] = np.clip(target, *self._joint_range.T)
+        if self.action_type == "motor":
+            self._motor_command(action)
         else:
-            d.ctrl[:] = action * self._limits
+            action = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
+            if action.shape != (m.nu,):
+                raise ValueError(f"expected an action of shape ({m.nu},), got {action.shape}")
+            if self.action_type == "position":
+                d.ctrl[:] = np.clip(self.standing_q + self.action_scale * action, *self.joint_range.T)
+            elif self.reference is not None:
+                target = self.reference.joint_targets() + self.residual_scale * action.astype(np.float64)
+                d.ctrl[:] = np.clip(target, *self.joint_range.T)
+            else:
+                d.ctrl[:] = action * self.torque_limits
         mujoco.mj_step(m, d, nstep=self.decimation)
         diverged = not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
         previous = self._last_action.copy()
-        self._last_action[:] = action
+        motor = self.action_type == "motor"
+        self._last_action[:] = np.clip(d.actuator_force / self.torque_limits, -1, 1) if motor else action
         obs, info = self._observe()
         upright = d.xmat[self.base_body, 8]
         height = d.qpos[2] - terrains.height_at(self._heights, d.qpos[0], d.qpos[1])
         terminated = bool(diverged or upright < 0.5 or height < 0.4 * self.standing_height)
         return obs, (0.0 if diverged else self._reward(previous)), terminated, False, info
+
+    def _motor_command(self, command: NDArray[np.floating]) -> None:
+        """Write a motor command (rows :data:`MOTOR_FIELDS`) into the actuators' gains and controls."""
+        m = self.model
+        command = np.asarray(command, dtype=np.float64)
+        if command.shape != (len(MOTOR_FIELDS), m.nu):
+            raise ValueError(
+                f"a motor command is an array ({len(MOTOR_FIELDS)}, {m.nu}) with rows {MOTOR_FIELDS}, "
+                f"got shape {command.shape}"
+            )
+        if not np.all(np.isfinite(command)):
+            raise ValueError("a motor command must be finite, got NaN or infinity")
+        q, qd, kp, kd, tau = command
+        if np.any(kp < 0) or np.any(kd < 0):
+            raise ValueError(f"motor gains kp and kd must be >= 0, got kp={kp}, kd={kd}")
+        m.actuator_biasprm[:, 1] = -kp
+        m.actuator_biasprm[:, 2] = -kd
+        self.data.ctrl[:] = np.clip(tau, -self.torque_limits, self.torque_limits) + kp * q + kd * qd
 
     def _observe(self) -> tuple[dict[str, NDArray], dict[str, Any]]:
         d = self.data
