@@ -1,10 +1,14 @@
-"""Fall rates and velocity tracking of the reference gaits, per robot, gait, terrain and friction.
+"""Falls, foot slip and velocity tracking of the locomotion controllers per robot, gait, terrain, friction.
 
-    python benchmarks/gaits.py                       # every robot, 10 episodes of 20 s per setting
-    python benchmarks/gaits.py --robots b2 --episodes 20 --json
+    python benchmarks/gaits.py                                  # both controllers, every robot, 10 episodes
+    python benchmarks/gaits.py --robots b2 --controllers mpc --episodes 100 --conditions flat:1.0 --json
+    python benchmarks/gaits.py --set force_weight=1.0           # an MPCController argument, for tuning
 
 Each episode draws a command from the default command range and walks for 20 s (or until a fall). The
-velocity errors compare each episode's mean base velocity (after its first second) with its command.
+velocity errors compare each episode's mean base velocity (after its first second) with its command; the
+speed error is the norm of the x y error. A foot slips when it is in contact and its sole moves faster than
+0.1 m/s horizontally (``info["foot_speed"]``); the slip fraction is over all foot-steps in contact, sampled
+every 20 ms for both controllers. ``--workers`` runs settings in parallel processes.
 """
 
 from __future__ import annotations
@@ -12,36 +16,53 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from pi_gym.envs import ROBOTS, LocomotionEnv
-from pi_gym.envs.gaits import GAITS, GaitController
+from pi_gym.envs import ROBOTS, LocomotionEnv, controller_env_kwargs, make_controller
+from pi_gym.envs.gaits import GAITS
 
 CONDITIONS = (("flat", 1.0), ("uneven", 1.0), ("stairs", 1.0), ("flat", 0.2))
+SAMPLE_DT = 0.02
 
 
-def evaluate(robot: str, gait: str, terrain: str, friction: float, episodes: int, steps: int) -> dict:
-    """Falls, time walked and mean absolute velocity error over ``episodes`` episodes."""
-    env = LocomotionEnv(robot, terrain=terrain, friction=friction, action_scale=1.0)
-    falls, walked, errors = 0, 0.0, []
+def evaluate(
+    controller: str,
+    robot: str,
+    gait: str,
+    terrain: str,
+    friction: float,
+    episodes: int,
+    seconds: float,
+    options: dict | None = None,
+) -> dict:
+    """Falls, slip, time walked and mean absolute velocity errors over ``episodes`` episodes."""
+    env = LocomotionEnv(robot, terrain=terrain, friction=friction, **controller_env_kwargs(controller))
+    every = round(SAMPLE_DT / env.dt)
+    falls, walked, errors, contacts, slips, failures = 0, 0.0, [], 0, 0, 0
     for episode in range(episodes):
         env.reset(seed=episode)
-        controller = GaitController(env, gait)
+        policy = make_controller(controller, env, gait, **(options or {}))
         velocities = []
-        for step in range(steps):
-            _, _, terminated, _, _ = env.step(controller.action())
-            rot = env.data.xmat[env.base_body].reshape(3, 3)
-            if step * env.dt >= 1.0:  # after the first second
-                velocities.append(np.r_[(rot.T @ env.data.qvel[:3])[:2], env.data.qvel[5]])
+        for step in range(round(seconds / env.dt)):
+            _, _, terminated, _, info = env.step(policy.action())
+            if step % every == every - 1:
+                rot = env.data.xmat[env.base_body].reshape(3, 3)
+                if step * env.dt >= 1.0:  # after the first second
+                    velocities.append(np.r_[(rot.T @ env.data.qvel[:3])[:2], env.data.qvel[5]])
+                contacts += int(info["contact"].sum())
+                slips += int((info["contact"] & (info["foot_speed"] > 0.1)).sum())
             walked += env.dt
             if terminated:
                 falls += 1
                 break
+        failures += getattr(policy, "info", dict)().get("mpc_failures", 0)
         if velocities:
             errors.append(np.abs(np.mean(velocities, axis=0) - env.command))
     error = np.mean(errors, axis=0)
     return {
+        "controller": controller,
         "robot": robot,
         "gait": gait,
         "terrain": terrain,
@@ -49,39 +70,58 @@ def evaluate(robot: str, gait: str, terrain: str, friction: float, episodes: int
         "episodes": episodes,
         "falls": falls,
         "fall_rate": falls / episodes,
+        "slip": slips / max(contacts, 1),
         "minutes": walked / 60,
         "error_vx": error[0],
         "error_vy": error[1],
+        "error_speed": float(np.mean([np.hypot(*e[:2]) for e in errors])),
         "error_yaw": error[2],
+        "mpc_failures": failures,
     }
+
+
+def _row(row: dict) -> str:
+    return (
+        f"| {row['controller']} | {row['robot']} | {row['gait']} | {row['terrain']} | {row['friction']} | "
+        f"{row['episodes']} | {row['falls']} | {row['fall_rate']:.0%} | {row['slip']:.1%} | "
+        f"{row['error_vx']:.2f} | {row['error_vy']:.2f} | {row['error_speed']:.2f} | {row['error_yaw']:.2f} |"
+    )
 
 
 def main() -> None:
     """Evaluate every requested setting and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--controllers", default="mpc,reference")
     parser.add_argument("--robots", default=",".join(ROBOTS))
     parser.add_argument("--gaits", default=",".join(GAITS))
+    parser.add_argument(
+        "--conditions", default=",".join(f"{t}:{f}" for t, f in CONDITIONS), help="terrain:friction,..."
+    )
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--seconds", type=float, default=20.0)
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--set", action="append", default=[], help="name=value, an MPCController argument")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    rows = []
-    print(
-        "| robot | gait | terrain | friction | episodes | falls | fall rate | vx error m/s | vy error m/s"
-        " | yaw rate error rad/s |"
-    )
-    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|")
-    for robot, gait, (terrain, friction) in itertools.product(
-        args.robots.split(","), args.gaits.split(","), CONDITIONS
-    ):
-        row = evaluate(robot, gait, terrain, friction, args.episodes, round(args.seconds / 0.02))
-        rows.append(row)
-        print(
-            f"| {robot} | {gait} | {terrain} | {friction} | {row['episodes']} | {row['falls']} | "
-            f"{row['fall_rate']:.0%} | "
-            f"{row['error_vx']:.2f} | {row['error_vy']:.2f} | {row['error_yaw']:.2f} |",
-            flush=True,
+    options = {k: float(v) for k, v in (s.split("=") for s in args.set)}
+    conditions = [(c.split(":")[0], float(c.split(":")[1])) for c in args.conditions.split(",")]
+    settings = [
+        (controller, robot, gait, terrain, friction, args.episodes, args.seconds,
+         options if controller == "mpc" else None)
+        for robot, gait, (terrain, friction), controller in itertools.product(
+            args.robots.split(","), args.gaits.split(","), conditions, args.controllers.split(",")
         )
+    ]  # fmt: skip
+    print(
+        "| controller | robot | gait | terrain | friction | episodes | falls | fall rate | slip |"
+        " vx error m/s | vy error m/s | speed error m/s | yaw rate error rad/s |"
+    )
+    print("|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    rows = []
+    with ProcessPoolExecutor(args.workers) as pool:
+        for row in pool.map(evaluate, *zip(*settings, strict=True)):
+            rows.append(row)
+            print(_row(row), flush=True)
     if args.json:
         print(json.dumps(rows))
 

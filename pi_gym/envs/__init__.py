@@ -1,9 +1,28 @@
-"""pi-gym's MuJoCo quadruped locomotion environments, terrains and reference gaits."""
+"""pi-gym's MuJoCo quadruped locomotion environments, terrains, reference gaits and convex-MPC controller."""
 
 from __future__ import annotations
 
-from .locomotion import COMMAND_RANGE, REWARD_WEIGHTS, LocomotionEnv
+from .controllers import CONTROLLERS, controller_env_kwargs, get_controller, make_controller
+from .gaits import GAITS, GaitController
+from .locomotion import ACTION_TYPES, COMMAND_RANGE, MOTOR_FIELDS, REWARD_WEIGHTS, LocomotionEnv
+from .mpc import MPCController
 from .robots import ROBOTS, get_robot
 from .terrain import TERRAINS
 
-__all__ = ["COMMAND_RANGE", "REWARD_WEIGHTS", "ROBOTS", "TERRAINS", "LocomotionEnv", "get_robot"]
+__all__ = [
+    "ACTION_TYPES",
+    "COMMAND_RANGE",
+    "CONTROLLERS",
+    "GAITS",
+    "MOTOR_FIELDS",
+    "REWARD_WEIGHTS",
+    "ROBOTS",
+    "TERRAINS",
+    "GaitController",
+    "LocomotionEnv",
+    "MPCController",
+    "controller_env_kwargs",
+    "get_controller",
+    "get_robot",
+    "make_controller",
+]

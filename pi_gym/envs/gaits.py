@@ -10,7 +10,7 @@ not an estimator).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import mujoco
 import numpy as np
@@ -116,6 +116,42 @@ class LegIK:
         return np.array([a1, a2, a3]) * self.signs
 
 
+def com_offset(env: LocomotionEnv) -> NDArray[np.float64]:
+    """The robot's centre of mass relative to the base origin in the standing pose, base frame."""
+    data = mujoco.MjData(env.model)
+    data.qpos[:] = env.standing_qpos
+    mujoco.mj_kinematics(env.model, data)
+    mujoco.mj_comPos(env.model, data)
+    rot = data.xmat[env.base_body].reshape(3, 3)
+    return rot.T @ (data.subtree_com[env.base_body] - data.xpos[env.base_body])
+
+
+def leg_kinematics(env: LocomotionEnv) -> tuple[list[LegIK], NDArray[np.float64], float]:
+    """Each leg's IK, the nominal foot points (legs, 3) in the base frame, and the leg length (m).
+
+    The nominal points are the standing pose's feet, shifted forward so that they centre under the centre of
+    mass.
+    """
+    model, legs = env.model, env.layout.morphology.legs
+    stand = env.standing_q.reshape(len(legs), 3)
+    iks = [LegIK(model, leg.joints, env.foot_bodies[i], stand[i]) for i, leg in enumerate(legs)]
+    nominal = np.array([ik.forward(stand[i]) for i, ik in enumerate(iks)])
+    nominal[:, 0] += com_offset(env)[0] - nominal[:, 0].mean()
+    return iks, nominal, float(np.linalg.norm(iks[0].c) + np.linalg.norm(iks[0].f))
+
+
+def stride_frequency(
+    gait: Gait, base: float, command: NDArray[np.float64], nominal: NDArray[np.float64], max_stride: NDArray
+) -> float:
+    """The gait frequency (Hz): ``base``, raised where the commanded stride would pass ``max_stride`` (x, y).
+
+    The stride of a foot is its sweep during a stance: the commanded velocity plus the yaw rate times the
+    foot's lever arm (``nominal`` foot points, base frame).
+    """
+    sweep = np.abs(command[:2]) + abs(command[2]) * np.abs(nominal[:, 1::-1]).max(axis=0)
+    return max(base, float(np.max(gait.duty * sweep / max_stride)))
+
+
 class GaitController:
     """Trot or crawl for a :class:`LocomotionEnv`, following its command.
 
@@ -135,6 +171,9 @@ class GaitController:
         False
     """
 
+    env_kwargs: ClassVar[dict[str, Any]] = {"action_scale": 1.0}
+    """The env arguments it walks best with (joint targets up to 1 rad from the standing pose)."""
+
     def __init__(
         self,
         env: LocomotionEnv,
@@ -143,15 +182,8 @@ class GaitController:
         raibert_gain: float = 0.03,
     ) -> None:
         self.env, self.gait = env, get_gait(gait)
-        model = env.model
-        legs = env.layout.morphology.legs
-        stand = env.standing_q.reshape(len(legs), 3)
-        self.legs = [
-            LegIK(model, leg.joints, self._body(model, leg.foot), stand[i]) for i, leg in enumerate(legs)
-        ]
-        self.nominal = np.array([ik.forward(stand[i]) for i, ik in enumerate(self.legs)])
-        self.nominal[:, 0] += self._com_offset(env) - self.nominal[:, 0].mean()  # feet centred under the COM
-        self.length = length = float(np.linalg.norm(self.legs[0].c) + np.linalg.norm(self.legs[0].f))
+        self.legs, self.nominal, self.length = leg_kinematics(env)
+        length = self.length
         self.frequency = self.gait.frequency * np.sqrt(0.43 / length)
         self.max_stride = np.array([0.6, 0.25]) * length  # forward and lateral stride limits
         self.step_height = 0.22 * length if step_height is None else step_height
@@ -163,20 +195,6 @@ class GaitController:
         """Restart the gait clock (at an episode's start): the next step ramps up from standing again."""
         self.phase = self.time = 0.0
 
-    @staticmethod
-    def _com_offset(env: LocomotionEnv) -> float:
-        """Forward offset of the robot's centre of mass from the base origin in the standing pose."""
-        data = mujoco.MjData(env.model)
-        data.qpos[:] = env.standing_qpos
-        mujoco.mj_kinematics(env.model, data)
-        mujoco.mj_comPos(env.model, data)
-        rot = data.xmat[env.base_body].reshape(3, 3)
-        return float((rot.T @ (data.subtree_com[env.base_body] - data.xpos[env.base_body]))[0])
-
-    @staticmethod
-    def _body(model: mujoco.MjModel, foot: str | int) -> int:
-        return foot if isinstance(foot, int) else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, foot)
-
     def foot_targets(self) -> NDArray[np.float64]:
         """Foot points (legs, 3) in the base frame for the current phase, and advance the phase."""
         env, gait = self.env, self.gait
@@ -185,8 +203,7 @@ class GaitController:
         velocity = (rot.T @ d.qvel[:3])[:2]
         self.time += env.dt
         command = env.command * min(1.0, self.time / self.ramp_time)  # start from standing smoothly
-        sweep = np.abs(command[:2]) + abs(command[2]) * np.abs(self.nominal[:, 1::-1]).max(axis=0)
-        frequency = max(self.frequency, float(np.max(gait.duty * sweep / self.max_stride)))
+        frequency = stride_frequency(gait, self.frequency, command, self.nominal, self.max_stride)
         stance_time = gait.duty / frequency
         self.phase = (self.phase + env.dt * frequency) % 1.0
         targets = self.nominal.copy()

@@ -1,0 +1,20 @@
+"""Convex model-predictive locomotion control: gait clock, footholds, swings, the centroidal force QP."""
+
+from __future__ import annotations
+
+from .centroidal import CentroidalMPC, rigid_body
+from .controller import MPCController
+from .gait import PeriodicGait
+from .solvers import SOLVERS, get_solver
+from .swing import FootholdPlanner, SwingTrajectory
+
+__all__ = [
+    "SOLVERS",
+    "CentroidalMPC",
+    "FootholdPlanner",
+    "MPCController",
+    "PeriodicGait",
+    "SwingTrajectory",
+    "get_solver",
+    "rigid_body",
+]

@@ -1,0 +1,238 @@
+"""The convex-MPC locomotion controller: gait clock, footholds, swing trajectories, MPC stance forces."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from ..gaits import com_offset, get_gait, leg_kinematics, stride_frequency
+from ..locomotion import LocomotionEnv
+from .centroidal import WEIGHTS, CentroidalMPC, rigid_body
+from .gait import PeriodicGait
+from .swing import GRAVITY, FootholdPlanner, SwingTrajectory
+
+
+def _rotation_z(yaw: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(..., 2, 2)`` planar rotations by ``yaw``."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+class MPCController:
+    """Trot or crawl a :class:`LocomotionEnv` at its command with a centroidal convex MPC (MIT Cheetah style).
+
+    Four parts, each one job: :class:`~pi_gym.envs.mpc.gait.PeriodicGait` (which legs are in stance now and
+    over the horizon), :class:`~pi_gym.envs.mpc.swing.FootholdPlanner` (Raibert + capture point),
+    :class:`~pi_gym.envs.mpc.swing.SwingTrajectory` (cubic Bezier flights) and
+    :class:`~pi_gym.envs.mpc.centroidal.CentroidalMPC` (the ground reaction forces, a dense QP over one gait
+    cycle, solved at ``mpc_rate`` Hz). Stance legs get ``tau = -J^T f`` with joint damping towards a foot that
+    stays still; swing legs track their trajectory by joint PD on its inverse kinematics (the motor drivers'
+    loop, held by MuJoCo at every physics step) with gravity, Coriolis and inertial feedforward. It reads the
+    true state (a data generator, not an estimator) and is blind to the terrain: it assumes friction ``mu``
+    and finds the ground height from its stance feet.
+
+    Args:
+        env: A :class:`LocomotionEnv` made with :attr:`env_kwargs` (motor commands at 100 Hz).
+        gait: ``"trot"`` or ``"crawl"``.
+        mu: The friction coefficient the controller assumes.
+        horizon: MPC steps over one gait cycle.
+        mpc_rate: MPC solves per second.
+        step_height: Swing apex height (m); default 15 % of the leg length.
+        solver: The QP back-end (:data:`~pi_gym.envs.mpc.solvers.SOLVERS`).
+        stance_damping: Joint damping of stance legs, as a fraction of the robot's position-control damping.
+        iteration_limit: The QP solver's iteration limit.
+        weights: The MPC's state weights (:data:`~pi_gym.envs.mpc.centroidal.WEIGHTS`).
+        force_weight: The MPC's weight of squared forces, per (m g)^2.
+
+    Attributes:
+        mpc: The force QP (``solve_times``, ``failures``).
+
+    Example:
+        >>> env = LocomotionEnv("go1", command=(0.5, 0.0, 0.0), **MPCController.env_kwargs)
+        >>> obs, info = env.reset(seed=0)
+        >>> controller = MPCController(env, "trot")
+        >>> obs, reward, terminated, truncated, info = env.step(controller.action())
+        >>> terminated, controller.info()["mpc_failures"]
+        (False, 0)
+    """
+
+    env_kwargs: ClassVar[dict[str, Any]] = {"action_type": "motor", "control_dt": 0.01}
+    """The env arguments the controller needs: ``gym.make("pi_gym/B2-v0", **MPCController.env_kwargs)``."""
+
+    def __init__(
+        self,
+        env: LocomotionEnv | gym.Env,
+        gait: str = "trot",
+        mu: float = 0.5,
+        horizon: int = 12,
+        mpc_rate: float = 50.0,
+        step_height: float | None = None,
+        solver: str = "daqp",
+        stance_damping: float = 0.5,
+        iteration_limit: int = 1000,
+        weights: Sequence[float] = WEIGHTS,
+        force_weight: float = 1e-2,
+    ) -> None:
+        env = env.unwrapped
+        if not isinstance(env, LocomotionEnv) or env.action_type != "motor":
+            got = (
+                f"action_type={env.action_type!r}"
+                if isinstance(env, LocomotionEnv)
+                else f"a {type(env).__name__}"
+            )
+            raise ValueError(
+                f"MPCController drives a LocomotionEnv made with {self.env_kwargs} "
+                f"(gym.make(env_id, **MPCController.env_kwargs)); got {got}"
+            )
+        self.env, self.gait = env, get_gait(gait)
+        self.every = max(1, round(1.0 / (mpc_rate * env.dt)))
+        model = env.model
+        self.legs, self.nominal, self.length = leg_kinematics(env)
+        self.base_frequency = self.gait.frequency * np.sqrt(0.43 / self.length)
+        self.max_stride = np.array([0.6, 0.25]) * self.length
+        self.clock = PeriodicGait(self.gait, self.base_frequency)
+        mass, inertia = rigid_body(model, env.standing_qpos, env.base_body)
+        self.com_offset = com_offset(env)
+        self.com_height = float(env.standing_height + self.com_offset[2])  # above the ground, standing
+        weight = mass * GRAVITY
+        self.mpc = CentroidalMPC(
+            mass, inertia, horizon, 1.0 / (self.base_frequency * horizon), mu, (0.0, 1.5 * weight),
+            weights, force_weight, solver, iteration_limit,
+        )  # fmt: skip
+        self.planner = FootholdPlanner(self.com_height, max_correction=0.15 * self.length)
+        self.swing = SwingTrajectory(0.15 * self.length if step_height is None else step_height)
+        joints = model.actuator_trnid[:, 0]
+        self.dofs = model.jnt_dofadr[joints].reshape(4, 3)
+        self.kp, self.kd = env.robot.kp, env.robot.kd
+        self.stance_kd = stance_damping * env.robot.kd
+        self.ramp_time = 0.5
+        self._jacobian = np.zeros((3, model.nv))
+        self._mass_matrix = np.zeros((model.nv, model.nv))
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a new episode: the clock at phase 0, no warm start, the feet where they stand."""
+        self.clock.reset()
+        self.mpc.reset()
+        self.time, self.steps = 0.0, 0
+        self.forces = np.zeros((4, 3))
+        self.was_stance = np.ones(4, bool)
+        self.liftoff = np.zeros((4, 3))
+        self.footholds = np.zeros((4, 2))
+        self.ground = 0.0
+
+    def info(self) -> dict[str, Any]:
+        """Counters for the env's ``info``: MPC solves, failed solves (safe fallback forces used)."""
+        return {"mpc_solves": len(self.mpc.solve_times), "mpc_failures": self.mpc.failures}
+
+    def action(self) -> NDArray[np.float64]:
+        """The motor command ``(5, 12)`` for this control step (rows ``q, qd, kp, kd, tau``)."""
+        env = self.env
+        m, d = env.model, env.data
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        rot = d.xmat[env.base_body].reshape(3, 3)
+        base, velocity = d.qpos[:3].copy(), d.qvel[:3].copy()
+        omega = rot @ d.qvel[3:6]
+        feet = d.xpos[env.foot_bodies].copy()
+        yaw = float(np.arctan2(rot[1, 0], rot[0, 0]))
+        command = env.command * min(1.0, self.time / self.ramp_time)
+        self.clock.frequency = stride_frequency(
+            self.gait, self.base_frequency, command, self.nominal, self.max_stride
+        )
+        self.clock.advance(env.dt)
+        self.time += env.dt
+        stance = self.clock.contact()
+        lifted = self.was_stance & ~stance
+        self.liftoff[lifted] = feet[lifted]
+        self.was_stance = stance
+        soles = feet - np.array(env.foot_radius)[:, None] * [0.0, 0.0, 1.0]
+        if stance.any():
+            self.ground = float(np.mean(soles[stance, 2]))
+        command_world = _rotation_z(np.float64(yaw)) @ command[:2]
+        hips = base[:2] + (_rotation_z(np.float64(yaw)) @ self.nominal[:, :2].T).T
+        planned = self.planner.plan(
+            hips,
+            velocity[:2],
+            command_world,
+            command[2],
+            self.clock.stance_time,
+            self.clock.time_to_touchdown(),
+        )
+        moving = self.clock.swing_progress() < self.swing.travel[1] - 0.1  # then the landing point holds
+        self.footholds[moving] = planned[moving]
+        footholds = self.footholds
+        if self.steps % self.every == 0:
+            self.forces = self._stance_forces(rot, base, velocity, omega, soles, command, footholds, yaw)
+        self.steps += 1
+        return self._motor_command(stance, rot, base, velocity, omega, feet, footholds)
+
+    def _stance_forces(self, rot, base, velocity, omega, soles, command, footholds, yaw) -> NDArray:
+        """Solve the MPC for the ground reaction forces (world) of the legs in stance now."""
+        mpc, n = self.mpc, self.mpc.horizon
+        dt = mpc.dt = 1.0 / (self.clock.frequency * n)
+        roll, pitch = np.arctan2(rot[2, 1], rot[2, 2]), -np.arcsin(np.clip(rot[2, 0], -1, 1))
+        com = base + rot @ self.com_offset
+        com_velocity = velocity + np.cross(omega, com - base)
+        x0 = np.r_[roll, pitch, yaw, com, omega, com_velocity, GRAVITY]
+        yaws = yaw + command[2] * np.arange(1, n + 1) * dt
+        v_ref = _rotation_z(yaws) @ command[:2]
+        reference = np.zeros((n, 13))
+        reference[:, 2] = yaws
+        reference[:, 3:5] = com[:2] + np.cumsum(v_ref, axis=0) * dt
+        reference[:, 5] = self.ground + self.com_height
+        reference[:, 8] = command[2]
+        reference[:, 9:11] = v_ref
+        reference[:, 12] = GRAVITY
+        schedule = self.clock.schedule(n, dt)
+        stance = self.clock.contact()
+        # where each foot pushes at each step: where it stands while this stance lasts; a swinging foot at
+        # its foothold; a foot that lifts and lands again within the horizon under its hip by then
+        same_stance = stance & np.cumprod(schedule, axis=0).astype(bool)
+        points = np.empty((n, 4, 3))
+        points[..., :2] = reference[:, None, 3:5] + np.einsum(
+            "kab,lb->kla", _rotation_z(yaws), self.nominal[:, :2]
+        )
+        points[..., 2] = self.ground
+        points[:, ~stance, :2] = footholds[~stance]
+        points[same_stance] = np.broadcast_to(soles, points.shape)[same_stance]
+        forces, _ = mpc.solve(x0, reference, points - reference[:, None, 3:6], schedule)
+        return forces
+
+    def _motor_command(self, stance, rot, base, velocity, omega, feet, footholds) -> NDArray[np.float64]:
+        """Per-leg joint targets, gains and torques: MPC forces in stance, tracked swing trajectories."""
+        env = self.env
+        m, d = env.model, env.data
+        command = np.zeros((5, m.nu))
+        command[0] = d.qpos[7:]
+        mujoco.mj_fullM(m, d, self._mass_matrix)
+        progress = self.clock.swing_progress()
+        for leg in range(4):
+            dofs, cols = self.dofs[leg], slice(3 * leg, 3 * leg + 3)
+            mujoco.mj_jac(m, d, self._jacobian, None, feet[leg], env.foot_bodies[leg])
+            jacobian = self._jacobian[:, dofs]
+            carried = velocity + np.cross(omega, feet[leg] - base)  # foot velocity if its joints stood still
+            if stance[leg]:
+                command[1, cols] = np.linalg.solve(jacobian, -carried)  # the joint motion that keeps it still
+                command[3, cols] = self.stance_kd
+                command[4, cols] = -jacobian.T @ self.forces[leg]
+            else:
+                target = np.r_[footholds[leg], self.liftoff[leg, 2]]
+                p, v, a = self.swing.at(self.liftoff[leg], target, progress[leg], self.clock.swing_time)
+                command[0, cols] = self.legs[leg].inverse(rot.T @ (p - base))
+                qd = np.linalg.solve(jacobian, v - carried)
+                command[1, cols] = qd
+                command[2, cols], command[3, cols] = self.kp, self.kd
+                accel = np.linalg.solve(jacobian, a)
+                command[4, cols] = d.qfrc_bias[dofs] + self._mass_matrix[np.ix_(dofs, dofs)] @ accel
+        command[4] = np.clip(command[4], -env.torque_limits, env.torque_limits)
+        if not np.all(np.isfinite(command)):  # never send NaN to the motors: hold still, damped
+            command = np.stack(
+                [d.qpos[7:], np.zeros(m.nu), np.zeros(m.nu), np.full(m.nu, self.kd), np.zeros(m.nu)]
+            )
+        return command
