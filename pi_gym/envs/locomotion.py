@@ -32,6 +32,11 @@ MOTOR_FIELDS = ("q", "qd", "kp", "kd", "tau")
 (rad), target velocity (rad/s), stiffness (N m / rad, >= 0), damping (N m s / rad, >= 0), feedforward torque
 (N m)."""
 
+IMPRATIO = 100.0
+"""Ratio of frictional to normal constraint impedance of every robot's contacts (elliptic friction cones): high,
+so that a foot within its friction cone sticks, as MuJoCo recommends for legged robots (go1's and go2's models
+ship with it)."""
+
 REWARD_WEIGHTS = {
     "lin_vel": 1.0,  # exp(-|v_xy - cmd_xy|^2 / 0.25), base frame
     "yaw_rate": 0.5,  # exp(-(w_z - cmd_yaw)^2 / 0.25)
@@ -263,6 +268,9 @@ class LocomotionEnv(gym.Env):
                 actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
                 actuator.forcerange = [-limit, limit]
                 actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        # friction without creep: MuJoCo's pyramidal cone with impratio 1 (the b2, aliengo and mini cheetah
+        # models' setting) lets a loaded foot slide slowly under any sideways force
+        spec.option.cone, spec.option.impratio = mujoco.mjtCone.mjCONE_ELLIPTIC, IMPRATIO
         model = spec.compile()
         self.torque_limits = np.asarray(limits)
         self._floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")

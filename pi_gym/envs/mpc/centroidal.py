@@ -19,7 +19,7 @@ from threadpoolctl import ThreadpoolController
 
 from .solvers import get_solver
 
-WEIGHTS = (1.0, 1.0, 10.0, 0.0, 0.0, 50.0, 0.2, 0.2, 0.5, 4.0, 4.0, 2.0)
+WEIGHTS = (1.0, 1.0, 10.0, 5.0, 5.0, 50.0, 0.2, 0.2, 0.5, 4.0, 4.0, 2.0)
 """State weights of the tracking cost: roll, pitch, yaw, x, y, z, angular and linear velocity (world)."""
 
 
@@ -77,6 +77,8 @@ class CentroidalMPC:
         force_range: Bounds of each foot's normal force (N).
         weights: State weights (12, see :data:`WEIGHTS`).
         force_weight: Weight of the squared forces, per (m g)^2.
+        tangential_weight: Multiplier of ``force_weight`` for the tangential (x, y) forces: above 1, the MPC
+            prefers pushing down to pushing sideways, which a foot does not slip under.
         solver: A QP back-end of :data:`~pi_gym.envs.mpc.solvers.SOLVERS`.
         iteration_limit: The solver's iteration limit.
 
@@ -105,6 +107,7 @@ class CentroidalMPC:
         force_range: tuple[float, float],
         weights: Sequence[float] = WEIGHTS,
         force_weight: float = 1e-2,
+        tangential_weight: float = 1.0,
         solver: str = "daqp",
         iteration_limit: int = 1000,
     ) -> None:
@@ -118,16 +121,20 @@ class CentroidalMPC:
         self.horizon, self.dt, self.mu = int(horizon), float(dt), float(mu)
         self.force_range = (float(force_range[0]), float(force_range[1]))
         self.weights = np.tile(np.r_[weights, 0.0], self.horizon)
-        self.force_weight = force_weight / (self.mass * 9.81) ** 2
+        per_force = (
+            np.array([tangential_weight, tangential_weight, 1.0]) * force_weight / (self.mass * 9.81) ** 2
+        )
+        self._force_weights = np.tile(per_force, 4 * self.horizon)
         self.solver, self._solve, self.iteration_limit = solver, get_solver(solver), iteration_limit
         self.solve_times: list[float] = []
         self.failures = 0
         self._previous = np.zeros(12 * self.horizon)
         self._blas = ThreadpoolController()
         row = np.array([[1.0, 0.0, -mu], [1.0, 0.0, mu], [0.0, 1.0, -mu], [0.0, 1.0, mu], [0.0, 0.0, 1.0]])
-        self._friction = row
-        self._lower_row = np.array([-np.inf, 0.0, -np.inf, 0.0, self.force_range[0]])
-        self._upper_row = np.array([0.0, np.inf, 0.0, np.inf, self.force_range[1]])
+        forces = 4 * self.horizon
+        self._constraint = np.kron(np.eye(forces), row)
+        self._lower = np.tile([-np.inf, 0.0, -np.inf, 0.0, self.force_range[0]], forces)
+        self._upper = np.tile([0.0, np.inf, 0.0, np.inf, self.force_range[1]], forces)
 
     def dynamics(self, yaw: float, feet: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
         """Discrete ``A`` (13, 13) and ``B`` per step ``(horizon, 13, 12)`` for feet ``(horizon, 4, 3)``.
@@ -180,19 +187,19 @@ class CentroidalMPC:
         powers[0] = np.eye(13)
         for k in range(1, n):
             powers[k] = ad @ powers[k - 1]
-        free = np.concatenate([ad @ p for p in powers]) @ x0  # A^(k+1) x0
-        effect = np.einsum("mab,jbc->mjac", powers, bd)  # A^m B_j
+        free = (ad @ powers @ x0).ravel()  # A^(k+1) x0
+        effect = powers[:, None] @ bd[None]  # A^m B_j
         k, j = np.tril_indices(n)
         blocks = np.zeros((n, n, 13, 12))
         blocks[k, j] = effect[k - j, j]
         columns = np.repeat(contact.ravel(), 3)
         bqp = blocks.transpose(0, 2, 1, 3).reshape(13 * n, 12 * n)[:, columns]
         weighted = bqp * self.weights[:, None]
-        hessian = bqp.T @ weighted + self.force_weight * np.eye(bqp.shape[1])
+        hessian = bqp.T @ weighted + np.diag(self._force_weights[columns])
         gradient = weighted.T @ (free - reference.ravel())
         count = int(contact.sum())
-        constraint = np.kron(np.eye(count), self._friction)
-        lower, upper = np.tile(self._lower_row, count), np.tile(self._upper_row, count)
+        constraint = self._constraint[: 5 * count, : 3 * count]  # block diagonal: one pyramid per force
+        lower, upper = self._lower[: 5 * count], self._upper[: 5 * count]
         warm = np.r_[self._previous[12:], self._previous[-12:]][columns]
         x = None
         if np.all(np.isfinite(hessian)) and np.all(np.isfinite(gradient)):

@@ -48,6 +48,7 @@ class MPCController:
         iteration_limit: The QP solver's iteration limit.
         weights: The MPC's state weights (:data:`~pi_gym.envs.mpc.centroidal.WEIGHTS`).
         force_weight: The MPC's weight of squared forces, per (m g)^2.
+        tangential_weight: Its multiplier for the tangential forces (see :class:`CentroidalMPC`).
 
     Attributes:
         mpc: The force QP (``solve_times``, ``failures``).
@@ -77,6 +78,7 @@ class MPCController:
         iteration_limit: int = 1000,
         weights: Sequence[float] = WEIGHTS,
         force_weight: float = 1e-2,
+        tangential_weight: float = 1.0,
     ) -> None:
         env = env.unwrapped
         if not isinstance(env, LocomotionEnv) or env.action_type != "motor":
@@ -102,7 +104,7 @@ class MPCController:
         weight = mass * GRAVITY
         self.mpc = CentroidalMPC(
             mass, inertia, horizon, 1.0 / (self.base_frequency * horizon), mu, (0.0, 1.5 * weight),
-            weights, force_weight, solver, iteration_limit,
+            weights, force_weight, tangential_weight, solver, iteration_limit,
         )  # fmt: skip
         self.planner = FootholdPlanner(self.com_height, max_correction=0.15 * self.length)
         self.swing = SwingTrajectory(0.15 * self.length if step_height is None else step_height)
@@ -111,7 +113,9 @@ class MPCController:
         self.kp, self.kd = env.robot.kp, env.robot.kd
         self.stance_kd = stance_damping * env.robot.kd
         self.ramp_time = 0.5
+        self.max_lag = 0.1
         self._jacobian = np.zeros((3, model.nv))
+        self._leg_jacobians = np.zeros((4, 3, 3))
         self._mass_matrix = np.zeros((model.nv, model.nv))
         self.reset()
 
@@ -124,6 +128,7 @@ class MPCController:
         self.was_stance = np.ones(4, bool)
         self.liftoff = np.zeros((4, 3))
         self.footholds = np.zeros((4, 2))
+        self.target: NDArray[np.float64] | None = None
         self.ground = 0.0
 
     def info(self) -> dict[str, Any]:
@@ -155,6 +160,7 @@ class MPCController:
         if stance.any():
             self.ground = float(np.mean(soles[stance, 2]))
         command_world = _rotation_z(np.float64(yaw)) @ command[:2]
+        self.target = (base[:2] if self.target is None else self.target) + command_world * env.dt
         hips = base[:2] + (_rotation_z(np.float64(yaw)) @ self.nominal[:, :2].T).T
         planned = self.planner.plan(
             hips,
@@ -170,7 +176,7 @@ class MPCController:
         if self.steps % self.every == 0:
             self.forces = self._stance_forces(rot, base, velocity, omega, soles, command, footholds, yaw)
         self.steps += 1
-        return self._motor_command(stance, rot, base, velocity, omega, feet, footholds)
+        return self._motor_command(stance, rot, base, velocity, omega, feet, soles, footholds)
 
     def _stance_forces(self, rot, base, velocity, omega, soles, command, footholds, yaw) -> NDArray:
         """Solve the MPC for the ground reaction forces (world) of the legs in stance now."""
@@ -178,13 +184,17 @@ class MPCController:
         dt = mpc.dt = 1.0 / (self.clock.frequency * n)
         roll, pitch = np.arctan2(rot[2, 1], rot[2, 2]), -np.arcsin(np.clip(rot[2, 0], -1, 1))
         com = base + rot @ self.com_offset
+        # where the command says the body should be: integrated, held within max_lag of the body (MIT)
+        lag = self.target - com[:2]
+        self.target = com[:2] + lag * min(1.0, self.max_lag / max(float(np.hypot(*lag)), 1e-9))
         com_velocity = velocity + np.cross(omega, com - base)
         x0 = np.r_[roll, pitch, yaw, com, omega, com_velocity, GRAVITY]
         yaws = yaw + command[2] * np.arange(1, n + 1) * dt
         v_ref = _rotation_z(yaws) @ command[:2]
         reference = np.zeros((n, 13))
         reference[:, 2] = yaws
-        reference[:, 3:5] = com[:2] + np.cumsum(v_ref, axis=0) * dt
+        path = np.cumsum(v_ref, axis=0) * dt
+        reference[:, 3:5] = self.target + path
         reference[:, 5] = self.ground + self.com_height
         reference[:, 8] = command[2]
         reference[:, 9:11] = v_ref
@@ -195,44 +205,56 @@ class MPCController:
         # its foothold; a foot that lifts and lands again within the horizon under its hip by then
         same_stance = stance & np.cumprod(schedule, axis=0).astype(bool)
         points = np.empty((n, 4, 3))
-        points[..., :2] = reference[:, None, 3:5] + np.einsum(
+        predicted = np.c_[com[:2] + path, reference[:, 5]]  # the lever arms' origin at each step
+        points[..., :2] = predicted[:, None, :2] + np.einsum(
             "kab,lb->kla", _rotation_z(yaws), self.nominal[:, :2]
         )
         points[..., 2] = self.ground
         points[:, ~stance, :2] = footholds[~stance]
         points[same_stance] = np.broadcast_to(soles, points.shape)[same_stance]
-        forces, _ = mpc.solve(x0, reference, points - reference[:, None, 3:6], schedule)
+        forces, _ = mpc.solve(x0, reference, points - predicted[:, None], schedule)
         return forces
 
-    def _motor_command(self, stance, rot, base, velocity, omega, feet, footholds) -> NDArray[np.float64]:
+    def _motor_command(
+        self, stance, rot, base, velocity, omega, feet, soles, footholds
+    ) -> NDArray[np.float64]:
         """Per-leg joint targets, gains and torques: MPC forces in stance, tracked swing trajectories."""
         env = self.env
         m, d = env.model, env.data
+        # stance feet act at their soles (a rolling foot's sole stands still), swing feet move their centres
+        points = np.where(stance[:, None], soles, feet)
+        jacobian = self._leg_jacobians
+        for leg in range(4):
+            mujoco.mj_jac(m, d, self._jacobian, None, points[leg], env.foot_bodies[leg])
+            jacobian[leg] = self._jacobian[:, self.dofs[leg]]
+        carried = velocity + np.cross(
+            omega, points - base
+        )  # the points' velocities if the joints stood still
+        wanted = np.zeros((4, 3, 2))  # per leg: the foot's velocity and acceleration relative to the body
+        wanted[:, :, 0] = -carried  # stance: the foot stays where it is
         command = np.zeros((5, m.nu))
         command[0] = d.qpos[7:]
-        mujoco.mj_fullM(m, d, self._mass_matrix)
         progress = self.clock.swing_progress()
-        for leg in range(4):
-            dofs, cols = self.dofs[leg], slice(3 * leg, 3 * leg + 3)
-            mujoco.mj_jac(m, d, self._jacobian, None, feet[leg], env.foot_bodies[leg])
-            jacobian = self._jacobian[:, dofs]
-            carried = velocity + np.cross(omega, feet[leg] - base)  # foot velocity if its joints stood still
-            if stance[leg]:
-                command[1, cols] = np.linalg.solve(jacobian, -carried)  # the joint motion that keeps it still
-                command[3, cols] = self.stance_kd
-                command[4, cols] = -jacobian.T @ self.forces[leg]
-            else:
-                target = np.r_[footholds[leg], self.liftoff[leg, 2]]
-                p, v, a = self.swing.at(self.liftoff[leg], target, progress[leg], self.clock.swing_time)
-                command[0, cols] = self.legs[leg].inverse(rot.T @ (p - base))
-                qd = np.linalg.solve(jacobian, v - carried)
-                command[1, cols] = qd
-                command[2, cols], command[3, cols] = self.kp, self.kd
-                accel = np.linalg.solve(jacobian, a)
-                command[4, cols] = d.qfrc_bias[dofs] + self._mass_matrix[np.ix_(dofs, dofs)] @ accel
+        for leg in np.flatnonzero(~stance):
+            target = np.r_[footholds[leg], self.liftoff[leg, 2]]
+            p, v, a = self.swing.at(self.liftoff[leg], target, progress[leg], self.clock.swing_time)
+            command[0, 3 * leg : 3 * leg + 3] = self.legs[leg].inverse(rot.T @ (p - base))
+            wanted[leg, :, 0] += v
+            wanted[leg, :, 1] = a
+        joint = np.linalg.solve(jacobian, wanted)  # joint velocities and accelerations
+        command[1] = joint[:, :, 0].ravel()
+        swing = np.repeat(~stance, 3)
+        command[2] = np.where(swing, self.kp, 0.0)
+        command[3] = np.where(swing, self.kd, self.stance_kd)
+        mujoco.mj_fullM(m, d, self._mass_matrix)
+        dofs = self.dofs.ravel()
+        inertial = self._mass_matrix[dofs[:, None], dofs] @ joint[:, :, 1].ravel()
+        push = -np.einsum("lji,lj->li", jacobian, self.forces).ravel()  # -J^T f
+        # the legs' own gravity, Coriolis and joint friction, compensated in stance and swing alike
+        own = d.qfrc_bias[dofs] - d.qfrc_passive[dofs]
+        command[4] = own + np.where(swing, inertial, push)
         command[4] = np.clip(command[4], -env.torque_limits, env.torque_limits)
         if not np.all(np.isfinite(command)):  # never send NaN to the motors: hold still, damped
-            command = np.stack(
-                [d.qpos[7:], np.zeros(m.nu), np.zeros(m.nu), np.full(m.nu, self.kd), np.zeros(m.nu)]
-            )
+            zeros = np.zeros(m.nu)
+            command = np.stack([d.qpos[7:], zeros, zeros, np.full(m.nu, self.kd), zeros])
         return command
