@@ -33,9 +33,9 @@ MOTOR_FIELDS = ("q", "qd", "kp", "kd", "tau")
 (N m)."""
 
 IMPRATIO = 100.0
-"""Ratio of frictional to normal constraint impedance of every robot's contacts (elliptic friction cones): high,
-so that a foot within its friction cone sticks, as MuJoCo recommends for legged robots (go1's and go2's models
-ship with it)."""
+"""Ratio of frictional to normal constraint impedance of every robot's contacts (elliptic friction cones):
+high, so that a foot within its friction cone sticks, as MuJoCo recommends for legged robots (go1's and
+go2's models ship with it)."""
 
 REWARD_WEIGHTS = {
     "lin_vel": 1.0,  # exp(-|v_xy - cmd_xy|^2 / 0.25), base frame
