@@ -113,7 +113,7 @@ class MPCController:
         self.kp, self.kd = env.robot.kp, env.robot.kd
         self.stance_kd = stance_damping * env.robot.kd
         self.ramp_time = 0.5
-        self.max_lag = 0.1
+        self.max_lag = (0.1, 0.2)  # m, rad
         self._jacobian = np.zeros((3, model.nv))
         self._leg_jacobians = np.zeros((4, 3, 3))
         self._mass_matrix = np.zeros((model.nv, model.nv))
@@ -160,7 +160,9 @@ class MPCController:
         if stance.any():
             self.ground = float(np.mean(soles[stance, 2]))
         command_world = _rotation_z(np.float64(yaw)) @ command[:2]
-        self.target = (base[:2] if self.target is None else self.target) + command_world * env.dt
+        if self.target is None:
+            self.target = np.r_[base[:2], yaw]
+        self.target += np.r_[command_world, command[2]] * env.dt
         hips = base[:2] + (_rotation_z(np.float64(yaw)) @ self.nominal[:, :2].T).T
         planned = self.planner.plan(
             hips,
@@ -185,16 +187,18 @@ class MPCController:
         roll, pitch = np.arctan2(rot[2, 1], rot[2, 2]), -np.arcsin(np.clip(rot[2, 0], -1, 1))
         com = base + rot @ self.com_offset
         # where the command says the body should be: integrated, held within max_lag of the body (MIT)
-        lag = self.target - com[:2]
-        self.target = com[:2] + lag * min(1.0, self.max_lag / max(float(np.hypot(*lag)), 1e-9))
+        lag = self.target[:2] - com[:2]
+        self.target[:2] = com[:2] + lag * min(1.0, self.max_lag[0] / max(float(np.hypot(*lag)), 1e-9))
+        turn = (self.target[2] - yaw + np.pi) % (2 * np.pi) - np.pi
+        self.target[2] = yaw + np.clip(turn, -self.max_lag[1], self.max_lag[1])
         com_velocity = velocity + np.cross(omega, com - base)
         x0 = np.r_[roll, pitch, yaw, com, omega, com_velocity, GRAVITY]
-        yaws = yaw + command[2] * np.arange(1, n + 1) * dt
+        yaws = self.target[2] + command[2] * np.arange(1, n + 1) * dt
         v_ref = _rotation_z(yaws) @ command[:2]
         reference = np.zeros((n, 13))
         reference[:, 2] = yaws
         path = np.cumsum(v_ref, axis=0) * dt
-        reference[:, 3:5] = self.target + path
+        reference[:, 3:5] = self.target[:2] + path
         reference[:, 5] = self.ground + self.com_height
         reference[:, 8] = command[2]
         reference[:, 9:11] = v_ref
@@ -234,11 +238,14 @@ class MPCController:
         wanted[:, :, 0] = -carried  # stance: the foot stays where it is
         command = np.zeros((5, m.nu))
         command[0] = d.qpos[7:]
-        progress = self.clock.swing_progress()
+        # the motors hold a command for a control step: aim at the trajectory half a step ahead
+        lead = 0.5 * env.dt
+        progress = np.minimum(self.clock.swing_progress() + lead / self.clock.swing_time, 1.0)
+        base_ahead = base + velocity * lead
         for leg in np.flatnonzero(~stance):
             target = np.r_[footholds[leg], self.liftoff[leg, 2]]
             p, v, a = self.swing.at(self.liftoff[leg], target, progress[leg], self.clock.swing_time)
-            command[0, 3 * leg : 3 * leg + 3] = self.legs[leg].inverse(rot.T @ (p - base))
+            command[0, 3 * leg : 3 * leg + 3] = self.legs[leg].inverse(rot.T @ (p - base_ahead))
             wanted[leg, :, 0] += v
             wanted[leg, :, 1] = a
         joint = np.linalg.solve(jacobian, wanted)  # joint velocities and accelerations
