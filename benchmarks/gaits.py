@@ -60,7 +60,9 @@ def evaluate(
         failures += getattr(policy, "info", dict)().get("mpc_failures", 0)
         if velocities:
             errors.append(np.abs(np.mean(velocities, axis=0) - env.command))
-    error = np.mean(errors, axis=0)
+    error = (
+        np.mean(errors, axis=0) if errors else np.full(3, np.nan)
+    )  # nan: every episode fell in its first s
     return {
         "controller": controller,
         "robot": robot,
@@ -74,7 +76,7 @@ def evaluate(
         "minutes": walked / 60,
         "error_vx": error[0],
         "error_vy": error[1],
-        "error_speed": float(np.mean([np.hypot(*e[:2]) for e in errors])),
+        "error_speed": float(np.mean([np.hypot(*e[:2]) for e in errors])) if errors else np.nan,
         "error_yaw": error[2],
         "mpc_failures": failures,
     }

@@ -118,7 +118,7 @@ class CentroidalMPC:
         if len(weights) != 12:
             raise ValueError(f"weights needs 12 state weights, got {len(weights)}")
         self.mass, self.inertia_inv = float(mass), np.linalg.inv(inertia)
-        self.horizon, self.dt, self.mu = int(horizon), float(dt), float(mu)
+        self.horizon, self.dt = int(horizon), float(dt)
         self.force_range = (float(force_range[0]), float(force_range[1]))
         self.weights = np.tile(np.r_[weights, 0.0], self.horizon)
         per_force = (
@@ -130,11 +130,29 @@ class CentroidalMPC:
         self.failures = 0
         self._previous = np.zeros(12 * self.horizon)
         self._blas = ThreadpoolController()
-        row = np.array([[1.0, 0.0, -mu], [1.0, 0.0, mu], [0.0, 1.0, -mu], [0.0, 1.0, mu], [0.0, 0.0, 1.0]])
+        # per force: f_x -+ mu f_z, f_y -+ mu f_z (the pyramid's mu written by the mu setter), f_z
+        rows = np.array(
+            [[1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [0.0, 1.0, -1.0], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]]
+        )
         forces = 4 * self.horizon
-        self._constraint = np.kron(np.eye(forces), row)
+        self._constraint = np.kron(np.eye(forces), rows)
+        mu_terms = np.zeros((5, 3))
+        mu_terms[:4, 2] = 1.0
+        self._mu_entries = np.kron(np.eye(forces), mu_terms) != 0
+        self._mu_signs = self._constraint[self._mu_entries]
+        self.mu = mu
         self._lower = np.tile([-np.inf, 0.0, -np.inf, 0.0, self.force_range[0]], forces)
         self._upper = np.tile([0.0, np.inf, 0.0, np.inf, self.force_range[1]], forces)
+
+    @property
+    def mu(self) -> float:
+        """The friction coefficient of the pyramid (settable: a controller may adapt its estimate)."""
+        return self._mu
+
+    @mu.setter
+    def mu(self, value: float) -> None:
+        self._mu = float(value)
+        self._constraint[self._mu_entries] = self._mu_signs * self._mu
 
     def dynamics(self, yaw: float, feet: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
         """Discrete ``A`` (13, 13) and ``B`` per step ``(horizon, 13, 12)`` for feet ``(horizon, 4, 3)``.

@@ -49,6 +49,9 @@ class MPCController:
         weights: The MPC's state weights (:data:`~pi_gym.envs.mpc.centroidal.WEIGHTS`).
         force_weight: The MPC's weight of squared forces, per (m g)^2.
         tangential_weight: Its multiplier for the tangential forces (see :class:`CentroidalMPC`).
+        adapt_friction: Lower the friction coefficient the MPC assumes (``mpc.mu``, never below 0.1) by 20 %
+            at every control step in which a stance foot's sole moves faster than 0.1 m/s (found from the
+            joints and the base, not the ground), and let it recover by 0.05 per second up to ``mu``.
 
     Attributes:
         mpc: The force QP (``solve_times``, ``failures``).
@@ -62,7 +65,7 @@ class MPCController:
         (False, 0)
     """
 
-    env_kwargs: ClassVar[dict[str, Any]] = {"action_type": "motor", "control_dt": 0.01}
+    env_kwargs: ClassVar[dict[str, Any]] = {"action_type": "motor", "control_dt": 0.02}
     """The env arguments the controller needs: ``gym.make("pi_gym/B2-v0", **MPCController.env_kwargs)``."""
 
     def __init__(
@@ -71,7 +74,7 @@ class MPCController:
         gait: str = "trot",
         mu: float = 0.5,
         horizon: int = 12,
-        mpc_rate: float = 50.0,
+        mpc_rate: float = 25.0,
         step_height: float | None = None,
         solver: str = "daqp",
         stance_damping: float = 0.5,
@@ -79,6 +82,7 @@ class MPCController:
         weights: Sequence[float] = WEIGHTS,
         force_weight: float = 1e-2,
         tangential_weight: float = 1.0,
+        adapt_friction: bool = True,
     ) -> None:
         env = env.unwrapped
         if not isinstance(env, LocomotionEnv) or env.action_type != "motor":
@@ -112,6 +116,7 @@ class MPCController:
         self.dofs = model.jnt_dofadr[joints].reshape(4, 3)
         self.kp, self.kd = env.robot.kp, env.robot.kd
         self.stance_kd = stance_damping * env.robot.kd
+        self.mu, self.adapt_friction, self.mu_floor, self.slip_speed = mu, adapt_friction, 0.1, 0.1
         self.ramp_time = 0.5
         self.max_lag = (0.1, 0.2)  # m, rad
         self._jacobian = np.zeros((3, model.nv))
@@ -123,6 +128,7 @@ class MPCController:
         """Start a new episode: the clock at phase 0, no warm start, the feet where they stand."""
         self.clock.reset()
         self.mpc.reset()
+        self.mpc.mu = self.mu
         self.time, self.steps = 0.0, 0
         self.forces = np.zeros((4, 3))
         self.was_stance = np.ones(4, bool)
@@ -219,6 +225,14 @@ class MPCController:
         forces, _ = mpc.solve(x0, reference, points - predicted[:, None], schedule)
         return forces
 
+    def _adapt_friction(self, slipping: bool) -> None:
+        """Lower the assumed friction while a stance foot slips; let it recover towards ``mu`` otherwise."""
+        mpc, mu = self.mpc, self.mu
+        if slipping:
+            mpc.mu = max(self.mu_floor, mpc.mu * 0.8)
+        else:
+            mpc.mu = min(mu, mpc.mu + 0.05 * self.env.dt)
+
     def _motor_command(
         self, stance, rot, base, velocity, omega, feet, soles, footholds
     ) -> NDArray[np.float64]:
@@ -249,6 +263,9 @@ class MPCController:
             wanted[leg, :, 0] += v
             wanted[leg, :, 1] = a
         joint = np.linalg.solve(jacobian, wanted)  # joint velocities and accelerations
+        if self.adapt_friction:
+            sole_speed = np.hypot(*(carried + np.einsum("lij,lj->li", jacobian, d.qvel[self.dofs]))[:, :2].T)
+            self._adapt_friction(bool(np.any(stance & (sole_speed > self.slip_speed))))
         command[1] = joint[:, :, 0].ravel()
         swing = np.repeat(~stance, 3)
         command[2] = np.where(swing, self.kp, 0.0)
