@@ -74,7 +74,8 @@ def main() -> None:
     args = parser.parse_args()
     speed = [throughput(r, args.seconds) for r in args.robots.split(",")]
     print(
-        "| robot | reference gait, sim s / s | MPC, sim s / s | MPC / reference | MPC solve median ms | p99 ms |"
+        "| robot | reference gait, sim s / s | MPC, sim s / s | MPC / reference | MPC solve median ms"
+        " | p99 ms |"
     )
     print("|---|---:|---:|---:|---:|---:|")
     for r in speed:
