@@ -13,7 +13,7 @@ CONTROLLERS: dict[str, type[GaitController] | type[MPCController]] = {
     "mpc": MPCController,
     "reference": GaitController,
 }
-"""Controllers by name: ``mpc`` (convex MPC, motor commands at 100 Hz), ``reference`` (the kinematic gait)."""
+"""Controllers by name: ``mpc`` (convex MPC, motor commands at 50 Hz), ``reference`` (the kinematic gait)."""
 
 
 def get_controller(name: str) -> type[GaitController] | type[MPCController]:

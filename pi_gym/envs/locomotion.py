@@ -32,10 +32,14 @@ MOTOR_FIELDS = ("q", "qd", "kp", "kd", "tau")
 (rad), target velocity (rad/s), stiffness (N m / rad, >= 0), damping (N m s / rad, >= 0), feedforward torque
 (N m)."""
 
+FRICTION_CONES = ("model", "elliptic")
+"""Contact friction models: ``model``, the robot model's own (go1, go2: elliptic cones with impratio 100; b2,
+aliengo, mini cheetah: MuJoCo's default pyramidal cones with impratio 1, under which a loaded foot creeps
+slowly under any sideways force); ``elliptic``, elliptic cones with impratio :data:`IMPRATIO` for every robot,
+so that a foot inside its friction cone sticks, as MuJoCo recommends for legged robots."""
+
 IMPRATIO = 100.0
-"""Ratio of frictional to normal constraint impedance of every robot's contacts (elliptic friction cones):
-high, so that a foot within its friction cone sticks, as MuJoCo recommends for legged robots (go1's and
-go2's models ship with it)."""
+"""Ratio of frictional to normal constraint impedance of the ``elliptic`` friction model."""
 
 REWARD_WEIGHTS = {
     "lin_vel": 1.0,  # exp(-|v_xy - cmd_xy|^2 / 0.25), base frame
@@ -96,6 +100,7 @@ class LocomotionEnv(gym.Env):
         control_dt: Seconds per env step (a multiple of the model's 2 ms physics step).
         gait: The reference gait of residual mode (``"trot"``, ``"crawl"``); only for residual actions.
         residual_scale: Radians per unit action in residual mode: the bound of the policy's offset.
+        friction_cone: The contact friction model, one of :data:`FRICTION_CONES`.
 
     Attributes:
         standing_qpos: The standing pose (``qpos``: base position, quaternion, joints) on flat ground.
@@ -123,6 +128,7 @@ class LocomotionEnv(gym.Env):
         control_dt: float = 0.02,
         gait: str | None = None,
         residual_scale: float = 0.2,
+        friction_cone: str = "model",
         render_mode: str | None = None,
     ) -> None:
         self.robot = get_robot(robot)
@@ -160,6 +166,9 @@ class LocomotionEnv(gym.Env):
             get_gait(gait)  # an unknown gait lists the valid ones before the model is built
         if not residual_scale > 0:
             raise ValueError(f"residual_scale must be > 0 radians, got {residual_scale!r}")
+        if friction_cone not in FRICTION_CONES:
+            raise ValueError(f"friction_cone must be one of {list(FRICTION_CONES)}, got {friction_cone!r}")
+        self.friction_cone = friction_cone
         self.action_type, self.action_scale = action_type, float(action_scale)
         self.residual_scale = float(residual_scale)
         unknown = sorted(set(noise or {}) - set(SIGNALS))
@@ -268,9 +277,8 @@ class LocomotionEnv(gym.Env):
                 actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
                 actuator.forcerange = [-limit, limit]
                 actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
-        # friction without creep: MuJoCo's pyramidal cone with impratio 1 (the b2, aliengo and mini cheetah
-        # models' setting) lets a loaded foot slide slowly under any sideways force
-        spec.option.cone, spec.option.impratio = mujoco.mjtCone.mjCONE_ELLIPTIC, IMPRATIO
+        if self.friction_cone == "elliptic":  # friction without creep (see FRICTION_CONES)
+            spec.option.cone, spec.option.impratio = mujoco.mjtCone.mjCONE_ELLIPTIC, IMPRATIO
         model = spec.compile()
         self.torque_limits = np.asarray(limits)
         self._floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")

@@ -232,6 +232,11 @@ class CentroidalMPC:
         self._previous = full
         return full[:12].reshape(4, 3), solved
 
+    @property
+    def plan(self) -> NDArray[np.float64]:
+        """The forces ``(horizon, 4, 3)`` of the last solve over its horizon (zero for legs in swing)."""
+        return self._previous.reshape(self.horizon, 4, 3).copy()
+
     def fallback(self, contact: NDArray[np.bool_]) -> NDArray[np.float64]:
         """The safe forces ``(4, 3)``: the weight split evenly among the legs in ``contact``, vertical."""
         forces = np.zeros((4, 3))

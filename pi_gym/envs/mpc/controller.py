@@ -37,7 +37,7 @@ class MPCController:
     and finds the ground height from its stance feet.
 
     Args:
-        env: A :class:`LocomotionEnv` made with :attr:`env_kwargs` (motor commands at 100 Hz).
+        env: A :class:`LocomotionEnv` made with :attr:`env_kwargs` (motor commands every 20 ms, elliptic friction cones).
         gait: ``"trot"`` or ``"crawl"``.
         mu: The friction coefficient the controller assumes.
         horizon: MPC steps over one gait cycle.
@@ -65,7 +65,11 @@ class MPCController:
         (False, 0)
     """
 
-    env_kwargs: ClassVar[dict[str, Any]] = {"action_type": "motor", "control_dt": 0.02}
+    env_kwargs: ClassVar[dict[str, Any]] = {
+        "action_type": "motor",
+        "control_dt": 0.02,
+        "friction_cone": "elliptic",
+    }
     """The env arguments the controller needs: ``gym.make("pi_gym/B2-v0", **MPCController.env_kwargs)``."""
 
     def __init__(
@@ -118,6 +122,7 @@ class MPCController:
         self.stance_kd = stance_damping * env.robot.kd
         self.mu, self.adapt_friction, self.mu_floor, self.slip_speed = mu, adapt_friction, 0.1, 0.1
         self.ramp_time = 0.5
+        self.touchdown_depth = 0.01 * self.length  # aim below the lift-off height: land before the stance
         self.max_lag = (0.1, 0.2)  # m, rad
         self._jacobian = np.zeros((3, model.nv))
         self._leg_jacobians = np.zeros((4, 3, 3))
@@ -257,7 +262,7 @@ class MPCController:
         progress = np.minimum(self.clock.swing_progress() + lead / self.clock.swing_time, 1.0)
         base_ahead = base + velocity * lead
         for leg in np.flatnonzero(~stance):
-            target = np.r_[footholds[leg], self.liftoff[leg, 2]]
+            target = np.r_[footholds[leg], self.liftoff[leg, 2] - self.touchdown_depth]
             p, v, a = self.swing.at(self.liftoff[leg], target, progress[leg], self.clock.swing_time)
             command[0, 3 * leg : 3 * leg + 3] = self.legs[leg].inverse(rot.T @ (p - base_ahead))
             wanted[leg, :, 0] += v

@@ -8,6 +8,7 @@ qpsolvers and stay available for comparison.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 
 import numpy as np
@@ -29,11 +30,14 @@ def _daqp(H, g, C, lower, upper, start=None, iteration_limit: int = 1000):
 def _qpsolvers(name: str) -> Solve:
     def solve(H, g, C, lower, upper, start=None, iteration_limit: int = 1000):
         import qpsolvers
+        from qpsolvers.warnings import SparseConversionWarning
 
         finite_upper, finite_lower = np.isfinite(upper), np.isfinite(lower)
         G = np.vstack([C[finite_upper], -C[finite_lower]])
         h = np.concatenate([upper[finite_upper], -lower[finite_lower]])
-        return qpsolvers.solve_qp(H, g, G, h, solver=name, initvals=start)
+        with warnings.catch_warnings():  # the sparse solvers' note that they convert dense matrices
+            warnings.simplefilter("ignore", SparseConversionWarning)
+            return qpsolvers.solve_qp(H, g, G, h, solver=name, initvals=start)
 
     return solve
 

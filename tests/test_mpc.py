@@ -1,0 +1,167 @@
+"""The convex-MPC controller on the real robot models: the force QP's physics, walking, its safety nets."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from pi_gym.envs import (
+    ROBOTS,
+    GaitController,
+    LocomotionEnv,
+    MPCController,
+    controller_env_kwargs,
+    make_controller,
+)
+from pi_gym.envs.mpc import SOLVERS, CentroidalMPC, rigid_body
+from pi_gym.envs.mpc.swing import SwingTrajectory
+from pi_gym.registration import LOCOMOTION_IDS
+
+
+def _standing_problem(robot: str, **kwargs) -> tuple[CentroidalMPC, np.ndarray, np.ndarray, float]:
+    """The MPC of a robot standing at rest on four feet: state, lever arms and its weight."""
+    env = LocomotionEnv(robot)
+    mass, inertia = rigid_body(env.model, env.standing_qpos, env.base_body)
+    mpc = CentroidalMPC(
+        mass, inertia, horizon=10, dt=0.04, mu=0.5, force_range=(5.0, 2 * mass * 9.81), **kwargs
+    )
+    controller = GaitController(env)
+    com = np.r_[controller.nominal[:, :2].mean(axis=0), env.standing_height]
+    feet = np.c_[controller.nominal[:, :2], np.zeros(4)] - com  # soles on the ground, relative to the COM
+    x0 = np.r_[0, 0, 0, com, np.zeros(6), 9.81]
+    return mpc, x0, np.tile(feet, (10, 1, 1)), mass * 9.81
+
+
+@pytest.mark.parametrize("robot", ["b2", "go1"])
+def test_a_standing_robots_forces_carry_its_weight(robot):
+    mpc, x0, feet, weight = _standing_problem(robot)
+    forces, solved = mpc.solve(x0, np.tile(x0, (10, 1)), feet, np.ones((10, 4), bool))
+    assert solved
+    np.testing.assert_allclose(forces.sum(axis=0), [0, 0, weight], atol=0.01 * weight)
+    moment = np.cross(feet[0], forces).sum(axis=0)
+    np.testing.assert_allclose(moment, 0, atol=0.01 * weight * 0.1)  # no net moment about the COM
+
+
+def test_the_qp_forces_keep_to_the_friction_pyramid_and_force_bounds():
+    mpc, x0, feet, weight = _standing_problem("b2")
+    rng = np.random.default_rng(0)
+    low, high = mpc.force_range
+    for _ in range(20):  # pushed hard: large velocity and attitude errors, a trot's contact pattern
+        x = x0.copy()
+        x[[0, 1, 2]] = rng.uniform(-0.3, 0.3, 3)
+        x[6:12] = rng.uniform(-1.5, 1.5, 6)
+        contact = np.repeat([[1, 0, 0, 1], [0, 1, 1, 0]], 5, axis=0).astype(bool)
+        _, solved = mpc.solve(x, np.tile(x0, (10, 1)), feet, contact)
+        assert solved
+        plan = mpc.plan
+        fx, fy, fz = plan[contact].T
+        assert np.all(np.abs(fx) <= mpc.mu * fz + 1e-6) and np.all(np.abs(fy) <= mpc.mu * fz + 1e-6)
+        assert np.all(fz >= low - 1e-6) and np.all(fz <= high + 1e-6)
+        assert np.all(plan[~contact] == 0)  # swing legs push nothing
+        assert np.max(np.abs(fx)) > 0.3 * mpc.mu * np.min(fz)  # the pushes do use friction
+
+
+def test_the_controller_assumes_its_own_friction_not_the_grounds():
+    env = LocomotionEnv("b2", friction=0.2, **MPCController.env_kwargs)
+    env.reset(seed=0)
+    controller = MPCController(env, mu=0.4, adapt_friction=False)
+    controller.action()
+    assert controller.mpc.mu == 0.4
+
+
+@pytest.mark.parametrize(
+    ("robot", "gait", "seconds"),
+    [("b2", "trot", 20.0)]
+    + [(r, "trot", 4.0) for r in ROBOTS if r != "b2"]
+    + [(r, "crawl", 4.0) for r in ROBOTS],
+)
+def test_each_robot_walks_a_demanding_command_without_falling_or_slipping(robot, gait, seconds):
+    command = (0.6, -0.2, 0.2)
+    env_id = next(i for i, r in LOCOMOTION_IDS.items() if r == robot)
+    env = gym.make(env_id, command=command, **MPCController.env_kwargs).unwrapped
+    env.reset(seed=0)
+    controller = MPCController(env, gait)
+    contacts = slips = 0
+    velocities = []
+    for step in range(round(seconds / env.dt)):
+        action = controller.action()
+        assert np.all(np.isfinite(action)) and np.all(np.abs(action[4]) <= env.torque_limits)
+        _, _, terminated, _, info = env.step(action)
+        assert not terminated, f"fell after {step * env.dt:.2f} s"
+        assert np.all(np.abs(env.data.actuator_force) <= env.torque_limits + 1e-9)
+        contacts += info["contact"].sum()
+        slips += (info["contact"] & (info["foot_speed"] > 0.1)).sum()
+        if step * env.dt > 1.5:
+            rot = env.data.xmat[env.base_body].reshape(3, 3)
+            velocities.append(np.r_[(rot.T @ env.data.qvel[:3])[:2], env.data.qvel[5]])
+    assert slips / contacts < 0.1
+    np.testing.assert_allclose(np.mean(velocities, axis=0), command, atol=0.1)
+    assert controller.info() == {"mpc_solves": len(controller.mpc.solve_times), "mpc_failures": 0}
+
+
+def test_a_failed_solve_falls_back_to_the_static_forces_and_is_counted():
+    env = LocomotionEnv("go2", command=(0.3, 0.0, 0.0), **MPCController.env_kwargs)
+    env.reset(seed=0)
+    controller = MPCController(env, iteration_limit=1)  # the active-set solver cannot finish in one
+    for _ in range(25):
+        action = controller.action()
+        assert np.all(np.isfinite(action)) and np.all(np.abs(action[4]) <= env.torque_limits)
+        env.step(action)
+    info = controller.info()
+    assert info["mpc_failures"] == info["mpc_solves"] > 0
+    stance = controller.clock.contact()
+    np.testing.assert_allclose(controller.forces.sum(axis=0)[2], controller.mpc.mass * 9.81)
+    assert np.all(controller.forces[~stance] == 0)
+
+
+def test_an_unsolvable_state_falls_back_instead_of_returning_nan():
+    mpc, x0, feet, weight = _standing_problem("go1")
+    x0[6] = np.nan  # a diverged state estimate
+    forces, solved = mpc.solve(x0, np.tile(x0, (10, 1)), feet, np.ones((10, 4), bool))
+    assert not solved and mpc.failures == 1
+    np.testing.assert_allclose(forces, mpc.fallback(np.ones(4, bool)))
+    assert np.isclose(forces[:, 2].sum(), weight)
+
+
+@pytest.mark.parametrize("solver", list(SOLVERS))
+def test_every_qp_back_end_finds_the_same_forces(solver):
+    reference, x0, feet, _ = _standing_problem("b2")
+    mpc = _standing_problem("b2", solver=solver)[0]
+    x = x0.copy()
+    x[9:12] = [0.5, -0.3, 0.2]
+    contact = np.repeat([[1, 0, 0, 1], [0, 1, 1, 0]], 5, axis=0).astype(bool)
+    expected, _ = reference.solve(x, np.tile(x0, (10, 1)), feet, contact)
+    forces, solved = mpc.solve(x, np.tile(x0, (10, 1)), feet, contact)
+    assert solved
+    np.testing.assert_allclose(forces, expected, atol=0.03 * np.abs(expected).max())  # to their tolerances
+
+
+def test_swing_trajectories_start_and_end_at_rest():
+    swing = SwingTrajectory(height=0.1)
+    start, end = np.zeros(3), np.array([0.3, 0.1, 0.05])
+    for s, point in ((0.0, start), (1.0, end)):
+        p, v, _ = swing.at(start, end, s, 0.3)
+        np.testing.assert_allclose(p, point, atol=1e-12)
+        np.testing.assert_allclose(v, 0.0, atol=1e-12)
+    top = max(swing.at(start, end, s, 0.3)[0][2] for s in np.linspace(0, 1, 101))
+    np.testing.assert_allclose(top, 0.15, atol=1e-3)  # the apex clears the higher end by the height
+    p0, v0, _ = swing.at(start, end, 0.4, 0.3)  # velocities are the derivatives of the positions
+    p1, _, _ = swing.at(start, end, 0.4 + 1e-6, 0.3)
+    np.testing.assert_allclose((p1 - p0) / (1e-6 * 0.3), v0, rtol=1e-4)
+
+
+def test_the_controllers_registry_and_bad_input():
+    env = LocomotionEnv("go1", **controller_env_kwargs("reference"))
+    assert isinstance(make_controller("reference", env, "crawl"), GaitController)
+    with pytest.raises(ValueError, match=r"MPCController drives a LocomotionEnv made with .*'motor'"):
+        MPCController(env)
+    with pytest.raises(ValueError, match=r"unknown controller 'pid'.*'mpc'"):
+        make_controller("pid", env)
+    motor = LocomotionEnv("go1", **controller_env_kwargs("mpc"))
+    with pytest.raises(ValueError, match=r"unknown gait 'gallop'"):
+        MPCController(motor, "gallop")
+    with pytest.raises(ValueError, match=r"unknown QP solver 'cplex'.*'daqp'"):
+        MPCController(motor, solver="cplex")
+    with pytest.raises(ValueError, match="mu must be > 0"):
+        MPCController(motor, mu=0.0)
