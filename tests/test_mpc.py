@@ -44,7 +44,7 @@ def test_a_standing_robots_forces_carry_its_weight(robot):
 
 
 def test_the_qp_forces_keep_to_the_friction_pyramid_and_force_bounds():
-    mpc, x0, feet, weight = _standing_problem("b2")
+    mpc, x0, feet, _ = _standing_problem("b2")
     rng = np.random.default_rng(0)
     low, high = mpc.force_range
     for _ in range(20):  # pushed hard: large velocity and attitude errors, a trot's contact pattern

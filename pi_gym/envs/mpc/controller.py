@@ -37,7 +37,8 @@ class MPCController:
     and finds the ground height from its stance feet.
 
     Args:
-        env: A :class:`LocomotionEnv` made with :attr:`env_kwargs` (motor commands every 20 ms, elliptic friction cones).
+        env: A :class:`LocomotionEnv` made with :attr:`env_kwargs` (motor commands every 20 ms, elliptic
+            friction cones).
         gait: ``"trot"`` or ``"crawl"``.
         mu: The friction coefficient the controller assumes.
         horizon: MPC steps over one gait cycle.
