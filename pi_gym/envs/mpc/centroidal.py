@@ -19,7 +19,7 @@ from threadpoolctl import ThreadpoolController
 
 from .solvers import get_solver
 
-WEIGHTS = (1.0, 1.0, 10.0, 20.0, 20.0, 50.0, 0.2, 0.2, 0.5, 4.0, 4.0, 2.0)
+WEIGHTS = (10.0, 10.0, 10.0, 20.0, 20.0, 50.0, 1.0, 1.0, 0.5, 4.0, 4.0, 2.0)
 """State weights of the tracking cost: roll, pitch, yaw, x, y, z, angular and linear velocity (world)."""
 
 
