@@ -70,7 +70,7 @@ for (terrain, contacts, heights), top, bottom in zip(runs, axes[::2, 0], axes[1:
     top.imshow(contacts.T, aspect="auto", cmap="Greys", interpolation="nearest",
                extent=(0, time[-1] + env.dt, len(legs) - 0.5, -0.5))  # fmt: skip
     top.set_yticks(range(len(legs)), legs)
-    top.set_title(f"{args.robot} {args.gait} ({args.controller}) on {terrain}: contacts (black), foot heights")
+    top.set_title(f"{args.robot} {args.gait} ({args.controller}), {terrain}: contacts (black), foot heights")
     for i, leg in enumerate(legs):
         bottom.plot(time, heights[:, i], label=leg)
     bottom.set_xlim(0, time[-1] + env.dt)
