@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -153,7 +155,9 @@ def test_swing_trajectories_start_and_end_at_rest():
 
 def test_the_controllers_registry_and_bad_input():
     env = LocomotionEnv("go1", **controller_env_kwargs("reference"))
-    assert isinstance(make_controller("reference", env, "crawl"), GaitController)
+    reference = make_controller("reference", env, "crawl")
+    assert isinstance(reference, GaitController) and reference.settings["gait"] == "crawl"
+    assert json.loads(json.dumps(MPCController(LocomotionEnv("go1", **MPCController.env_kwargs)).settings))
     with pytest.raises(ValueError, match=r"MPCController drives a LocomotionEnv made with .*'motor'"):
         MPCController(env)
     with pytest.raises(ValueError, match=r"unknown controller 'pid'.*'mpc'"):

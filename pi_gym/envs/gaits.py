@@ -181,6 +181,9 @@ class GaitController:
         step_height: float | None = None,
         raibert_gain: float = 0.03,
     ) -> None:
+        self.settings = {"controller": "reference", "gait": gait, "step_height": step_height,
+                         "raibert_gain": raibert_gain}  # fmt: skip
+        """The controller's arguments, JSON-ready (for the records of the data it generates)."""
         self.env, self.gait = env, get_gait(gait)
         self.legs, self.nominal, self.length = leg_kinematics(env)
         length = self.length

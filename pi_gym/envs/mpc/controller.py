@@ -89,6 +89,13 @@ class MPCController:
         tangential_weight: float = 1.0,
         adapt_friction: bool = True,
     ) -> None:
+        self.settings = {
+            "controller": "mpc", "gait": gait, "mu": mu, "horizon": horizon, "mpc_rate": mpc_rate,
+            "step_height": step_height, "solver": solver, "stance_damping": stance_damping,
+            "weights": list(weights), "force_weight": force_weight, "tangential_weight": tangential_weight,
+            "adapt_friction": adapt_friction,
+        }  # fmt: skip
+        """The controller's arguments, JSON-ready (for the records of the data it generates)."""
         env = env.unwrapped
         if not isinstance(env, LocomotionEnv) or env.action_type != "motor":
             got = (
