@@ -33,9 +33,10 @@ parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parents
 args = parser.parse_args()
 args.out.mkdir(parents=True, exist_ok=True)
 terrains = args.terrain.split(",")
+FRAME_EVERY = 6  # control steps per GIF frame
 
 # 1. Per terrain, the environment and the controller: walk forward at 0.6 m/s while turning slightly,
-#    keeping the contacts, the feet heights (from the foot-position signal) and a frame every 3 steps.
+#    keeping the contacts, the feet heights (from the foot-position signal) and a frame every 6 steps.
 runs, frames, can_render = [], [], True
 for terrain in terrains:
     env = LocomotionEnv(args.robot, terrain=terrain, command=(0.6, 0.0, 0.1), render_mode="rgb_array",
@@ -54,7 +55,7 @@ for terrain in terrains:
         obs, reward, terminated, truncated, info = env.step(controller.action())
         contacts.append(info["contact"])
         heights.append(info["clean_proprio"][feet].reshape(4, 3)[:, 2])
-        if can_render and step % 3 == 0:
+        if can_render and step % FRAME_EVERY == 0:
             frames.append(env.render())
         if terminated:
             print(f"{terrain}: fell after {step * env.dt:.1f} s")
@@ -89,5 +90,6 @@ if frames:
 
     gif = args.out / f"{name}.gif"
     images = [Image.fromarray(f) for f in frames]
-    images[0].save(gif, save_all=True, append_images=images[1:], duration=round(3000 * env.dt), loop=0)
+    duration = round(1000 * FRAME_EVERY * env.dt)  # real time
+    images[0].save(gif, save_all=True, append_images=images[1:], duration=duration, loop=0)
     print(f"wrote {gif}")
