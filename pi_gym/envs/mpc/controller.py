@@ -34,7 +34,7 @@ class MPCController:
     stays still; swing legs track their trajectory by joint PD on its inverse kinematics (the motor drivers'
     loop, held by MuJoCo at every physics step) with gravity, Coriolis and inertial feedforward. It reads the
     true state (a data generator, not an estimator) and is blind to the terrain: it assumes friction ``mu``
-    and finds the ground height from its stance feet.
+    and finds the ground height from its stance feet. Call :meth:`reset` after each ``env.reset()``.
 
     Args:
         env: A :class:`LocomotionEnv` made with :attr:`env_kwargs` (motor commands every 20 ms, elliptic
