@@ -132,6 +132,8 @@ class MPCController:
         self.ramp_time = 0.5
         self.touchdown_depth = 0.01 * self.length  # aim below the lift-off height: land before the stance
         self.max_lag = (0.1, 0.2)  # m, rad
+        # a swing needs a few motor commands to follow its trajectory: at least 5 (0.1 s at 20 ms)
+        self.max_frequency = (1.0 - self.gait.duty) / (5 * env.dt)
         self._jacobian = np.zeros((3, model.nv))
         self._leg_jacobians = np.zeros((4, 3, 3))
         self._mass_matrix = np.zeros((model.nv, model.nv))
@@ -166,9 +168,8 @@ class MPCController:
         feet = d.xpos[env.foot_bodies].copy()
         yaw = float(np.arctan2(rot[1, 0], rot[0, 0]))
         command = env.command * min(1.0, self.time / self.ramp_time)
-        self.clock.frequency = stride_frequency(
-            self.gait, self.base_frequency, command, self.nominal, self.max_stride
-        )
+        frequency = stride_frequency(self.gait, self.base_frequency, command, self.nominal, self.max_stride)
+        self.clock.frequency = min(frequency, self.max_frequency)
         self.clock.advance(env.dt)
         self.time += env.dt
         stance = self.clock.contact()
