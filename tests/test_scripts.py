@@ -43,7 +43,7 @@ def test_trot_example_writes_its_pictures(tmp_path):
         [sys.executable, script, "--seconds", "0.4", "--out", tmp_path], check=True, capture_output=True
     )
     assert (
-        tmp_path / "go1_trot_contacts.png"
+        tmp_path / "b2_trot_mpc_contacts.png"
     ).stat().st_size > 10_000  # the GIF needs OpenGL, the plot does not
 
 
