@@ -15,6 +15,7 @@ from ..morphology import Morphology
 from ..signals import SIGNALS, Layout
 from ..sources import MujocoSource
 from . import terrain as terrains
+from .gaits import GaitController, get_gait
 from .robots import get_robot
 
 COMMAND_RANGE = ((-1.0, 1.0), (-0.5, 0.5), (-0.3, 0.3))
@@ -22,6 +23,23 @@ COMMAND_RANGE = ((-1.0, 1.0), (-0.5, 0.5), (-0.3, 0.3))
 
 The paper commands base velocities in [-1, 1] m/s and yaw rates in [-0.3, 0.3] rad/s; pi-gym keeps that
 forward, and half of it sideways, where legs reach less far."""
+
+ACTION_TYPES = ("position", "torque", "residual", "motor")
+"""What an action means: see :class:`LocomotionEnv`'s ``action_type``."""
+
+MOTOR_FIELDS = ("q", "qd", "kp", "kd", "tau")
+"""Rows of a motor command (``action_type="motor"``), each per joint in actuator order: target position
+(rad), target velocity (rad/s), stiffness (N m / rad, >= 0), damping (N m s / rad, >= 0), feedforward torque
+(N m)."""
+
+FRICTION_CONES = ("model", "elliptic")
+"""Contact friction models: ``model``, the robot model's own (go1, go2: elliptic cones with impratio 100; b2,
+aliengo, mini cheetah: MuJoCo's default pyramidal cones with impratio 1, under which a loaded foot creeps
+slowly under any sideways force); ``elliptic``, elliptic cones with impratio :data:`IMPRATIO` for every robot,
+so that a foot inside its friction cone sticks, as MuJoCo recommends for legged robots."""
+
+IMPRATIO = 100.0
+"""Ratio of frictional to normal constraint impedance of the ``elliptic`` friction model."""
 
 REWARD_WEIGHTS = {
     "lin_vel": 1.0,  # exp(-|v_xy - cmd_xy|^2 / 0.25), base frame
@@ -69,10 +87,20 @@ class LocomotionEnv(gym.Env):
         command_range: Ranges of vx (m/s), vy (m/s), yaw rate (rad/s).
         noise: Standard deviation of Gaussian sensor noise per signal name, e.g. ``{"joint_vel": 0.1}``.
         action_type: ``"position"`` (joint position targets, PD-tracked; actions in [-1, 1] scale
-            ``action_scale`` radians around the standing pose) or ``"torque"`` (actions in [-1, 1] times the
-            motors' torque limits).
+            ``action_scale`` radians around the standing pose), ``"torque"`` (actions in [-1, 1] times the
+            motors' torque limits) or ``"residual"`` (the reference gait ``gait`` of
+            :class:`~pi_gym.envs.gaits.GaitController` gives joint targets; actions in [-1, 1] add up to
+            ``residual_scale`` radians to them, so a zero action walks exactly the reference gait) or
+            ``"motor"``: the command real quadrupeds' motor drivers take, an array ``(5, 12)`` with the rows
+            of :data:`MOTOR_FIELDS`; MuJoCo applies ``tau + kp (q* - q) + kd (qd* - qd)``, clamped to the
+            motor's torque limit, at every 2 ms physics step until the next command (so leg control can run
+            slower than the joint loop, as on the robots). ``last_action`` then holds the applied torques
+            over their limits.
         action_scale: Radians per unit action in position mode.
         control_dt: Seconds per env step (a multiple of the model's 2 ms physics step).
+        gait: The reference gait of residual mode (``"trot"``, ``"crawl"``); only for residual actions.
+        residual_scale: Radians per unit action in residual mode: the bound of the policy's offset.
+        friction_cone: The contact friction model, one of :data:`FRICTION_CONES`.
 
     Attributes:
         standing_qpos: The standing pose (``qpos``: base position, quaternion, joints) on flat ground.
@@ -81,6 +109,8 @@ class LocomotionEnv(gym.Env):
         base_body: MuJoCo body id of the base (trunk).
         foot_bodies: MuJoCo body ids of the feet, in leg order (LF, RF, LH, RH).
         foot_radius: Radius of each foot's contact sphere (m).
+        torque_limits: Each motor's torque limit (N m), in actuator order.
+        joint_range: Each actuated joint's (low, high) angle limits (rad), ``(12, 2)``; infinite if unlimited.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 50}
@@ -96,6 +126,9 @@ class LocomotionEnv(gym.Env):
         action_type: str = "position",
         action_scale: float = 0.5,
         control_dt: float = 0.02,
+        gait: str | None = None,
+        residual_scale: float = 0.2,
+        friction_cone: str = "model",
         render_mode: str | None = None,
     ) -> None:
         self.robot = get_robot(robot)
@@ -121,9 +154,23 @@ class LocomotionEnv(gym.Env):
             ]
             if outside:
                 raise ValueError(f"command {command!r} is outside command_range {self.command_range}")
-        if action_type not in ("position", "torque"):
-            raise ValueError(f"action_type must be 'position' or 'torque', got {action_type!r}")
+        if action_type not in ACTION_TYPES:
+            raise ValueError(f"action_type must be one of {list(ACTION_TYPES)}, got {action_type!r}")
+        if (gait is None) == (action_type == "residual"):
+            raise ValueError(
+                "a residual action needs the reference gait it adds to, e.g. gait='trot'"
+                if gait is None
+                else f"gait={gait!r} is the reference of residual actions; give action_type='residual'"
+            )
+        if gait is not None:
+            get_gait(gait)  # an unknown gait lists the valid ones before the model is built
+        if not residual_scale > 0:
+            raise ValueError(f"residual_scale must be > 0 radians, got {residual_scale!r}")
+        if friction_cone not in FRICTION_CONES:
+            raise ValueError(f"friction_cone must be one of {list(FRICTION_CONES)}, got {friction_cone!r}")
+        self.friction_cone = friction_cone
         self.action_type, self.action_scale = action_type, float(action_scale)
+        self.residual_scale = float(residual_scale)
         unknown = sorted(set(noise or {}) - set(SIGNALS))
         if unknown:
             raise ValueError(f"noise given for unknown signals {unknown}; signals are {list(SIGNALS)}")
@@ -158,7 +205,13 @@ class LocomotionEnv(gym.Env):
         self.foot_radius = [self._sphere_radius(foot) for foot in self.foot_bodies]
         self._velocity = np.zeros(6)
         self._foot_speed = np.zeros(len(self.foot_bodies))
-        self.action_space = spaces.Box(-1.0, 1.0, (nu,), np.float32)
+        if action_type == "motor":
+            low = np.stack([self.joint_range[:, 0], *np.full((3, nu), -np.inf), -self.torque_limits])
+            low[2:4] = 0.0
+            high = np.stack([self.joint_range[:, 1], *np.full((3, nu), np.inf), self.torque_limits])
+            self.action_space = spaces.Box(low, high, dtype=np.float64)
+        else:
+            self.action_space = spaces.Box(-1.0, 1.0, (nu,), np.float32)
         self.observation_space = spaces.Dict(
             {
                 "proprio": spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float64),
@@ -172,6 +225,8 @@ class LocomotionEnv(gym.Env):
         self._friction = self.friction_range[0]
         self._last_action = np.zeros(nu, dtype=np.float32)
         self._renderer: mujoco.Renderer | None = None
+        self.reference = None if gait is None else GaitController(self, gait)
+        """The reference gait of residual actions (None in the other modes)."""
 
     @property
     def command(self) -> NDArray[np.float64]:
@@ -207,18 +262,29 @@ class LocomotionEnv(gym.Env):
             limits.append(
                 float(actuator.forcerange[1]) if limited else float(np.max(np.abs(actuator.ctrlrange)))
             )
-        if self.action_type == "position":
+        if self.action_type in ("position", "residual"):
             for actuator, limit in zip(spec.actuators, limits, strict=True):
                 actuator.set_to_position(kp=self.robot.kp, kv=self.robot.kd)
                 actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
                 actuator.forcerange = [-limit, limit]
                 actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        if self.action_type == "motor":  # force = ctrl - kp q - kd qd, the gains written at every command
+            for actuator, limit in zip(spec.actuators, limits, strict=True):
+                actuator.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+                actuator.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+                actuator.gainprm[:3] = [1.0, 0.0, 0.0]
+                actuator.biasprm[:3] = [0.0, 0.0, 0.0]
+                actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+                actuator.forcerange = [-limit, limit]
+                actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        if self.friction_cone == "elliptic":  # friction without creep (see FRICTION_CONES)
+            spec.option.cone, spec.option.impratio = mujoco.mjtCone.mjCONE_ELLIPTIC, IMPRATIO
         model = spec.compile()
-        self._limits = np.asarray(limits)
+        self.torque_limits = np.asarray(limits)
         self._floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         self._terrain_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "terrain")
         joints = model.actuator_trnid[:, 0]
-        self._joint_range = np.where(
+        self.joint_range = np.where(
             model.jnt_limited[joints, None], model.jnt_range[joints], [-np.inf, np.inf]
         )
         return model
@@ -282,7 +348,11 @@ class LocomotionEnv(gym.Env):
         d.qpos[:] = self.standing_qpos
         d.qpos[2] += terrains.height_at(self._heights, 0.0, 0.0)
         d.qpos[7:] += rng.uniform(-0.05, 0.05, m.nq - 7)
-        d.ctrl[:] = self.standing_q if self.action_type == "position" else 0.0
+        d.ctrl[:] = 0.0 if self.action_type in ("torque", "motor") else self.standing_q
+        if self.action_type == "motor":
+            m.actuator_biasprm[:, 1:3] = 0.0
+        if self.reference is not None:
+            self.reference.reset()
         mujoco.mj_forward(m, d)
         self._last_action[:] = 0.0
         return self._observe()
@@ -290,22 +360,47 @@ class LocomotionEnv(gym.Env):
     def step(self, action: NDArray[np.floating]):
         """Apply the action for ``control_dt`` seconds of physics."""
         m, d = self.model, self.data
-        action = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
-        if action.shape != (m.nu,):
-            raise ValueError(f"expected an action of shape ({m.nu},), got {action.shape}")
-        if self.action_type == "position":
-            d.ctrl[:] = np.clip(self.standing_q + self.action_scale * action, *self._joint_range.T)
+        if self.action_type == "motor":
+            self._motor_command(action)
         else:
-            d.ctrl[:] = action * self._limits
+            action = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
+            if action.shape != (m.nu,):
+                raise ValueError(f"expected an action of shape ({m.nu},), got {action.shape}")
+            if self.action_type == "position":
+                d.ctrl[:] = np.clip(self.standing_q + self.action_scale * action, *self.joint_range.T)
+            elif self.reference is not None:
+                target = self.reference.joint_targets() + self.residual_scale * action.astype(np.float64)
+                d.ctrl[:] = np.clip(target, *self.joint_range.T)
+            else:
+                d.ctrl[:] = action * self.torque_limits
         mujoco.mj_step(m, d, nstep=self.decimation)
         diverged = not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
         previous = self._last_action.copy()
-        self._last_action[:] = action
+        motor = self.action_type == "motor"
+        self._last_action[:] = np.clip(d.actuator_force / self.torque_limits, -1, 1) if motor else action
         obs, info = self._observe()
         upright = d.xmat[self.base_body, 8]
         height = d.qpos[2] - terrains.height_at(self._heights, d.qpos[0], d.qpos[1])
         terminated = bool(diverged or upright < 0.5 or height < 0.4 * self.standing_height)
         return obs, (0.0 if diverged else self._reward(previous)), terminated, False, info
+
+    def _motor_command(self, command: NDArray[np.floating]) -> None:
+        """Write a motor command (rows :data:`MOTOR_FIELDS`) into the actuators' gains and controls."""
+        m = self.model
+        command = np.asarray(command, dtype=np.float64)
+        if command.shape != (len(MOTOR_FIELDS), m.nu):
+            raise ValueError(
+                f"a motor command is an array ({len(MOTOR_FIELDS)}, {m.nu}) with rows {MOTOR_FIELDS}, "
+                f"got shape {command.shape}"
+            )
+        if not np.all(np.isfinite(command)):
+            raise ValueError("a motor command must be finite, got NaN or infinity")
+        q, qd, kp, kd, tau = command
+        if np.any(kp < 0) or np.any(kd < 0):
+            raise ValueError(f"motor gains kp and kd must be >= 0, got kp={kp}, kd={kd}")
+        m.actuator_biasprm[:, 1] = -kp
+        m.actuator_biasprm[:, 2] = -kd
+        self.data.ctrl[:] = np.clip(tau, -self.torque_limits, self.torque_limits) + kp * q + kd * qd
 
     def _observe(self) -> tuple[dict[str, NDArray], dict[str, Any]]:
         d = self.data
