@@ -357,8 +357,8 @@ def _calibrate_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _collect_arguments(p: argparse.ArgumentParser) -> None:
-    from .datasets import CONTROLLERS, CollectConfig
-    from .envs import ROBOTS, TERRAINS
+    from .datasets import CollectConfig
+    from .envs import CONTROLLERS, ROBOTS, TERRAINS
     from .envs.gaits import GAITS
 
     add_config_arguments(

@@ -130,7 +130,7 @@ def data_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("contact") / "go1"
     config = CollectConfig(
         "go1", gaits=("trot", "crawl"), frictions=(1.0, 0.2), samples=3000, out=str(out),
-        episodes_per_shard=4, seconds=4.0,
+        episodes_per_shard=4, seconds=4.0, controller="reference",
     )  # fmt: skip
     collect(config, progress=False)
     return out

@@ -48,6 +48,7 @@ def config(tmp_path, **kwargs) -> CollectConfig:
         "out": str(tmp_path / "data"),
         "episodes_per_shard": 2,
         "seconds": 1.0,
+        "controller": "reference",
     }
     return CollectConfig("go1", **{**settings, **kwargs})
 

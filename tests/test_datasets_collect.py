@@ -4,17 +4,22 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
+from typing import Any, ClassVar
 
 import numpy as np
 import pytest
 
-from pi_gym.datasets import CONTROLLERS, CollectConfig, ControllerSpec, RolloutDataset, collect, read_index
+from pi_gym.datasets import CollectConfig, RolloutDataset, collect, read_index
 from pi_gym.datasets.format import STEP_FIELDS, read_episode
+from pi_gym.envs import CONTROLLERS
 from pi_gym.envs.gaits import GaitController
 
 
 def config(tmp_path, name="data", **kwargs) -> CollectConfig:
-    settings = {"gaits": ("trot", "crawl"), "samples": 200, "episodes_per_shard": 2, "seconds": 1.0}
+    settings = {
+        "gaits": ("trot", "crawl"), "samples": 200, "episodes_per_shard": 2, "seconds": 1.0,
+        "controller": "reference",
+    }  # fmt: skip
     return CollectConfig("go1", out=str(tmp_path / name), **{**settings, **kwargs})
 
 
@@ -68,8 +73,13 @@ def test_resuming_with_other_settings_is_refused(tmp_path):
 
 
 def test_the_controller_is_a_parameter_recorded_in_every_shard(tmp_path, monkeypatch):
-    fast = ControllerSpec(GaitController, {"action_scale": 1.0, "control_dt": 0.01})  # the env it needs wins
-    monkeypatch.setitem(CONTROLLERS, "reference-100hz", fast)
+    class Fast(GaitController):
+        env_kwargs: ClassVar[dict[str, Any]] = {
+            "action_scale": 1.0,
+            "control_dt": 0.01,
+        }  # the env's it needs win
+
+    monkeypatch.setitem(CONTROLLERS, "reference-100hz", Fast)
     cfg = config(
         tmp_path, samples=100, controller="reference-100hz", controller_settings={"step_height": 0.05}
     )
@@ -80,6 +90,18 @@ def test_the_controller_is_a_parameter_recorded_in_every_shard(tmp_path, monkeyp
     assert (ds.meta.controller, ds.meta.controller_settings) == ("reference-100hz", {"step_height": 0.05})
 
 
+def test_the_default_controller_is_the_mpc_and_its_stance_feet_hold(tmp_path):
+    cfg = CollectConfig("go1", out=str(tmp_path / "mpc"), samples=150, seconds=3.0, terrains=("flat",))
+    assert cfg.controller == "mpc"
+    collect(cfg, progress=False)
+    ds = RolloutDataset(cfg.out)
+    assert ds.meta.controller == "mpc" and ds.meta.dt == pytest.approx(0.02)
+    episode = read_episode(ds.episodes[0])
+    stance = episode["contact"].astype(bool)
+    assert 0.2 < stance.mean() < 0.9  # a trot: feet alternate between stance and swing
+    assert np.mean(episode["foot_speed"][stance] > 0.1) < 0.1  # stance feet hold (the MPC's slip goal)
+
+
 def test_bad_collect_config():
     with pytest.raises(ValueError, match="unknown robot"):
         CollectConfig("spot")
@@ -87,8 +109,8 @@ def test_bad_collect_config():
         CollectConfig("go1", frictions=(0.0,))
     with pytest.raises(ValueError, match="unknown gait"):
         CollectConfig("go1", gaits=("bound",))
-    with pytest.raises(ValueError, match=r"unknown controller 'mpc'; choose from \['reference'\]"):
-        CollectConfig("go1", controller="mpc")
+    with pytest.raises(ValueError, match=r"unknown controller 'qp'; choose from \['mpc', 'reference'\]"):
+        CollectConfig("go1", controller="qp")
 
 
 def test_ray_collects_the_same_shards_as_the_process_pool(tmp_path):

@@ -16,12 +16,9 @@ Example:
 from __future__ import annotations
 
 from .collect import (
-    CONTROLLERS,
     DEFAULT_NOISE,
     CollectConfig,
-    ControllerSpec,
     collect,
-    get_controller,
     rollout,
 )
 from .contact_states import contact_state, state_contacts
@@ -41,11 +38,9 @@ from .statistics import statistics
 from .tiles import pi_tiles, tile_names
 
 __all__ = [
-    "CONTROLLERS",
     "DEFAULT_NOISE",
     "FORMAT_VERSION",
     "CollectConfig",
-    "ControllerSpec",
     "EpisodeInfo",
     "RolloutDataset",
     "ShardError",
@@ -54,7 +49,6 @@ __all__ = [
     "collect",
     "contact_state",
     "export_mat",
-    "get_controller",
     "import_mat",
     "lin_state",
     "pi_tiles",

@@ -19,14 +19,14 @@ import multiprocessing
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from ..encoding import ENCODING_VERSION
 from ..envs import LocomotionEnv
-from ..envs.gaits import GaitController, get_gait
+from ..envs.controllers import get_controller
+from ..envs.gaits import get_gait
 from ..envs.robots import get_robot
 from ..envs.terrain import check_terrain
 from .format import (
@@ -54,70 +54,6 @@ DEFAULT_NOISE = {
 """Default Gaussian sensor noise (standard deviation, in each signal's unit)."""
 
 
-class Controller(Protocol):
-    """What collection needs of a controller: the next action of the env it was built for."""
-
-    def action(self) -> NDArray[np.float32]:
-        """The action for the env's next step."""
-        ...
-
-
-class ControllerFactory(Protocol):
-    """What :data:`CONTROLLERS` holds: a controller class, or anything called like one.
-
-    ``factory(env, gait, **settings)`` is the controller of one episode, ``factory.env_kwargs`` the
-    :class:`~pi_gym.envs.LocomotionEnv` arguments it needs (a controller class with an ``env_kwargs`` class
-    attribute is one).
-
-    Example:
-        >>> env = LocomotionEnv("go1", **CONTROLLERS["reference"].env_kwargs)
-        >>> _ = env.reset(seed=0)
-        >>> CONTROLLERS["reference"](env, "trot").action().shape
-        (12,)
-    """
-
-    env_kwargs: Mapping[str, Any]
-
-    def __call__(self, env: LocomotionEnv, gait: str, **settings: Any) -> Controller:
-        """The controller of one episode of ``env`` walking ``gait``."""
-        ...
-
-
-@dataclass(frozen=True)
-class ControllerSpec:
-    """A :class:`ControllerFactory` of a controller class that does not say which env arguments it needs.
-
-    Args:
-        build: ``build(env, gait, **settings)`` returns the controller of one episode.
-        env_kwargs: Arguments the controller needs of :class:`~pi_gym.envs.LocomotionEnv`.
-
-    Example:
-        >>> get_controller("reference").env_kwargs
-        {'action_scale': 1.0}
-    """
-
-    build: Callable[..., Controller]
-    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
-
-    def __call__(self, env: LocomotionEnv, gait: str, **settings: Any) -> Controller:
-        """``build(env, gait, **settings)``."""
-        return self.build(env, gait, **settings)
-
-
-CONTROLLERS: dict[str, ControllerFactory] = {
-    "reference": ControllerSpec(GaitController, {"action_scale": 1.0}),
-}
-"""Controllers by name: ``reference`` is the trot and crawl of :mod:`pi_gym.envs.gaits` (joint targets of up
-to 1 rad from the standing pose, hence ``action_scale=1``)."""
-
-
-def get_controller(name: str) -> ControllerFactory:
-    """The controller of that name; an unknown name lists the valid ones."""
-    if name not in CONTROLLERS:
-        raise ValueError(f"unknown controller {name!r}; choose from {list(CONTROLLERS)}")
-    return CONTROLLERS[name]
-
-
 @dataclass(frozen=True)
 class CollectConfig:
     """What to collect.
@@ -134,7 +70,8 @@ class CollectConfig:
         control_dt: Seconds per step, unless the controller sets its own (its ``env_kwargs``).
         noise: Sensor noise per signal (see :data:`DEFAULT_NOISE`); an empty mapping for none.
         seed: Seed of episode 0.
-        controller: Name of the controller that walks the episodes (see :data:`CONTROLLERS`).
+        controller: Name of the controller that walks the episodes, one of :data:`pi_gym.envs.CONTROLLERS`
+            (``mpc``, the convex MPC, or ``reference``, the kinematic gait).
         controller_settings: Keyword arguments of the controller.
 
     Example:
@@ -153,7 +90,7 @@ class CollectConfig:
     control_dt: float = 0.02
     noise: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_NOISE))
     seed: int = 0
-    controller: str = "reference"
+    controller: str = "mpc"
     controller_settings: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
