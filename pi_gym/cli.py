@@ -14,6 +14,9 @@ from .adapters import step_seconds
 from .registration import PI_IDS, make
 from .signals import DEFAULT_SIGNALS, SIGNALS
 
+OBS_CHOICES = ("raw", "proprio", "proprio-stack", "pi", "pi+contact")
+"""``train --obs``: the keys of ``pi_gym.policies.train.OBS_MODES`` (here, so ``--help`` needs no torch)."""
+
 
 def _signals(text: str) -> tuple[str, ...]:
     return tuple(SIGNALS) if text == "all" else tuple(s.strip() for s in text.split(",") if s.strip())
@@ -168,7 +171,7 @@ def train_cmd(args: argparse.Namespace) -> None:
     )  # fmt: skip
     record = train(config, args.out, progress=not args.no_progress)
     print(
-        f"{args.out}: {record['steps_per_second']:.0f} steps/s, final return "
+        f"{args.out}: {record['trained_steps']} steps, {record['steps_per_second']:.0f} steps/s, return "
         f"{record['final']['mean_return']:.1f} +- {record['final']['std_return']:.1f}"
     )
 
@@ -177,7 +180,7 @@ def evaluate_cmd(args: argparse.Namespace) -> None:
     """Evaluate a saved run; the last line is the result as JSON."""
     from .policies.train import evaluate
 
-    print(json.dumps(evaluate(args.run_dir, args.episodes, not args.stochastic)))
+    print(json.dumps(evaluate(args.run_dir, args.episodes, not args.stochastic, not args.no_progress)))
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -257,12 +260,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     p = commands.add_parser("train", help="train a PPO or SAC agent on raw, stacked or PI observations")
     p.add_argument("--env", required=True, help="a Gymnasium id, e.g. Ant-v5 or pi_gym/B2-v0")
     p.add_argument("--algo", default="ppo", choices=["ppo", "sac"])
-    p.add_argument("--obs", default="pi", choices=["raw", "stack", "pi", "pi+contact"])
+    p.add_argument("--obs", default="pi", choices=OBS_CHOICES, help="what the agent sees (docs/policies.md)")
     p.add_argument("--timesteps", type=int, default=1_000_000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="run directory")
     p.add_argument("--n-envs", type=int, default=4)
-    p.add_argument("--window", type=int, default=10, help="PI window, and frames stacked by --obs stack")
+    p.add_argument("--window", type=int, default=10, help="PI window, and steps of --obs proprio-stack")
     p.add_argument("--env-kwargs", default="{}", help="JSON keyword arguments of gym.make")
     p.add_argument("--algo-kwargs", default="{}", help="JSON keyword arguments of the SB3 algorithm")
     p.add_argument("--contact-head", default="b2", help="head used by --obs pi+contact")
@@ -276,6 +279,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     p.add_argument("run_dir", metavar="RUN", help="run directory written by pi-gym train")
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
+    p.add_argument("--no-progress", action="store_true")
     p.set_defaults(run=evaluate_cmd)
 
     argv = list(sys.argv[1:] if argv is None else argv)

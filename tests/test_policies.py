@@ -16,7 +16,7 @@ from pi_gym import PIObservation
 from pi_gym.cli import main
 from pi_gym.contact import ContactHead, pi_tiles, pretrained_names, tile_names
 from pi_gym.policies import PIExtractor, PIPolicy
-from pi_gym.policies.train import RunConfig, evaluate, load_agent, train
+from pi_gym.policies.train import RunConfig, _vec_normalize, evaluate, load_agent, train
 from pi_gym.sb3 import make_sb3_vec_env
 
 SHORT = {"max_episode_steps": 50}
@@ -106,17 +106,20 @@ def test_train_command_writes_a_run_that_evaluate_reloads(tmp_path, capsys):
     assert result["episodes"] == 2 and np.isfinite(result["mean_return"])
 
 
-@pytest.mark.parametrize("obs", ["raw", "stack"])
-def test_raw_and_stacked_runs_use_sb3_mlp_policies(obs, tmp_path):
+@pytest.mark.parametrize(("obs", "size"), [("raw", 105), ("proprio", 54), ("proprio-stack", 540)])
+def test_vector_runs_use_sb3_mlp_policies_on_normalised_observations(obs, size, tmp_path):
     config = RunConfig(
         "Ant-v5", obs=obs, timesteps=64, n_envs=2, env_kwargs=SHORT, eval_freq=10_000, eval_episodes=1,
         algo_kwargs={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
     )  # fmt: skip
     train(config, tmp_path, progress=False)
     agent, _, env = load_agent(tmp_path)
-    expected = 105 * (10 if obs == "stack" else 1)
-    assert agent.observation_space.shape == (expected,)
-    assert np.isfinite(evaluate(tmp_path, episodes=1)["mean_return"])
+    assert agent.observation_space.shape == (size,)
+    # the evaluation env carries the statistics the run learned, frozen
+    saved = json.loads((tmp_path / "normalization.json").read_text())["obs_rms"]
+    norm = _vec_normalize(env)
+    assert not norm.training and np.allclose(norm.obs_rms.mean, saved["mean"]) and norm.obs_rms.count > 1
+    assert np.isfinite(evaluate(tmp_path, episodes=1, progress=False)["mean_return"])
     env.close()
 
 

@@ -14,7 +14,7 @@ from stable_baselines3 import A2C, PPO, SAC
 from stable_baselines3.common.policies import MultiInputActorCriticPolicy
 from stable_baselines3.sac.policies import MultiInputPolicy as SACMultiInputPolicy
 
-from .extractors import PIExtractor
+from .extractors import ENCODERS, PatchEncoder, PIExtractor
 
 
 class PIPolicy(MultiInputActorCriticPolicy):
@@ -42,4 +42,4 @@ class PISACPolicy(SACMultiInputPolicy):
 for _algo, _policy in ((PPO, PIPolicy), (A2C, PIPolicy), (SAC, PISACPolicy)):
     _algo.policy_aliases = {**_algo.policy_aliases, "PIPolicy": _policy}
 
-__all__ = ["PIExtractor", "PIPolicy", "PISACPolicy"]
+__all__ = ["ENCODERS", "PIExtractor", "PIPolicy", "PISACPolicy", "PatchEncoder"]

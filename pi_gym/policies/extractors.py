@@ -2,14 +2,17 @@
 
 SB3's ``NatureCNN`` (behind ``CnnPolicy`` and ``MultiInputPolicy``) needs images of at least 36 x 36; PIs are
 20 x 20 per leg. :class:`PIExtractor` cuts every PI image into its ``2w x 2w`` tiles (a quadruped's leg
-images into four), runs one shared small CNN over all of them and fuses their maps as the ConcatCNN contact
-head does, and concatenates the result with an MLP over the observation's vector keys (``contact``,
-``proprio``, commands).
+images into four), runs one shared small encoder over all of them, fuses their maps in a fixed tile order
+(signal, then leg) as the ConcatCNN contact head does, and concatenates the result with an MLP over the
+observation's vector keys (``contact``, ``proprio``, commands). The default encoder, :class:`PatchEncoder`,
+is built for CPU training (see ``benchmarks/extractors.py``); ``encoder="concat"`` is the contact head's
+:class:`~pi_gym.contact.models.TileEncoder`.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import gymnasium as gym
@@ -20,6 +23,66 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
 from ..contact.models import TileEncoder
+
+
+class PatchEncoder(nn.Module):
+    """A fast tile encoder: one shared patch embedding per tile, then a fusion layer over every tile's maps.
+
+    Every tile is cut into ``patch x patch`` patches and one linear map with ReLU, shared by every tile of
+    every image, embeds each patch in ``channels`` features, giving a ``channels x S/patch x S/patch`` map
+    per tile. At every patch position the ``N`` tiles' features are concatenated in tile order (image key,
+    then the tiles of its grid row-major) and fused by a linear layer with ReLU to ``fusion`` features: the
+    ConcatCNN's fusion of the stacked tile maps, with a 1x1 instead of a 3x3 kernel. As a tile side is a
+    multiple of ``patch``, no patch crosses a tile border, so the embedding runs as one stride-``patch``
+    convolution over each whole image and the images are never cut. No normalisation, pooling or 3x3
+    convolution: the costs that dominate a ConcatCNN on a CPU (``docs/performance.md``).
+
+    Args:
+        grids: Tile grid ``(rows, cols)`` of every image key, in fusion order.
+        tile: Tile side ``S``, a multiple of ``patch``.
+        channels: Features per patch and tile.
+        fusion: Features per patch position after fusion.
+        patch: Patch side.
+
+    Example:
+        >>> encoder = PatchEncoder({"joint_pos": (2, 2), "base_ang_vel": (1, 1)}, 20)
+        >>> encoder.out_shape
+        (25, 32)
+        >>> images = {"joint_pos": torch.zeros(2, 3, 40, 40), "base_ang_vel": torch.zeros(2, 3, 20, 20)}
+        >>> encoder(images).shape
+        torch.Size([2, 25, 32])
+    """
+
+    def __init__(
+        self,
+        grids: Mapping[str, tuple[int, int]],
+        tile: int,
+        channels: int = 16,
+        fusion: int = 32,
+        patch: int = 4,
+    ) -> None:
+        super().__init__()
+        if patch < 1 or tile % patch:
+            raise ValueError(f"the tile side {tile} must be a multiple of patch, got patch={patch}")
+        self.grids, self.grid = dict(grids), tile // patch
+        self.embed = nn.Conv2d(3, channels, patch, stride=patch)
+        n_tiles = sum(rows * cols for rows, cols in self.grids.values())
+        self.fusion = nn.Sequential(nn.Linear(n_tiles * channels, fusion), nn.ReLU())
+        self.out_shape = (self.grid * self.grid, fusion)
+
+    def forward(self, images: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        """Fused features ``(B, (S/patch)^2, fusion)`` of float images ``(B, 3, rows*S, cols*S)``."""
+        g, maps = self.grid, []
+        for key, (rows, cols) in self.grids.items():
+            x = torch.relu(self.embed(images[key]))  # (B, C, rows*g, cols*g)
+            b, c = x.shape[:2]
+            maps.append(x.reshape(b, c, rows, g, cols, g).permute(0, 3, 5, 2, 4, 1).reshape(b, g * g, -1))
+        return self.fusion(torch.cat(maps, dim=2))
+
+
+ENCODERS = ("patch", "concat")
+"""Tile encoders of :class:`PIExtractor`: :class:`PatchEncoder` (``patch``, the default) and the ConcatCNN
+contact head's :class:`~pi_gym.contact.models.TileEncoder` (``concat``)."""
 
 
 def _split(space: spaces.Dict) -> tuple[list[str], list[str], int]:
@@ -55,16 +118,20 @@ def _split(space: spaces.Dict) -> tuple[list[str], list[str], int]:
 
 
 class PIExtractor(BaseFeaturesExtractor):
-    """Features of a PI ``Dict`` observation: a shared tile CNN over the images, an MLP over the vectors.
+    """Features of a PI ``Dict`` observation: a shared tile encoder over the images, an MLP over the vectors.
 
     Args:
         observation_space: A ``Dict`` of uint8 ``(3, H, W)`` PI images (leg grids are cut into ``2w x 2w``
             tiles) and optional float vectors (1-D, or 2-D such as stacked frames, flattened).
-        features_dim: Width of the image features (a linear layer with ReLU after the fusion conv).
+        features_dim: Width of the image features (a linear layer with ReLU after the fusion).
         vector_dim: Width of the MLP over the concatenated vector keys (if there are any).
-        channels, fusion: Widths of the tile CNN and of the fusion conv (see ``TileEncoder``).
-        contact_head: Initialise the tile CNN from a pretrained contact head's encoder (a bundled head's name,
-            a saved model directory); its widths are used.
+        encoder: One of :data:`ENCODERS`: ``"patch"`` (:class:`PatchEncoder`, the default) or ``"concat"``
+            (the contact head's ``TileEncoder``, the default when ``contact_head`` is given).
+        channels: Widths of the tile encoder: ``(16,)`` for ``patch``, ``(8, 16)`` for ``concat``.
+        fusion: Width of the fusion layer.
+        patch: Patch side of the ``patch`` encoder.
+        contact_head: Initialise a ``concat`` encoder from a pretrained contact head's encoder (a bundled
+            head's name, a saved model directory); its widths are used.
 
     Example:
         >>> import pi_gym
@@ -79,26 +146,37 @@ class PIExtractor(BaseFeaturesExtractor):
         observation_space: gym.spaces.Dict,
         features_dim: int = 256,
         vector_dim: int = 64,
-        channels: tuple[int, int] = (8, 16),
+        encoder: str | None = None,
+        channels: tuple[int, ...] | None = None,
         fusion: int = 32,
+        patch: int = 4,
         contact_head: str | Path | None = None,
     ) -> None:
         super().__init__(observation_space, features_dim=1)
+        encoder = encoder or ("concat" if contact_head is not None else "patch")
+        if encoder not in ENCODERS:
+            raise ValueError(f"encoder must be one of {list(ENCODERS)}, got {encoder!r}")
+        if contact_head is not None and encoder != "concat":
+            raise ValueError(f"a contact head initialises the 'concat' encoder, not {encoder!r}")
         self.image_keys, self.vector_keys, self.side = _split(observation_space)
         self.grids = {
             k: (observation_space[k].shape[1] // self.side, observation_space[k].shape[2] // self.side)
             for k in self.image_keys
         }
-        pretrained = None
-        if contact_head is not None:
-            from ..contact.head import load_model
+        self.encoder = encoder
+        if encoder == "patch":
+            self.tiles: nn.Module = PatchEncoder(self.grids, self.side, *(channels or (16,)), fusion, patch)
+        else:
+            n_tiles = sum(r * c for r, c in self.grids.values())
+            pretrained = None
+            if contact_head is not None:
+                from ..contact.head import load_model
 
-            pretrained, card = load_model(contact_head)
-            channels = tuple(card["model"]["config"]["channels"])
-        n_tiles = sum(r * c for r, c in self.grids.values())
-        self.tiles = TileEncoder(n_tiles, self.side, channels, fusion)
-        if pretrained is not None:
-            self.tiles.encoder.load_state_dict(pretrained.encoder.state_dict())
+                pretrained, card = load_model(contact_head)
+                channels = tuple(card["model"]["config"]["channels"])
+            self.tiles = TileEncoder(n_tiles, self.side, channels or (8, 16), fusion)
+            if pretrained is not None:
+                self.tiles.encoder.load_state_dict(pretrained.encoder.state_dict())
         self.image_head = nn.Sequential(
             nn.Flatten(), nn.Linear(math.prod(self.tiles.out_shape), features_dim), nn.ReLU()
         )
@@ -120,7 +198,8 @@ class PIExtractor(BaseFeaturesExtractor):
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         """Features ``(B, features_dim [+ vector_dim])`` of a batch of observations."""
-        features = self.image_head(self.tiles(self._tiles(observations)))
+        images = observations if self.encoder == "patch" else self._tiles(observations)
+        features = self.image_head(self.tiles(images))
         if self.vector is None:
             return features
         vectors = torch.cat([observations[k].flatten(1).float() for k in self.vector_keys], dim=1)

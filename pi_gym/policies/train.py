@@ -1,17 +1,22 @@
-"""Train and evaluate SB3 agents on raw, stacked or PI observations (``pi-gym train`` and ``evaluate``).
+"""Train and evaluate SB3 agents on raw, proprioceptive or PI observations (`pi-gym train`, `evaluate`).
 
 A run directory holds ``run.json`` (what was trained, how long it took), ``model.zip`` (the final agent),
-``best_model.zip`` and ``evaluations.npz`` (SB3's ``EvalCallback``), ``checkpoints/`` and ``tensorboard/``.
-Loading a run never unpickles: every pickled entry of SB3's archive is replaced by a value rebuilt from
-``run.json`` (see :func:`load_agent`).
+``normalization.json`` (the ``VecNormalize`` statistics), ``best_model.zip`` and ``evaluations.npz`` (SB3's
+``EvalCallback``), ``checkpoints/`` and ``tensorboard/``. Loading a run never unpickles: every pickled entry
+of SB3's archive is replaced by a value rebuilt from ``run.json`` (see :func:`load_agent`), and the
+normalization statistics are JSON.
 """
 
 from __future__ import annotations
 
+import inspect
 import json
+import math
 import time
 import zipfile
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -19,18 +24,33 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.vec_env import VecEnv, VecFrameStack
+from stable_baselines3.common.running_mean_std import RunningMeanStd
+from stable_baselines3.common.vec_env import (
+    DummyVecEnv,
+    VecEnv,
+    VecFrameStack,
+    VecNormalize,
+    sync_envs_normalization,
+)
+from tqdm.auto import tqdm
 
-from ..sb3 import make_sb3_vec_env
+from ..registration import shared_proprio_kwargs
+from ..sb3 import _proprio_env, make_sb3_vec_env
 from . import PIPolicy, PISACPolicy
 
 ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
-OBS_MODES = ("raw", "stack", "pi", "pi+contact")
-"""Observations: the env's own (``raw``), the env's own stacked over the PI window (``stack``), PIs (``pi``),
-PIs and the pretrained head's contact probabilities (``pi+contact``)."""
+OBS_MODES: dict[str, str] = {
+    "raw": "the env's own observation (MLP)",
+    "proprio": "the signals the PIs encode, current step (pi_gym.ProprioObservation; MLP)",
+    "proprio-stack": "the signals the PIs encode over the last `window` steps (VecFrameStack; MLP)",
+    "pi": "the PIs of those signals over the last `window` steps (PIPolicy)",
+    "pi+contact": "the PIs and the contact head's per-foot contact probabilities (PIPolicy)",
+}
+"""``--obs`` modes and what each observation holds. Every non-image vector is normalised by ``VecNormalize``
+(running mean and variance, clipped at 10, as rl-zoo does for MuJoCo); rewards are normalised too."""
 
 
 @dataclass(frozen=True)
@@ -44,7 +64,7 @@ class RunConfig:
         timesteps: Environment steps.
         seed: Seed of the agent and the environments.
         n_envs: Parallel environments.
-        window: PI window, and the number of stacked frames for ``stack``.
+        window: PI window, and the number of stacked frames for ``proprio-stack``.
         env_kwargs: Keyword arguments of ``gym.make``.
         contact_head: The bundled head (or saved model directory) for ``pi+contact``.
         eval_freq: Environment steps between evaluations.
@@ -71,7 +91,7 @@ class RunConfig:
         if self.algo not in ALGOS:
             raise ValueError(f"algo must be one of {list(ALGOS)}, got {self.algo!r}")
         if self.obs not in OBS_MODES:
-            raise ValueError(f"obs must be one of {list(OBS_MODES)}, got {self.obs!r}")
+            raise ValueError(f"obs must be one of {', '.join(OBS_MODES)}; got {self.obs!r}")
         if self.timesteps < 1 or self.n_envs < 1:
             raise ValueError(f"timesteps and n_envs must be >= 1, got {self.timesteps} and {self.n_envs}")
 
@@ -88,17 +108,78 @@ class _TimedEval(EvalCallback):
         return result
 
 
-def make_env(config: RunConfig, n_envs: int, seed: int) -> VecEnv:
-    """The vector env of a run: its observations as ``config.obs`` says, every sub-env in a ``Monitor``."""
-    if config.obs in ("raw", "stack"):
-        venv = make_vec_env(config.env_id, n_envs, seed=seed, env_kwargs=config.env_kwargs)
-        return VecFrameStack(venv, config.window) if config.obs == "stack" else venv
-    venv = make_sb3_vec_env(
-        config.env_id, n_envs, env_kwargs=config.env_kwargs, window=config.window,
-        contact_head=config.contact_head if config.obs == "pi+contact" else None,
+class TrainingProgress(BaseCallback):
+    """A progress bar over environment steps that also moves during the gradient updates between rollouts.
+
+    On-policy algorithms (PPO, A2C) spend most of their time in the updates after each rollout, where SB3
+    calls no callback; an optimizer step hook shows the update's progress (``update 120/320``) instead.
+    """
+
+    def _on_training_start(self) -> None:
+        total = self.locals["total_timesteps"] - self.model.num_timesteps
+        self.bar = tqdm(total=total, unit="step", desc="rollout", dynamic_ncols=True)
+        self.hook = None
+        if isinstance(self.model, PPO):  # gradient steps of one update: epochs x minibatches
+            size = self.model.n_steps * self.model.n_envs
+            self.updates = self.model.n_epochs * -(-size // self.model.batch_size)
+            self.done = 0
+            self.hook = self.model.policy.optimizer.register_step_post_hook(self._on_gradient_step)
+
+    def _on_gradient_step(self, *_: Any) -> None:
+        self.done += 1
+        if self.done % max(self.updates // 40, 1) == 0 or self.done == self.updates:
+            self.bar.set_description(f"update {self.done}/{self.updates}")
+
+    def _on_rollout_start(self) -> None:
+        self.bar.set_description("rollout")
+        self.done = 0
+
+    def _on_rollout_end(self) -> None:
+        if self.hook is not None:
+            self.bar.set_description(f"update 0/{self.updates}")
+
+    def _on_step(self) -> bool:
+        self.bar.update(self.model.n_envs)
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.hook is not None:
+            self.hook.remove()
+        self.bar.close()
+
+
+def _normalized(config: RunConfig, venv: VecEnv, training: bool) -> VecNormalize:
+    """``venv`` under ``VecNormalize`` of every float vector (rl-zoo's MuJoCo ``normalize: true``)."""
+    space, keys = venv.observation_space, None
+    if isinstance(space, gym.spaces.Dict):
+        keys = [k for k, sub in space.spaces.items() if sub.dtype != np.uint8]
+    norm_obs = keys is None or bool(keys)
+    default_gamma = inspect.signature(ALGOS[config.algo]).parameters["gamma"].default
+    return VecNormalize(
+        venv, training=training, norm_obs=norm_obs, norm_reward=training,
+        norm_obs_keys=keys if norm_obs else None, gamma=config.algo_kwargs.get("gamma", default_gamma),
     )  # fmt: skip
-    venv.seed(seed)
-    return venv
+
+
+def make_env(config: RunConfig, n_envs: int, seed: int, training: bool = True) -> VecEnv:
+    """The vector env of a run: observations as ``config.obs`` says, normalised, sub-envs in a ``Monitor``.
+
+    ``training=False`` (evaluation) freezes the normalisation statistics and leaves rewards as they are.
+    """
+    if config.obs == "raw":
+        venv: VecEnv = make_vec_env(config.env_id, n_envs, seed=seed, env_kwargs=config.env_kwargs)
+    elif config.obs.startswith("proprio"):
+        shared = shared_proprio_kwargs(config.env_id, config.env_kwargs, {})
+        venv = DummyVecEnv([partial(_proprio_env, config.env_id, config.env_kwargs, shared)] * n_envs)
+        venv.seed(seed)
+    else:
+        venv = make_sb3_vec_env(
+            config.env_id, n_envs, env_kwargs=config.env_kwargs, window=config.window,
+            contact_head=config.contact_head if config.obs == "pi+contact" else None,
+        )  # fmt: skip
+        venv.seed(seed)
+    venv = _normalized(config, venv, training)
+    return VecFrameStack(venv, config.window) if config.obs == "proprio-stack" else venv
 
 
 def policy_for(config: RunConfig, env: VecEnv) -> Any:
@@ -108,46 +189,129 @@ def policy_for(config: RunConfig, env: VecEnv) -> Any:
     return "MultiInputPolicy" if isinstance(env.observation_space, gym.spaces.Dict) else "MlpPolicy"
 
 
-def train(config: RunConfig, out: str | Path, progress: bool = True) -> dict[str, Any]:
+def fitted_kwargs(config: RunConfig) -> tuple[dict[str, Any], int, str | None]:
+    """The algorithm's keyword arguments, the steps it will train, and a note where they differ from asked.
+
+    PPO trains whole rollouts of ``n_steps x n_envs`` steps: a budget below one default rollout gets
+    ``n_steps`` fitted to it (``ceil(timesteps / n_envs)``, with ``batch_size`` at most the rollout); a
+    budget that is not a whole number of rollouts is rounded up, and the note says so.
+
+    Example:
+        >>> fitted_kwargs(RunConfig("Ant-v5", timesteps=2048))[:2]
+        ({'n_steps': 512, 'batch_size': 64}, 2048)
+    """
+    kwargs = dict(config.algo_kwargs)
+    if config.algo != "ppo":
+        return kwargs, config.timesteps, None
+    defaults = inspect.signature(PPO).parameters
+    n_steps = kwargs.get("n_steps", defaults["n_steps"].default)
+    if "n_steps" not in kwargs and config.timesteps < n_steps * config.n_envs:
+        n_steps = kwargs["n_steps"] = max(math.ceil(config.timesteps / config.n_envs), 2)
+        batch = kwargs.get("batch_size", defaults["batch_size"].default)
+        kwargs["batch_size"] = min(batch, n_steps * config.n_envs)
+    rollout = n_steps * config.n_envs
+    trained = math.ceil(config.timesteps / rollout) * rollout
+    note = None
+    if trained != config.timesteps:
+        note = (
+            f"PPO trains whole rollouts of n_steps x n_envs = {n_steps} x {config.n_envs} = {rollout} steps: "
+            f"training {trained} steps for the {config.timesteps} asked"
+        )
+    return kwargs, trained, note
+
+
+def train(
+    config: RunConfig, out: str | Path, progress: bool = True, log: Callable[[str], Any] = print
+) -> dict[str, Any]:
     """Train one agent with evaluation and checkpoint callbacks; save it and ``run.json`` in ``out``.
 
-    Returns the run record: the config, wall time (and how much of it went to evaluations), training steps
-    per second (evaluation time left out) and the final evaluation.
+    Returns the run record: the config, the steps trained, wall time (and how much of it went to
+    evaluations), training steps per second (steps trained over the time left after evaluations) and the
+    final evaluation. ``log`` gets the note of :func:`fitted_kwargs` where the steps differ from asked.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    env, eval_env = make_env(config, config.n_envs, config.seed), make_env(config, 1, config.seed + 10_000)
+    kwargs, _, note = fitted_kwargs(config)
+    if note is not None:
+        log(note)
+    env = make_env(config, config.n_envs, config.seed)
+    eval_env = make_env(config, 1, config.seed + 10_000, training=False)
     agent = ALGOS[config.algo](
-        policy_for(config, env), env, seed=config.seed, tensorboard_log=str(out / "tensorboard"),
-        **config.algo_kwargs,
-    )  # fmt: skip
+        policy_for(config, env), env, seed=config.seed, tensorboard_log=str(out / "tensorboard"), **kwargs
+    )
     evaluation = _TimedEval(
         eval_env, n_eval_episodes=config.eval_episodes, log_path=str(out), best_model_save_path=str(out),
         eval_freq=max(config.eval_freq // config.n_envs, 1), verbose=0,
     )  # fmt: skip
-    callbacks = [
+    callbacks: list[BaseCallback] = [
         evaluation,
         CheckpointCallback(max(config.checkpoint_freq // config.n_envs, 1), str(out / "checkpoints")),
     ]
+    if progress:
+        callbacks.append(TrainingProgress())
     start = time.perf_counter()
-    agent.learn(config.timesteps, callback=callbacks, progress_bar=progress)
+    agent.learn(config.timesteps, callback=callbacks)
     seconds = time.perf_counter() - start
     agent.save(out / "model.zip")
+    (out / "normalization.json").write_text(json.dumps(_normalization_state(env)))
+    sync_envs_normalization(env, eval_env)
     returns, lengths = evaluate_policy(
         agent, eval_env, n_eval_episodes=config.eval_episodes, return_episode_rewards=True
     )
     record = {
         "config": asdict(config),
+        "trained_steps": int(agent.num_timesteps),
         "seconds": seconds,
         "evaluation_seconds": evaluation.seconds,
-        "steps_per_second": config.timesteps / (seconds - evaluation.seconds),
-        "final": {"mean_return": float(np.mean(returns)), "std_return": float(np.std(returns)),
-                  "mean_length": float(np.mean(lengths)), "episodes": len(returns)},
-    }  # fmt: skip
+        "steps_per_second": agent.num_timesteps / (seconds - evaluation.seconds),
+        "final": _summary(returns, lengths),
+    }
     (out / "run.json").write_text(json.dumps(record, indent=1))
     env.close()
     eval_env.close()
     return record
+
+
+def _summary(returns: Any, lengths: Any) -> dict[str, float]:
+    return {"mean_return": float(np.mean(returns)), "std_return": float(np.std(returns)),
+            "mean_length": float(np.mean(lengths)), "episodes": len(returns)}  # fmt: skip
+
+
+def _vec_normalize(env: VecEnv) -> VecNormalize:
+    """The ``VecNormalize`` inside a run's env (:func:`make_env` always adds one)."""
+    while not isinstance(env, VecNormalize):
+        env = env.venv
+    return env
+
+
+def _rms_state(rms: RunningMeanStd) -> dict[str, Any]:
+    return {"mean": np.asarray(rms.mean).tolist(), "var": np.asarray(rms.var).tolist(), "count": rms.count}
+
+
+def _set_rms(rms: RunningMeanStd, state: dict[str, Any]) -> None:
+    rms.mean, rms.var, rms.count = np.asarray(state["mean"]), np.asarray(state["var"]), state["count"]
+
+
+def _normalization_state(env: VecEnv) -> dict[str, Any]:
+    """The ``VecNormalize`` statistics of a run as JSON values (SB3 itself would pickle them)."""
+    norm = _vec_normalize(env)
+    obs = None
+    if norm.norm_obs:
+        rms = norm.obs_rms
+        obs = {k: _rms_state(r) for k, r in rms.items()} if isinstance(rms, dict) else _rms_state(rms)
+    return {"obs_rms": obs, "ret_rms": _rms_state(norm.ret_rms)}
+
+
+def _load_normalization(env: VecEnv, state: dict[str, Any]) -> None:
+    """Set the ``VecNormalize`` statistics of ``env`` from :func:`_normalization_state`'s values."""
+    norm = _vec_normalize(env)
+    if state["obs_rms"] is not None:
+        if isinstance(norm.obs_rms, dict):
+            for key, values in state["obs_rms"].items():
+                _set_rms(norm.obs_rms[key], values)
+        else:
+            _set_rms(norm.obs_rms, state["obs_rms"])
+    _set_rms(norm.ret_rms, state["ret_rms"])
 
 
 def load_agent(run: str | Path, env: VecEnv | None = None) -> tuple[BaseAlgorithm, RunConfig, VecEnv]:
@@ -155,7 +319,8 @@ def load_agent(run: str | Path, env: VecEnv | None = None) -> tuple[BaseAlgorith
 
     SB3 archives store some entries (spaces, schedules, policy keyword arguments, the last observation) with
     cloudpickle; every such entry is replaced by a value rebuilt from ``run.json`` or by ``None``, so loading
-    executes no pickled code. The weights are read by ``torch.load(weights_only=True)``.
+    executes no pickled code. The weights are read by ``torch.load(weights_only=True)``. The env made here is
+    an evaluation env with the run's observation normalisation (``normalization.json``).
 
     Raises:
         ValueError: If ``run`` has no ``run.json`` or ``model.zip``.
@@ -168,7 +333,11 @@ def load_agent(run: str | Path, env: VecEnv | None = None) -> tuple[BaseAlgorith
     except (OSError, KeyError, json.JSONDecodeError, zipfile.BadZipFile) as err:
         raise ValueError(f"{run} is not a pi-gym training run (run.json and model.zip): {err}") from None
     config = RunConfig(**record["config"])
-    env = env if env is not None else make_env(config, 1, config.seed + 20_000)
+    if env is None:
+        env = make_env(config, 1, config.seed + 20_000, training=False)
+        normalization = run / "normalization.json"
+        if normalization.is_file():
+            _load_normalization(env, json.loads(normalization.read_text()))
     custom: dict[str, Any] = {k: None for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v}
     custom.update(
         observation_space=env.observation_space, action_space=env.action_space,
@@ -185,12 +354,23 @@ def _constant(_: float) -> float:
     return 0.0
 
 
-def evaluate(run: str | Path, episodes: int = 10, deterministic: bool = True) -> dict[str, float]:
-    """Mean and std of the returns of a run's final agent over ``episodes`` fresh episodes."""
+def evaluate(
+    run: str | Path, episodes: int = 10, deterministic: bool = True, progress: bool = True
+) -> dict[str, float]:
+    """Mean and std of the returns of a run's final agent over ``episodes`` fresh episodes.
+
+    ``progress`` shows a bar over the episodes.
+    """
     agent, _, env = load_agent(run)
-    returns, lengths = evaluate_policy(
-        agent, env, n_eval_episodes=episodes, deterministic=deterministic, return_episode_rewards=True
-    )
+    with tqdm(total=episodes, unit="episode", desc="evaluate", disable=not progress) as bar:
+
+        def count(local: dict[str, Any], _: Any) -> None:
+            bar.update(int(np.sum(local["episode_counts"])) - bar.n)
+
+        returns, lengths = evaluate_policy(
+            agent, env, n_eval_episodes=episodes, deterministic=deterministic, return_episode_rewards=True,
+            callback=count,
+        )  # fmt: skip
+        bar.update(episodes - bar.n)
     env.close()
-    return {"mean_return": float(np.mean(returns)), "std_return": float(np.std(returns)),
-            "mean_length": float(np.mean(lengths)), "episodes": episodes}  # fmt: skip
+    return _summary(returns, lengths)
