@@ -2,8 +2,9 @@
 
 ``PIPolicy`` (PPO, A2C) and ``PISACPolicy`` (SAC) are SB3's multi-input policies with :class:`PIExtractor`
 as their features extractor; importing this module also registers the name ``"PIPolicy"`` with PPO, A2C and
-SAC, so ``PPO("PIPolicy", env)`` and ``SAC("PIPolicy", env)`` work. ``policy_kwargs`` set the widths, e.g.
-``{"features_extractor_kwargs": {"features_dim": 128, "contact_head": "b2"}, "net_arch": [128, 128]}``.
+SAC, so ``PPO("PIPolicy", env)`` and ``SAC("PIPolicy", env)`` work. With SAC, :class:`PIReplayBuffer`
+(``replay_buffer_class=PIReplayBuffer``) stores each PI observation once. ``policy_kwargs`` set the
+widths, e.g. ``{"features_extractor_kwargs": {"features_dim": 128}, "net_arch": [128, 128]}``.
 """
 
 from __future__ import annotations
@@ -14,11 +15,15 @@ from stable_baselines3 import A2C, PPO, SAC
 from stable_baselines3.common.policies import MultiInputActorCriticPolicy
 from stable_baselines3.sac.policies import MultiInputPolicy as SACMultiInputPolicy
 
+from .buffers import PIReplayBuffer, transition_bytes
 from .extractors import ENCODERS, PatchEncoder, PIExtractor
 
 
 class PIPolicy(MultiInputActorCriticPolicy):
     """Actor-critic policy (PPO, A2C) on PI observations: :class:`PIExtractor` features.
+
+    SAC needs an actor and critics of its own: pass it :class:`PISACPolicy` (or the name ``"PIPolicy"``);
+    given this class, SAC stops with a ``TypeError`` that says so.
 
     Example:
         >>> from stable_baselines3 import PPO
@@ -29,6 +34,14 @@ class PIPolicy(MultiInputActorCriticPolicy):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         kwargs.setdefault("features_extractor_class", PIExtractor)
         super().__init__(*args, **kwargs)
+
+    @property
+    def actor(self) -> None:
+        """What SAC reads first from its policy; an actor-critic policy has none."""
+        raise TypeError(
+            "PIPolicy is an actor-critic policy for PPO and A2C; SAC needs PISACPolicy: "
+            "SAC(PISACPolicy, env) or SAC('PIPolicy', env)"
+        )
 
 
 class PISACPolicy(SACMultiInputPolicy):
@@ -42,4 +55,7 @@ class PISACPolicy(SACMultiInputPolicy):
 for _algo, _policy in ((PPO, PIPolicy), (A2C, PIPolicy), (SAC, PISACPolicy)):
     _algo.policy_aliases = {**_algo.policy_aliases, "PIPolicy": _policy}
 
-__all__ = ["ENCODERS", "PIExtractor", "PIPolicy", "PISACPolicy", "PatchEncoder"]
+__all__ = [
+    "ENCODERS", "PIExtractor", "PIPolicy", "PIReplayBuffer", "PISACPolicy", "PatchEncoder",
+    "transition_bytes",
+]  # fmt: skip

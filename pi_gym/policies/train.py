@@ -39,7 +39,7 @@ from tqdm.auto import tqdm
 
 from ..registration import shared_proprio_kwargs
 from ..sb3 import _proprio_env, make_sb3_vec_env
-from . import PIPolicy, PISACPolicy
+from . import PIPolicy, PIReplayBuffer, PISACPolicy
 
 ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
 OBS_MODES: dict[str, str] = {
@@ -51,6 +51,9 @@ OBS_MODES: dict[str, str] = {
 }
 """``--obs`` modes and what each observation holds. Every non-image vector is normalised by ``VecNormalize``
 (running mean and variance, clipped at 10, as rl-zoo does for MuJoCo); rewards are normalised too."""
+PI_SAC_BUFFER = 300_000
+"""SAC's default replay buffer size on PI observations (SB3's is 1 M): 6.5 GB of a quadruped's PIs in a
+:class:`PIReplayBuffer`."""
 
 
 @dataclass(frozen=True)
@@ -194,13 +197,17 @@ def fitted_kwargs(config: RunConfig) -> tuple[dict[str, Any], int, str | None]:
 
     PPO trains whole rollouts of ``n_steps x n_envs`` steps: a budget below one default rollout gets
     ``n_steps`` fitted to it (``ceil(timesteps / n_envs)``, with ``batch_size`` at most the rollout); a
-    budget that is not a whole number of rollouts is rounded up, and the note says so.
+    budget that is not a whole number of rollouts is rounded up, and the note says so. SAC on PIs stores
+    them in a :class:`PIReplayBuffer` of :data:`PI_SAC_BUFFER` transitions unless told otherwise.
 
     Example:
         >>> fitted_kwargs(RunConfig("Ant-v5", timesteps=2048))[:2]
         ({'n_steps': 512, 'batch_size': 64}, 2048)
     """
     kwargs = dict(config.algo_kwargs)
+    if config.algo == "sac" and config.obs.startswith("pi"):
+        kwargs.setdefault("replay_buffer_class", PIReplayBuffer)
+        kwargs.setdefault("buffer_size", PI_SAC_BUFFER)
     if config.algo != "ppo":
         return kwargs, config.timesteps, None
     defaults = inspect.signature(PPO).parameters
