@@ -7,7 +7,8 @@ Every candidate is a ``PIExtractor`` configuration on the PI observation of ``--
 18 tiles of 3 x 20 x 20). The forward + backward time is one Adam step of the extractor on a batch of 64
 random observations, averaged over ``--reps`` steps after two warm-up steps; candidates are measured in turn,
 ``--rounds`` times, and the median is printed, so they share the machine's load. ``--ppo`` trains one default
-PPO rollout per candidate (``benchmarks/rl.py``'s throughput) next to the raw-observation MLP.
+PPO rollout per candidate (``benchmarks/rl.py``'s throughput) next to the raw-observation MLP, except for
+``concat``, whose 8,192 steps take minutes (``--ppo-concat`` includes it).
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=20)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--ppo", action="store_true", help="also PPO env steps/s of each candidate")
+    parser.add_argument("--ppo-concat", action="store_true", help="also PPO env steps/s of concat")
     parser.add_argument("--n-envs", type=int, default=4)
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -73,17 +75,19 @@ def main() -> None:
     if args.ppo:
         configs = {"raw": throughput_config(args.env, "raw", args.n_envs)}
         for name, kwargs in CANDIDATES.items():
+            if kwargs.get("encoder") == "concat" and not args.ppo_concat:
+                continue
             policy = {"features_extractor_kwargs": kwargs}
             configs[name] = throughput_config(args.env, "pi", args.n_envs, policy_kwargs=policy)
         rates = throughput(configs, 1)
-        print(f"raw MLP: {rates['raw']:.0f} env steps/s")
+        print(f"raw MLP: {rates['raw']:.0f} env steps/s", flush=True)
     print("| extractor | parameters | forward + backward per sample (us) | PPO env steps/s | of raw |")
     print("|---|---:|---:|---:|---:|")
     base = np.median(times[next(iter(CANDIDATES))])
     for name, extractor in extractors.items():
         t = np.median(times[name])
         n = sum(p.numel() for p in extractor.parameters())
-        ppo = f"{rates[name]:.0f} | {rates[name] / rates['raw']:.2f}" if rates else "- | -"
+        ppo = f"{rates[name]:.0f} | {rates[name] / rates['raw']:.2f}" if name in rates else "- | -"
         print(f"| {name} | {n:,} | {t * 1e6:.0f} ({base / t:.1f}x) | {ppo} |")
 
 

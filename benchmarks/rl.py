@@ -1,86 +1,152 @@
-"""PPO on raw, stacked and PI observations at an equal budget of environment steps: returns and throughput.
+"""PPO on raw, proprioceptive and PI observations at an equal budget of environment steps: returns, speed.
 
-    python benchmarks/rl.py --envs Ant-v5,pi_gym/B2-v0 --timesteps 1000000 --seeds 0,1,2
+    python benchmarks/rl.py --set ant            # Ant-v5: raw, proprio-stack, pi; 3 seeds of 1 M steps
+    python benchmarks/rl.py --report             # the table and the learning curves of the finished runs
+    python benchmarks/rl.py --throughput --json  # PPO env steps/s, raw-observation MLP against PIPolicy
 
-Every (env, observation, seed) is one ``pi-gym train`` run in ``--out`` (finished runs are skipped, so the
-script resumes). ``pi+contact`` needs a contact head for the env's robot and runs on the B2 env only. The B2
-env tracks one fixed command (0.5 m/s forward), so that no observation lacks the command. Prints the table of
-final returns (mean +- std over seeds of each run's final 10-episode evaluation) and environment steps per
-second, and writes the learning curves (``EvalCallback`` evaluations) to ``--plot``.
+Every (env, observation, seed) is one ``pi-gym train`` run in a scratch folder (``--scratch``); when it
+finishes, its small results — ``run.json`` and the evaluation curve ``curve.csv``, never a checkpoint — are
+copied to ``--results`` (committed: ``benchmarks/results/rl/``), and runs found there are skipped, so the
+script resumes. Training runs on one thread (``torch.set_num_threads(1)``). ``--throughput`` trains one
+default PPO rollout (``n_envs x 2048`` steps and its 10 epochs of updates) on raw and PI observations in
+turn, ``--repeats`` times, in one process, and prints the median rates, so both share the machine's load.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
+import shutil
+import tempfile
 from pathlib import Path
+from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+import torch
 
-from pi_gym.policies.train import RunConfig, train
+from pi_gym.policies.train import OBS_MODES, RunConfig, train
 
-ENV_KWARGS = {"pi_gym/B2-v0": {"command": [0.5, 0.0, 0.0]}}
-CONTACT = ("pi_gym/B2-v0",)
+RESULTS = Path(__file__).parent / "results" / "rl"
+SETS: dict[str, dict[str, Any]] = {
+    "ant": {"env_id": "Ant-v5", "env_kwargs": {}, "obs": ["raw", "proprio-stack", "pi"]},
+}
+"""The benchmark's run sets: env, its keyword arguments, and the observation modes compared."""
+
+
+def throughput(configs: dict[str, RunConfig], repeats: int) -> dict[str, float]:
+    """Median training env steps/s of each config, the configs run in turn ``repeats`` times (one thread)."""
+    torch.set_num_threads(1)
+    rates: dict[str, list[float]] = {name: [] for name in configs}
+    for _ in range(repeats):
+        for name, config in configs.items():
+            with tempfile.TemporaryDirectory() as out:
+                rates[name].append(train(config, out, progress=False)["steps_per_second"])
+    return {name: float(np.median(r)) for name, r in rates.items()}
+
+
+def throughput_config(env_id: str, obs: str, n_envs: int, **algo_kwargs: Any) -> RunConfig:
+    """One default PPO rollout of ``n_envs x 2048`` steps, no evaluation or checkpoint inside it."""
+    return RunConfig(
+        env_id, obs=obs, timesteps=2048 * n_envs, n_envs=n_envs, eval_freq=10**9, checkpoint_freq=10**9,
+        eval_episodes=1, algo_kwargs=algo_kwargs,
+    )  # fmt: skip
+
+
+def run_set(name: str, timesteps: int, seeds: list[int], n_envs: int, eval_freq: int, scratch: Path) -> None:
+    """Train every run of a set that has no results yet; copy each finished run's results to RESULTS."""
+    spec = SETS[name]
+    torch.set_num_threads(1)
+    for obs in spec["obs"]:
+        for seed in seeds:
+            done = RESULTS / name / f"{obs}-{seed}"
+            if (done / "run.json").is_file():
+                continue
+            config = RunConfig(
+                spec["env_id"], obs=obs, timesteps=timesteps, seed=seed, n_envs=n_envs,
+                env_kwargs=spec["env_kwargs"], eval_freq=eval_freq, eval_episodes=10, checkpoint_freq=10**9,
+            )  # fmt: skip
+            out = scratch / name / f"{obs}-{seed}"
+            shutil.rmtree(out, ignore_errors=True)
+            record = train(config, out, progress=False)
+            done.mkdir(parents=True, exist_ok=True)
+            curve = np.load(out / "evaluations.npz")
+            with (done / "curve.csv").open("w", newline="") as f:
+                writer = csv.writer(f)
+                writer.writerow(["timesteps", "mean_return", "std_return", "mean_length"])
+                for t, r, n in zip(curve["timesteps"], curve["results"], curve["ep_lengths"], strict=True):
+                    writer.writerow([int(t), f"{r.mean():.3f}", f"{r.std():.3f}", f"{n.mean():.1f}"])
+            (done / "run.json").write_text(json.dumps(record, indent=1))
+            print(f"{name} {obs} seed {seed}: {record['final']['mean_return']:.1f}", flush=True)
+
+
+def report(plot: Path) -> None:
+    """Print the table of finished runs (mean +- std over seeds) and write the learning curves to ``plot``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [n for n in SETS if (RESULTS / n).is_dir()]
+    fig, axes = plt.subplots(1, max(len(names), 1), figsize=(5.5 * max(len(names), 1), 3.6), squeeze=False)
+    print("| env | observation | what it holds | seeds | final return (mean +- std, seeds) | env steps/s |")
+    print("|---|---|---|---:|---:|---:|")
+    for ax, name in zip(axes[0], names, strict=False):
+        spec = SETS[name]
+        for obs in spec["obs"]:
+            runs = sorted((RESULTS / name).glob(f"{obs}-*/run.json"))
+            runs = [p for p in runs if p.parent.name.rsplit("-", 1)[0] == obs]
+            if not runs:
+                continue
+            records = [json.loads(p.read_text()) for p in runs]
+            finals = [r["final"]["mean_return"] for r in records]
+            rate = np.mean([r["steps_per_second"] for r in records])
+            print(
+                f"| {spec['env_id']} | `{obs}` | {OBS_MODES[obs]} | {len(runs)} | "
+                f"{np.mean(finals):.1f} +- {np.std(finals):.1f} | {rate:.0f} |"
+            )
+            curves = [np.genfromtxt(p.parent / "curve.csv", delimiter=",", names=True) for p in runs]
+            n = min(len(c) for c in curves)
+            values = np.array([c["mean_return"][:n] for c in curves])
+            ax.plot(curves[0]["timesteps"][:n], values.mean(axis=0), label=f"{obs} ({len(runs)} seeds)")
+            ax.fill_between(curves[0]["timesteps"][:n], values.min(axis=0), values.max(axis=0), alpha=0.2)
+        ax.set_title(f"PPO on {spec['env_id']}")
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel("evaluation return (10 episodes)")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(plot, dpi=110)
+    print(f"wrote {plot}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--envs", default="Ant-v5,pi_gym/B2-v0")
-    parser.add_argument("--obs", default="raw,stack,pi,pi+contact")
+    parser.add_argument("--set", choices=list(SETS), help="train the runs of this set that are not done")
     parser.add_argument("--timesteps", type=int, default=1_000_000)
     parser.add_argument("--seeds", default="0,1,2")
-    parser.add_argument("--n-envs", type=int, default=8)
+    parser.add_argument("--n-envs", type=int, default=4)
     parser.add_argument("--eval-freq", type=int, default=50_000)
-    parser.add_argument("--out", default="runs/rl")
-    parser.add_argument("--plot", default="docs/images/rl_curves.png")
+    parser.add_argument("--scratch", type=Path, default=Path(tempfile.gettempdir()) / "pi_gym_rl")
+    parser.add_argument("--report", action="store_true", help="print the table and write --plot")
+    parser.add_argument("--plot", type=Path, default=Path(tempfile.gettempdir()) / "rl_curves.png")
+    parser.add_argument("--throughput", action="store_true", help="measure PPO env steps/s, raw against pi")
+    parser.add_argument("--env", default="Ant-v5", help="env of --throughput")
+    parser.add_argument("--repeats", type=int, default=2, help="alternating repeats of --throughput")
+    parser.add_argument("--json", action="store_true", help="print --throughput as JSON")
     args = parser.parse_args()
-    envs, modes = args.envs.split(","), args.obs.split(",")
-    seeds = [int(s) for s in args.seeds.split(",")]
-    records: dict[tuple[str, str], list[dict]] = {}
-    for env_id in envs:
-        for obs in modes:
-            if obs == "pi+contact" and env_id not in CONTACT:
-                continue
-            for seed in seeds:
-                out = Path(args.out) / f"{env_id.replace('/', '_')}-{obs}-{seed}"
-                if not (out / "run.json").is_file():
-                    config = RunConfig(
-                        env_id, obs=obs, timesteps=args.timesteps, seed=seed, n_envs=args.n_envs,
-                        env_kwargs=ENV_KWARGS.get(env_id, {}), eval_freq=args.eval_freq, eval_episodes=10,
-                    )  # fmt: skip
-                    train(config, out, progress=False)
-                record = json.loads((out / "run.json").read_text())
-                curve = np.load(out / "evaluations.npz")
-                record["curve"] = (curve["timesteps"], curve["results"].mean(axis=1))
-                records.setdefault((env_id, obs), []).append(record)
-
-    print(f"| env | observation | final return (mean +- std over {len(seeds)} seeds) | env steps/s |")
-    print("|---|---|---:|---:|")
-    for (env_id, obs), runs in records.items():
-        finals = [r["final"]["mean_return"] for r in runs]
-        rate = np.mean([r["steps_per_second"] for r in runs])
-        print(f"| {env_id} | {obs} | {np.mean(finals):.1f} +- {np.std(finals):.1f} | {rate:.0f} |")
-
-    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.5), squeeze=False)
-    for ax, env_id in zip(axes[0], envs, strict=True):
-        for (e, obs), runs in records.items():
-            if e != env_id:
-                continue
-            steps = runs[0]["curve"][0]
-            values = np.array([r["curve"][1][: len(steps)] for r in runs])
-            ax.plot(steps, values.mean(axis=0), label=obs)
-            ax.fill_between(steps, values.min(axis=0), values.max(axis=0), alpha=0.2)
-        ax.set_title(f"PPO on {env_id}")
-        ax.set_xlabel("environment steps")
-        ax.set_ylabel("evaluation return")
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(args.plot, dpi=110)
-    print(f"wrote {args.plot}")
+    if args.throughput:
+        configs = {k: throughput_config(args.env, k, args.n_envs) for k in ("raw", "pi")}
+        rates = throughput(configs, args.repeats)
+        result = {
+            "env": args.env, "n_envs": args.n_envs, "raw_steps_per_s": rates["raw"],
+            "pi_steps_per_s": rates["pi"], "pi_over_raw": rates["pi"] / rates["raw"],
+        }  # fmt: skip
+        print(json.dumps(result) if args.json else "\n".join(f"{k}: {v}" for k, v in result.items()))
+    if args.set:
+        seeds = [int(s) for s in args.seeds.split(",")]
+        run_set(args.set, args.timesteps, seeds, args.n_envs, args.eval_freq, args.scratch)
+    if args.report:
+        report(args.plot)
 
 
 if __name__ == "__main__":

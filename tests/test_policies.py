@@ -13,10 +13,18 @@ from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.vec_env import SubprocVecEnv
 
 from pi_gym import PIObservation
-from pi_gym.cli import main
+from pi_gym.cli import OBS_CHOICES, main
 from pi_gym.contact import ContactHead, pi_tiles, pretrained_names, tile_names
 from pi_gym.policies import PIExtractor, PIPolicy
-from pi_gym.policies.train import RunConfig, _vec_normalize, evaluate, load_agent, train
+from pi_gym.policies.train import (
+    OBS_MODES,
+    RunConfig,
+    _vec_normalize,
+    evaluate,
+    fitted_kwargs,
+    load_agent,
+    train,
+)
 from pi_gym.sb3 import make_sb3_vec_env
 
 SHORT = {"max_episode_steps": 50}
@@ -41,6 +49,22 @@ def test_extractor_cuts_each_image_into_the_tiles_of_its_grid():
     env.close()
 
 
+def test_patch_encoder_embeds_every_tile_alone_and_fuses_them_in_tile_order():
+    env = PIObservation(gym.make("Ant-v5"))
+    obs, _ = env.reset(seed=0)
+    for _ in range(5):
+        obs, *_ = env.step(env.action_space.sample())
+    extractor = PIExtractor(env.observation_space)
+    encoder = extractor.tiles
+    batch = {k: torch.as_tensor(v[None]).float() / 255 for k, v in obs.items()}
+    tiles = extractor._tiles(batch)[0]  # (18, 3, 20, 20), the tile order of the concat encoder
+    per_tile = torch.relu(encoder.embed(tiles))  # each tile on its own: (18, C, 5, 5)
+    stacked = per_tile.permute(2, 3, 0, 1).reshape(1, 25, -1)  # at each patch position, tile after tile
+    assert torch.allclose(encoder(batch), encoder.fusion(stacked), atol=1e-6)
+    assert extractor(batch).shape == (1, 256)
+    env.close()
+
+
 def test_extractor_errors_name_the_key_and_shape():
     image = spaces.Box(0, 255, (3, 20, 20), np.uint8)
     with pytest.raises(ValueError, match="'flags' is MultiBinary"):
@@ -51,6 +75,10 @@ def test_extractor_errors_name_the_key_and_shape():
         PIExtractor(spaces.Dict({"a": spaces.Box(0, 255, (20, 20, 3), np.uint8)}))
     with pytest.raises(ValueError, match="Dict observation space"):
         PIExtractor(image)
+    with pytest.raises(ValueError, match=r"encoder must be one of \['patch', 'concat'\], got 'resnet'"):
+        PIExtractor(spaces.Dict({"a": image}), encoder="resnet")
+    with pytest.raises(ValueError, match="tile side 20 must be a multiple of patch, got patch=3"):
+        PIExtractor(spaces.Dict({"a": image}), patch=3)
 
 
 def test_ppo_learns_saves_and_reloads_on_the_batched_pi_vec_env(tmp_path):
@@ -91,19 +119,41 @@ def test_extractor_starts_from_a_pretrained_head(name):
     env.close()
 
 
-def test_train_command_writes_a_run_that_evaluate_reloads(tmp_path, capsys):
+def test_train_command_writes_a_run_that_evaluate_reloads_with_progress(tmp_path, capsys):
     out = tmp_path / "run"
     main([
         "train", "--env", "Ant-v5", "--obs", "pi", "--timesteps", "64", "--n-envs", "2", "--out", str(out),
-        "--env-kwargs", json.dumps(SHORT), "--eval-freq", "32", "--eval-episodes", "1", "--no-progress",
+        "--env-kwargs", json.dumps(SHORT), "--eval-freq", "32", "--eval-episodes", "1",
         "--algo-kwargs", json.dumps({"n_steps": 32, "batch_size": 32, "n_epochs": 1}),
     ])  # fmt: skip
     assert {"run.json", "model.zip", "best_model.zip", "evaluations.npz", "tensorboard"} <= {
         p.name for p in out.iterdir()
     }
+    record = json.loads((out / "run.json").read_text())
+    assert record["trained_steps"] == 64
+    assert "update 2/2" in capsys.readouterr().err  # the bar moves during the gradient updates
     main(["evaluate", str(out), "--episodes", "2"])
-    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    captured = capsys.readouterr()
+    result = json.loads(captured.out.strip().splitlines()[-1])
     assert result["episodes"] == 2 and np.isfinite(result["mean_return"])
+    assert "2/2" in captured.err
+
+
+def test_ppo_rollouts_are_fitted_to_a_small_budget_or_rounded_up_with_a_note():
+    kwargs, trained, note = fitted_kwargs(RunConfig("Ant-v5", timesteps=2048, n_envs=8))
+    assert kwargs == {"n_steps": 256, "batch_size": 64} and trained == 2048 and note is None
+    kwargs, trained, note = fitted_kwargs(RunConfig("Ant-v5", timesteps=10_000, n_envs=4))
+    assert kwargs == {} and trained == 16_384
+    assert note == (
+        "PPO trains whole rollouts of n_steps x n_envs = 2048 x 4 = 8192 steps: training 16384 steps for the "
+        "10000 asked"
+    )
+    assert fitted_kwargs(RunConfig("Ant-v5", timesteps=100, n_envs=1, algo="sac"))[1] == 100
+    with pytest.raises(
+        ValueError, match=r"obs must be one of raw, proprio, proprio-stack, pi, pi[+]contact; got 'rgb'"
+    ):
+        RunConfig("Ant-v5", obs="rgb")
+    assert set(OBS_CHOICES) == set(OBS_MODES)
 
 
 @pytest.mark.parametrize(("obs", "size"), [("raw", 105), ("proprio", 54), ("proprio-stack", 540)])
