@@ -25,13 +25,51 @@ from typing import Any
 import numpy as np
 import torch
 
-from pi_gym.policies.train import OBS_MODES, RunConfig, train
+from pi_gym.policies.train import OBS_MODES, RunConfig, load_agent, make_env, train
 
 RESULTS = Path(__file__).parent / "results" / "rl"
 SETS: dict[str, dict[str, Any]] = {
-    "ant": {"env_id": "Ant-v5", "env_kwargs": {}, "obs": ["raw", "proprio-stack", "pi"]},
+    "ant": {"env_id": "Ant-v5", "env_kwargs": {}, "obs": ["raw", "proprio-stack", "pi"], "tracking": False},
+    "b2": {
+        "env_id": "pi_gym/B2-v0",
+        "env_kwargs": {
+            "terrain": "uneven",
+            "friction": [0.2, 1.0],
+            "action_type": "residual",
+            "gait": "trot",
+        },
+        "obs": ["proprio", "proprio-stack", "pi", "pi+contact"],
+        "tracking": True,
+    },
 }
-"""The benchmark's run sets: env, its keyword arguments, and the observation modes compared."""
+"""The benchmark's run sets: env, its keyword arguments (B2: random commands, the default), the observation
+modes compared, and whether runs are also scored on velocity tracking against the reference gait alone."""
+
+
+def tracking(agent: Any, env: Any, episodes: int) -> dict[str, float]:
+    """Return, fall rate and velocity-tracking error of ``agent`` on a one-env ``VecEnv`` of a pi-gym robot.
+
+    ``agent=None`` sends zero actions: with residual actions, the reference gait alone. The tracking error is
+    the mean over steps of ``|v_xy - command_xy|`` (m/s, base frame); a fall is an episode that terminates
+    before its time limit.
+    """
+    robot = env.get_attr("unwrapped")[0]
+    returns, falls, errors, error = [], [], [], []
+    obs = env.reset()
+    while len(returns) < episodes:
+        action = np.zeros((1, *env.action_space.shape)) if agent is None else agent.predict(obs, True)[0]
+        obs, _, dones, infos = env.step(action)
+        if dones[0]:  # the env has already been reset: its state is the next episode's
+            returns.append(infos[0]["episode"]["r"])
+            falls.append(not infos[0].get("TimeLimit.truncated", False))
+            errors.append(float(np.mean(error)) if error else float("nan"))
+            error = []
+            continue
+        d = robot.data
+        v = d.xmat[robot.base_body].reshape(3, 3).T @ d.qvel[:3]
+        error.append(float(np.linalg.norm(v[:2] - robot.command[:2])))
+    return {"mean_return": float(np.mean(returns)), "fall_rate": float(np.mean(falls)),
+            "tracking_error": float(np.nanmean(errors)), "episodes": episodes}  # fmt: skip
 
 
 def throughput(configs: dict[str, RunConfig], repeats: int) -> dict[str, float]:
@@ -53,11 +91,13 @@ def throughput_config(env_id: str, obs: str, n_envs: int, **algo_kwargs: Any) ->
     )  # fmt: skip
 
 
-def run_set(name: str, timesteps: int, seeds: list[int], n_envs: int, eval_freq: int, scratch: Path) -> None:
+def run_set(
+    name: str, modes: list[str], timesteps: int, seeds: list[int], n_envs: int, eval_freq: int, scratch: Path
+) -> None:
     """Train every run of a set that has no results yet; copy each finished run's results to RESULTS."""
     spec = SETS[name]
     torch.set_num_threads(1)
-    for obs in spec["obs"]:
+    for obs in modes:
         for seed in seeds:
             done = RESULTS / name / f"{obs}-{seed}"
             if (done / "run.json").is_file():
@@ -69,6 +109,13 @@ def run_set(name: str, timesteps: int, seeds: list[int], n_envs: int, eval_freq:
             out = scratch / name / f"{obs}-{seed}"
             shutil.rmtree(out, ignore_errors=True)
             record = train(config, out, progress=False)
+            if spec["tracking"]:
+                agent, _, env = load_agent(out)
+                record["tracking"] = tracking(agent, env, 10)
+                reference = RESULTS / name / f"reference-{seed}.json"
+                if not reference.is_file():
+                    env = make_env(config, 1, seed + 20_000, training=False)
+                    reference.write_text(json.dumps(tracking(None, env, 10), indent=1))
             done.mkdir(parents=True, exist_ok=True)
             curve = np.load(out / "evaluations.npz")
             with (done / "curve.csv").open("w", newline="") as f:
@@ -122,6 +169,7 @@ def report(plot: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--set", choices=list(SETS), help="train the runs of this set that are not done")
+    parser.add_argument("--only", help="comma-separated observation modes of --set (default: all of them)")
     parser.add_argument("--timesteps", type=int, default=1_000_000)
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--n-envs", type=int, default=4)
@@ -144,7 +192,8 @@ def main() -> None:
         print(json.dumps(result) if args.json else "\n".join(f"{k}: {v}" for k, v in result.items()))
     if args.set:
         seeds = [int(s) for s in args.seeds.split(",")]
-        run_set(args.set, args.timesteps, seeds, args.n_envs, args.eval_freq, args.scratch)
+        modes = args.only.split(",") if args.only else SETS[args.set]["obs"]
+        run_set(args.set, modes, args.timesteps, seeds, args.n_envs, args.eval_freq, args.scratch)
     if args.report:
         report(args.plot)
 
