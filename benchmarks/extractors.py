@@ -29,9 +29,9 @@ CANDIDATES: dict[str, dict[str, Any]] = {
     "patch 4, 16 channels, fusion 32": {"channels": [16], "fusion": 32, "patch": 4},
     "patch 4, 8 channels, fusion 16": {"channels": [8], "fusion": 16, "patch": 4},
     "patch 5, 16 channels, fusion 32": {"channels": [16], "fusion": 32, "patch": 5},
+    "patch 5, 16 channels, fusion 16 (the default)": {},
     "patch 5, 8 channels, fusion 16": {"channels": [8], "fusion": 16, "patch": 5},
     "patch 10, 16 channels, fusion 32": {"channels": [16], "fusion": 32, "patch": 10},
-    "patch 10, 32 channels, fusion 64": {"channels": [32], "fusion": 64, "patch": 10},
 }
 """Candidate ``features_extractor_kwargs``; the default is ``PIExtractor()``'s."""
 
@@ -80,14 +80,17 @@ def main() -> None:
             policy = {"features_extractor_kwargs": kwargs}
             configs[name] = throughput_config(args.env, "pi", args.n_envs, policy_kwargs=policy)
         rates = throughput(configs, 1)
-        print(f"raw MLP: {rates['raw']:.0f} env steps/s", flush=True)
-    print("| extractor | parameters | forward + backward per sample (us) | PPO env steps/s | of raw |")
+        print(f"raw MLP: {rates['raw']['cpu']:.0f} env steps per CPU second", flush=True)
+    print(
+        "| extractor | parameters | forward + backward per sample (us) | PPO env steps per CPU s | of raw |"
+    )
     print("|---|---:|---:|---:|---:|")
     base = np.median(times[next(iter(CANDIDATES))])
     for name, extractor in extractors.items():
         t = np.median(times[name])
         n = sum(p.numel() for p in extractor.parameters())
-        ppo = f"{rates[name]:.0f} | {rates[name] / rates['raw']:.2f}" if name in rates else "- | -"
+        cpu = {k: r["cpu"] for k, r in rates.items()}
+        ppo = f"{cpu[name]:.0f} | {cpu[name] / cpu['raw']:.2f}" if name in cpu else "- | -"
         print(f"| {name} | {n:,} | {t * 1e6:.0f} ({base / t:.1f}x) | {ppo} |")
 
 

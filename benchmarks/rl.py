@@ -9,7 +9,9 @@ finishes, its small results — ``run.json`` and the evaluation curve ``curve.cs
 copied to ``--results`` (committed: ``benchmarks/results/rl/``), and runs found there are skipped, so the
 script resumes. Training runs on one thread (``torch.set_num_threads(1)``). ``--throughput`` trains one
 default PPO rollout (``n_envs x 2048`` steps and its 10 epochs of updates) on raw and PI observations in
-turn, ``--repeats`` times, in one process, and prints the median rates, so both share the machine's load.
+turn, ``--repeats`` times, in one process, and prints the median rates, so both share the machine's load:
+env steps per wall-clock second, and per second of the process's CPU time (one thread, so on an idle
+machine the two agree; on a loaded one the CPU time is what the work itself costs).
 """
 
 from __future__ import annotations
@@ -72,15 +74,22 @@ def tracking(agent: Any, env: Any, episodes: int) -> dict[str, float]:
             "tracking_error": float(np.nanmean(errors)), "episodes": episodes}  # fmt: skip
 
 
-def throughput(configs: dict[str, RunConfig], repeats: int) -> dict[str, float]:
-    """Median training env steps/s of each config, the configs run in turn ``repeats`` times (one thread)."""
+def throughput(configs: dict[str, RunConfig], repeats: int) -> dict[str, dict[str, float]]:
+    """Median training env steps per wall second and per CPU second of each config (one thread).
+
+    The configs run in turn, ``repeats`` times, so they share the machine's load.
+    """
     torch.set_num_threads(1)
-    rates: dict[str, list[float]] = {name: [] for name in configs}
+    rates: dict[str, list[tuple[float, float]]] = {name: [] for name in configs}
     for _ in range(repeats):
         for name, config in configs.items():
             with tempfile.TemporaryDirectory() as out:
-                rates[name].append(train(config, out, progress=False)["steps_per_second"])
-    return {name: float(np.median(r)) for name, r in rates.items()}
+                record = train(config, out, progress=False)
+            rates[name].append((record["steps_per_second"], record["steps_per_cpu_second"]))
+    return {
+        name: {"wall": float(np.median([w for w, _ in r])), "cpu": float(np.median([c for _, c in r]))}
+        for name, r in rates.items()
+    }
 
 
 def throughput_config(env_id: str, obs: str, n_envs: int, **algo_kwargs: Any) -> RunConfig:
@@ -185,9 +194,13 @@ def main() -> None:
     if args.throughput:
         configs = {k: throughput_config(args.env, k, args.n_envs) for k in ("raw", "pi")}
         rates = throughput(configs, args.repeats)
+        raw, pi = rates["raw"], rates["pi"]
         result = {
-            "env": args.env, "n_envs": args.n_envs, "raw_steps_per_s": rates["raw"],
-            "pi_steps_per_s": rates["pi"], "pi_over_raw": rates["pi"] / rates["raw"],
+            "env": args.env, "n_envs": args.n_envs, "repeats": args.repeats,
+            "raw_steps_per_s": raw["wall"], "pi_steps_per_s": pi["wall"],
+            "pi_over_raw": pi["wall"] / raw["wall"],
+            "raw_steps_per_cpu_s": raw["cpu"], "pi_steps_per_cpu_s": pi["cpu"],
+            "pi_over_raw_cpu": pi["cpu"] / raw["cpu"],
         }  # fmt: skip
         print(json.dumps(result) if args.json else "\n".join(f"{k}: {v}" for k, v in result.items()))
     if args.set:

@@ -58,8 +58,9 @@ def test_patch_encoder_embeds_every_tile_alone_and_fuses_them_in_tile_order():
     encoder = extractor.tiles
     batch = {k: torch.as_tensor(v[None]).float() / 255 for k, v in obs.items()}
     tiles = extractor._tiles(batch)[0]  # (18, 3, 20, 20), the tile order of the concat encoder
-    per_tile = torch.relu(encoder.embed(tiles))  # each tile on its own: (18, C, 5, 5)
-    stacked = per_tile.permute(2, 3, 0, 1).reshape(1, 25, -1)  # at each patch position, tile after tile
+    per_tile = torch.relu(encoder.embed(tiles))  # each tile on its own: (18, C, 4, 4), patches of 5 x 5
+    assert per_tile.shape[2:] == (4, 4)
+    stacked = per_tile.permute(2, 3, 0, 1).reshape(1, 16, -1)  # at each patch position, tile after tile
     assert torch.allclose(encoder(batch), encoder.fusion(stacked), atol=1e-6)
     assert extractor(batch).shape == (1, 256)
     env.close()

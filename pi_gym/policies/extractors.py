@@ -42,15 +42,17 @@ class PatchEncoder(nn.Module):
         tile: Tile side ``S``, a multiple of ``patch``.
         channels: Features per patch and tile.
         fusion: Features per patch position after fusion.
-        patch: Patch side.
+        patch: Patch side; by default a quarter of the tile side (half a PI quadrant: 5 for the default
+            window of 10), or half of it where the tile side is not a multiple of 4, so that no patch
+            crosses the border between a PI's four sub-images.
 
     Example:
         >>> encoder = PatchEncoder({"joint_pos": (2, 2), "base_ang_vel": (1, 1)}, 20)
         >>> encoder.out_shape
-        (25, 32)
+        (16, 16)
         >>> images = {"joint_pos": torch.zeros(2, 3, 40, 40), "base_ang_vel": torch.zeros(2, 3, 20, 20)}
         >>> encoder(images).shape
-        torch.Size([2, 25, 32])
+        torch.Size([2, 16, 16])
     """
 
     def __init__(
@@ -58,10 +60,11 @@ class PatchEncoder(nn.Module):
         grids: Mapping[str, tuple[int, int]],
         tile: int,
         channels: int = 16,
-        fusion: int = 32,
-        patch: int = 4,
+        fusion: int = 16,
+        patch: int | None = None,
     ) -> None:
         super().__init__()
+        patch = patch or (tile // 4 if tile % 4 == 0 else tile // 2)
         if patch < 1 or tile % patch:
             raise ValueError(f"the tile side {tile} must be a multiple of patch, got patch={patch}")
         self.grids, self.grid = dict(grids), tile // patch
@@ -128,8 +131,8 @@ class PIExtractor(BaseFeaturesExtractor):
         encoder: One of :data:`ENCODERS`: ``"patch"`` (:class:`PatchEncoder`, the default) or ``"concat"``
             (the contact head's ``TileEncoder``, the default when ``contact_head`` is given).
         channels: Widths of the tile encoder: ``(16,)`` for ``patch``, ``(8, 16)`` for ``concat``.
-        fusion: Width of the fusion layer.
-        patch: Patch side of the ``patch`` encoder.
+        fusion: Width of the fusion layer: 16 for ``patch``, 32 for ``concat``.
+        patch: Patch side of the ``patch`` encoder (see :class:`PatchEncoder`).
         contact_head: Initialise a ``concat`` encoder from a pretrained contact head's encoder (a bundled
             head's name, a saved model directory); its widths are used.
 
@@ -148,8 +151,8 @@ class PIExtractor(BaseFeaturesExtractor):
         vector_dim: int = 64,
         encoder: str | None = None,
         channels: tuple[int, ...] | None = None,
-        fusion: int = 32,
-        patch: int = 4,
+        fusion: int | None = None,
+        patch: int | None = None,
         contact_head: str | Path | None = None,
     ) -> None:
         super().__init__(observation_space, features_dim=1)
@@ -165,7 +168,8 @@ class PIExtractor(BaseFeaturesExtractor):
         }
         self.encoder = encoder
         if encoder == "patch":
-            self.tiles: nn.Module = PatchEncoder(self.grids, self.side, *(channels or (16,)), fusion, patch)
+            widths = (*(channels or (16,)), fusion or 16)
+            self.tiles: nn.Module = PatchEncoder(self.grids, self.side, *widths, patch)
         else:
             n_tiles = sum(r * c for r, c in self.grids.values())
             pretrained = None
@@ -174,7 +178,7 @@ class PIExtractor(BaseFeaturesExtractor):
 
                 pretrained, card = load_model(contact_head)
                 channels = tuple(card["model"]["config"]["channels"])
-            self.tiles = TileEncoder(n_tiles, self.side, channels or (8, 16), fusion)
+            self.tiles = TileEncoder(n_tiles, self.side, channels or (8, 16), fusion or 32)
             if pretrained is not None:
                 self.tiles.encoder.load_state_dict(pretrained.encoder.state_dict())
         self.image_head = nn.Sequential(

@@ -100,14 +100,15 @@ class RunConfig:
 
 
 class _TimedEval(EvalCallback):
-    """SB3's ``EvalCallback``, also counting the seconds spent evaluating (left out of the training rate)."""
+    """SB3's ``EvalCallback``, also counting the wall and CPU seconds of evaluations (not in the rates)."""
 
-    seconds = 0.0
+    seconds = cpu_seconds = 0.0
 
     def _on_step(self) -> bool:
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         result = super()._on_step()
         self.seconds += time.perf_counter() - start
+        self.cpu_seconds += time.process_time() - cpu
         return result
 
 
@@ -233,8 +234,9 @@ def train(
     """Train one agent with evaluation and checkpoint callbacks; save it and ``run.json`` in ``out``.
 
     Returns the run record: the config, the steps trained, wall time (and how much of it went to
-    evaluations), training steps per second (steps trained over the time left after evaluations) and the
-    final evaluation. ``log`` gets the note of :func:`fitted_kwargs` where the steps differ from asked.
+    evaluations), training steps per second (steps trained over the time left after evaluations), the same
+    over the process's CPU time (which other processes on a shared machine disturb far less) and the final
+    evaluation. ``log`` gets the note of :func:`fitted_kwargs` where the steps differ from asked.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -256,9 +258,9 @@ def train(
     ]
     if progress:
         callbacks.append(TrainingProgress())
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     agent.learn(config.timesteps, callback=callbacks)
-    seconds = time.perf_counter() - start
+    seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - cpu
     agent.save(out / "model.zip")
     (out / "normalization.json").write_text(json.dumps(_normalization_state(env)))
     sync_envs_normalization(env, eval_env)
@@ -271,6 +273,8 @@ def train(
         "seconds": seconds,
         "evaluation_seconds": evaluation.seconds,
         "steps_per_second": agent.num_timesteps / (seconds - evaluation.seconds),
+        "cpu_seconds": cpu_seconds,
+        "steps_per_cpu_second": agent.num_timesteps / (cpu_seconds - evaluation.cpu_seconds),
         "final": _summary(returns, lengths),
     }
     (out / "run.json").write_text(json.dumps(record, indent=1))
