@@ -5,8 +5,9 @@
 
 Every candidate is a ``PIExtractor`` configuration on the PI observation of ``--env`` (Ant-v5: six signals,
 18 tiles of 3 x 20 x 20). The forward + backward time is one Adam step of the extractor on a batch of 64
-random observations, averaged over ``--reps`` steps after two warm-up steps; candidates are measured in turn,
-``--rounds`` times, and the median is printed, so they share the machine's load. ``--ppo`` trains one default
+random observations, in CPU time of the one thread (on a shared machine wall-clock time also counts the other
+processes), averaged over ``--reps`` steps after two warm-up steps; candidates are measured in turn,
+``--rounds`` times, and the median is printed. ``--ppo`` trains one default
 PPO rollout per candidate (``benchmarks/rl.py``'s throughput) next to the raw-observation MLP, except for
 ``concat``, whose 8,192 steps take minutes (``--ppo-concat`` includes it).
 """
@@ -37,15 +38,15 @@ CANDIDATES: dict[str, dict[str, Any]] = {
 
 
 def step_time(extractor: PIExtractor, batch: dict[str, torch.Tensor], reps: int) -> float:
-    """Seconds per sample of one forward + backward + Adam step."""
+    """CPU seconds per sample of one forward + backward + Adam step (one thread: CPU time is its cost)."""
     optimizer = torch.optim.Adam(extractor.parameters())
     for i in range(reps + 2):
         if i == 2:
-            start = time.perf_counter()
+            start = time.process_time()
         optimizer.zero_grad()
         extractor(batch).square().mean().backward()
         optimizer.step()
-    return (time.perf_counter() - start) / reps / len(next(iter(batch.values())))
+    return (time.process_time() - start) / reps / len(next(iter(batch.values())))
 
 
 def main() -> None:
@@ -82,7 +83,7 @@ def main() -> None:
         rates = throughput(configs, 1)
         print(f"raw MLP: {rates['raw']['cpu']:.0f} env steps per CPU second", flush=True)
     print(
-        "| extractor | parameters | forward + backward per sample (us) | PPO env steps per CPU s | of raw |"
+        "| extractor | parameters | forward + backward per sample (CPU µs) | PPO steps per CPU s | of raw |"
     )
     print("|---|---:|---:|---:|---:|")
     base = np.median(times[next(iter(CANDIDATES))])
