@@ -15,7 +15,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 from pi_gym import PIObservation
 from pi_gym.cli import OBS_CHOICES, main
 from pi_gym.contact import ContactHead, pi_tiles, pretrained_names, tile_names
-from pi_gym.policies import PIExtractor, PIPolicy
+from pi_gym.policies import ENCODERS, PIExtractor, PIPolicy
 from pi_gym.policies.train import (
     OBS_MODES,
     RunConfig,
@@ -63,6 +63,13 @@ def test_patch_encoder_embeds_every_tile_alone_and_fuses_them_in_tile_order():
     stacked = per_tile.permute(2, 3, 0, 1).reshape(1, 16, -1)  # at each patch position, tile after tile
     assert torch.allclose(encoder(batch), encoder.fusion(stacked), atol=1e-6)
     assert extractor(batch).shape == (1, 256)
+    # PIPolicy hands the extractor raw pixel values and lets it scale them: the same features
+    pixels = {k: v * 255 for k, v in batch.items()}
+    for encoder_name in ENCODERS:
+        scaled = PIExtractor(env.observation_space, encoder=encoder_name, image_scale=1 / 255)
+        plain = PIExtractor(env.observation_space, encoder=encoder_name)
+        plain.load_state_dict(scaled.state_dict())
+        assert torch.allclose(scaled(pixels), plain(batch), atol=1e-5)
     env.close()
 
 

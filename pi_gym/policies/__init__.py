@@ -19,6 +19,22 @@ from .buffers import PIReplayBuffer, transition_bytes
 from .extractors import ENCODERS, PatchEncoder, PIExtractor
 
 
+def _pi_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """SB3 policy arguments with :class:`PIExtractor` as the default extractor, scaling the pixels itself.
+
+    SB3 divides every image by 255 after checking, key by key and call by call, that it is an image; the
+    extractor scales them in its first layer's weights instead (``image_scale``), for the same result.
+    """
+    kwargs = {"features_extractor_class": PIExtractor, **kwargs}
+    if issubclass(kwargs["features_extractor_class"], PIExtractor) and "normalize_images" not in kwargs:
+        kwargs["normalize_images"] = False
+        kwargs["features_extractor_kwargs"] = {
+            "image_scale": 1 / 255,
+            **(kwargs.get("features_extractor_kwargs") or {}),
+        }
+    return kwargs
+
+
 class PIPolicy(MultiInputActorCriticPolicy):
     """Actor-critic policy (PPO, A2C) on PI observations: :class:`PIExtractor` features.
 
@@ -32,8 +48,7 @@ class PIPolicy(MultiInputActorCriticPolicy):
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
-        kwargs.setdefault("features_extractor_class", PIExtractor)
-        super().__init__(*args, **kwargs)
+        super().__init__(*args, **_pi_kwargs(kwargs))
 
     @property
     def actor(self) -> None:
@@ -48,8 +63,7 @@ class PISACPolicy(SACMultiInputPolicy):
     """SAC policy on PI observations: :class:`PIExtractor` features (shared by actor and critics' inputs)."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
-        kwargs.setdefault("features_extractor_class", PIExtractor)
-        super().__init__(*args, **kwargs)
+        super().__init__(*args, **_pi_kwargs(kwargs))
 
 
 for _algo, _policy in ((PPO, PIPolicy), (A2C, PIPolicy), (SAC, PISACPolicy)):

@@ -21,6 +21,7 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
+from torch.nn import functional as F
 
 from ..contact.models import TileEncoder
 
@@ -73,11 +74,16 @@ class PatchEncoder(nn.Module):
         self.fusion = nn.Sequential(nn.Linear(n_tiles * channels, fusion), nn.ReLU())
         self.out_shape = (self.grid * self.grid, fusion)
 
-    def forward(self, images: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        """Fused features ``(B, (S/patch)^2, fusion)`` of float images ``(B, 3, rows*S, cols*S)``."""
+    def forward(self, images: Mapping[str, torch.Tensor], scale: float = 1.0) -> torch.Tensor:
+        """Fused features ``(B, (S/patch)^2, fusion)`` of float images ``(B, 3, rows*S, cols*S)``.
+
+        ``scale`` multiplies the pixels (``1 / 255`` for raw pixel values); it is applied to the embedding's
+        weights, which is the same and costs nothing.
+        """
         g, maps = self.grid, []
+        weight = self.embed.weight * scale if scale != 1.0 else self.embed.weight
         for key, (rows, cols) in self.grids.items():
-            x = torch.relu(self.embed(images[key]))  # (B, C, rows*g, cols*g)
+            x = torch.relu(F.conv2d(images[key], weight, self.embed.bias, stride=self.embed.stride))
             b, c = x.shape[:2]
             maps.append(x.reshape(b, c, rows, g, cols, g).permute(0, 3, 5, 2, 4, 1).reshape(b, g * g, -1))
         return self.fusion(torch.cat(maps, dim=2))
@@ -135,6 +141,9 @@ class PIExtractor(BaseFeaturesExtractor):
         patch: Patch side of the ``patch`` encoder (see :class:`PatchEncoder`).
         contact_head: Initialise a ``concat`` encoder from a pretrained contact head's encoder (a bundled
             head's name, a saved model directory); its widths are used.
+        image_scale: Factor applied to the image pixels: 1 where the policy has scaled them to [0, 1] (SB3's
+            ``normalize_images=True``), ``1 / 255`` for raw pixel values (what :class:`PIPolicy` passes: it
+            skips SB3's per-key image preprocessing, a measurable cost at PPO's rate of forward passes).
 
     Example:
         >>> import pi_gym
@@ -154,8 +163,10 @@ class PIExtractor(BaseFeaturesExtractor):
         fusion: int | None = None,
         patch: int | None = None,
         contact_head: str | Path | None = None,
+        image_scale: float = 1.0,
     ) -> None:
         super().__init__(observation_space, features_dim=1)
+        self.image_scale = image_scale
         encoder = encoder or ("concat" if contact_head is not None else "patch")
         if encoder not in ENCODERS:
             raise ValueError(f"encoder must be one of {list(ENCODERS)}, got {encoder!r}")
@@ -202,8 +213,12 @@ class PIExtractor(BaseFeaturesExtractor):
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         """Features ``(B, features_dim [+ vector_dim])`` of a batch of observations."""
-        images = observations if self.encoder == "patch" else self._tiles(observations)
-        features = self.image_head(self.tiles(images))
+        if self.encoder == "patch":
+            maps = self.tiles(observations, self.image_scale)
+        else:
+            tiles = self._tiles(observations)
+            maps = self.tiles(tiles * self.image_scale if self.image_scale != 1.0 else tiles)
+        features = self.image_head(maps)
         if self.vector is None:
             return features
         vectors = torch.cat([observations[k].flatten(1).float() for k in self.vector_keys], dim=1)
