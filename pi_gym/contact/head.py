@@ -13,6 +13,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch
 from numpy.typing import NDArray
@@ -20,9 +21,10 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import nn
 
+from ..adapters import robot_name
 from ..bounds import Bounds
 from ..encoding import ENCODING_VERSION
-from ..morphology import Leg, Morphology
+from ..morphology import Morphology
 from ..signals import Layout
 from .data import pi_tiles
 from .models import build_model, contact_probabilities
@@ -114,9 +116,7 @@ class ContactHead:
             )
         self.model, self.card = model.eval(), card
         self.window, self.signals = int(card["window"]), tuple(card["signals"])
-        self.morphology = Morphology(
-            "base", tuple(Leg(n, tuple(c)) for n, c in card["legs"]), tuple(card["grid"])
-        )
+        self.morphology = Morphology.from_dict(card)
         self.layout = Layout(self.signals, self.morphology)
 
     @classmethod
@@ -138,6 +138,20 @@ class ContactHead:
             )
         return Bounds.from_dict(self.card["bounds"][robot])
 
+    def bounds_for(self, env: gym.Env) -> Bounds:
+        """The bounds this head's PIs of the robot of ``env`` were encoded with.
+
+        Raises:
+            ValueError: If pi-gym cannot tell the robot of ``env``; the message says how to give the bounds.
+        """
+        robot = robot_name(env)
+        if robot is None:
+            raise ValueError(
+                f"cannot tell which robot {env.unwrapped.__class__.__name__} is, so not which of the contact "
+                f"head's bounds (robots {list(self.card['bounds'])}) to use: pass bounds=head.bounds(robot)"
+            )
+        return self.bounds(robot)
+
     def check(self, layout: Layout, bounds: Bounds, window: int) -> None:
         """Refuse PIs this head was not trained on: other signals, legs, window or bounds.
 
@@ -146,15 +160,16 @@ class ContactHead:
         """
         if tuple(layout.signals) != self.signals:
             raise ValueError(f"contact head expects signals {list(self.signals)}, got {list(layout.signals)}")
-        legs = [(leg.name, tuple(leg.cell)) for leg in layout.morphology.legs]
-        ours = [(leg.name, tuple(leg.cell)) for leg in self.morphology.legs]
-        if legs != ours:
-            raise ValueError(f"contact head expects legs (name, grid cell) {ours}, got {legs}")
+        if layout.morphology.placement != self.morphology.placement:
+            raise ValueError(
+                f"contact head expects (grid, legs (name, cell)) {self.morphology.placement}, got "
+                f"{layout.morphology.placement}"
+            )
         if window != self.window:
             raise ValueError(f"contact head expects window {self.window}, got {window}")
         robot = bounds.meta.get("robot")
         known = {r: Bounds.from_dict(b) for r, b in self.card["bounds"].items()}
-        if not any(_same_bounds(bounds, b) for b in known.values()):
+        if not any(bounds == b for b in known.values()):
             raise ValueError(
                 f"the bounds in use (robot {robot!r}) are not those the contact head {self.card['name']!r} "
                 f"was trained with (robots {list(known)}): pass bounds=head.bounds(robot) to the wrapper"
@@ -173,8 +188,11 @@ class ContactHead:
         return contact_probabilities(logits, len(self.legs)).numpy().astype(np.float32)
 
 
-def _same_bounds(a: Bounds, b: Bounds) -> bool:
-    return a.values.keys() == b.values.keys() and all(
-        np.allclose(a.values[s][0], b.values[s][0]) and np.allclose(a.values[s][1], b.values[s][1])
-        for s in a.values
+def load_contact_head(contact_head: str | Path | ContactHead) -> ContactHead:
+    """A contact head from its bundled name or directory, or the head itself.
+
+    The wrappers import this module only when a head is asked for, so they run without torch.
+    """
+    return (
+        contact_head if isinstance(contact_head, ContactHead) else ContactHead.from_pretrained(contact_head)
     )
