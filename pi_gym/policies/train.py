@@ -37,8 +37,8 @@ from stable_baselines3.common.vec_env import (
 )
 from tqdm.auto import tqdm
 
-from ..registration import shared_proprio_kwargs
 from ..sb3 import _proprio_env, make_sb3_vec_env
+from ..wrappers.proprio import shared_extraction
 from . import PIPolicy, PIReplayBuffer, PISACPolicy
 
 ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
@@ -173,7 +173,8 @@ def make_env(config: RunConfig, n_envs: int, seed: int, training: bool = True) -
     if config.obs == "raw":
         venv: VecEnv = make_vec_env(config.env_id, n_envs, seed=seed, env_kwargs=config.env_kwargs)
     elif config.obs.startswith("proprio"):
-        shared = shared_proprio_kwargs(config.env_id, config.env_kwargs, {})
+        probe, shared = shared_extraction(gym.make(config.env_id, **config.env_kwargs))
+        probe.close()
         venv = DummyVecEnv([partial(_proprio_env, config.env_id, config.env_kwargs, shared)] * n_envs)
         venv.seed(seed)
     else:
