@@ -12,6 +12,9 @@ import pi_gym
 from pi_gym.envs import ROBOTS, LocomotionEnv
 from pi_gym.envs import terrain as terrains
 from pi_gym.envs.gaits import GaitController
+from pi_gym.registration import LOCOMOTION_IDS
+
+LOCOMOTION_ID = {robot: env_id for env_id, robot in LOCOMOTION_IDS.items()}
 
 
 def test_registered_env_passes_the_checker_and_wraps_unchanged():
@@ -102,7 +105,7 @@ def test_torque_actions_apply_the_motor_limits():
     env = LocomotionEnv("go1", action_type="torque")
     env.reset(seed=0)
     env.step(np.ones(12, np.float32))
-    np.testing.assert_allclose(env.data.actuator_force, env._limits)
+    np.testing.assert_allclose(env.data.actuator_force, env.torque_limits)
 
 
 def test_a_fall_terminates():
@@ -132,6 +135,10 @@ def test_reward_prefers_tracking_the_command():
         (lambda: LocomotionEnv("go1", command=(2.0, 0.0, 0.0)), "outside command_range"),
         (lambda: LocomotionEnv("go1", noise={"lidar": 1.0}), "unknown signals"),
         (lambda: GaitController(LocomotionEnv("go1"), "gallop"), r"unknown gait 'gallop'.*'trot'"),
+        (lambda: LocomotionEnv("go1", action_type="residual"), "residual action needs the reference gait"),
+        (lambda: LocomotionEnv("go1", action_type="residual", gait="hop"), r"unknown gait 'hop'"),
+        (lambda: LocomotionEnv("go1", gait="trot"), "give action_type='residual'"),
+        (lambda: LocomotionEnv("go1", action_type="velocity"), r"action_type must be one of"),
     ],
 )
 def test_bad_input(make, match):
@@ -166,3 +173,60 @@ def test_gaits_walk_20_seconds_on_flat_ground(robot, gait):
         assert not env.step(controller.action())[2], "fell"
         forward.append((env.data.xmat[env.base_body].reshape(3, 3).T @ env.data.qvel[:3])[0])
     assert np.mean(forward) > 0.4 * 0.8  # it walks the way it is told, not just stands
+
+
+@pytest.mark.parametrize("robot", list(ROBOTS))
+@pytest.mark.parametrize("gait", ["trot", "crawl"])
+def test_a_zero_residual_walks_exactly_the_reference_gait(robot, gait):
+    residual = gym.make(LOCOMOTION_ID[robot], action_type="residual", gait=gait, command=(0.5, 0.1, 0.1))
+    reference = LocomotionEnv(robot, command=(0.5, 0.1, 0.1), action_scale=1.0)
+    residual.reset(seed=4)
+    reference.reset(seed=4)
+    controller = GaitController(reference, gait)
+    for _ in range(50):
+        residual.step(np.zeros(12, np.float32))
+        reference.step(controller.action())
+    # equal up to the float32 rounding of the position env's actions (the residual env adds float64 targets)
+    np.testing.assert_allclose(residual.unwrapped.data.qpos, reference.data.qpos, atol=1e-7)
+
+
+def test_residual_actions_are_bounded_offsets_of_the_reference():
+    env = LocomotionEnv("b2", action_type="residual", gait="trot", residual_scale=0.1)
+    env.reset(seed=0)
+    twin = GaitController(env, "trot")  # runs the same clock beside the env's own reference
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        q = twin.joint_targets()
+        env.step(rng.uniform(-3, 3, 12).astype(np.float32))  # out-of-range actions clip to [-1, 1]
+        offset = env.data.ctrl - np.clip(q, *env.joint_range.T)
+        assert np.abs(offset).max() <= 0.1 + 1e-12 and np.abs(offset).max() > 0.05
+
+
+def test_a_motor_command_with_the_robots_gains_is_position_control():
+    position, motor = LocomotionEnv("go2"), LocomotionEnv("go2", action_type="motor")
+    position.reset(seed=1)
+    motor.reset(seed=1)
+    rng = np.random.default_rng(1)
+    robot = motor.robot
+    for _ in range(30):
+        a = rng.uniform(-0.3, 0.3, 12).astype(np.float32)
+        q = np.clip(motor.standing_q + 0.5 * a, *motor.joint_range.T)
+        command = np.stack([q, np.zeros(12), np.full(12, robot.kp), np.full(12, robot.kd), np.zeros(12)])
+        assert motor.action_space.contains(command)
+        position.step(a)
+        _, _, _, _, info = motor.step(command)
+    np.testing.assert_allclose(motor.data.qpos, position.data.qpos, atol=1e-6)
+    np.testing.assert_allclose(info["clean_proprio"], position._observe()[1]["clean_proprio"], atol=1e-4)
+
+
+def test_motor_feedforward_torques_clamp_at_the_limits():
+    env = LocomotionEnv("b2", action_type="motor")
+    env.reset(seed=0)
+    zeros = np.zeros(12)
+    obs, *_ = env.step(np.stack([zeros, zeros, zeros, zeros, 3 * env.torque_limits]))
+    np.testing.assert_allclose(env.data.actuator_force, env.torque_limits)
+    np.testing.assert_allclose(obs["last_action"], 1.0)
+    with pytest.raises(ValueError, match=r"a motor command is an array \(5, 12\)"):
+        env.step(np.zeros(12))
+    with pytest.raises(ValueError, match="kp and kd must be >= 0"):
+        env.step(np.stack([zeros, zeros, -np.ones(12), zeros, zeros]))
