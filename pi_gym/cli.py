@@ -187,7 +187,7 @@ def train_cmd(args: argparse.Namespace) -> None:
 
     record = train(_config(RunConfig, args), args.out, progress=not args.no_progress)
     print(
-        f"{args.out}: {record['steps_per_second']:.0f} steps/s, final return "
+        f"{args.out}: {record['trained_steps']} steps, {record['steps_per_second']:.0f} steps/s, return "
         f"{record['final']['mean_return']:.1f} +- {record['final']['std_return']:.1f}"
     )
 
@@ -196,7 +196,7 @@ def evaluate_cmd(args: argparse.Namespace) -> None:
     """Evaluate a saved run; the last line is the result as JSON."""
     from .policies.train import evaluate
 
-    print(json.dumps(evaluate(args.run_dir, args.episodes, not args.stochastic)))
+    print(json.dumps(evaluate(args.run_dir, args.episodes, not args.stochastic, not args.no_progress)))
 
 
 def field_docs(cls: type) -> dict[str, str]:
@@ -423,6 +423,7 @@ def _evaluate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run_dir", metavar="RUN", help="Run directory written by pi-gym train.")
     p.add_argument("--episodes", type=_positive_int, default=10, help="Episodes to average over.")
     p.add_argument("--stochastic", action="store_true", help="Sample actions instead of the mean.")
+    p.add_argument("--no-progress", action="store_true", help="No progress bar.")
 
 
 class _Command(NamedTuple):

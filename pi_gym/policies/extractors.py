@@ -2,14 +2,17 @@
 
 SB3's ``NatureCNN`` (behind ``CnnPolicy`` and ``MultiInputPolicy``) needs images of at least 36 x 36; PIs are
 20 x 20 per leg. :class:`PIExtractor` cuts every PI image into its ``2w x 2w`` tiles (a quadruped's leg
-images into four), runs one shared small CNN over all of them and fuses their maps as the ConcatCNN contact
-head does, and concatenates the result with an MLP over the observation's vector keys (``contact``,
-``proprio``, commands).
+images into four), runs one shared small encoder over all of them, fuses their maps in a fixed tile order
+(signal, then leg) as the ConcatCNN contact head does, and concatenates the result with an MLP over the
+observation's vector keys (``contact``, ``proprio``, commands). The default encoder, :class:`PatchEncoder`,
+is built for CPU training (see ``benchmarks/extractors.py``); ``encoder="concat"`` is the contact head's
+:class:`~pi_gym.contact.models.TileEncoder`.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import gymnasium as gym
@@ -18,8 +21,77 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
+from torch.nn import functional as F
 
 from ..contact.models import TileEncoder
+
+
+class PatchEncoder(nn.Module):
+    """A fast tile encoder: one shared patch embedding per tile, then a fusion layer over every tile's maps.
+
+    Every tile is cut into ``patch x patch`` patches and one linear map with ReLU, shared by every tile of
+    every image, embeds each patch in ``channels`` features, giving a ``channels x S/patch x S/patch`` map
+    per tile. At every patch position the ``N`` tiles' features are concatenated in tile order (image key,
+    then the tiles of its grid row-major) and fused by a linear layer with ReLU to ``fusion`` features: the
+    ConcatCNN's fusion of the stacked tile maps, with a 1x1 instead of a 3x3 kernel. As a tile side is a
+    multiple of ``patch``, no patch crosses a tile border, so the embedding runs as one stride-``patch``
+    convolution over each whole image and the images are never cut. No normalisation, pooling or 3x3
+    convolution: the costs that dominate a ConcatCNN on a CPU (``docs/performance.md``).
+
+    Args:
+        grids: Tile grid ``(rows, cols)`` of every image key, in fusion order.
+        tile: Tile side ``S``, a multiple of ``patch``.
+        channels: Features per patch and tile.
+        fusion: Features per patch position after fusion.
+        patch: Patch side; by default a quarter of the tile side (half a PI quadrant: 5 for the default
+            window of 10), or half of it where the tile side is not a multiple of 4, so that no patch
+            crosses the border between a PI's four sub-images.
+
+    Example:
+        >>> encoder = PatchEncoder({"joint_pos": (2, 2), "base_ang_vel": (1, 1)}, 20)
+        >>> encoder.out_shape
+        (16, 16)
+        >>> images = {"joint_pos": torch.zeros(2, 3, 40, 40), "base_ang_vel": torch.zeros(2, 3, 20, 20)}
+        >>> encoder(images).shape
+        torch.Size([2, 16, 16])
+    """
+
+    def __init__(
+        self,
+        grids: Mapping[str, tuple[int, int]],
+        tile: int,
+        channels: int = 16,
+        fusion: int = 16,
+        patch: int | None = None,
+    ) -> None:
+        super().__init__()
+        patch = patch or (tile // 4 if tile % 4 == 0 else tile // 2)
+        if patch < 1 or tile % patch:
+            raise ValueError(f"the tile side {tile} must be a multiple of patch, got patch={patch}")
+        self.grids, self.grid = dict(grids), tile // patch
+        self.embed = nn.Conv2d(3, channels, patch, stride=patch)
+        n_tiles = sum(rows * cols for rows, cols in self.grids.values())
+        self.fusion = nn.Sequential(nn.Linear(n_tiles * channels, fusion), nn.ReLU())
+        self.out_shape = (self.grid * self.grid, fusion)
+
+    def forward(self, images: Mapping[str, torch.Tensor], scale: float = 1.0) -> torch.Tensor:
+        """Fused features ``(B, (S/patch)^2, fusion)`` of float images ``(B, 3, rows*S, cols*S)``.
+
+        ``scale`` multiplies the pixels (``1 / 255`` for raw pixel values); it is applied to the embedding's
+        weights, which is the same and costs nothing.
+        """
+        g, maps = self.grid, []
+        weight = self.embed.weight * scale if scale != 1.0 else self.embed.weight
+        for key, (rows, cols) in self.grids.items():
+            x = torch.relu(F.conv2d(images[key], weight, self.embed.bias, stride=self.embed.stride))
+            b, c = x.shape[:2]
+            maps.append(x.reshape(b, c, rows, g, cols, g).permute(0, 3, 5, 2, 4, 1).reshape(b, g * g, -1))
+        return self.fusion(torch.cat(maps, dim=2))
+
+
+ENCODERS = ("patch", "concat")
+"""Tile encoders of :class:`PIExtractor`: :class:`PatchEncoder` (``patch``, the default) and the ConcatCNN
+contact head's :class:`~pi_gym.contact.models.TileEncoder` (``concat``)."""
 
 
 def _split(space: spaces.Dict) -> tuple[list[str], list[str], int]:
@@ -55,16 +127,23 @@ def _split(space: spaces.Dict) -> tuple[list[str], list[str], int]:
 
 
 class PIExtractor(BaseFeaturesExtractor):
-    """Features of a PI ``Dict`` observation: a shared tile CNN over the images, an MLP over the vectors.
+    """Features of a PI ``Dict`` observation: a shared tile encoder over the images, an MLP over the vectors.
 
     Args:
         observation_space: A ``Dict`` of uint8 ``(3, H, W)`` PI images (leg grids are cut into ``2w x 2w``
             tiles) and optional float vectors (1-D, or 2-D such as stacked frames, flattened).
-        features_dim: Width of the image features (a linear layer with ReLU after the fusion conv).
+        features_dim: Width of the image features (a linear layer with ReLU after the fusion).
         vector_dim: Width of the MLP over the concatenated vector keys (if there are any).
-        channels, fusion: Widths of the tile CNN and of the fusion conv (see ``TileEncoder``).
-        contact_head: Initialise the tile CNN from a pretrained contact head's encoder (a bundled head's name,
-            a saved model directory); its widths are used.
+        encoder: One of :data:`ENCODERS`: ``"patch"`` (:class:`PatchEncoder`, the default) or ``"concat"``
+            (the contact head's ``TileEncoder``, the default when ``contact_head`` is given).
+        channels: Widths of the tile encoder: ``(16,)`` for ``patch``, ``(8, 16)`` for ``concat``.
+        fusion: Width of the fusion layer: 16 for ``patch``, 32 for ``concat``.
+        patch: Patch side of the ``patch`` encoder (see :class:`PatchEncoder`).
+        contact_head: Initialise a ``concat`` encoder from a pretrained contact head's encoder (a bundled
+            head's name, a saved model directory); its widths are used.
+        image_scale: Factor applied to the image pixels: 1 where the policy has scaled them to [0, 1] (SB3's
+            ``normalize_images=True``), ``1 / 255`` for raw pixel values (what :class:`PIPolicy` passes: it
+            skips SB3's per-key image preprocessing, a measurable cost at PPO's rate of forward passes).
 
     Example:
         >>> import pi_gym
@@ -79,26 +158,40 @@ class PIExtractor(BaseFeaturesExtractor):
         observation_space: gym.spaces.Dict,
         features_dim: int = 256,
         vector_dim: int = 64,
-        channels: tuple[int, int] = (8, 16),
-        fusion: int = 32,
+        encoder: str | None = None,
+        channels: tuple[int, ...] | None = None,
+        fusion: int | None = None,
+        patch: int | None = None,
         contact_head: str | Path | None = None,
+        image_scale: float = 1.0,
     ) -> None:
         super().__init__(observation_space, features_dim=1)
+        self.image_scale = image_scale
+        encoder = encoder or ("concat" if contact_head is not None else "patch")
+        if encoder not in ENCODERS:
+            raise ValueError(f"encoder must be one of {list(ENCODERS)}, got {encoder!r}")
+        if contact_head is not None and encoder != "concat":
+            raise ValueError(f"a contact head initialises the 'concat' encoder, not {encoder!r}")
         self.image_keys, self.vector_keys, self.side = _split(observation_space)
         self.grids = {
             k: (observation_space[k].shape[1] // self.side, observation_space[k].shape[2] // self.side)
             for k in self.image_keys
         }
-        pretrained = None
-        if contact_head is not None:
-            from ..contact.head import load_model
+        self.encoder = encoder
+        if encoder == "patch":
+            widths = (*(channels or (16,)), fusion or 16)
+            self.tiles: nn.Module = PatchEncoder(self.grids, self.side, *widths, patch)
+        else:
+            n_tiles = sum(r * c for r, c in self.grids.values())
+            pretrained = None
+            if contact_head is not None:
+                from ..contact.head import load_model
 
-            pretrained, card = load_model(contact_head)
-            channels = tuple(card["model"]["config"]["channels"])
-        n_tiles = sum(r * c for r, c in self.grids.values())
-        self.tiles = TileEncoder(n_tiles, self.side, channels, fusion)
-        if pretrained is not None:
-            self.tiles.encoder.load_state_dict(pretrained.encoder.state_dict())
+                pretrained, card = load_model(contact_head)
+                channels = tuple(card["model"]["config"]["channels"])
+            self.tiles = TileEncoder(n_tiles, self.side, channels or (8, 16), fusion or 32)
+            if pretrained is not None:
+                self.tiles.encoder.load_state_dict(pretrained.encoder.state_dict())
         self.image_head = nn.Sequential(
             nn.Flatten(), nn.Linear(math.prod(self.tiles.out_shape), features_dim), nn.ReLU()
         )
@@ -120,7 +213,12 @@ class PIExtractor(BaseFeaturesExtractor):
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         """Features ``(B, features_dim [+ vector_dim])`` of a batch of observations."""
-        features = self.image_head(self.tiles(self._tiles(observations)))
+        if self.encoder == "patch":
+            maps = self.tiles(observations, self.image_scale)
+        else:
+            tiles = self._tiles(observations)
+            maps = self.tiles(tiles * self.image_scale if self.image_scale != 1.0 else tiles)
+        features = self.image_head(maps)
         if self.vector is None:
             return features
         vectors = torch.cat([observations[k].flatten(1).float() for k in self.vector_keys], dim=1)
