@@ -21,8 +21,9 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from ..bounds import Bounds, percentile_bounds
-from ..datasets import RolloutDataset, get_controller
+from ..datasets import RolloutDataset
 from ..encoding import ENCODING_VERSION
+from ..envs import get_controller
 from ..signals import DEFAULT_SIGNALS
 from .calibration import calibration_errors, fit_temperature
 from .head import load_model, save_model
