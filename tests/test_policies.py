@@ -16,7 +16,7 @@ from pi_gym import PIObservation
 from pi_gym.cli import main
 from pi_gym.contact import ContactHead, pretrained_names
 from pi_gym.datasets import pi_tiles, tile_names
-from pi_gym.policies import ENCODERS, PIExtractor, PIPolicy
+from pi_gym.policies import ENCODERS, PIExtractor, PIPolicy, PISACPolicy
 from pi_gym.policies.train import (
     OBS_MODES,
     RunConfig,
@@ -105,11 +105,27 @@ def test_ppo_learns_saves_and_reloads_on_the_batched_pi_vec_env(tmp_path):
     venv.close()
 
 
+def _parameters(module: torch.nn.Module) -> list[torch.Tensor]:
+    return [p.detach().clone() for p in module.parameters()]
+
+
 def test_sac_and_multi_input_policy_take_the_extractor():
     venv = make_sb3_vec_env("Ant-v5", 1, env_kwargs=SHORT)
-    SAC("PIPolicy", venv, buffer_size=200, learning_starts=10, batch_size=16, seed=0).learn(20)
-    PPO("MultiInputPolicy", venv, n_steps=16, batch_size=16, n_epochs=1,
-        policy_kwargs={"features_extractor_class": PIExtractor}).learn(16)  # fmt: skip
+    sac = SAC("PIPolicy", venv, buffer_size=200, learning_starts=10, batch_size=16, seed=0)
+    assert isinstance(sac.policy, PISACPolicy)
+    extractors = (sac.actor.features_extractor, sac.critic.features_extractor)
+    assert all(isinstance(e, PIExtractor) for e in extractors)
+    before = _parameters(sac.actor)
+    sac.learn(20)
+    assert any(not torch.equal(a, b) for a, b in zip(before, _parameters(sac.actor), strict=True))
+
+    ppo = PPO("MultiInputPolicy", venv, n_steps=16, batch_size=16, n_epochs=1,
+              policy_kwargs={"features_extractor_class": PIExtractor})  # fmt: skip
+    extractor = ppo.policy.features_extractor
+    assert isinstance(extractor, PIExtractor)
+    before = _parameters(extractor)
+    ppo.learn(16)
+    assert any(not torch.equal(a, b) for a, b in zip(before, _parameters(extractor), strict=True))
     venv.close()
 
 
