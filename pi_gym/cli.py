@@ -117,7 +117,7 @@ def _names_from(choices: Sequence[str]) -> Callable[[str], tuple[str, ...]]:
 
 
 def collect_cmd(args: argparse.Namespace) -> None:
-    """Collect a rollout dataset with the reference gaits."""
+    """Collect a rollout dataset with a controller (``--controller``: mpc, the default, or reference)."""
     from .datasets import CollectConfig, RolloutDataset, collect, statistics
 
     config = _config(CollectConfig, args, **({"noise": {}} if args.no_noise else {}))
@@ -438,7 +438,9 @@ COMMANDS = {
         "global bounds from a random-action rollout, saved as JSON", _calibrate_arguments, calibrate_cmd
     ),
     "collect": _Command(
-        "collect a rollout dataset (HDF5 shards) with the reference gaits", _collect_arguments, collect_cmd
+        "collect a rollout dataset (HDF5 shards) with a controller (mpc or reference)",
+        _collect_arguments,
+        collect_cmd,
     ),
     "stats": _Command("contact statistics of a rollout dataset", _stats_arguments, stats_cmd),
     "train-contact": _Command(

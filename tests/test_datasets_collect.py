@@ -109,6 +109,15 @@ def test_bad_collect_config():
         CollectConfig("go1", frictions=(0.0,))
     with pytest.raises(ValueError, match="unknown gait"):
         CollectConfig("go1", gaits=("bound",))
+    with pytest.raises(
+        ValueError, match=r"controller settings of 'reference': unexpected keyword argument 'mu'"
+    ):
+        CollectConfig("go1", controller="reference", controller_settings={"mu": 0.4})
+    with pytest.raises(
+        ValueError, match=r"controller settings of 'mpc': multiple values for argument 'gait'"
+    ):
+        CollectConfig("go1", controller_settings={"gait": "crawl"})
+    assert CollectConfig("go1", controller_settings={"mu": 0.4}).controller_settings == {"mu": 0.4}
     with pytest.raises(ValueError, match=r"unknown controller 'qp'; choose from \['mpc', 'reference'\]"):
         CollectConfig("go1", controller="qp")
 

@@ -187,6 +187,8 @@ def test_ppo_rollouts_are_fitted_to_a_small_budget_or_rounded_up_with_a_note():
         ValueError, match=r"obs must be one of raw, proprio, proprio-stack, pi, pi[+]contact; got 'rgb'"
     ):
         RunConfig("Ant-v5", obs="rgb")
+    with pytest.raises(ValueError, match=r"algo_kwargs of ppo: unexpected keyword argument 'bogus'"):
+        RunConfig("Ant-v5", algo_kwargs={"bogus": 1})
     assert set(OBS_MODES) == {"raw", "proprio", "proprio-stack", "pi", "pi+contact"}
 
 

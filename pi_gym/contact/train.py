@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import copy
 import csv
+import json
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
@@ -23,7 +25,6 @@ from tqdm.auto import tqdm
 from ..bounds import Bounds, percentile_bounds
 from ..datasets import RolloutDataset
 from ..encoding import ENCODING_VERSION
-from ..envs import get_controller
 from ..signals import DEFAULT_SIGNALS
 from .calibration import calibration_errors, fit_temperature
 from .head import load_model, save_model
@@ -293,7 +294,7 @@ def train_contact(
         "window": w,
         **parts[0]["train"].layout.morphology.to_dict(),  # base, grid, legs: what Morphology.from_dict reads
         "encoding_version": ENCODING_VERSION,
-        "control_dt": _control_dt(parts[0]["train"]),
+        "control_dt": _control_dt([p["train"] for p in parts]),
         "bounds": {robot: b.to_dict() for robot, b in bounds.items()} if uses_pis else None,
         "dataset": {
             "dirs": [str(p) for p in config.data],
@@ -317,12 +318,16 @@ def train_contact(
     return card
 
 
-def _control_dt(dataset: RolloutDataset) -> float | None:
-    """Seconds per step of a dataset pi-gym collected (a controller's own ``control_dt`` wins), else None."""
-    config = dataset.meta.collection
-    if config is None:
-        return None
-    return {**config, **get_controller(config["controller"]).env_kwargs}.get("control_dt")
+def _control_dt(datasets: Sequence[RolloutDataset]) -> float | None:
+    """Seconds per step of the training data (as their shards record it), None where unknown.
+
+    Raises:
+        ValueError: If the datasets were sampled at different rates.
+    """
+    rates = {d.meta.dt for d in datasets if math.isfinite(d.meta.dt)}
+    if len(rates) > 1:
+        raise ValueError(f"the datasets have different sample periods {sorted(rates)} s: train on one rate")
+    return rates.pop() if rates else None
 
 
 def _dataset_command(dataset: RolloutDataset) -> str | None:
@@ -333,10 +338,13 @@ def _dataset_command(dataset: RolloutDataset) -> str | None:
     config = dataset.meta.collection
     if config is None:
         return None
+    settings = config.get("controller_settings") or {}
     return (
         f"pi-gym collect --robot {config['robot']} --terrain {','.join(config['terrains'])} "
         f"--gait {','.join(config['gaits'])} --friction {','.join(map(str, config['frictions']))} "
-        f"--samples {config['samples']} --seed {config['seed']} --out {config['out']}"
+        f"--controller {config.get('controller', 'reference')} "
+        + (f"--controller-settings '{json.dumps(settings)}' " if settings else "")
+        + f"--samples {config['samples']} --seed {config['seed']} --out {config['out']}"
     )
 
 

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from ..arguments import check_keywords
 from ..encoding import ENCODING_VERSION
 from ..envs import LocomotionEnv
 from ..envs.controllers import get_controller
@@ -99,7 +100,10 @@ class CollectConfig:
             check_terrain(t)
         for g in self.gaits:
             get_gait(g)
-        get_controller(self.controller)
+        check_keywords(
+            get_controller(self.controller), self.controller_settings,
+            what=f"controller settings of {self.controller!r}", positional=2,
+        )  # fmt: skip
         if not self.terrains or not self.gaits or not self.frictions:
             raise ValueError("give at least one terrain, gait and friction")
         bad = [f for f in self.frictions if not f > 0]

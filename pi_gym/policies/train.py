@@ -37,6 +37,7 @@ from stable_baselines3.common.vec_env import (
 )
 from tqdm.auto import tqdm
 
+from ..arguments import check_keywords
 from ..sb3 import _proprio_env, make_sb3_vec_env
 from ..wrappers.proprio import shared_extraction
 from . import PIPolicy, PIReplayBuffer, PISACPolicy
@@ -97,6 +98,7 @@ class RunConfig:
             raise ValueError(f"obs must be one of {', '.join(OBS_MODES)}; got {self.obs!r}")
         if self.timesteps < 1 or self.n_envs < 1:
             raise ValueError(f"timesteps and n_envs must be >= 1, got {self.timesteps} and {self.n_envs}")
+        check_keywords(ALGOS[self.algo], self.algo_kwargs, what=f"algo_kwargs of {self.algo}", positional=2)
 
 
 class _TimedEval(EvalCallback):
@@ -353,9 +355,11 @@ def load_agent(run: str | Path, env: VecEnv | None = None) -> tuple[BaseAlgorith
     custom: dict[str, Any] = {k: None for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v}
     custom.update(
         observation_space=env.observation_space, action_space=env.action_space,
-        policy_class=policy_for(config, env), policy_kwargs={}, lr_schedule=_constant, learning_rate=0.0,
-        clip_range=_constant, clip_range_vf=None,
+        policy_class=policy_for(config, env), policy_kwargs=config.algo_kwargs.get("policy_kwargs", {}),
+        lr_schedule=_constant, learning_rate=0.0, clip_range=_constant, clip_range_vf=None,
     )  # fmt: skip
+    if "buffer_size" in data:  # an off-policy agent: no replay buffer of the training run's size to evaluate
+        custom["buffer_size"] = 1
     if isinstance(custom["policy_class"], str):
         custom["policy_class"] = ALGOS[config.algo].policy_aliases[custom["policy_class"]]
     agent = ALGOS[config.algo].load(run / "model.zip", env=env, custom_objects=custom)
