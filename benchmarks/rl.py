@@ -7,9 +7,11 @@
 Every (env, observation, seed) is one ``pi-gym train`` run in a scratch folder (``--scratch``); when it
 finishes, its small results — ``run.json`` and the evaluation curve ``curve.csv``, never a checkpoint — are
 copied to ``--results`` (committed: ``benchmarks/results/rl/``), and runs found there are skipped, so the
-script resumes. Training runs on one thread (``torch.set_num_threads(1)``). ``--throughput`` trains one
-default PPO rollout (``n_envs x 2048`` steps and its 10 epochs of updates) on raw and PI observations in
-turn, ``--repeats`` times, in one process, and prints the median rates, so both share the machine's load:
+script resumes; a run stopped half-way goes on from its last resume point in the scratch folder (saved every
+``--eval-freq`` steps, see :func:`pi_gym.policies.train.train`). Training runs on one thread
+(``torch.set_num_threads(1)``). ``--throughput`` trains one default PPO rollout (``n_envs x 2048`` steps
+and its 10 epochs of updates) on raw and PI observations in turn, ``--repeats`` times, in one process, and
+prints the median rates, so both share the machine's load:
 env steps per wall-clock second, and per second of the process's CPU time (one thread, so on an idle
 machine the two agree; on a loaded one the CPU time is what the work itself costs).
 """
@@ -19,7 +21,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import shutil
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -112,12 +113,11 @@ def run_set(
             if (done / "run.json").is_file():
                 continue
             config = RunConfig(
-                spec["env_id"], obs=obs, timesteps=timesteps, seed=seed, n_envs=n_envs,
-                env_kwargs=spec["env_kwargs"], eval_freq=eval_freq, eval_episodes=10, checkpoint_freq=10**9,
+                spec["env_id"], obs=obs, timesteps=timesteps, seed=seed, n_envs=n_envs, eval_episodes=10,
+                env_kwargs=spec["env_kwargs"], eval_freq=eval_freq, checkpoint_freq=eval_freq,
             )  # fmt: skip
             out = scratch / name / f"{obs}-{seed}"
-            shutil.rmtree(out, ignore_errors=True)
-            record = train(config, out, progress=False)
+            record = train(config, out, progress=False, resume=True)
             if spec["tracking"]:
                 agent, _, env = load_agent(out)
                 record["tracking"] = tracking(agent, env, 10)

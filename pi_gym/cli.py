@@ -185,7 +185,7 @@ def train_cmd(args: argparse.Namespace) -> None:
     """Train an SB3 agent on raw, stacked or PI observations."""
     from .policies.train import RunConfig, train
 
-    record = train(_config(RunConfig, args), args.out, progress=not args.no_progress)
+    record = train(_config(RunConfig, args), args.out, progress=not args.no_progress, resume=args.resume)
     print(
         f"{args.out}: {record['trained_steps']} steps, {record['steps_per_second']:.0f} steps/s, return "
         f"{record['final']['mean_return']:.1f} +- {record['final']['std_return']:.1f}"
@@ -416,6 +416,10 @@ def _train_arguments(p: argparse.ArgumentParser) -> None:
         p, RunConfig, flags={"env_id": "--env"}, choices={"algo": tuple(ALGOS), "obs": tuple(OBS_MODES)}
     )
     p.add_argument("--out", required=True, help="Run directory.")
+    p.add_argument(
+        "--resume", action="store_true",
+        help="Go on from the last resume point in --out (PPO; saved every --checkpoint-freq steps).",
+    )  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="No progress bar.")
 
 

@@ -76,8 +76,17 @@ class PIVecEnv(VecEnvWrapper):
         return pi, rewards, dones, infos
 
 
-def _proprio_env(env_id: str, env_kwargs: dict[str, Any], extraction: dict[str, Any]) -> gym.Env:
-    """One sub-environment: raw proprioception, episode returns recorded by SB3's ``Monitor``."""
+def monitored_proprio_env(env_id: str, env_kwargs: dict[str, Any], extraction: dict[str, Any]) -> gym.Env:
+    """One SB3 sub-environment: ``ProprioObservation`` of ``env_id``, episode returns recorded by ``Monitor``.
+
+    ``extraction`` holds the arguments of :class:`~pi_gym.ProprioObservation` shared by every sub-environment
+    (see :func:`~pi_gym.wrappers.proprio.shared_extraction`), so that all of them read the same signals.
+
+    Example:
+        >>> env = monitored_proprio_env("Ant-v5", {}, {})
+        >>> env.observation_space.shape  # the six signals of the Ant's four legs and trunk
+        (54,)
+    """
     return Monitor(ProprioObservation(gym.make(env_id, **env_kwargs), **extraction))
 
 
@@ -110,7 +119,7 @@ def make_sb3_vec_env(
     head = load_head(contact_head)
     probe, shared = shared_extraction(gym.make(env_id, **env_kwargs), head, **extraction)
     probe.close()
-    factory: Callable[[], gym.Env] = partial(_proprio_env, env_id, env_kwargs, shared)
+    factory: Callable[[], gym.Env] = partial(monitored_proprio_env, env_id, env_kwargs, shared)
     return PIVecEnv(
         vec_env_cls([factory] * n_envs), window=window, include_proprio=include_proprio,
         nan_policy=nan_policy, alpha=alpha, margin=margin, contact_head=head,

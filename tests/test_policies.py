@@ -212,3 +212,45 @@ def test_vector_runs_use_sb3_mlp_policies_on_normalised_observations(obs, size, 
 def test_loading_refuses_a_directory_that_is_not_a_run(tmp_path):
     with pytest.raises(ValueError, match="not a pi-gym training run"):
         load_agent(tmp_path)
+
+
+class _Crash(gym.Wrapper):
+    """Ant-v5 that raises after ``stop_at`` steps of all its instances together: a run killed mid-training."""
+
+    steps = 0
+    stop_at: int | None = None
+
+    def step(self, action):
+        type(self).steps += 1
+        if self.stop_at is not None and self.steps > self.stop_at:
+            raise RuntimeError("stopped")
+        return super().step(action)
+
+
+gym.register("test/CrashingAnt-v0", entry_point=lambda **kw: _Crash(gym.make("Ant-v5", **kw)))
+
+
+def test_a_stopped_ppo_run_resumes_from_its_last_resume_point(tmp_path):
+    config = RunConfig(
+        "test/CrashingAnt-v0", obs="raw", timesteps=1024, n_envs=4, env_kwargs=SHORT, eval_freq=10**6,
+        eval_episodes=1, checkpoint_freq=256, algo_kwargs={"n_steps": 64, "batch_size": 64, "n_epochs": 1},
+    )  # fmt: skip
+    _Crash.steps, _Crash.stop_at = 0, 300  # in the second rollout, after the point saved at step 256
+    with pytest.raises(RuntimeError, match="stopped"):
+        train(config, tmp_path, progress=False)
+    state = json.loads((tmp_path / "resume" / "state.json").read_text())
+    assert state["num_timesteps"] == 256 and not (tmp_path / "run.json").exists()
+    _Crash.stop_at = None
+    logged: list[str] = []
+    record = train(config, tmp_path, progress=False, log=logged.append, resume=True)
+    assert record["resumed_at"] == 256 and record["trained_steps"] == 1024
+    assert logged == [f"resuming {tmp_path} at step 256 of 1024"]
+    assert record["seconds"] > state["seconds"] > 0
+    # the normalization statistics went on from the saved ones: the resumed envs' 4 first observations and
+    # 768 more steps
+    count = json.loads((tmp_path / "normalization.json").read_text())["obs_rms"]["count"]
+    assert count == pytest.approx(state["normalization"]["obs_rms"]["count"] + 4 + 768)
+    with pytest.raises(ValueError, match="resume point of another run"):
+        train(RunConfig(**{**config.__dict__, "seed": 1}), tmp_path, progress=False, resume=True)
+    with pytest.raises(ValueError, match="resume needs algo='ppo'"):
+        train(RunConfig("Ant-v5", algo="sac", obs="raw"), tmp_path, progress=False, resume=True)

@@ -2,9 +2,11 @@
 
 A run directory holds ``run.json`` (what was trained, how long it took), ``model.zip`` (the final agent),
 ``normalization.json`` (the ``VecNormalize`` statistics), ``best_model.zip`` and ``evaluations.npz`` (SB3's
-``EvalCallback``), ``checkpoints/`` and ``tensorboard/``. Loading a run never unpickles: every pickled entry
-of SB3's archive is replaced by a value rebuilt from ``run.json`` (see :func:`load_agent`), and the
-normalization statistics are JSON.
+``EvalCallback``), ``checkpoints/``, ``tensorboard/`` and, for PPO, ``resume/``: the last resume point
+(weights and optimizer state, normalization, evaluations so far, times), from which ``train(...,
+resume=True)`` (``pi-gym train --resume``) goes on after a stop. Loading a run never unpickles: every
+pickled entry of SB3's archive is replaced by a value rebuilt from ``run.json`` (see :func:`load_agent`),
+and the normalization statistics are JSON.
 """
 
 from __future__ import annotations
@@ -12,13 +14,14 @@ from __future__ import annotations
 import inspect
 import json
 import math
+import shutil
 import time
 import zipfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -38,7 +41,7 @@ from stable_baselines3.common.vec_env import (
 from tqdm.auto import tqdm
 
 from ..arguments import check_keywords
-from ..sb3 import _proprio_env, make_sb3_vec_env
+from ..sb3 import make_sb3_vec_env, monitored_proprio_env
 from ..wrappers.proprio import shared_extraction
 from . import PIPolicy, PIReplayBuffer, PISACPolicy
 
@@ -177,7 +180,9 @@ def make_env(config: RunConfig, n_envs: int, seed: int, training: bool = True) -
     elif config.obs.startswith("proprio"):
         probe, shared = shared_extraction(gym.make(config.env_id, **config.env_kwargs))
         probe.close()
-        venv = DummyVecEnv([partial(_proprio_env, config.env_id, config.env_kwargs, shared)] * n_envs)
+        venv = DummyVecEnv(
+            [partial(monitored_proprio_env, config.env_id, config.env_kwargs, shared)] * n_envs
+        )
         venv.seed(seed)
     else:
         venv = make_sb3_vec_env(
@@ -231,8 +236,105 @@ def fitted_kwargs(config: RunConfig) -> tuple[dict[str, Any], int, str | None]:
     return kwargs, trained, note
 
 
+class _ResumePoint(BaseCallback):
+    """Saves a PPO run's resume point in ``folder`` at the first rollout start ``every`` steps after the last.
+
+    A rollout start is where PPO has trained on every step it counted, so a run resumed from here trains
+    whole rollouts as an uninterrupted one does. The point is written to ``folder.new`` and then swapped in,
+    so a stop while saving leaves the previous point (or the new one, complete) behind.
+    """
+
+    def __init__(self, config: RunConfig, folder: Path, evaluation: _TimedEval, clock: _Clock) -> None:
+        super().__init__()
+        self.config, self.folder, self.evaluation, self.clock = config, folder, evaluation, clock
+        self.saved = 0
+
+    def _on_training_start(self) -> None:
+        self.saved = self.model.num_timesteps
+
+    def _on_rollout_start(self) -> None:
+        if self.model.num_timesteps - self.saved >= self.config.checkpoint_freq:
+            self.save()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def save(self) -> None:
+        new = self.folder.with_name(self.folder.name + ".new")
+        shutil.rmtree(new, ignore_errors=True)
+        new.mkdir(parents=True)
+        self.model.save(new / "model.zip")
+        ev = self.evaluation
+        state = {
+            "config": asdict(self.config),
+            "num_timesteps": int(self.model.num_timesteps),
+            **self.clock.totals(ev),
+            "normalization": _normalization_state(self.model.get_env()),
+            "evaluations": {
+                "timesteps": [int(t) for t in ev.evaluations_timesteps],
+                "results": np.asarray(ev.evaluations_results, dtype=float).tolist(),
+                "ep_lengths": np.asarray(ev.evaluations_length, dtype=int).tolist(),
+                "best_mean_reward": float(ev.best_mean_reward),
+            },
+        }
+        (new / "state.json").write_text(json.dumps(state))
+        shutil.rmtree(self.folder, ignore_errors=True)
+        new.replace(self.folder)
+        self.saved = self.model.num_timesteps
+
+
+@dataclass
+class _Clock:
+    """Wall and CPU seconds of a run, over every segment of a resumed one."""
+
+    seconds: float = 0.0
+    cpu_seconds: float = 0.0
+    evaluation_seconds: float = 0.0
+    evaluation_cpu_seconds: float = 0.0
+    start: float = field(default_factory=time.perf_counter)
+    cpu: float = field(default_factory=time.process_time)
+    TOTALS: ClassVar[tuple[str, ...]] = (
+        "seconds", "cpu_seconds", "evaluation_seconds", "evaluation_cpu_seconds"
+    )  # fmt: skip
+
+    def totals(self, evaluation: _TimedEval) -> dict[str, float]:
+        return {
+            "seconds": self.seconds + time.perf_counter() - self.start,
+            "cpu_seconds": self.cpu_seconds + time.process_time() - self.cpu,
+            "evaluation_seconds": self.evaluation_seconds + evaluation.seconds,
+            "evaluation_cpu_seconds": self.evaluation_cpu_seconds + evaluation.cpu_seconds,
+        }
+
+
+def _resume_state(config: RunConfig, folder: Path) -> dict[str, Any] | None:
+    """The resume point saved in ``folder`` (or its ``.new`` twin, complete), ``None`` where there is none.
+
+    Raises:
+        ValueError: If the point was saved by a run of another config, or the algorithm is not PPO.
+    """
+    if config.algo != "ppo":
+        raise ValueError(
+            f"resume needs algo='ppo' (an off-policy replay buffer is not saved), got {config.algo!r}"
+        )
+    for candidate in (folder, folder.with_name(folder.name + ".new")):
+        if (candidate / "state.json").is_file():
+            state = json.loads((candidate / "state.json").read_text())
+            if state["config"] != json.loads(json.dumps(asdict(config))):
+                raise ValueError(
+                    f"{candidate} is the resume point of another run: its config is {state['config']}, "
+                    f"this one is {asdict(config)}; remove it or train into another directory"
+                )
+            state["model"] = candidate / "model.zip"
+            return state
+    return None
+
+
 def train(
-    config: RunConfig, out: str | Path, progress: bool = True, log: Callable[[str], Any] = print
+    config: RunConfig,
+    out: str | Path,
+    progress: bool = True,
+    log: Callable[[str], Any] = print,
+    resume: bool = False,
 ) -> dict[str, Any]:
     """Train one agent with evaluation and checkpoint callbacks; save it and ``run.json`` in ``out``.
 
@@ -240,12 +342,23 @@ def train(
     evaluations), training steps per second (steps trained over the time left after evaluations), the same
     over the process's CPU time (which other processes on a shared machine disturb far less) and the final
     evaluation. ``log`` gets the note of :func:`fitted_kwargs` where the steps differ from asked.
+
+    PPO runs save a resume point in ``out/resume`` every ``config.checkpoint_freq`` steps (at a rollout
+    start). ``resume=True`` goes on from it where there is one: the weights, optimizer state, normalization
+    statistics, evaluations so far and times are restored, the envs start new episodes, and the run trains
+    the steps it has left; its record sums the times of every segment. A resumed run is not bit-identical to
+    an uninterrupted one (the envs and random streams restart).
+
+    Example:
+        >>> record = train(RunConfig("Ant-v5", obs="raw", timesteps=64, eval_episodes=1), "/tmp/doc_run",
+        ...                progress=False, log=lambda _: None)  # doctest: +SKIP
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    kwargs, _, note = fitted_kwargs(config)
+    kwargs, trained, note = fitted_kwargs(config)
     if note is not None:
         log(note)
+    state = _resume_state(config, out / "resume") if resume else None
     env = make_env(config, config.n_envs, config.seed)
     eval_env = make_env(config, 1, config.seed + 10_000, training=False)
     agent = ALGOS[config.algo](
@@ -259,11 +372,28 @@ def train(
         evaluation,
         CheckpointCallback(max(config.checkpoint_freq // config.n_envs, 1), str(out / "checkpoints")),
     ]
+    clock = _Clock()
+    if state is not None:
+        agent.set_parameters(str(state["model"]), exact_match=True)
+        agent.num_timesteps = state["num_timesteps"]
+        _load_normalization(env, state["normalization"])
+        saved = state["evaluations"]
+        evaluation.evaluations_timesteps = list(saved["timesteps"])
+        evaluation.evaluations_results = [list(r) for r in saved["results"]]
+        evaluation.evaluations_length = [list(n) for n in saved["ep_lengths"]]
+        evaluation.best_mean_reward = saved["best_mean_reward"]
+        for callback in callbacks:  # evaluations and checkpoints stay on the uninterrupted run's grid
+            callback.n_calls = state["num_timesteps"] // config.n_envs
+        clock = _Clock(
+            *(state[k] for k in ("seconds", "cpu_seconds", "evaluation_seconds", "evaluation_cpu_seconds"))
+        )
+        log(f"resuming {out} at step {agent.num_timesteps} of {trained}")
+    if config.algo == "ppo":
+        callbacks.append(_ResumePoint(config, out / "resume", evaluation, clock))
     if progress:
         callbacks.append(TrainingProgress())
-    start, cpu = time.perf_counter(), time.process_time()
-    agent.learn(config.timesteps, callback=callbacks)
-    seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - cpu
+    agent.learn(trained - agent.num_timesteps, callback=callbacks, reset_num_timesteps=state is None)
+    totals = clock.totals(evaluation)
     agent.save(out / "model.zip")
     (out / "normalization.json").write_text(json.dumps(_normalization_state(env)))
     sync_envs_normalization(env, eval_env)
@@ -273,13 +403,16 @@ def train(
     record = {
         "config": asdict(config),
         "trained_steps": int(agent.num_timesteps),
-        "seconds": seconds,
-        "evaluation_seconds": evaluation.seconds,
-        "steps_per_second": agent.num_timesteps / (seconds - evaluation.seconds),
-        "cpu_seconds": cpu_seconds,
-        "steps_per_cpu_second": agent.num_timesteps / (cpu_seconds - evaluation.cpu_seconds),
+        "seconds": totals["seconds"],
+        "evaluation_seconds": totals["evaluation_seconds"],
+        "steps_per_second": agent.num_timesteps / (totals["seconds"] - totals["evaluation_seconds"]),
+        "cpu_seconds": totals["cpu_seconds"],
+        "steps_per_cpu_second": agent.num_timesteps
+        / (totals["cpu_seconds"] - totals["evaluation_cpu_seconds"]),
         "final": _summary(returns, lengths),
     }
+    if state is not None:
+        record["resumed_at"] = state["num_timesteps"]
     (out / "run.json").write_text(json.dumps(record, indent=1))
     env.close()
     eval_env.close()
