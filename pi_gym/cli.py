@@ -25,12 +25,13 @@ from typing import Any, NamedTuple, Union, get_args, get_origin, get_type_hints
 import gymnasium as gym
 
 from .adapters import step_seconds
+from .extras import MissingExtraError
 from .registration import PI_IDS, make
 from .signals import DEFAULT_SIGNALS, SIGNALS
 
-USER_ERRORS = (ValueError, OSError, gym.error.Error)
-"""What a command raises on a user's mistake: bad values, missing or damaged files, unknown env ids. Anything
-else is a bug and keeps its traceback."""
+USER_ERRORS = (ValueError, OSError, gym.error.Error, MissingExtraError)
+"""What a command raises on a user's mistake: bad values, missing or damaged files, unknown env ids, an
+optional dependency not installed. Anything else is a bug and keeps its traceback."""
 
 
 def _signals(text: str) -> tuple[str, ...]:

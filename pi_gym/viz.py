@@ -8,14 +8,13 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from .extras import require
 from .signals import SIGNALS, Layout
 
 
 def _figure(observations: Sequence[dict[str, NDArray]], layout: Layout, times: Sequence[str]):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    require("matplotlib", "viz", "drawing PIs").use("Agg")
+    plt = require("matplotlib.pyplot", "viz", "drawing PIs")
 
     signals = [s for s in layout.signals if s in observations[0]]
     widths = [observations[0][s].shape[2] for s in signals]
@@ -69,8 +68,7 @@ def save_rollout(
     def label(step: int) -> str:
         return f"t = {step * dt:.2f} s" if dt else f"step {step}"
 
-    import matplotlib.pyplot as plt
-
+    plt = require("matplotlib.pyplot", "viz", "drawing PIs")
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix.lower() == ".png":
         steps = np.unique(np.linspace(0, len(observations) - 1, min(rows, len(observations))).astype(int))
@@ -78,13 +76,12 @@ def save_rollout(
         fig.savefig(path, dpi=120)
         plt.close(fig)
         return path
-    from PIL import Image
-
+    image = require("PIL.Image", "viz", "writing a GIF")
     frames = []
     for step, obs in enumerate(observations):
         fig = _figure([obs], layout, [label(step)])
         fig.canvas.draw()
-        frames.append(Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3]))
+        frames.append(image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3]))
         plt.close(fig)
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
     return path

@@ -149,3 +149,21 @@ def test_kwargs_options_take_json_objects(capsys):
     err = capsys.readouterr().err
     assert err.startswith("pi-gym: error: train: argument --algo-kwargs: expected a JSON object")
     assert err.endswith("got '[1]'\n") and err.count("\n") == 1
+
+
+@pytest.mark.parametrize(
+    ("module", "argv", "message"),
+    [
+        ("matplotlib", ["view", "Ant-v5", "--steps", "2", "--out", "a.png"], "drawing PIs needs matplotlib"),
+        ("ray", ["collect", "--robot", "go1", "--samples", "50", "--ray-address", "local", "--out", "d"],
+         "the Ray backend (--ray-address) needs ray"),
+    ],
+)  # fmt: skip
+def test_a_missing_extra_is_one_line_naming_its_install(module, argv, message, tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, module, None)  # as if not installed
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and err.count("\n") == 1
+    assert err.startswith(f"pi-gym: error: {message}") and "pip install 'pi-gym[" in err

@@ -30,6 +30,7 @@ from ..envs.controllers import get_controller
 from ..envs.gaits import get_gait
 from ..envs.robots import get_robot
 from ..envs.terrain import check_terrain
+from ..extras import require
 from .format import (
     SHARD_GLOB,
     STEP_FIELDS,
@@ -277,8 +278,8 @@ def collect(
         done[shard_index(path)] = steps
     resumed, total, written = len(done), sum(done.values()), 0
     with contextlib.ExitStack() as stack:
-        bar = stack.enter_context(_progress(config.samples, total)) if progress else None
         run = _runner(stack, workers, ray_address)
+        bar = stack.enter_context(_progress(config.samples, total)) if progress else None
         jobs = [(i, config.episodes_per_shard) for i in damaged]  # collected again in full
         while jobs or total < config.samples:
             jobs += _plan(config, total, jobs, set(done))
@@ -332,10 +333,7 @@ def _runner(stack: contextlib.ExitStack, workers: int, ray_address: str | None) 
 
 
 def _ray_runner(stack: contextlib.ExitStack, address: str) -> Runner:
-    try:
-        import ray
-    except ImportError as err:
-        raise ImportError("the Ray backend needs Ray: pip install 'pi-gym[ray]'") from err
+    ray = require("ray", "ray", "the Ray backend (--ray-address)")
     if not ray.is_initialized():
         ray.init(address=None if address == "local" else address)
         stack.callback(ray.shutdown)

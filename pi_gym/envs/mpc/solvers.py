@@ -14,6 +14,8 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from ...extras import require
+
 Solve = Callable[..., NDArray[np.float64] | None]
 
 
@@ -29,7 +31,7 @@ def _daqp(H, g, C, lower, upper, start=None, iteration_limit: int = 1000):
 
 def _qpsolvers(name: str) -> Solve:
     def solve(H, g, C, lower, upper, start=None, iteration_limit: int = 1000):
-        import qpsolvers
+        qpsolvers = require("qpsolvers", "qp", f"the QP solver {name!r}")
         from qpsolvers.warnings import SparseConversionWarning
 
         finite_upper, finite_lower = np.isfinite(upper), np.isfinite(lower)
