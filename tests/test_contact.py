@@ -31,6 +31,7 @@ from pi_gym.contact import (
 )
 from pi_gym.contact.train import dataset_bounds
 from pi_gym.datasets import CollectConfig, RolloutDataset, collect, pi_tiles, tile_names
+from pi_gym.encoding import PIEncoder
 from pi_gym.envs import LocomotionEnv
 
 # --- metrics -------------------------------------------------------------------------------------------
@@ -155,8 +156,25 @@ def test_windows_of_every_model_share_labels(data_dir):
     # the PI window ending at step t holds steps t-9..t: the same as the last 10 steps of the raw window
     x_short, _ = RolloutDataset(data_dir, 10).raw_windows(first=149, stride=7)
     assert np.array_equal(x_short, x_raw[:, -10:])
-    with pytest.raises(ValueError, match="first >= window - 1"):
-        raw.raw_windows(first=10)
+    with pytest.raises(ValueError, match="first >= 0 .* got first=-1"):
+        raw.raw_windows(first=-1)
+
+
+def test_windows_from_the_first_step_are_the_pictures_a_wrapper_shows_after_a_reset(data_dir):
+    ds = RolloutDataset(data_dir, 10, DEFAULT_SIGNALS)
+    bounds = dataset_bounds(ds)
+    x, contact = ds.episode(0)
+    assert list(ds.window_ends(len(x), stride=10, reset_steps=3)) == [0, 1, 2, *range(9, len(x), 10)]
+    tiles, labels = ds.subset([0]).pi_windows(bounds, first=0, stride=1)
+    # the streaming encoder as every PI wrapper drives it: reset on the first sample, then one push a step
+    encoder = PIEncoder(bounds.groups(ds.layout), 10, 1)
+    streamed = [encoder.reset(x[:1])] + [encoder.push(x[t : t + 1]) for t in range(1, 15)]
+    for t, images in enumerate(streamed):
+        assert np.array_equal(tiles[t], pi_tiles(images, ds.layout)[0]), t
+    assert len(tiles) == len(x) and np.array_equal(labels, contact)
+    # a padded window holds the first sample in the slots before it
+    raw, _ = ds.subset([0]).raw_windows(first=0, stride=1)
+    assert np.array_equal(raw[2], np.concatenate([np.repeat(x[:1], 7, 0), x[:3]]).astype(np.float32))
 
 
 def test_training_writes_weights_card_logs_and_test_metrics(trained):

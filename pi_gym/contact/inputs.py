@@ -32,22 +32,28 @@ class ModelInput(enum.Enum):
 
 
 def vertical_forces(
-    dataset: RolloutDataset, first: int | None = None, stride: int = 1
+    dataset: RolloutDataset, first: int | None = None, stride: int = 1, reset_steps: int = 0
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Vertical foot forces ``(N, n_legs)`` (``foot_force/<leg>/z``, base frame) and the contacts.
 
-    Taken at the steps where the windows of a dataset with the same ``first`` and ``stride`` end.
+    Taken at the steps where the windows of a dataset with the same ``first``, ``stride`` and
+    ``reset_steps`` end.
     """
     if "foot_force" not in dataset.signals:
         raise ValueError(f"the GRF baseline needs the foot_force signal; the dataset reads {dataset.signals}")
     names = dataset.layout.feature_names
     columns = [names.index(f"foot_force/{leg.name}/z") for leg in dataset.layout.morphology.legs]
-    x, contact = dataset.samples(first, stride)
+    x, contact = dataset.samples(first, stride, reset_steps)
     return x[:, columns], contact
 
 
 def model_inputs(
-    kind: ModelInput, dataset: RolloutDataset, bounds: Bounds | None, first: int | None, stride: int
+    kind: ModelInput,
+    dataset: RolloutDataset,
+    bounds: Bounds | None,
+    first: int | None,
+    stride: int,
+    reset_steps: int = 0,
 ) -> tuple[NDArray, NDArray[np.int64]]:
     """The inputs of a model of input ``kind`` and the true contact states, at the ends of the same windows.
 
@@ -57,13 +63,15 @@ def model_inputs(
         bounds: The bounds that encode the PIs (PI tiles only).
         first: Step of each episode at which the first window ends (default ``w - 1``).
         stride: Steps between consecutive windows.
+        reset_steps: Also the windows ending at each of the first ``reset_steps`` steps of every episode
+            (padded as after a reset; see :meth:`RolloutDataset.window_ends`).
     """
     if kind is ModelInput.PI_TILES:
         if bounds is None:
             raise ValueError("a PI model needs bounds to encode its windows")
-        x, contact = dataset.pi_windows(bounds, first, stride)
+        x, contact = dataset.pi_windows(bounds, first, stride, reset_steps)
     elif kind is ModelInput.RAW_WINDOWS:
-        x, contact = dataset.raw_windows(first, stride)
+        x, contact = dataset.raw_windows(first, stride, reset_steps)
     else:
-        x, contact = vertical_forces(dataset, first, stride)
+        x, contact = vertical_forces(dataset, first, stride, reset_steps)
     return x, contact_state(contact)

@@ -38,7 +38,8 @@ class TrainConfig:
     """A contact-classifier training run.
 
     Args:
-        data: Dataset directories (one per robot; several train one model across robots).
+        data: Dataset directories (several robots train one model across robots; several directories of one
+            robot are split each on its own and joined).
         model: A kind of :data:`~pi_gym.contact.models.MODELS`: ``concat_cnn`` (PIs), ``lin_cnn`` or ``mlp``
             (raw windows).
         window: Window length (default: the model's ``default_window``, the paper's 10 steps, Lin et al.'s
@@ -51,6 +52,10 @@ class TrainConfig:
         first: Step of each episode at which the first window ends (default ``window - 1``); the same value
             for every model gives every model the same labelled samples.
         stride: Steps between consecutive windows of the training and validation sets.
+        reset_steps: Also take the windows ending at each of the first ``reset_steps`` steps of every
+            episode (all three splits), whatever ``first`` and ``stride``: the windows right after a reset,
+            padded with the first sample as an env wrapper pads them, so that a head is right from an
+            episode's first step (``window`` covers every padded one).
         eval_stride: Steps between consecutive windows of the test set (default: ``stride``).
         epochs, batch_size, lr, weight_decay, patience, factor: The optimisation recipe.
         seed: Seed of initialisation, shuffling and dropout.
@@ -67,6 +72,7 @@ class TrainConfig:
     split_seed: int = 0
     first: int | None = None
     stride: int = 1
+    reset_steps: int = 0
     eval_stride: int | None = None
     epochs: int = 40
     batch_size: int = 64
@@ -133,10 +139,15 @@ def dataset_bounds(dataset: RolloutDataset, stride: int = 10) -> Bounds:
 
 
 def tensor_inputs(
-    kind: ModelInput, dataset: RolloutDataset, bounds: Bounds | None, first: int | None, stride: int
+    kind: ModelInput,
+    dataset: RolloutDataset,
+    bounds: Bounds | None,
+    first: int | None,
+    stride: int,
+    reset_steps: int = 0,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """:func:`~pi_gym.contact.inputs.model_inputs` as tensors."""
-    x, states = model_inputs(kind, dataset, bounds, first, stride)
+    x, states = model_inputs(kind, dataset, bounds, first, stride, reset_steps)
     return torch.from_numpy(x), torch.from_numpy(states)
 
 
@@ -240,12 +251,11 @@ def train_contact(
     out.mkdir(parents=True, exist_ok=True)
     w, model_class = config.window_length, get_model(config.model)
     uses_pis = model_class.input_kind is ModelInput.PI_TILES
-    parts = [
+    dirs = [
         load_splits(p, w, config.signals, config.gaits, config.split, config.split_seed) for p in config.data
     ]
+    parts = join_by_robot(dirs)
     robots = [p["train"].robot for p in parts]
-    if len(set(robots)) != len(robots):
-        raise ValueError(f"give one dataset directory per robot, got robots {robots}")
     bounds = {p["train"].robot: dataset_bounds(keep_frictions(p["train"], config.frictions)) for p in parts}
     torch.manual_seed(config.seed)
 
@@ -260,6 +270,7 @@ def train_contact(
                     bounds[p[part].robot],
                     first,
                     stride,
+                    config.reset_steps,
                 )
                 for p in parts
             ),
@@ -298,7 +309,7 @@ def train_contact(
         "bounds": {robot: b.to_dict() for robot, b in bounds.items()} if uses_pis else None,
         "dataset": {
             "dirs": [str(p) for p in config.data],
-            "commands": [_dataset_command(p["train"]) for p in parts],
+            "commands": [_dataset_command(d["train"]) for d in dirs],
         },
         "training": {
             **asdict(replace(config, data=tuple(str(p) for p in config.data))),
@@ -316,6 +327,18 @@ def train_contact(
     save_model(model, card, out)
     log(f"test: state accuracy {metrics['state_accuracy']:.4f}, foot F1 {metrics['foot_f1_mean']:.4f}")
     return card
+
+
+def join_by_robot(splits: Sequence[dict[str, RolloutDataset]]) -> list[dict[str, RolloutDataset]]:
+    """The splits of several dataset directories, those of one robot joined part by part, in robot order."""
+    joined: dict[str, dict[str, RolloutDataset]] = {}
+    for parts in splits:
+        robot = parts["train"].robot
+        if robot in joined:
+            joined[robot] = {k: joined[robot][k].join(v) for k, v in parts.items()}
+        else:
+            joined[robot] = dict(parts)
+    return list(joined.values())
 
 
 def _control_dt(datasets: Sequence[RolloutDataset]) -> float | None:
@@ -393,6 +416,11 @@ def evaluate_model(
             bounds = dataset_bounds(dataset)
             log(f"{dataset.robot} is not among the model's robots {card['robots']}: bounds from its signals")
     x, y = tensor_inputs(
-        kind, dataset, bounds, training["first"], training.get("eval_stride") or training["stride"]
+        kind,
+        dataset,
+        bounds,
+        training["first"],
+        training.get("eval_stride") or training["stride"],
+        training.get("reset_steps", 0),
     )
     return contact_metrics(predict_logits(model, x).argmax(1).numpy(), y.numpy())

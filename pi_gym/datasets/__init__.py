@@ -33,7 +33,7 @@ from .format import (
     write_shard,
 )
 from .lin_mat import export_mat, import_mat, lin_state
-from .reader import RolloutDataset
+from .reader import RolloutDataset, stream_windows
 from .statistics import statistics
 from .tiles import pi_tiles, tile_names
 
@@ -56,6 +56,7 @@ __all__ = [
     "rollout",
     "state_contacts",
     "statistics",
+    "stream_windows",
     "tile_names",
     "upgrade",
     "write_shard",

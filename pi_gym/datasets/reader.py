@@ -1,7 +1,10 @@
 """The reader of rollout datasets: episodes, filters and splits, and windows of raw signals or PI tiles.
 
-Windows never cross episode boundaries: a window ends at step ``t >= w - 1`` of one episode and holds steps
-``t - w + 1 .. t``; its label is the contact at step ``t``.
+Windows never cross episode boundaries: a window ends at step ``t`` of one episode and holds steps
+``t - w + 1 .. t``; its label is the contact at step ``t``. Before step ``w - 1`` the window reaches back
+before the episode's first sample: those slots hold the first sample, as :meth:`PIEncoder.reset
+<pi_gym.encoding.PIEncoder.reset>` fills them when an env wrapper resets (:func:`stream_windows`), so the
+early windows are the pictures a policy or a contact head sees in the first steps of an episode.
 """
 
 from __future__ import annotations
@@ -93,6 +96,27 @@ class RolloutDataset:
         other.episodes = [self.episodes[i] for i in episodes]
         return other
 
+    def join(self, other: RolloutDataset) -> RolloutDataset:
+        """A dataset of the episodes of both (e.g. two directories of one robot), read the same way.
+
+        Raises:
+            ValueError: If they hold other robots, signals or legs, or are read with another window.
+
+        Example:
+            >>> both = RolloutDataset("data/b2-mpc").join(RolloutDataset("data/b2-mix"))  # doctest: +SKIP
+        """
+        mine, theirs = (_layout_key(self.meta), self.window, self.signals, self.field), (
+            _layout_key(other.meta), other.window, other.signals, other.field,
+        )  # fmt: skip
+        if mine != theirs:
+            raise ValueError(
+                f"cannot join datasets of (robot, signals, legs), window, signals read, field {mine} and "
+                f"{theirs}: one robot and one layout, read the same way"
+            )
+        joined = self.subset(range(len(self.episodes)))
+        joined.episodes += other.episodes
+        return joined
+
     def filter(self, **attrs: Any) -> RolloutDataset:
         """The episodes whose attributes equal the given ones, or one of them where a tuple or list is given.
 
@@ -153,20 +177,38 @@ class RolloutDataset:
         arrays = read_episode(episode, (self.field, "contact"))
         return np.asarray(arrays[self.field], dtype=np.float64)[:, columns], arrays["contact"].astype(bool)
 
-    def _window_ends(self, steps: int, first: int | None, stride: int) -> NDArray[np.intp]:
-        """Steps at which the windows of an episode of ``steps`` steps end."""
+    def window_ends(
+        self, steps: int, first: int | None = None, stride: int = 1, reset_steps: int = 0
+    ) -> NDArray[np.intp]:
+        """Steps at which the windows of an episode of ``steps`` steps end, in order.
+
+        Args:
+            steps: Steps of the episode.
+            first: Step at which the first window ends (default ``w - 1``, the first window of real history).
+            stride: Steps between the ends of consecutive windows.
+            reset_steps: Also end a window at each of the first ``reset_steps`` steps (the padded windows
+                right after a reset), whatever ``first`` and ``stride``.
+
+        Example:
+            >>> ds.window_ends(40, stride=10, reset_steps=3)  # window 10  # doctest: +SKIP
+            array([ 0,  1,  2,  9, 19, 29, 39])
+        """
         first = self.window - 1 if first is None else first
-        if first < self.window - 1 or stride < 1:
+        if first < 0 or stride < 1 or reset_steps < 0:
             raise ValueError(
-                f"windows end at first >= window - 1 = {self.window - 1} every stride >= 1 steps, "
-                f"got first={first}, stride={stride}"
+                f"windows end at first >= 0 every stride >= 1 steps, plus the first reset_steps >= 0 steps; "
+                f"got first={first}, stride={stride}, reset_steps={reset_steps}"
             )
-        return np.arange(first, steps, stride)
+        return np.union1d(np.arange(min(reset_steps, steps)), np.arange(first, steps, stride))
 
     def _at_window_ends(
-        self, first: int | None, stride: int, transform: Callable[[NDArray[np.float64]], NDArray]
+        self,
+        first: int | None,
+        stride: int,
+        reset_steps: int,
+        transform: Callable[[NDArray[np.float64]], NDArray],
     ) -> tuple[NDArray, NDArray[np.bool_]]:
-        """Windows ending every ``stride`` steps from ``first``, each episode's ``(n, D, w)`` transformed.
+        """The windows of :meth:`window_ends`, each episode's ``(n, D, w)`` transformed.
 
         Returns the transformed windows of all episodes, concatenated, and the contacts ``(N, 4)`` at their
         ends.
@@ -175,11 +217,10 @@ class RolloutDataset:
             raise ValueError("this dataset has no episode")
         xs, ys = [], []
         for episode in self.episodes:
-            ends = self._window_ends(episode.steps, first, stride)
+            ends = self.window_ends(episode.steps, first, stride, reset_steps)
             if len(ends):
                 x, contact = self._episode_arrays(episode)
-                windows = np.lib.stride_tricks.sliding_window_view(x, self.window, axis=0)
-                xs.append(transform(windows[ends - self.window + 1]))
+                xs.append(transform(stream_windows(x, self.window)[ends]))
                 ys.append(contact[ends])
         if not xs:
             raise ValueError(
@@ -190,7 +231,7 @@ class RolloutDataset:
         return np.concatenate(xs), np.concatenate(ys)
 
     def raw_windows(
-        self, first: int | None = None, stride: int = 1
+        self, first: int | None = None, stride: int = 1, reset_steps: int = 0
     ) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
         """Raw windows ``(N, w, D)`` float32 (oldest step first) and the contacts ``(N, 4)`` at their end.
 
@@ -198,27 +239,31 @@ class RolloutDataset:
             first: Step of each episode at which the first window ends (default ``w - 1``); give the same
                 ``first`` to datasets of different windows to get the same labelled samples.
             stride: Steps between the ends of consecutive windows.
+            reset_steps: Also the windows ending at each of the first ``reset_steps`` steps of an episode
+                (padded as after a reset, see :func:`stream_windows`).
         """
-        return self._at_window_ends(first, stride, lambda w: w.transpose(0, 2, 1).astype(np.float32))
+        return self._at_window_ends(
+            first, stride, reset_steps, lambda w: w.transpose(0, 2, 1).astype(np.float32)
+        )
 
     def pi_windows(
-        self, bounds: Bounds, first: int | None = None, stride: int = 1
+        self, bounds: Bounds, first: int | None = None, stride: int = 1, reset_steps: int = 0
     ) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:
         """PI tiles of windows ``(N, n_tiles, 3, 2w, 2w)`` (see :func:`pi_tiles`) and the contacts ``(N, 4)``.
 
-        The same windows as :meth:`raw_windows` with the same ``first`` and ``stride``; each is encoded as an
-        env wrapper would have encoded it at that step.
+        The same windows as :meth:`raw_windows` with the same arguments; each is encoded as an env wrapper
+        would have encoded it at that step, from the reset at the episode's first sample on.
         """
         groups = bounds.groups(self.layout)
         return self._at_window_ends(
-            first, stride, lambda w: pi_tiles(_encode_windows(groups, w), self.layout)
+            first, stride, reset_steps, lambda w: pi_tiles(_encode_windows(groups, w), self.layout)
         )
 
     def samples(
-        self, first: int | None = None, stride: int = 1
+        self, first: int | None = None, stride: int = 1, reset_steps: int = 0
     ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Sample vectors ``(N, D)`` and contacts ``(N, 4)`` where the windows of :meth:`raw_windows` end."""
-        return self._at_window_ends(first, stride, lambda w: w[:, :, -1])
+        return self._at_window_ends(first, stride, reset_steps, lambda w: w[:, :, -1])
 
     def pi_batches(
         self, bounds: Bounds, batch_size: int = 256, shuffle: bool = False, seed: int = 0
@@ -238,8 +283,7 @@ class RolloutDataset:
             if self.episodes[i].steps < self.window:
                 continue
             x, contact = self._episode_arrays(self.episodes[i])
-            windows = np.lib.stride_tricks.sliding_window_view(x, self.window, axis=0)
-            images = _encode_windows(groups, windows)
+            images = _encode_windows(groups, stream_windows(x, self.window)[self.window - 1 :])
             pending.append((images, contact[self.window - 1 :]))
             count += len(contact) - self.window + 1
             while count >= batch_size:
@@ -247,6 +291,25 @@ class RolloutDataset:
                 yield batch
         if count:
             yield _take(pending, count, rng if shuffle else None)[0]
+
+
+def stream_windows(x: NDArray[np.float64], window: int) -> NDArray[np.float64]:
+    """The window a PI encoder holds at every step of a stream of samples ``(T, D)`` that starts with a reset.
+
+    Window ``t`` (a view, ``(T, D, w)``, oldest sample first) holds samples ``t - w + 1 .. t``; the slots
+    before sample 0 hold sample 0, as :meth:`~pi_gym.encoding.PIEncoder.reset` fills the history when an
+    env wrapper resets. Encoding window ``t`` from scratch therefore gives the images the wrapper shows at
+    step ``t`` (tested against ``PIObservation``).
+
+    Example:
+        >>> stream_windows(np.arange(4.0)[:, None], 3)[:, 0]
+        array([[0., 0., 0.],
+               [0., 0., 1.],
+               [0., 1., 2.],
+               [1., 2., 3.]])
+    """
+    padded = np.concatenate([np.repeat(x[:1], window - 1, axis=0), x])
+    return np.lib.stride_tricks.sliding_window_view(padded, window, axis=0)
 
 
 def _layout_key(meta: ShardMeta) -> tuple:
