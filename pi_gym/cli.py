@@ -358,14 +358,19 @@ def _calibrate_arguments(p: argparse.ArgumentParser) -> None:
 
 def _collect_arguments(p: argparse.ArgumentParser) -> None:
     from .datasets import CollectConfig
+    from .datasets.behaviours import BEHAVIOURS
     from .envs import CONTROLLERS, ROBOTS, TERRAINS
     from .envs.gaits import GAITS
 
     add_config_arguments(
-        p, CollectConfig, flags={"terrains": "--terrain", "gaits": "--gait", "frictions": "--friction"},
+        p, CollectConfig,
+        flags={
+            "terrains": "--terrain", "gaits": "--gait", "frictions": "--friction",
+            "behaviours": "--behaviour",
+        },
         choices={
             "robot": tuple(ROBOTS), "terrains": TERRAINS, "gaits": tuple(GAITS),
-            "controller": tuple(CONTROLLERS),
+            "controller": tuple(CONTROLLERS), "behaviours": tuple(BEHAVIOURS),
         },
         required=("samples", "out"), skip=("noise",),
     )  # fmt: skip

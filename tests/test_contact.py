@@ -156,7 +156,7 @@ def test_windows_of_every_model_share_labels(data_dir):
     # the PI window ending at step t holds steps t-9..t: the same as the last 10 steps of the raw window
     x_short, _ = RolloutDataset(data_dir, 10).raw_windows(first=149, stride=7)
     assert np.array_equal(x_short, x_raw[:, -10:])
-    with pytest.raises(ValueError, match="first >= 0 .* got first=-1"):
+    with pytest.raises(ValueError, match=r"first >= 0 .* got first=-1"):
         raw.raw_windows(first=-1)
 
 

@@ -362,11 +362,13 @@ def _dataset_command(dataset: RolloutDataset) -> str | None:
     if config is None:
         return None
     settings = config.get("controller_settings") or {}
+    behaviours = list(config.get("behaviours", ["walk"]))
     return (
         f"pi-gym collect --robot {config['robot']} --terrain {','.join(config['terrains'])} "
         f"--gait {','.join(config['gaits'])} --friction {','.join(map(str, config['frictions']))} "
         f"--controller {config.get('controller', 'reference')} "
         + (f"--controller-settings '{json.dumps(settings)}' " if settings else "")
+        + (f"--behaviour {','.join(behaviours)} " if behaviours != ["walk"] else "")
         + f"--samples {config['samples']} --seed {config['seed']} --out {config['out']}"
     )
 

@@ -1,6 +1,8 @@
 """Collect rollout datasets: a controller walks the locomotion environments, episodes are written as shards.
 
-Episode ``i`` walks configuration ``i mod n`` of the (terrain, gait, friction) grid with seed ``seed + i``;
+Episode ``i`` walks configuration ``i mod n`` of the (terrain, gait, friction) grid with seed ``seed + i``,
+doing behaviour ``(i div n) mod m`` of the ``m`` behaviours asked for (walking, by default: see
+:mod:`~pi_gym.datasets.behaviours`);
 shard ``k`` holds episodes ``k * E, k * E + 1, ...`` (``E`` episodes, fewer in the last shard of a wave).
 Collection runs in waves: each wave plans just enough episodes for the missing samples as if none fell, so the
 dataset ends within one episode of the samples asked for, and the plan depends only on the settings and the
@@ -30,6 +32,7 @@ from ..envs.controllers import get_controller
 from ..envs.gaits import get_gait
 from ..envs.robots import get_robot
 from ..envs.terrain import check_terrain
+from .behaviours import Pusher, get_behaviour
 from .format import (
     SHARD_GLOB,
     STEP_FIELDS,
@@ -74,6 +77,10 @@ class CollectConfig:
         controller: Name of the controller that walks the episodes, one of :data:`pi_gym.envs.CONTROLLERS`
             (``mpc``, the convex MPC, or ``reference``, the kinematic gait).
         controller_settings: Keyword arguments of the controller.
+        behaviours: What the robot does, episode after episode through the grid (see
+            :data:`~pi_gym.datasets.behaviours.BEHAVIOURS`): ``walk`` (the controller at a random command),
+            ``step`` (the controller stepping in place), ``stand``, ``perturb`` (standing with small random
+            joint motions and pushes).
 
     Example:
         >>> CollectConfig("go1", gaits=("trot", "crawl"), samples=2000, seconds=4.0).grid
@@ -93,9 +100,12 @@ class CollectConfig:
     seed: int = 0
     controller: str = "mpc"
     controller_settings: dict[str, Any] = field(default_factory=dict)
+    behaviours: tuple[str, ...] = ("walk",)
 
     def __post_init__(self) -> None:
         get_robot(self.robot)
+        for b in self.behaviours:
+            get_behaviour(b)
         for t in self.terrains:
             check_terrain(t)
         for g in self.gaits:
@@ -104,8 +114,8 @@ class CollectConfig:
             get_controller(self.controller), self.controller_settings,
             what=f"controller settings of {self.controller!r}", positional=2,
         )  # fmt: skip
-        if not self.terrains or not self.gaits or not self.frictions:
-            raise ValueError("give at least one terrain, gait and friction")
+        if not self.terrains or not self.gaits or not self.frictions or not self.behaviours:
+            raise ValueError("give at least one terrain, gait, friction and behaviour")
         bad = [f for f in self.frictions if not f > 0]
         if bad:
             raise ValueError(f"frictions must be > 0, got {bad}")
@@ -144,32 +154,46 @@ class CollectConfig:
         return _settings(asdict(self))
 
 
+ADDED_SETTINGS = {"behaviours": ("walk",)}
+"""Settings added after datasets were collected without them, and the value those datasets had."""
+
+
 def _settings(collection: Mapping[str, Any]) -> dict[str, Any]:
     """Collection settings (a :class:`CollectConfig` as a dict) but ``samples`` and ``out``, JSON values."""
-    return json.loads(json.dumps({k: v for k, v in collection.items() if k not in ("samples", "out")}))
+    settings = {**ADDED_SETTINGS, **collection}
+    return json.loads(json.dumps({k: v for k, v in settings.items() if k not in ("samples", "out")}))
 
 
 _ENVS: dict[tuple, LocomotionEnv] = {}  # one env per (settings, terrain, friction) in each worker process
 
 
-def _env(config: CollectConfig, terrain: str, friction: float) -> LocomotionEnv:
-    key = (config.robot, terrain, friction, json.dumps(config.env_kwargs, sort_keys=True))
+def _env(
+    config: CollectConfig, terrain: str, friction: float, command: tuple[float, ...] | None = None
+) -> LocomotionEnv:
+    kwargs = {**config.env_kwargs, "command": command}
+    key = (config.robot, terrain, friction, json.dumps(kwargs, sort_keys=True))
     if key not in _ENVS:
-        _ENVS[key] = LocomotionEnv(config.robot, terrain=terrain, friction=friction, **config.env_kwargs)
+        _ENVS[key] = LocomotionEnv(config.robot, terrain=terrain, friction=friction, **kwargs)
     return _ENVS[key]
 
 
 def rollout(config: CollectConfig, episode: int) -> dict[str, Any]:
     """Walk episode ``episode`` with the controller; return its arrays (:data:`STEP_FIELDS`) and ``attrs``."""
-    terrain, gait, friction = config.grid[episode % len(config.grid)]
-    env = _env(config, terrain, friction)
+    grid = config.grid
+    terrain, gait, friction = grid[episode % len(grid)]
+    behaviour = get_behaviour(config.behaviours[episode // len(grid) % len(config.behaviours)])
+    env = _env(config, terrain, friction, behaviour.command)
     seed = config.seed + episode
     obs, info = env.reset(seed=seed)
     controller = get_controller(config.controller)(env, gait, **config.controller_settings)
+    rng = np.random.default_rng([seed, 1])  # the behaviour's own draws; the env's stay as they were
+    pusher = Pusher(env, behaviour, rng)
     record: dict[str, list] = {k: [] for k in STEP_FIELDS}
     fell = False
     for _ in range(config.episode_steps):
-        obs, _, terminated, _, info = env.step(controller.action())
+        pusher.step()
+        action = controller.action() if behaviour.walks else behaviour.action(env, rng)
+        obs, _, terminated, _, info = env.step(action)
         record["signals"].append(obs["proprio"])
         record["clean_signals"].append(info["clean_proprio"])
         record["contact"].append(info["contact"])
@@ -193,6 +217,7 @@ def rollout(config: CollectConfig, episode: int) -> dict[str, Any]:
         "fell": fell,
         "steps": len(arrays["signals"]),
         "command": env.command,
+        "behaviour": behaviour.name,
     }
     return arrays
 
