@@ -30,6 +30,7 @@ TEST_SETS = {"stable": ["stable", "slippery", "fused"], "fused": ["fused"]}
 FRICTIONS = {"stable": (STABLE,), "slippery": (SLIPPERY,), "fused": None}
 NAMES = {
     "concat_cnn": "PI ConcatCNN",
+    "light_cnn": "PI LightCNN",
     "lin_cnn": "Lin et al. CNN",
     "mlp": "MLP (10 steps)",
     "grf": "GRF threshold",

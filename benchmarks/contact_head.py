@@ -1,7 +1,7 @@
-"""The contact head: its cost per step by backend, its first steps after a reset, its calibration.
+"""The contact heads: their cost per step by backend, their agreement from step 0 by behaviour, calibration.
 
-    python benchmarks/contact_head.py --json            # speed: one core, tables, then one JSON line
-    python benchmarks/contact_head.py --first-steps     # per-foot agreement right after reset
+    python benchmarks/contact_head.py --head b2,b2-v1 --json   # speed: one core, tables, one JSON line
+    python benchmarks/contact_head.py --agreement       # per-foot agreement from step 0, by behaviour
     python benchmarks/contact_head.py --calibration     # per-foot ECE on fresh data, temperature scaling
 
 Speed: the process pins itself to one core, one torch thread and one onnxruntime thread, and counts CPU
@@ -9,12 +9,12 @@ time (the best of 7 rounds that time every row in turn, so a shared machine's ot
 Step rows are ``PIObservation(pi_gym/B2-v0)`` steps without and with ``contact_head``; head rows are
 ``ContactHead.predict`` alone at batch 1 and 64 on real B2 PI observations. Backends: ``torch`` (eager,
 under ``torch.inference_mode``, channels-last as the ConcatCNN already runs) and ``onnxruntime`` (the graph
-of ``ContactHead.export_onnx``); models: the bundled head, and an untrained ``LightCNN`` of the same inputs
-(its cost, not its accuracy).
+of ``ContactHead.export_onnx``); heads: those ``--head`` lists (bundled names or trained directories).
 
-First steps: the bundled head's per-foot agreement (P > 0.5 against the simulator's contacts) over the first
-steps after a reset, over several seeds: standing (zero action), small random joint motions (uniform actions
-of 0.1 rad) and trotting (the reference gait controller).
+Agreement: a head's per-foot agreement (P > 0.5 against the simulator's contacts) on fresh episodes of both
+controllers and every behaviour of ``pi-gym collect --behaviour`` (walking, stepping in place, standing,
+perturbed by random joint motions and pushes), from an episode's first step (a window of one repeated
+sample, as after a reset) on.
 
 Calibration: fresh episodes (a seed the head never saw) collected like its training data; the per-foot
 expected calibration error of the head as it is, and after temperature scaling fitted on half the episodes
@@ -39,10 +39,9 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 import pi_gym  # noqa: E402
-from pi_gym.contact import ContactHead, LightCNN, contact_probabilities  # noqa: E402
+from pi_gym.contact import ContactHead, contact_probabilities  # noqa: E402
 from pi_gym.contact.calibration import calibration_errors, fit_temperature  # noqa: E402
-from pi_gym.envs import LocomotionEnv  # noqa: E402
-from pi_gym.envs.gaits import GaitController  # noqa: E402
+from pi_gym.contact.train import predict_logits  # noqa: E402
 from pi_gym.registration import LOCOMOTION_IDS  # noqa: E402
 
 torch.set_num_threads(1)
@@ -67,35 +66,19 @@ def best_times(fns: dict[str, Callable[[], object]], repeats: int, rounds: int =
     return best
 
 
-def light_head(head: ContactHead, backend: str) -> ContactHead:
-    """An untrained LightCNN head with ``head``'s inputs and card (for timing only)."""
-    torch.manual_seed(0)
-    model = LightCNN(head.model.config["n_images"], head.model.config["image_size"])
-    card = {
-        **head.card,
-        "name": "light_cnn (untrained)",
-        "model": {"kind": model.kind, "config": model.config},
-    }
-    return ContactHead(model, card, backend=backend)
-
-
 def env_of(head: ContactHead) -> tuple[str, str]:
     """The first robot of ``head`` and its env id."""
     robot = head.card["robots"][0]
     return robot, next(i for i, r in LOCOMOTION_IDS.items() if r == robot)
 
 
-def speed(name: str) -> dict[str, object]:
-    """Head cost by model and backend at batch 1 and 64, and the step cost it adds, side by side."""
-    heads = {
-        f"{model} / {backend}": (
-            ContactHead.from_pretrained(name, backend=backend)
-            if model == name
-            else light_head(ContactHead.from_pretrained(name), backend)
-        )
-        for model in (name, "light_cnn")
-        for backend in BACKENDS
-    }
+def speed(names: list[str]) -> dict[str, object]:
+    """Cost of each head by backend at batch 1 and 64, and the step cost it adds, side by side."""
+    heads = {}
+    for name in names:
+        for backend in BACKENDS:
+            head = ContactHead.from_pretrained(name, backend=backend)
+            heads[f"{name} ({head.card['model']['kind']}) / {backend}"] = head
     robot, env_id = env_of(next(iter(heads.values())))
     plain = pi_gym.make(env_id, bounds=next(iter(heads.values())).bounds(robot))
     obs, _ = plain.reset(seed=0)
@@ -125,7 +108,7 @@ def speed(name: str) -> dict[str, object]:
     steps = {k: v * 1e6 for k, v in best_times({k: stepper(e) for k, e in envs.items()}, 50).items()}
     base = steps["no head"]
     step_rows = {k: {"us_per_step": v, "added": (v - base) / base} for k, v in steps.items()}
-    print(f"head {name!r}, torch {torch.__version__}, onnxruntime {_ort_version()}, 1 core, 1 thread, "
+    print(f"heads {names}, torch {torch.__version__}, onnxruntime {_ort_version()}, 1 core, 1 thread, "
           f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")  # fmt: skip
     print("\n| model / backend @ batch | µs per call | µs per env |\n|---|---:|---:|")
     for k, v in predict.items():
@@ -133,7 +116,7 @@ def speed(name: str) -> dict[str, object]:
     print(f"\n| {env_id} step, PIObservation + | µs per step | added to the step |\n|---|---:|---:|")
     for k, v in step_rows.items():
         print(f"| {k} | {v['us_per_step']:.0f} | {v['added']:+.0%} |")
-    return {"head": name, "env": env_id, "predict": predict, "step": step_rows}
+    return {"heads": names, "env": env_id, "predict": predict, "step": step_rows}
 
 
 def _ort_version() -> str:
@@ -142,46 +125,57 @@ def _ort_version() -> str:
     return onnxruntime.__version__
 
 
-def first_steps(name: str, robot: str | None, steps: int = 50, seeds: int = 5) -> dict[str, object]:
-    """Per-foot agreement of the bundled head over the first ``steps`` steps after reset, by behaviour."""
+def tile_probabilities(head: ContactHead, tiles: np.ndarray) -> np.ndarray:
+    """The head's per-foot probabilities ``(N, n_legs)`` of PI tiles ``(N, n_tiles, 3, 2w, 2w)``."""
+    logits = predict_logits(head.model, torch.from_numpy(tiles))
+    return contact_probabilities(logits / head.temperature, len(head.legs)).numpy()
+
+
+def agreement(name: str, robot: str | None, seconds: float, cycles: int, seed: int) -> dict[str, object]:
+    """Per-foot agreement of a head with the simulator, from the first step of fresh episodes, by behaviour.
+
+    Fresh episodes (seed ``seed`` on) are collected with each controller and every behaviour of
+    :data:`~pi_gym.datasets.behaviours.BEHAVIOURS` on flat and uneven ground, trot and crawl, friction 1.0
+    and 0.2, sensor noise on; every step of every episode is scored, its window padded as an env wrapper
+    pads it after a reset (``RolloutDataset.pi_windows(first=0)``, tested equal to the wrapper's images).
+    """
+    from pi_gym.datasets import CollectConfig, RolloutDataset, collect
+    from pi_gym.datasets.behaviours import BEHAVIOURS
+
     head = ContactHead.from_pretrained(name, backend="torch")
     robot = robot or env_of(head)[0]
-    spans = {
-        "step 0": (0, 1),
-        "steps 1-4": (1, 5),
-        "steps 5-9": (5, 10),
-        f"steps 10-{steps - 1}": (10, steps),
+    spans = {"step 0": (0, 1), "steps 1-4": (1, 5), "steps 5-9": (5, 10), "steps 10+": (10, None),
+             "all steps": (0, None)}  # fmt: skip
+    agree: dict[str, list[np.ndarray]] = {}
+    with tempfile.TemporaryDirectory() as out:
+        for controller in ("mpc", "reference"):
+            config = CollectConfig(
+                robot, terrains=("flat", "uneven"), gaits=("trot", "crawl"), frictions=(1.0, 0.2),
+                behaviours=tuple(BEHAVIOURS), seconds=seconds, seed=seed, controller=controller,
+                samples=round(cycles * 8 * len(BEHAVIOURS) * seconds / 0.02), out=f"{out}/{controller}",
+            )  # fmt: skip
+            collect(config, progress=False, log=lambda _: None)
+            dataset = RolloutDataset(config.out, head.window, head.signals)
+            for i, episode in enumerate(dataset.episodes):
+                tiles, contact = dataset.subset([i]).pi_windows(head.bounds(robot), first=0)
+                label = f"{controller} / {episode.attrs['behaviour']}"
+                agree.setdefault(label, []).append((tile_probabilities(head, tiles) > 0.5) == contact)
+    rows = {
+        label: {
+            span: float(np.mean(np.concatenate([e[a:b] for e in episodes]))) for span, (a, b) in spans.items()
+        }
+        | {"episodes": len(episodes)}
+        for label, episodes in agree.items()
     }
-    rows: dict[str, dict[str, float]] = {}
-    for behaviour in ("standing", "small random joint motions", "trot"):
-        agree = []
-        for seed in range(seeds):
-            trotting = behaviour == "trot"
-            base = LocomotionEnv(robot, command=(0.5, 0.0, 0.0) if trotting else (0.0, 0.0, 0.0),
-                                 action_scale=1.0 if trotting else 0.5)  # fmt: skip
-            env = pi_gym.PIObservation(base, contact_head=head)
-            obs, info = env.reset(seed=seed)
-            rng = np.random.default_rng(seed)
-            controller = GaitController(base, "trot") if trotting else None
-            episode = [(obs["contact"] > 0.5) == info["contact"]]
-            for _ in range(steps - 1):
-                if controller is not None:
-                    action = controller.action()
-                elif behaviour == "standing":
-                    action = np.zeros(base.action_space.shape)
-                else:
-                    action = rng.uniform(-0.2, 0.2, base.action_space.shape)  # 0.1 rad at action_scale 0.5
-                obs, _, _, _, info = env.step(action)
-                episode.append((obs["contact"] > 0.5) == info["contact"])
-            agree.append(np.array(episode))
-            env.close()
-        runs = np.array(agree)  # (seeds, steps, legs)
-        rows[behaviour] = {span: float(runs[:, a:b].mean()) for span, (a, b) in spans.items()}
-    print(f"\nhead {name!r} on {robot}: per-foot agreement after reset ({seeds} seeds)")
-    print("| behaviour | " + " | ".join(spans) + " |\n|---|" + "---:|" * len(spans))
-    for behaviour, row in rows.items():
-        print(f"| {behaviour} | " + " | ".join(f"{v:.1%}" for v in row.values()) + " |")
-    return {"head": name, "robot": robot, "seeds": seeds, "agreement": rows}
+    print(
+        f"\nhead {name!r} on {robot}: per-foot agreement with the simulator, fresh episodes (seed {seed} on)"
+    )
+    print(
+        "| controller / behaviour | episodes | " + " | ".join(spans) + " |\n|---|---:|" + "---:|" * len(spans)
+    )
+    for label, row in rows.items():
+        print(f"| {label} | {row['episodes']} | " + " | ".join(f"{row[s]:.1%}" for s in spans) + " |")
+    return {"head": name, "robot": robot, "seed": seed, "seconds": seconds, "agreement": rows}
 
 
 def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[str, object]:
@@ -198,10 +192,7 @@ def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[s
         collect(config, progress=False, log=lambda _: None)
         parts = RolloutDataset(out, head.window, head.signals).split((0.5, 0.5), seed=0)
         (fit_x, fit_contact), (x, contact) = (p.pi_windows(head.bounds(robot), None, 5) for p in parts)
-    with torch.inference_mode():
-        fit_logits, logits = (
-            torch.cat([head.model(torch.from_numpy(t)) for t in np.array_split(a, 32)]) for a in (fit_x, x)
-        )
+    fit_logits, logits = (predict_logits(head.model, torch.from_numpy(a)) for a in (fit_x, x))
     temperature = fit_temperature(fit_logits, torch.as_tensor(contact_state(fit_contact)))
     errors = calibration_errors(logits, torch.as_tensor(contact_state(contact)), temperature, head.legs)
     legs = head.legs
@@ -230,24 +221,37 @@ def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[s
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--head", default="b2")
+    parser.add_argument(
+        "--head", default="b2", help="a head (name or directory); for speed, a comma-separated list"
+    )
     parser.add_argument("--robot", default=None, help="robot (default: the head's first)")
-    parser.add_argument("--first-steps", action="store_true", help="measure the first steps after reset")
+    parser.add_argument(
+        "--agreement", action="store_true", help="measure agreement from step 0, by behaviour"
+    )
+    parser.add_argument("--seconds", type=float, default=4.0, help="episode length for --agreement")
+    parser.add_argument("--cycles", type=int, default=2, help="episodes per configuration for --agreement")
     parser.add_argument("--calibration", action="store_true", help="measure ECE and temperature scaling")
     parser.add_argument("--samples", type=int, default=20_000, help="fresh steps for --calibration")
-    parser.add_argument("--seed", type=int, default=1000, help="seed of the fresh episodes (--calibration)")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="seed of the fresh episodes (default: 1000 --calibration, 2000 --agreement)",
+    )
     parser.add_argument("--json", action="store_true", help="end with the results as one JSON line")
     args = parser.parse_args()
     results: dict[str, object] = {
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, no GPU",
         "load_average": os.getloadavg()[0],
     }
-    if args.first_steps:
-        results["first_steps"] = first_steps(args.head, args.robot)
+    if args.agreement:
+        seed = 2000 if args.seed is None else args.seed
+        results["agreement"] = agreement(args.head, args.robot, args.seconds, args.cycles, seed)
     if args.calibration:
-        results["calibration"] = calibration(args.head, args.robot, args.samples, args.seed)
-    if not (args.first_steps or args.calibration):
-        results["speed"] = speed(args.head)
+        seed = 1000 if args.seed is None else args.seed
+        results["calibration"] = calibration(args.head, args.robot, args.samples, seed)
+    if not (args.agreement or args.calibration):
+        results["speed"] = speed(args.head.split(","))
     if args.json:
         print(json.dumps(results))
 

@@ -117,6 +117,9 @@ def test_training_joins_directories_of_one_robot_and_takes_the_reset_windows(mix
     card = train_contact(config, tmp_path / "head", progress=False, log=lambda _: None)
     assert card["robots"] == ["go1"] and len(card["dataset"]["commands"]) == 2
     assert "--behaviour walk,step,stand,perturb" in card["dataset"]["commands"][1]
+    assert card["dataset"]["controllers"] == ["reference"]
+    assert card["dataset"]["behaviours"] == ["perturb", "stand", "step", "walk"]
+    assert card["training"]["reset_steps"] == 10
     # each directory split on its own, half its episodes training; windows end at 0..9 and 9, 29, ...
     ends = RolloutDataset(walk, 10).window_ends(100, stride=20, reset_steps=10)
     assert list(ends) == [*range(10), 29, 49, 69, 89]

@@ -310,6 +310,7 @@ def train_contact(
         "dataset": {
             "dirs": [str(p) for p in config.data],
             "commands": [_dataset_command(d["train"]) for d in dirs],
+            **dataset_summary([part for d in dirs for part in d.values()]),
         },
         "training": {
             **asdict(replace(config, data=tuple(str(p) for p in config.data))),
@@ -339,6 +340,14 @@ def join_by_robot(splits: Sequence[dict[str, RolloutDataset]]) -> list[dict[str,
         else:
             joined[robot] = dict(parts)
     return list(joined.values())
+
+
+def dataset_summary(datasets: Sequence[RolloutDataset]) -> dict[str, list[str]]:
+    """The controllers and behaviours of the datasets' episodes, for a card (``walk`` where unrecorded)."""
+    return {
+        "controllers": sorted({d.meta.controller for d in datasets}),
+        "behaviours": sorted({e.attrs.get("behaviour", "walk") for d in datasets for e in d.episodes}),
+    }
 
 
 def _control_dt(datasets: Sequence[RolloutDataset]) -> float | None:
