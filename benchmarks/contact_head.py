@@ -131,13 +131,16 @@ def tile_probabilities(head: ContactHead, tiles: np.ndarray) -> np.ndarray:
     return contact_probabilities(logits / head.temperature, len(head.legs)).numpy()
 
 
-def agreement(name: str, robot: str | None, seconds: float, cycles: int, seed: int) -> dict[str, object]:
+def agreement(
+    name: str, robot: str | None, seconds: float, cycles: int, seed: int, noise: bool = True
+) -> dict[str, object]:
     """Per-foot agreement of a head with the simulator, from the first step of fresh episodes, by behaviour.
 
     Fresh episodes (seed ``seed`` on) are collected with each controller and every behaviour of
     :data:`~pi_gym.datasets.behaviours.BEHAVIOURS` on flat and uneven ground, trot and crawl, friction 1.0
-    and 0.2, sensor noise on; every step of every episode is scored, its window padded as an env wrapper
-    pads it after a reset (``RolloutDataset.pi_windows(first=0)``, tested equal to the wrapper's images).
+    and 0.2, sensor noise on (or off with ``noise=False``, as pi-gym's envs are by default); every step of
+    every episode is scored, its window padded as an env wrapper pads it after a reset
+    (``RolloutDataset.pi_windows(first=0)``, tested equal to the wrapper's images).
     """
     from pi_gym.datasets import CollectConfig, RolloutDataset, collect
     from pi_gym.datasets.behaviours import BEHAVIOURS
@@ -153,6 +156,7 @@ def agreement(name: str, robot: str | None, seconds: float, cycles: int, seed: i
                 robot, terrains=("flat", "uneven"), gaits=("trot", "crawl"), frictions=(1.0, 0.2),
                 behaviours=tuple(BEHAVIOURS), seconds=seconds, seed=seed, controller=controller,
                 samples=round(cycles * 8 * len(BEHAVIOURS) * seconds / 0.02), out=f"{out}/{controller}",
+                **({} if noise else {"noise": {}}),
             )  # fmt: skip
             collect(config, progress=False, log=lambda _: None)
             dataset = RolloutDataset(config.out, head.window, head.signals)
@@ -175,7 +179,7 @@ def agreement(name: str, robot: str | None, seconds: float, cycles: int, seed: i
     )
     for label, row in rows.items():
         print(f"| {label} | {row['episodes']} | " + " | ".join(f"{row[s]:.1%}" for s in spans) + " |")
-    return {"head": name, "robot": robot, "seed": seed, "seconds": seconds, "agreement": rows}
+    return {"head": name, "robot": robot, "seed": seed, "seconds": seconds, "noise": noise, "agreement": rows}
 
 
 def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[str, object]:
@@ -229,6 +233,7 @@ def main() -> None:
         "--agreement", action="store_true", help="measure agreement from step 0, by behaviour"
     )
     parser.add_argument("--seconds", type=float, default=4.0, help="episode length for --agreement")
+    parser.add_argument("--no-noise", action="store_true", help="--agreement without sensor noise")
     parser.add_argument("--cycles", type=int, default=2, help="episodes per configuration for --agreement")
     parser.add_argument("--calibration", action="store_true", help="measure ECE and temperature scaling")
     parser.add_argument("--samples", type=int, default=20_000, help="fresh steps for --calibration")
@@ -246,7 +251,9 @@ def main() -> None:
     }
     if args.agreement:
         seed = 2000 if args.seed is None else args.seed
-        results["agreement"] = agreement(args.head, args.robot, args.seconds, args.cycles, seed)
+        results["agreement"] = agreement(
+            args.head, args.robot, args.seconds, args.cycles, seed, not args.no_noise
+        )
     if args.calibration:
         seed = 1000 if args.seed is None else args.seed
         results["calibration"] = calibration(args.head, args.robot, args.samples, seed)

@@ -321,6 +321,26 @@ def test_bundled_b2_head_finds_the_feet_of_a_trotting_b2():
     env.close()
 
 
+def test_bundled_b2_head_is_right_from_the_first_steps_of_a_standing_b2():
+    from pi_gym.datasets import DEFAULT_NOISE
+
+    # right after a reset the history is one repeated sample: the head was trained on such windows
+    env = PIObservation(LocomotionEnv("b2", noise=DEFAULT_NOISE), contact_head="b2")
+    obs, info = env.reset(seed=3)
+    estimate, truth = [obs["contact"]], [info["contact"]]
+    for _ in range(30):
+        obs, _, terminated, _, info = env.step(np.zeros(env.action_space.shape))
+        estimate.append(obs["contact"])
+        truth.append(info["contact"])
+        assert not terminated
+    estimate, truth = np.array(estimate), np.array(truth)
+    # the simulator: the robot drops onto its feet in two steps, then stands on all four
+    assert not truth[0].all() and truth[2:].all()
+    assert (estimate[2:] > 0.5).all(), estimate[2:].min(axis=0)  # the old b2 head gave 0.23 at step 2
+    assert ((estimate > 0.5) == truth).mean() > 0.94
+    env.close()
+
+
 def test_train_contact_command_trains_a_baseline_and_prints_its_metrics(data_dir, tmp_path, capsys):
     out = tmp_path / "mlp"
     main(["train-contact", "--data", str(data_dir), "--model", "mlp", "--epochs", "1", "--out", str(out),

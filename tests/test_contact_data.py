@@ -84,6 +84,15 @@ def test_standing_holds_the_pose_under_both_action_types():
         assert np.abs(env.data.qpos[7:] - env.standing_q).max() < 0.2
 
 
+def test_a_dataset_reads_its_clean_signals_on_request(mix_dir):
+    noisy = RolloutDataset(mix_dir, 10)
+    clean = noisy.reading(clean=True)
+    raw = clean.read(0, ["clean_signals"])["clean_signals"]
+    assert np.array_equal(clean.episode(0)[0], raw) and not np.array_equal(noisy.episode(0)[0], raw)
+    with pytest.raises(ValueError, match=r"versions must be some of \('noisy', 'clean'\), got \('raw',\)"):
+        TrainConfig(data=("d",), versions=("raw",))
+
+
 def test_bad_behaviours_name_the_valid_ones():
     with pytest.raises(ValueError, match=r"unknown behaviour 'dance'; choose from \['walk', 'step'"):
         CollectConfig("go1", behaviours=("walk", "dance"))
@@ -112,7 +121,7 @@ def test_training_joins_directories_of_one_robot_and_takes_the_reset_windows(mix
     )  # fmt: skip
     config = TrainConfig(
         data=(str(walk), str(mix_dir)), model="light_cnn", stride=20, reset_steps=10, epochs=1, lr=1e-3,
-        split=(0.5, 0.25, 0.25),
+        split=(0.5, 0.25, 0.25), versions=("noisy", "clean"),
     )  # fmt: skip
     card = train_contact(config, tmp_path / "head", progress=False, log=lambda _: None)
     assert card["robots"] == ["go1"] and len(card["dataset"]["commands"]) == 2
@@ -125,4 +134,4 @@ def test_training_joins_directories_of_one_robot_and_takes_the_reset_windows(mix
     assert list(ends) == [*range(10), 29, 49, 69, 89]
     train = [load_splits(d, 10, DEFAULT_SIGNALS, None, config.split, 0)["train"] for d in config.data]
     windows = sum(len(d.window_ends(e.steps, None, 20, 10)) for d in train for e in d.episodes)
-    assert card["training"]["train_windows"] == windows >= 8 * 10
+    assert card["training"]["train_windows"] == 2 * windows >= 2 * 8 * 10  # each window noisy and clean

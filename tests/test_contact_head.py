@@ -69,7 +69,7 @@ def test_a_card_that_does_not_fit_its_model_is_refused_before_export():
 
 
 def test_torch_backend_is_the_model_itself_and_temperature_divides_the_logits(tmp_path):
-    model, card = load_model("b2")
+    model, card = load_model("b2-v1")  # a card without a temperature
     obs = _observations("b2", ContactHead(model, card), steps=4)
     with torch.inference_mode():
         logits = model(torch.from_numpy(pi_tiles(obs, ContactHead(model, card).layout)))
@@ -87,11 +87,12 @@ def test_torch_backend_is_the_model_itself_and_temperature_divides_the_logits(tm
 
 
 def test_head_refuses_an_env_at_another_sample_rate():
-    head = ContactHead.from_pretrained("b2")
+    assert ContactHead.from_pretrained("b2").card["control_dt"] == 0.02  # recorded from its shards
+    head = ContactHead.from_pretrained("b2-v1")
     assert "control_dt" not in head.card and head.control_dt == DEFAULT_CONTROL_DT == 0.02
     with pytest.raises(ValueError, match=r"sampled every 0.02 s \(50 Hz\); this env steps every 0.01 s"):
         PIObservation(LocomotionEnv("b2", control_dt=0.01), contact_head=head)
-    model, card = load_model("b2")
+    model, card = load_model("b2-v1")
     at_100_hz = ContactHead(model, {**card, "control_dt": 0.01})
     env = PIObservation(LocomotionEnv("b2", control_dt=0.01), contact_head=at_100_hz)
     assert env.observation_space["contact"].shape == (4,)
@@ -125,7 +126,7 @@ def test_expected_calibration_error_on_hand_made_cases():
 
 
 def test_light_cnn_is_a_head_and_exports(tmp_path):
-    model, card = load_model("b2")
+    model, card = load_model("b2-v1")  # a ConcatCNN
     light = LightCNN(18, 20).eval()
     light_card = {**card, "model": {"kind": light.kind, "config": light.config}}
     head = ContactHead(light, light_card, backend="torch")

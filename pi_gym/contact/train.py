@@ -32,6 +32,9 @@ from .inputs import ModelInput, model_inputs
 from .metrics import contact_metrics
 from .models import MODELS, get_model
 
+SIGNAL_VERSIONS = ("noisy", "clean")
+"""The versions of a dataset's signals a model can train on (:attr:`TrainConfig.versions`)."""
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -56,6 +59,9 @@ class TrainConfig:
             episode (all three splits), whatever ``first`` and ``stride``: the windows right after a reset,
             padded with the first sample as an env wrapper pads them, so that a head is right from an
             episode's first step (``window`` covers every padded one).
+        versions: Which signals train and validate: ``noisy`` (as collected, with sensor noise), ``clean``
+            (the shards' noise-free signals) or both, each window once per version, so that a head also
+            holds on envs without noise (pi-gym's envs have none unless asked); the test split stays noisy.
         eval_stride: Steps between consecutive windows of the test set (default: ``stride``).
         epochs, batch_size, lr, weight_decay, patience, factor: The optimisation recipe.
         seed: Seed of initialisation, shuffling and dropout.
@@ -73,6 +79,7 @@ class TrainConfig:
     first: int | None = None
     stride: int = 1
     reset_steps: int = 0
+    versions: tuple[str, ...] = ("noisy",)
     eval_stride: int | None = None
     epochs: int = 40
     batch_size: int = 64
@@ -84,6 +91,8 @@ class TrainConfig:
     name: str = "contact"
 
     def __post_init__(self) -> None:
+        if not self.versions or set(self.versions) - set(SIGNAL_VERSIONS):
+            raise ValueError(f"versions must be some of {SIGNAL_VERSIONS}, got {self.versions}")
         if self.model not in MODELS:
             raise ValueError(f"model must be one of {list(MODELS)}, got {self.model!r}")
         if not self.data:
@@ -260,19 +269,20 @@ def train_contact(
     torch.manual_seed(config.seed)
 
     def inputs(
-        part: str, frictions: Sequence[float] | None, stride: int
+        part: str, frictions: Sequence[float] | None, stride: int, clean: Sequence[bool] = (False,)
     ) -> tuple[torch.Tensor, torch.Tensor]:
         xs, ys = zip(
             *(
                 tensor_inputs(
                     model_class.input_kind,
-                    keep_frictions(p[part], frictions),
+                    keep_frictions(p[part], frictions).reading(clean=c),
                     bounds[p[part].robot],
                     first,
                     stride,
                     config.reset_steps,
                 )
                 for p in parts
+                for c in clean
             ),
             strict=True,
         )
@@ -280,9 +290,10 @@ def train_contact(
 
     start = time.perf_counter()
     first = config.first
+    versions = [v == "clean" for v in config.versions]
     train, val = (
-        inputs("train", config.frictions, config.stride),
-        inputs("val", config.frictions, config.stride),
+        inputs("train", config.frictions, config.stride, versions),
+        inputs("val", config.frictions, config.stride, versions),
     )
     test = inputs("test", None, config.eval_stride or config.stride)
     log(
@@ -378,7 +389,8 @@ def _dataset_command(dataset: RolloutDataset) -> str | None:
         f"--controller {config.get('controller', 'reference')} "
         + (f"--controller-settings '{json.dumps(settings)}' " if settings else "")
         + (f"--behaviour {','.join(behaviours)} " if behaviours != ["walk"] else "")
-        + f"--samples {config['samples']} --seed {config['seed']} --out {config['out']}"
+        + f"--seconds {config['seconds']:g} --samples {config['samples']} --seed {config['seed']} "
+        + f"--out {config['out']}"
     )
 
 

@@ -96,6 +96,12 @@ class RolloutDataset:
         other.episodes = [self.episodes[i] for i in episodes]
         return other
 
+    def reading(self, clean: bool) -> RolloutDataset:
+        """The same episodes, read with their clean (noise-free) signals or with the noisy ones."""
+        other = self.subset(range(len(self.episodes)))
+        other.field = "clean_signals" if clean else "signals"
+        return other
+
     def join(self, other: RolloutDataset) -> RolloutDataset:
         """A dataset of the episodes of both (e.g. two directories of one robot), read the same way.
 
