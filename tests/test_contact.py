@@ -322,10 +322,9 @@ def test_bundled_b2_head_finds_the_feet_of_a_trotting_b2():
 
 
 def test_bundled_b2_head_is_right_from_the_first_steps_of_a_standing_b2():
-    from pi_gym.datasets import DEFAULT_NOISE
-
-    # right after a reset the history is one repeated sample: the head was trained on such windows
-    env = PIObservation(LocomotionEnv("b2", noise=DEFAULT_NOISE), contact_head="b2")
+    # right after a reset the history is one repeated sample: the head was trained on such windows, and on
+    # clean signals as well as noisy ones (this env has no sensor noise)
+    env = PIObservation(LocomotionEnv("b2"), contact_head="b2")
     obs, info = env.reset(seed=3)
     estimate, truth = [obs["contact"]], [info["contact"]]
     for _ in range(30):
