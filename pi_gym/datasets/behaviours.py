@@ -86,8 +86,8 @@ class Pusher:
         >>> obs, info = env.reset(seed=0)
         >>> pusher = Pusher(env, get_behaviour("perturb"), np.random.default_rng(0))
         >>> pusher.step()
-        >>> env.data.xfrc_applied.shape
-        (14, 6)
+        >>> env.data.xfrc_applied[env.base_body].shape  # the force and torque on the base, world frame
+        (6,)
     """
 
     def __init__(self, env: LocomotionEnv, behaviour: Behaviour, rng: np.random.Generator) -> None:
