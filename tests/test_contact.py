@@ -31,6 +31,7 @@ from pi_gym.contact import (
 )
 from pi_gym.contact.train import dataset_bounds
 from pi_gym.datasets import CollectConfig, RolloutDataset, collect, pi_tiles, tile_names
+from pi_gym.encoding import PIEncoder
 from pi_gym.envs import LocomotionEnv
 
 # --- metrics -------------------------------------------------------------------------------------------
@@ -155,8 +156,25 @@ def test_windows_of_every_model_share_labels(data_dir):
     # the PI window ending at step t holds steps t-9..t: the same as the last 10 steps of the raw window
     x_short, _ = RolloutDataset(data_dir, 10).raw_windows(first=149, stride=7)
     assert np.array_equal(x_short, x_raw[:, -10:])
-    with pytest.raises(ValueError, match="first >= window - 1"):
-        raw.raw_windows(first=10)
+    with pytest.raises(ValueError, match=r"first >= 0 .* got first=-1"):
+        raw.raw_windows(first=-1)
+
+
+def test_windows_from_the_first_step_are_the_pictures_a_wrapper_shows_after_a_reset(data_dir):
+    ds = RolloutDataset(data_dir, 10, DEFAULT_SIGNALS)
+    bounds = dataset_bounds(ds)
+    x, contact = ds.episode(0)
+    assert list(ds.window_ends(len(x), stride=10, reset_steps=3)) == [0, 1, 2, *range(9, len(x), 10)]
+    tiles, labels = ds.subset([0]).pi_windows(bounds, first=0, stride=1)
+    # the streaming encoder as every PI wrapper drives it: reset on the first sample, then one push a step
+    encoder = PIEncoder(bounds.groups(ds.layout), 10, 1)
+    streamed = [encoder.reset(x[:1])] + [encoder.push(x[t : t + 1]) for t in range(1, 15)]
+    for t, images in enumerate(streamed):
+        assert np.array_equal(tiles[t], pi_tiles(images, ds.layout)[0]), t
+    assert len(tiles) == len(x) and np.array_equal(labels, contact)
+    # a padded window holds the first sample in the slots before it
+    raw, _ = ds.subset([0]).raw_windows(first=0, stride=1)
+    assert np.array_equal(raw[2], np.concatenate([np.repeat(x[:1], 7, 0), x[:3]]).astype(np.float32))
 
 
 def test_training_writes_weights_card_logs_and_test_metrics(trained):
@@ -300,6 +318,25 @@ def test_bundled_b2_head_finds_the_feet_of_a_trotting_b2():
         assert not terminated
     # the head was never shown this episode; a trot on flat ground is its easiest case
     assert (np.array(estimate)[20:] == np.array(truth)[20:]).mean() > 0.85
+    env.close()
+
+
+def test_bundled_b2_head_is_right_from_the_first_steps_of_a_standing_b2():
+    # right after a reset the history is one repeated sample: the head was trained on such windows, and on
+    # clean signals as well as noisy ones (this env has no sensor noise)
+    env = PIObservation(LocomotionEnv("b2"), contact_head="b2")
+    obs, info = env.reset(seed=3)
+    estimate, truth = [obs["contact"]], [info["contact"]]
+    for _ in range(30):
+        obs, _, terminated, _, info = env.step(np.zeros(env.action_space.shape))
+        estimate.append(obs["contact"])
+        truth.append(info["contact"])
+        assert not terminated
+    estimate, truth = np.array(estimate), np.array(truth)
+    # the simulator: the robot drops onto its feet in two steps, then stands on all four
+    assert not truth[0].all() and truth[2:].all()
+    assert (estimate[2:] > 0.5).all(), estimate[2:].min(axis=0)  # the old b2 head gave 0.23 at step 2
+    assert ((estimate > 0.5) == truth).mean() > 0.94
     env.close()
 
 

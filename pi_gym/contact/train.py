@@ -32,13 +32,17 @@ from .inputs import ModelInput, model_inputs
 from .metrics import contact_metrics
 from .models import MODELS, get_model
 
+SIGNAL_VERSIONS = ("noisy", "clean")
+"""The versions of a dataset's signals a model can train on (:attr:`TrainConfig.versions`)."""
+
 
 @dataclass(frozen=True)
 class TrainConfig:
     """A contact-classifier training run.
 
     Args:
-        data: Dataset directories (one per robot; several train one model across robots).
+        data: Dataset directories (several robots train one model across robots; several directories of one
+            robot are split each on its own and joined).
         model: A kind of :data:`~pi_gym.contact.models.MODELS`: ``concat_cnn`` (PIs), ``lin_cnn`` or ``mlp``
             (raw windows).
         window: Window length (default: the model's ``default_window``, the paper's 10 steps, Lin et al.'s
@@ -51,6 +55,13 @@ class TrainConfig:
         first: Step of each episode at which the first window ends (default ``window - 1``); the same value
             for every model gives every model the same labelled samples.
         stride: Steps between consecutive windows of the training and validation sets.
+        reset_steps: Also take the windows ending at each of the first ``reset_steps`` steps of every
+            episode (all three splits), whatever ``first`` and ``stride``: the windows right after a reset,
+            padded with the first sample as an env wrapper pads them, so that a head is right from an
+            episode's first step (``window`` covers every padded one).
+        versions: Which signals train and validate: ``noisy`` (as collected, with sensor noise), ``clean``
+            (the shards' noise-free signals) or both, each window once per version, so that a head also
+            holds on envs without noise (pi-gym's envs have none unless asked); the test split stays noisy.
         eval_stride: Steps between consecutive windows of the test set (default: ``stride``).
         epochs, batch_size, lr, weight_decay, patience, factor: The optimisation recipe.
         seed: Seed of initialisation, shuffling and dropout.
@@ -67,6 +78,8 @@ class TrainConfig:
     split_seed: int = 0
     first: int | None = None
     stride: int = 1
+    reset_steps: int = 0
+    versions: tuple[str, ...] = ("noisy",)
     eval_stride: int | None = None
     epochs: int = 40
     batch_size: int = 64
@@ -78,6 +91,8 @@ class TrainConfig:
     name: str = "contact"
 
     def __post_init__(self) -> None:
+        if not self.versions or set(self.versions) - set(SIGNAL_VERSIONS):
+            raise ValueError(f"versions must be some of {SIGNAL_VERSIONS}, got {self.versions}")
         if self.model not in MODELS:
             raise ValueError(f"model must be one of {list(MODELS)}, got {self.model!r}")
         if not self.data:
@@ -133,10 +148,15 @@ def dataset_bounds(dataset: RolloutDataset, stride: int = 10) -> Bounds:
 
 
 def tensor_inputs(
-    kind: ModelInput, dataset: RolloutDataset, bounds: Bounds | None, first: int | None, stride: int
+    kind: ModelInput,
+    dataset: RolloutDataset,
+    bounds: Bounds | None,
+    first: int | None,
+    stride: int,
+    reset_steps: int = 0,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """:func:`~pi_gym.contact.inputs.model_inputs` as tensors."""
-    x, states = model_inputs(kind, dataset, bounds, first, stride)
+    x, states = model_inputs(kind, dataset, bounds, first, stride, reset_steps)
     return torch.from_numpy(x), torch.from_numpy(states)
 
 
@@ -240,28 +260,29 @@ def train_contact(
     out.mkdir(parents=True, exist_ok=True)
     w, model_class = config.window_length, get_model(config.model)
     uses_pis = model_class.input_kind is ModelInput.PI_TILES
-    parts = [
+    dirs = [
         load_splits(p, w, config.signals, config.gaits, config.split, config.split_seed) for p in config.data
     ]
+    parts = join_by_robot(dirs)
     robots = [p["train"].robot for p in parts]
-    if len(set(robots)) != len(robots):
-        raise ValueError(f"give one dataset directory per robot, got robots {robots}")
     bounds = {p["train"].robot: dataset_bounds(keep_frictions(p["train"], config.frictions)) for p in parts}
     torch.manual_seed(config.seed)
 
     def inputs(
-        part: str, frictions: Sequence[float] | None, stride: int
+        part: str, frictions: Sequence[float] | None, stride: int, clean: Sequence[bool] = (False,)
     ) -> tuple[torch.Tensor, torch.Tensor]:
         xs, ys = zip(
             *(
                 tensor_inputs(
                     model_class.input_kind,
-                    keep_frictions(p[part], frictions),
+                    keep_frictions(p[part], frictions).reading(clean=c),
                     bounds[p[part].robot],
                     first,
                     stride,
+                    config.reset_steps,
                 )
                 for p in parts
+                for c in clean
             ),
             strict=True,
         )
@@ -269,9 +290,10 @@ def train_contact(
 
     start = time.perf_counter()
     first = config.first
+    versions = [v == "clean" for v in config.versions]
     train, val = (
-        inputs("train", config.frictions, config.stride),
-        inputs("val", config.frictions, config.stride),
+        inputs("train", config.frictions, config.stride, versions),
+        inputs("val", config.frictions, config.stride, versions),
     )
     test = inputs("test", None, config.eval_stride or config.stride)
     log(
@@ -298,7 +320,8 @@ def train_contact(
         "bounds": {robot: b.to_dict() for robot, b in bounds.items()} if uses_pis else None,
         "dataset": {
             "dirs": [str(p) for p in config.data],
-            "commands": [_dataset_command(p["train"]) for p in parts],
+            "commands": [_dataset_command(d["train"]) for d in dirs],
+            **dataset_summary([part for d in dirs for part in d.values()]),
         },
         "training": {
             **asdict(replace(config, data=tuple(str(p) for p in config.data))),
@@ -316,6 +339,26 @@ def train_contact(
     save_model(model, card, out)
     log(f"test: state accuracy {metrics['state_accuracy']:.4f}, foot F1 {metrics['foot_f1_mean']:.4f}")
     return card
+
+
+def join_by_robot(splits: Sequence[dict[str, RolloutDataset]]) -> list[dict[str, RolloutDataset]]:
+    """The splits of several dataset directories, those of one robot joined part by part, in robot order."""
+    joined: dict[str, dict[str, RolloutDataset]] = {}
+    for parts in splits:
+        robot = parts["train"].robot
+        if robot in joined:
+            joined[robot] = {k: joined[robot][k].join(v) for k, v in parts.items()}
+        else:
+            joined[robot] = dict(parts)
+    return list(joined.values())
+
+
+def dataset_summary(datasets: Sequence[RolloutDataset]) -> dict[str, list[str]]:
+    """The controllers and behaviours of the datasets' episodes, for a card (``walk`` where unrecorded)."""
+    return {
+        "controllers": sorted({d.meta.controller for d in datasets}),
+        "behaviours": sorted({e.attrs.get("behaviour", "walk") for d in datasets for e in d.episodes}),
+    }
 
 
 def _control_dt(datasets: Sequence[RolloutDataset]) -> float | None:
@@ -339,12 +382,15 @@ def _dataset_command(dataset: RolloutDataset) -> str | None:
     if config is None:
         return None
     settings = config.get("controller_settings") or {}
+    behaviours = list(config.get("behaviours", ["walk"]))
     return (
         f"pi-gym collect --robot {config['robot']} --terrain {','.join(config['terrains'])} "
         f"--gait {','.join(config['gaits'])} --friction {','.join(map(str, config['frictions']))} "
         f"--controller {config.get('controller', 'reference')} "
         + (f"--controller-settings '{json.dumps(settings)}' " if settings else "")
-        + f"--samples {config['samples']} --seed {config['seed']} --out {config['out']}"
+        + (f"--behaviour {','.join(behaviours)} " if behaviours != ["walk"] else "")
+        + f"--seconds {config['seconds']:g} --samples {config['samples']} --seed {config['seed']} "
+        + f"--out {config['out']}"
     )
 
 
@@ -393,6 +439,11 @@ def evaluate_model(
             bounds = dataset_bounds(dataset)
             log(f"{dataset.robot} is not among the model's robots {card['robots']}: bounds from its signals")
     x, y = tensor_inputs(
-        kind, dataset, bounds, training["first"], training.get("eval_stride") or training["stride"]
+        kind,
+        dataset,
+        bounds,
+        training["first"],
+        training.get("eval_stride") or training["stride"],
+        training.get("reset_steps", 0),
     )
     return contact_metrics(predict_logits(model, x).argmax(1).numpy(), y.numpy())
