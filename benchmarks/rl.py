@@ -43,10 +43,13 @@ SETS: dict[str, dict[str, Any]] = {
         },
         "obs": ["proprio", "proprio-stack", "pi", "pi+contact"],
         "tracking": True,
+        "contact_head": "b2-v1",
     },
 }
 """The benchmark's run sets: env, its keyword arguments (B2: random commands, the default), the observation
-modes compared, and whether runs are also scored on velocity tracking against the reference gait alone."""
+modes compared, whether runs are also scored on velocity tracking against the reference gait alone, and the
+contact head of ``pi+contact`` (B2: ``b2-v1``, trained on the reference gait that the residual task walks;
+the v2 head agrees with the simulator on 88 % of the reference gait's feet against v1's 95 %)."""
 
 
 def tracking(agent: Any, env: Any, episodes: int) -> dict[str, float]:
@@ -115,6 +118,7 @@ def run_set(
             config = RunConfig(
                 spec["env_id"], obs=obs, timesteps=timesteps, seed=seed, n_envs=n_envs, eval_episodes=10,
                 env_kwargs=spec["env_kwargs"], eval_freq=eval_freq, checkpoint_freq=eval_freq,
+                contact_head=spec.get("contact_head", "b2"),
             )  # fmt: skip
             out = scratch / name / f"{obs}-{seed}"
             record = train(config, out, progress=False, resume=True)
