@@ -118,7 +118,7 @@ def run_set(
             config = RunConfig(
                 spec["env_id"], obs=obs, timesteps=timesteps, seed=seed, n_envs=n_envs, eval_episodes=10,
                 env_kwargs=spec["env_kwargs"], eval_freq=eval_freq, checkpoint_freq=eval_freq,
-                contact_head=spec.get("contact_head", "b2"),
+                **({"contact_head": spec["contact_head"]} if obs == "pi+contact" else {}),
             )  # fmt: skip
             out = scratch / name / f"{obs}-{seed}"
             record = train(config, out, progress=False, resume=True)
