@@ -1,6 +1,7 @@
 """Add the pretrained contact head to an environment and compare its estimate with the simulator's truth.
 
-Run ``python examples/contact_head.py`` (B2 trotting on uneven ground) or ``--gait crawl --friction 0.2``.
+Run ``python examples/contact_head.py`` (B2 trotting on uneven ground under the MPC controller) or
+``--gait crawl --friction 0.2``, ``--controller reference``.
 Writes ``b2_contact_head.png`` into ``--out`` (``runs/examples``; ``--out docs/images`` for the docs): per
 foot, the true contacts (grey) and the head's P(contact).
 """
@@ -18,10 +19,10 @@ import numpy as np
 
 import pi_gym
 from pi_gym.datasets import DEFAULT_NOISE
-from pi_gym.envs import LocomotionEnv
-from pi_gym.envs.gaits import GaitController
+from pi_gym.envs import CONTROLLERS, LocomotionEnv, controller_env_kwargs, make_controller
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+parser.add_argument("--controller", default="mpc", choices=list(CONTROLLERS))
 parser.add_argument("--gait", default="trot")
 parser.add_argument("--terrain", default="uneven")
 parser.add_argument("--friction", type=float, default=1.0)
@@ -34,10 +35,10 @@ args.out.mkdir(parents=True, exist_ok=True)
 # 1. The B2 environment, with sensor noise as in the dataset, wrapped so that observations are PIs plus the
 #    bundled head's per-foot contact probabilities ("contact"). The head brings its own bounds.
 base = LocomotionEnv("b2", terrain=args.terrain, friction=args.friction, command=(0.5, 0.0, 0.0),
-                     noise=DEFAULT_NOISE, action_scale=1.0)  # fmt: skip
+                     noise=DEFAULT_NOISE, **controller_env_kwargs(args.controller))  # fmt: skip
 env = pi_gym.PIObservation(base, contact_head="b2")
 obs, info = env.reset(seed=args.seed)
-controller = GaitController(base, args.gait)
+controller = make_controller(args.controller, base, args.gait)
 
 # 2. Walk: keep the head's estimate and the simulator's ground truth.
 estimate, truth = [], []
@@ -60,7 +61,9 @@ for i, (ax, leg) in enumerate(zip(axes, env.contact_head.legs, strict=True)):
     ax.set_ylim(-0.05, 1.05)
     ax.set_ylabel(f"{leg}\n{accuracy[i]:.0%}", rotation=0, labelpad=18, va="center")
     ax.set_yticks([])
-axes[0].set_title(f"b2 {args.gait}, {args.terrain} ground, friction {args.friction}: bundled contact head")
+axes[0].set_title(
+    f"b2 {args.gait} ({args.controller}), {args.terrain} ground, friction {args.friction}: bundled head"
+)
 axes[0].legend(loc="upper right", ncol=2, fontsize=7)
 axes[-1].set_xlabel("time [s]")
 fig.tight_layout()
