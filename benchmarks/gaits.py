@@ -8,7 +8,9 @@ Each episode draws a command from the default command range and walks for 20 s (
 velocity errors compare each episode's mean base velocity (after its first second) with its command; the
 speed error is the norm of the x y error. A foot slips when it is in contact and its sole moves faster than
 0.1 m/s horizontally (``info["foot_speed"]``); the slip fraction is over all foot-steps in contact, sampled
-every 20 ms for both controllers. ``--workers`` runs settings in parallel processes.
+every 20 ms for both controllers. The terrains are 16 m squares with flat floor beyond, so the stairs'
+plateau ends in a 0.6 m cliff: a stairs episode that comes within 1 m of the edge ends there, counted in
+``left``, not as a fall. ``--workers`` runs settings in parallel processes.
 """
 
 from __future__ import annotations
@@ -22,9 +24,12 @@ import numpy as np
 
 from pi_gym.envs import ROBOTS, LocomotionEnv, controller_env_kwargs, make_controller
 from pi_gym.envs.gaits import GAITS
+from pi_gym.envs.terrain import SIZE
 
 CONDITIONS = (("flat", 1.0), ("uneven", 1.0), ("stairs", 1.0), ("flat", 0.2))
 SAMPLE_DT = 0.02
+EDGE = SIZE / 2 - 1.0
+"""A stairs episode ends, not as a fall, once the base is this far from the centre in x or y."""
 
 
 def evaluate(
@@ -40,7 +45,7 @@ def evaluate(
     """Falls, slip, time walked and mean absolute velocity errors over ``episodes`` episodes."""
     env = LocomotionEnv(robot, terrain=terrain, friction=friction, **controller_env_kwargs(controller))
     every = round(SAMPLE_DT / env.dt)
-    falls, walked, errors, contacts, slips, failures = 0, 0.0, [], 0, 0, 0
+    falls, left, walked, errors, contacts, slips, failures = 0, 0, 0.0, [], 0, 0, 0
     for episode in range(episodes):
         env.reset(seed=episode)
         policy = make_controller(controller, env, gait, **(options or {}))
@@ -57,6 +62,9 @@ def evaluate(
             if terminated:
                 falls += 1
                 break
+            if terrain == "stairs" and np.max(np.abs(env.data.qpos[:2])) > EDGE:
+                left += 1
+                break
         failures += getattr(policy, "info", dict)().get("mpc_failures", 0)
         if velocities:
             errors.append(np.abs(np.mean(velocities, axis=0) - env.command))
@@ -72,6 +80,7 @@ def evaluate(
         "episodes": episodes,
         "falls": falls,
         "fall_rate": falls / episodes,
+        "left": left,
         "slip": slips / max(contacts, 1),
         "minutes": walked / 60,
         "error_vx": error[0],
@@ -85,7 +94,7 @@ def evaluate(
 def _row(row: dict) -> str:
     return (
         f"| {row['controller']} | {row['robot']} | {row['gait']} | {row['terrain']} | {row['friction']} | "
-        f"{row['episodes']} | {row['falls']} | {row['fall_rate']:.0%} | {row['slip']:.1%} | "
+        f"{row['episodes']} | {row['left']} | {row['falls']} | {row['fall_rate']:.0%} | {row['slip']:.1%} | "
         f"{row['error_vx']:.2f} | {row['error_vy']:.2f} | {row['error_speed']:.2f} | {row['error_yaw']:.2f} |"
     )
 
@@ -115,10 +124,10 @@ def main() -> None:
         )
     ]  # fmt: skip
     print(
-        "| controller | robot | gait | terrain | friction | episodes | falls | fall rate | slip |"
+        "| controller | robot | gait | terrain | friction | episodes | left | falls | fall rate | slip |"
         " vx error m/s | vy error m/s | speed error m/s | yaw rate error rad/s |"
     )
-    print("|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     rows = []
     with ProcessPoolExecutor(args.workers) as pool:
         for row in pool.map(evaluate, *zip(*settings, strict=True)):

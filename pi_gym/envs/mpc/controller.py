@@ -14,6 +14,7 @@ from ..gaits import com_offset, get_gait, leg_kinematics, stride_frequency
 from ..locomotion import LocomotionEnv
 from .centroidal import WEIGHTS, CentroidalMPC, rigid_body
 from .gait import PeriodicGait
+from .ground import GroundPlane
 from .swing import GRAVITY, FootholdPlanner, SwingTrajectory
 
 
@@ -88,12 +89,18 @@ class MPCController:
         force_weight: float = 1e-2,
         tangential_weight: float = 1.0,
         adapt_friction: bool = True,
+        ground_attitude: float = 1.0,
+        ground_time_constant: float = 0.2,
+        touchdown_sensing: bool = True,
+        attitude_gain: float = 2.0,
     ) -> None:
         self.settings = {
             "controller": "mpc", "gait": gait, "mu": mu, "horizon": horizon, "mpc_rate": mpc_rate,
             "step_height": step_height, "solver": solver, "stance_damping": stance_damping,
             "weights": list(weights), "force_weight": force_weight, "tangential_weight": tangential_weight,
-            "adapt_friction": adapt_friction,
+            "adapt_friction": adapt_friction, "ground_attitude": ground_attitude,
+            "ground_time_constant": ground_time_constant, "touchdown_sensing": touchdown_sensing,
+            "attitude_gain": attitude_gain,
         }  # fmt: skip
         """The controller's arguments, JSON-ready (for the records of the data it generates)."""
         env = env.unwrapped
@@ -130,7 +137,11 @@ class MPCController:
         self.stance_kd = stance_damping * env.robot.kd
         self.mu, self.adapt_friction, self.mu_floor, self.slip_speed = mu, adapt_friction, 0.1, 0.1
         self.ramp_time = 0.5
-        self.touchdown_depth = 0.01 * self.length  # aim below the lift-off height: land before the stance
+        self.ground, self.ground_attitude = GroundPlane(ground_time_constant), ground_attitude
+        self.radius = np.array(env.foot_radius)
+        self.touchdown_sensing = touchdown_sensing
+        self.attitude_gain, self.attitude_limit = attitude_gain, 0.3
+        self.touchdown_depth = 0.01 * self.length  # aim below the ground plane: land before the stance
         self.max_lag = (0.1, 0.2)  # m, rad
         # a swing needs a few motor commands to follow its trajectory: at least 5 (0.1 s at 20 ms)
         self.max_frequency = (1.0 - self.gait.duty) / (5 * env.dt)
@@ -147,10 +158,11 @@ class MPCController:
         self.time, self.steps = 0.0, 0
         self.forces = np.zeros((4, 3))
         self.was_stance = np.ones(4, bool)
+        self.landed = np.zeros(4, bool)
         self.liftoff = np.zeros((4, 3))
         self.footholds = np.zeros((4, 2))
         self.target: NDArray[np.float64] | None = None
-        self.ground = 0.0
+        self.attitude_offset = np.zeros(2)
 
     def info(self) -> dict[str, Any]:
         """Counters for the env's ``info``: MPC solves, failed solves (safe fallback forces used)."""
@@ -172,13 +184,15 @@ class MPCController:
         self.clock.frequency = min(frequency, self.max_frequency)
         self.clock.advance(env.dt)
         self.time += env.dt
-        stance = self.clock.contact()
-        lifted = self.was_stance & ~stance
+        scheduled = self.clock.contact()
+        lifted = self.was_stance & ~scheduled
         self.liftoff[lifted] = feet[lifted]
-        self.was_stance = stance
-        soles = feet - np.array(env.foot_radius)[:, None] * [0.0, 0.0, 1.0]
-        if stance.any():
-            self.ground = float(np.mean(soles[stance, 2]))
+        self.was_stance = scheduled
+        stance = self._touchdowns(scheduled)
+        soles = feet - self.radius[:, None] * [0.0, 0.0, 1.0]
+        if self.steps == 0:
+            self.ground.reset(soles)
+        self.ground.update(soles, stance, env.dt)
         command_world = _rotation_z(np.float64(yaw)) @ command[:2]
         if self.target is None:
             self.target = np.r_[base[:2], yaw]
@@ -196,11 +210,26 @@ class MPCController:
         self.footholds[moving] = planned[moving]
         footholds = self.footholds
         if self.steps % self.every == 0:
-            self.forces = self._stance_forces(rot, base, velocity, omega, soles, command, footholds, yaw)
+            self.forces = self._stance_forces(
+                rot, base, velocity, omega, soles, command, footholds, yaw, stance
+            )
         self.steps += 1
         return self._motor_command(stance, rot, base, velocity, omega, feet, soles, footholds)
 
-    def _stance_forces(self, rot, base, velocity, omega, soles, command, footholds, yaw) -> NDArray:
+    def _touchdowns(self, scheduled: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """Which legs stand now: the schedule's, and the swing feet that have landed early.
+
+        A swing foot that touches the ground (the feet's contact sensors) in the second half of its swing
+        stands from then on (a higher step than planned); one that finds no ground when its stance begins
+        pushes on down under its stance force until it does.
+        """
+        if self.touchdown_sensing:
+            env = self.env
+            touching = env.source.contacts(env.data)[1]
+            self.landed = (self.landed | (touching & (self.clock.swing_progress() > 0.5))) & ~scheduled
+        return scheduled | self.landed
+
+    def _stance_forces(self, rot, base, velocity, omega, soles, command, footholds, yaw, stance) -> NDArray:
         """Solve the MPC for the ground reaction forces (world) of the legs in stance now."""
         mpc, n = self.mpc, self.mpc.horizon
         dt = mpc.dt = 1.0 / (self.clock.frequency * n)
@@ -219,12 +248,19 @@ class MPCController:
         reference[:, 2] = yaws
         path = np.cumsum(v_ref, axis=0) * dt
         reference[:, 3:5] = self.target[:2] + path
-        reference[:, 5] = self.ground + self.com_height
+        # integral action on roll and pitch against what the rigid body does not model (the legs' mass)
+        attitude = self.ground_attitude * self.ground.attitude(float(self.target[2]))
+        error = attitude - [roll, pitch]
+        offset = self.attitude_offset + self.attitude_gain * error * self.every * self.env.dt
+        self.attitude_offset = np.clip(offset, -self.attitude_limit, self.attitude_limit)
+        reference[:, :2] = attitude + self.attitude_offset
+        reference[:, 5] = self.ground.height(reference[:, 3:5]) + self.com_height
         reference[:, 8] = command[2]
         reference[:, 9:11] = v_ref
         reference[:, 12] = GRAVITY
         schedule = self.clock.schedule(n, dt)
-        stance = self.clock.contact()
+        early = stance & ~schedule[0]  # landed early: stands until its scheduled stance begins
+        schedule[:, early] |= np.arange(n)[:, None] * dt < self.clock.time_to_touchdown()[early]
         # where each foot pushes at each step: where it stands while this stance lasts; a swinging foot at
         # its foothold; a foot that lifts and lands again within the horizon under its hip by then
         same_stance = stance & np.cumprod(schedule, axis=0).astype(bool)
@@ -233,8 +269,8 @@ class MPCController:
         points[..., :2] = predicted[:, None, :2] + np.einsum(
             "kab,lb->kla", _rotation_z(yaws), self.nominal[:, :2]
         )
-        points[..., 2] = self.ground
         points[:, ~stance, :2] = footholds[~stance]
+        points[..., 2] = self.ground.height(points[..., :2])
         points[same_stance] = np.broadcast_to(soles, points.shape)[same_stance]
         forces, _ = mpc.solve(x0, reference, points - predicted[:, None], schedule)
         return forces
@@ -271,7 +307,8 @@ class MPCController:
         progress = np.minimum(self.clock.swing_progress() + lead / self.clock.swing_time, 1.0)
         base_ahead = base + velocity * lead
         for leg in np.flatnonzero(~stance):
-            target = np.r_[footholds[leg], self.liftoff[leg, 2] - self.touchdown_depth]
+            landing = self.ground.height(footholds[leg]) + self.radius[leg] - self.touchdown_depth
+            target = np.r_[footholds[leg], landing]
             p, v, a = self.swing.at(self.liftoff[leg], target, progress[leg], self.clock.swing_time)
             command[0, 3 * leg : 3 * leg + 3] = self.legs[leg].inverse(rot.T @ (p - base_ahead))
             wanted[leg, :, 0] += v
