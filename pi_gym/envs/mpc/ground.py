@@ -18,10 +18,10 @@ class GroundPlane:
 
     Example:
         >>> plane = GroundPlane(time_constant=0.1)
-        >>> feet = np.array([[0.3, 0.2, 0.06], [0.3, -0.2, 0.06], [-0.3, 0.2, 0.0], [-0.3, -0.2, 0.0]])
-        >>> plane.reset(feet)
-        >>> round(plane.height(np.zeros(2)), 3), np.round(plane.attitude(0.0), 3).tolist()
-        (0.03, [0.0, -0.1])
+        >>> feet = np.array([[0.3, 0.2, 0.09], [0.3, -0.2, 0.06], [-0.3, 0.2, 0.03], [-0.3, -0.2, 0.0]])
+        >>> plane.reset(feet)  # rising 10 cm per metre forward, 7.5 cm per metre to the left
+        >>> round(float(plane.height(np.zeros(2))), 3), np.round(plane.attitude(0.0), 3).tolist()
+        (0.045, [0.075, -0.1])
     """
 
     def __init__(self, time_constant: float) -> None:
