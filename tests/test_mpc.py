@@ -18,6 +18,7 @@ from pi_gym.envs import (
 )
 from pi_gym.envs.mpc import SOLVERS, CentroidalMPC, rigid_body
 from pi_gym.envs.mpc.swing import SwingTrajectory
+from pi_gym.envs.terrain import CELLS, MAX_HEIGHT, height_at
 from pi_gym.registration import LOCOMOTION_IDS
 
 
@@ -100,6 +101,61 @@ def test_each_robot_walks_a_demanding_command_without_falling_or_slipping(robot,
     assert slips / contacts < 0.1
     np.testing.assert_allclose(np.mean(velocities, axis=0), command, atol=0.1)
     assert controller.info() == {"mpc_solves": len(controller.mpc.solve_times), "mpc_failures": 0}
+
+
+@pytest.mark.parametrize(("gait", "command"), [("trot", (0.6, 0.0, 0.0)), ("crawl", (-0.6, 0.2, 0.0))])
+def test_b2_climbs_blind_stairs_on_the_plane_its_feet_find(gait, command):
+    env = LocomotionEnv("b2", terrain="stairs", command=command, **MPCController.env_kwargs)
+    env.reset(seed=0)
+    heights = env.model.hfield_data.reshape(CELLS, CELLS) * MAX_HEIGHT
+    controller = MPCController(env, gait)
+    heading = 0.0 if command[0] > 0 else np.pi  # towards the rising steps
+    climb = []  # on the way up: the true ground under the base, the plane's height there, its attitude
+    for step in range(round(8.0 / env.dt)):
+        _, _, terminated, _, _ = env.step(controller.action())
+        assert not terminated, f"fell after {step * env.dt:.2f} s"
+        base = env.data.qpos[:2].copy()
+        ground = height_at(heights, *base)
+        if 0.1 < ground < 0.5:
+            climb.append((ground, controller.ground.height(base), *controller.ground.attitude(heading)))
+    assert height_at(heights, *env.data.qpos[:2]) > 0.5  # up the stairs to the plateau
+    ground, plane, roll, pitch = np.array(climb).T
+    step_height, slope = heights[heights > 1e-6].min(), heights[heights > 1e-6].min() / 0.3
+    assert np.all(np.abs(plane - ground) < step_height)
+    np.testing.assert_allclose(np.mean(pitch), -np.arctan(slope), atol=0.05)  # nose up the stairs' slope
+    assert np.max(np.abs(roll)) < 0.1
+
+
+def test_a_swing_foot_that_touches_down_early_stands():
+    env = LocomotionEnv("b2", **MPCController.env_kwargs)
+    env.reset(seed=0)
+    ones = np.ones(env.model.nu)
+    stand = np.stack([env.standing_q, 0 * ones, env.robot.kp * ones, env.robot.kd * ones, 0 * ones])
+    for _ in range(25):  # 0.5 s of holding the standing pose
+        env.step(stand)
+    assert env.source.contacts(env.data)[1].all()  # every foot on the ground
+    for sensing in (True, False):
+        controller = MPCController(env, "trot", touchdown_sensing=sensing)
+        controller.action()
+        swing = np.flatnonzero(~controller.clock.contact())
+        for progress, stands in ((0.2, False), (0.7, sensing)):  # touching at lift-off is not landing
+            controller.clock.phase = (controller.clock.phase + 0.5 * progress) % 1.0
+            command = controller.action()
+            assert np.all((command[2].reshape(4, 3)[swing] == 0) == stands)  # stance: no position gains
+            controller.clock.phase = (controller.clock.phase - 0.5 * progress) % 1.0
+
+
+def test_the_body_stays_level_while_crawling_sideways():
+    env = LocomotionEnv("b2", command=(0.0, 0.2, 0.0), **MPCController.env_kwargs)
+    env.reset(seed=0)
+    controller = MPCController(env, "crawl")
+    rolls = []
+    for step in range(round(4.0 / env.dt)):
+        env.step(controller.action())
+        rot = env.data.xmat[env.base_body].reshape(3, 3)
+        if step * env.dt > 2.0:
+            rolls.append(np.arctan2(rot[2, 1], rot[2, 2]))
+    assert abs(np.mean(rolls)) < 0.05  # the legs' unmodelled mass rolled it 0.36 rad without integral action
 
 
 def test_a_failed_solve_falls_back_to_the_static_forces_and_is_counted():
