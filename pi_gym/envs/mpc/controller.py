@@ -224,8 +224,7 @@ class MPCController:
         pushes on down under its stance force until it does.
         """
         if self.touchdown_sensing:
-            env = self.env
-            touching = env.source.contacts(env.data)[1]
+            touching = self.env.source.last_contacts[1]  # the env's, after its last physics step
             self.landed = (self.landed | (touching & (self.clock.swing_progress() > 0.5))) & ~scheduled
         return scheduled | self.landed
 

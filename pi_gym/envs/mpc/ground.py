@@ -28,26 +28,36 @@ class GroundPlane:
         self.time_constant = float(time_constant)
         self.points = np.zeros((4, 3))
         self.slope = np.zeros(2)
+        self.centre = np.zeros(3)
 
-    @staticmethod
-    def fit(points: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The slope ``(dz/dx, dz/dy)`` of the least-squares plane through ``points`` ``(n, 3)``."""
-        design = np.c_[np.ones(len(points)), points[:, :2]]
-        return np.linalg.lstsq(design, points[:, 2], rcond=None)[0][1:]
+    def fit(self) -> NDArray[np.float64]:
+        """The slope ``(dz/dx, dz/dy)`` of the least-squares plane through :attr:`points` (sets the centre).
+
+        The normal equations about the centroid, a 2 x 2 system solved in closed form (this runs at every
+        control step; ``np.linalg.lstsq`` cost more than the rest of the ground's work).
+        """
+        self.centre = self.points.mean(axis=0)
+        d = self.points - self.centre
+        xx, xy, yy = d[:, 0] @ d[:, 0], d[:, 0] @ d[:, 1], d[:, 1] @ d[:, 1]
+        xz, yz = d[:, 0] @ d[:, 2], d[:, 1] @ d[:, 2]
+        det = xx * yy - xy * xy
+        if det <= 1e-12 * max(xx + yy, 1e-12) ** 2:  # the points on a line: keep the slope
+            return self.slope
+        return np.array([yy * xz - xy * yz, xx * yz - xy * xz]) / det
 
     def reset(self, points: NDArray[np.float64]) -> None:
         """Start from the feet where they stand now ``(4, 3)``, unfiltered."""
         self.points = np.array(points, dtype=np.float64)
-        self.slope = self.fit(self.points)
+        self.slope = self.fit()
 
     def update(self, points: NDArray[np.float64], stance: NDArray[np.bool_], dt: float) -> None:
         """Take the stance feet's points ``(4, 3)`` as their latest, refit, filter the slope over ``dt`` s."""
         self.points[stance] = points[stance]
-        self.slope += (self.fit(self.points) - self.slope) * dt / (self.time_constant + dt)
+        self.slope = self.slope + (self.fit() - self.slope) * dt / (self.time_constant + dt)
 
     def height(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
         """Ground heights at points ``(..., 2)``."""
-        return self.points[:, 2].mean() + (np.asarray(xy) - self.points[:, :2].mean(axis=0)) @ self.slope
+        return self.centre[2] + (np.asarray(xy) - self.centre[:2]) @ self.slope
 
     def attitude(self, yaw: float) -> NDArray[np.float64]:
         """Roll and pitch (rad) of a body with heading ``yaw`` standing parallel to the plane."""
