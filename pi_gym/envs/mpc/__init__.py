@@ -1,10 +1,11 @@
-"""Convex model-predictive locomotion control: gait clock, footholds, swings, the centroidal force QP."""
+"""Convex model-predictive locomotion control: gait clock, footholds, swings, ground plane, the force QP."""
 
 from __future__ import annotations
 
 from .centroidal import CentroidalMPC, rigid_body
 from .controller import MPCController
 from .gait import PeriodicGait
+from .ground import GroundPlane
 from .solvers import SOLVERS, get_solver
 from .swing import FootholdPlanner, SwingTrajectory
 
@@ -12,6 +13,7 @@ __all__ = [
     "SOLVERS",
     "CentroidalMPC",
     "FootholdPlanner",
+    "GroundPlane",
     "MPCController",
     "PeriodicGait",
     "SwingTrajectory",

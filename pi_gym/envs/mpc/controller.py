@@ -27,15 +27,18 @@ def _rotation_z(yaw: NDArray[np.float64]) -> NDArray[np.float64]:
 class MPCController:
     """Trot or crawl a :class:`LocomotionEnv` at its command with a centroidal convex MPC (MIT Cheetah style).
 
-    Four parts, each one job: :class:`~pi_gym.envs.mpc.gait.PeriodicGait` (which legs are in stance now and
+    Five parts, each one job: :class:`~pi_gym.envs.mpc.gait.PeriodicGait` (which legs are in stance now and
     over the horizon), :class:`~pi_gym.envs.mpc.swing.FootholdPlanner` (Raibert + capture point),
-    :class:`~pi_gym.envs.mpc.swing.SwingTrajectory` (cubic Bezier flights) and
-    :class:`~pi_gym.envs.mpc.centroidal.CentroidalMPC` (the ground reaction forces, a dense QP over one gait
-    cycle, solved at ``mpc_rate`` Hz). Stance legs get ``tau = -J^T f`` with joint damping towards a foot that
-    stays still; swing legs track their trajectory by joint PD on its inverse kinematics (the motor drivers'
-    loop, held by MuJoCo at every physics step) with gravity, Coriolis and inertial feedforward. It reads the
-    true state (a data generator, not an estimator) and is blind to the terrain: it assumes friction ``mu``
-    and finds the ground height from its stance feet. Call :meth:`reset` after each ``env.reset()``.
+    :class:`~pi_gym.envs.mpc.swing.SwingTrajectory` (cubic Bezier flights),
+    :class:`~pi_gym.envs.mpc.ground.GroundPlane` (the plane through the feet's last stance points: landing
+    heights, the body's height and attitude reference) and :class:`~pi_gym.envs.mpc.centroidal.CentroidalMPC`
+    (the ground reaction forces, a dense QP over one gait cycle, solved at ``mpc_rate`` Hz). A swing foot that
+    its contact sensor finds on the ground in the second half of its swing stands from then on. Stance legs
+    get ``tau = -J^T f`` with joint damping towards a foot that stays still; swing legs track their trajectory
+    by joint PD on its inverse kinematics (the motor drivers' loop, held by MuJoCo at every physics step) with
+    gravity, Coriolis and inertial feedforward. It reads the true state (a data generator, not an estimator)
+    and is blind to the terrain: it assumes friction ``mu`` and finds the ground from its feet. Call
+    :meth:`reset` after each ``env.reset()``.
 
     Args:
         env: A :class:`LocomotionEnv` made with :attr:`env_kwargs` (motor commands every 20 ms, elliptic
@@ -54,6 +57,11 @@ class MPCController:
         adapt_friction: Lower the friction coefficient the MPC assumes (``mpc.mu``, never below 0.1) by 20 %
             at every control step in which a stance foot's sole moves faster than 0.1 m/s (found from the
             joints and the base, not the ground), and let it recover by 0.05 per second up to ``mu``.
+        ground_attitude: How much of the ground plane's roll and pitch the body follows (0: level).
+        ground_time_constant: Seconds of the ground plane's slope filter.
+        touchdown_sensing: Stand a swing foot that touches down in the second half of its swing.
+        attitude_gain: Integral action on roll and pitch (1/s): the reference is offset by this gain times
+            the integrated attitude error, at most 0.3 rad.
 
     Attributes:
         mpc: The force QP (``solve_times``, ``failures``).
