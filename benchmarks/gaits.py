@@ -9,8 +9,9 @@ velocity errors compare each episode's mean base velocity (after its first secon
 speed error is the norm of the x y error. A foot slips when it is in contact and its sole moves faster than
 0.1 m/s horizontally (``info["foot_speed"]``); the slip fraction is over all foot-steps in contact, sampled
 every 20 ms for both controllers. The terrains are 16 m squares with flat floor beyond, so the stairs'
-plateau ends in a 0.6 m cliff: a stairs episode that comes within 1 m of the edge ends there, counted in
-``left``, not as a fall. ``--workers`` runs settings in parallel processes.
+plateau ends in a 0.6 m cliff: the env truncates a stairs episode that comes within 1 m of the edge
+(``info["left_terrain"]``), counted in ``left``, not as a fall. ``--workers`` runs settings in parallel
+processes.
 """
 
 from __future__ import annotations
@@ -24,12 +25,9 @@ import numpy as np
 
 from pi_gym.envs import ROBOTS, LocomotionEnv, controller_env_kwargs, make_controller
 from pi_gym.envs.gaits import GAITS
-from pi_gym.envs.terrain import SIZE
 
 CONDITIONS = (("flat", 1.0), ("uneven", 1.0), ("stairs", 1.0), ("flat", 0.2))
 SAMPLE_DT = 0.02
-EDGE = SIZE / 2 - 1.0
-"""A stairs episode ends, not as a fall, once the base is this far from the centre in x or y."""
 
 
 def evaluate(
@@ -51,7 +49,7 @@ def evaluate(
         policy = make_controller(controller, env, gait, **(options or {}))
         velocities = []
         for step in range(round(seconds / env.dt)):
-            _, _, terminated, _, info = env.step(policy.action())
+            _, _, terminated, truncated, info = env.step(policy.action())
             if step % every == every - 1:
                 rot = env.data.xmat[env.base_body].reshape(3, 3)
                 if step * env.dt >= 1.0:  # after the first second
@@ -62,7 +60,7 @@ def evaluate(
             if terminated:
                 falls += 1
                 break
-            if terrain == "stairs" and np.max(np.abs(env.data.qpos[:2])) > EDGE:
+            if truncated:  # 1 m before the stairs' cliff (info["left_terrain"])
                 left += 1
                 break
         failures += getattr(policy, "info", dict)().get("mpc_failures", 0)

@@ -168,7 +168,8 @@ def report(plot: Path) -> None:
             curves = [np.genfromtxt(p.parent / "curve.csv", delimiter=",", names=True) for p in runs]
             n = min(len(c) for c in curves)
             values = np.array([c["mean_return"][:n] for c in curves])
-            ax.plot(curves[0]["timesteps"][:n], values.mean(axis=0), label=f"{obs} ({len(runs)} seed{'s' * (len(runs) > 1)})")
+            label = f"{obs} ({len(runs)} seed{'s' * (len(runs) > 1)})"
+            ax.plot(curves[0]["timesteps"][:n], values.mean(axis=0), label=label)
             ax.fill_between(curves[0]["timesteps"][:n], values.min(axis=0), values.max(axis=0), alpha=0.2)
         ax.set_title(f"PPO on {spec['env_id']}")
         ax.set_xlabel("environment steps")

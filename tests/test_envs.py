@@ -115,6 +115,18 @@ def test_a_fall_terminates():
     assert env.step(np.zeros(12, np.float32))[2]
 
 
+@pytest.mark.parametrize(("terrain", "ends"), [("stairs", True), ("uneven", False)])
+def test_an_episode_is_truncated_1_m_before_a_terrains_cliff(terrain, ends):
+    env = LocomotionEnv("go1", terrain=terrain)
+    env.reset(seed=0)
+    _, _, terminated, truncated, info = env.step(np.zeros(12, np.float32))
+    assert not (terminated or truncated or info["left_terrain"])
+    top = terrains.height_at(env._heights, terrains.EDGE + 0.05, 0.0)
+    env.data.qpos[:3] = [terrains.EDGE + 0.05, 0.0, top + env.standing_height]  # on the plateau, near the edge
+    _, _, terminated, truncated, info = env.step(np.zeros(12, np.float32))
+    assert not terminated and truncated == ends == info["left_terrain"]
+
+
 def test_reward_prefers_tracking_the_command():
     env = LocomotionEnv("go1", command=(0.5, 0.0, 0.0), action_scale=1.0)
     env.reset(seed=0)

@@ -194,15 +194,15 @@ def rollout(config: CollectConfig, episode: int) -> dict[str, Any]:
     for _ in range(config.episode_steps):
         pusher.step()
         action = controller.action() if behaviour.walks else behaviour.action(env, rng)
-        obs, _, terminated, _, info = env.step(action)
+        obs, _, terminated, truncated, info = env.step(action)
         record["signals"].append(obs["proprio"])
         record["clean_signals"].append(info["clean_proprio"])
         record["contact"].append(info["contact"])
         record["contact_force"].append(info["contact_force"])
         record["foot_speed"].append(info["foot_speed"])
         record["command"].append(obs["command"])
-        if terminated:
-            fell = True
+        if terminated or truncated:  # a fall, or the base 1 m before the stairs' cliff (not a fall)
+            fell = terminated
             break
     arrays: dict[str, Any] = {
         k: np.asarray(v, dtype=bool if k == "contact" else np.float32) for k, v in record.items()

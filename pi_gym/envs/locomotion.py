@@ -221,6 +221,7 @@ class LocomotionEnv(gym.Env):
         )
         self._terrain_name = self.terrains[0]
         self._heights = np.zeros((terrains.CELLS, terrains.CELLS))
+        self._cliff = False
         self._command = np.zeros(3)
         self._friction = self.friction_range[0]
         self._last_action = np.zeros(nu, dtype=np.float32)
@@ -333,6 +334,7 @@ class LocomotionEnv(gym.Env):
         m, d = self.model, self.data
         self._terrain_name = self.terrains[rng.integers(len(self.terrains))]
         self._heights = terrains.generate(self._terrain_name, rng)
+        self._cliff = terrains.ends_in_cliff(self._heights)
         m.hfield_data[:] = (self._heights / terrains.MAX_HEIGHT).ravel()
         solid = self._terrain_name != "flat"
         m.geom_contype[self._terrain_geom] = m.geom_conaffinity[self._terrain_geom] = int(solid)
@@ -382,7 +384,10 @@ class LocomotionEnv(gym.Env):
         upright = d.xmat[self.base_body, 8]
         height = d.qpos[2] - terrains.height_at(self._heights, d.qpos[0], d.qpos[1])
         terminated = bool(diverged or upright < 0.5 or height < 0.4 * self.standing_height)
-        return obs, (0.0 if diverged else self._reward(previous)), terminated, False, info
+        # a terrain that ends in a cliff (the stairs' top) ends the episode 1 m before its edge: not a fall
+        left = bool(self._cliff and np.max(np.abs(d.qpos[:2])) > terrains.EDGE)
+        info["left_terrain"] = left
+        return obs, (0.0 if diverged else self._reward(previous)), terminated, left and not terminated, info
 
     def _motor_command(self, command: NDArray[np.floating]) -> None:
         """Write a motor command (rows :data:`MOTOR_FIELDS`) into the actuators' gains and controls."""

@@ -22,6 +22,12 @@ CELLS = 320
 MAX_HEIGHT = 0.6
 """Highest point a terrain may have, metres (the heightfield's vertical scale)."""
 
+EDGE = SIZE / 2 - 1.0
+"""Half-width of the square in which a terrain that ends in a cliff can be walked: 1 m inside its edge."""
+
+CLIFF = 0.1
+"""A terrain whose border stands more than this above the floor beyond it ends in a cliff, metres."""
+
 
 def check_terrain(name: str) -> str:
     """Validate a terrain name, listing the valid ones."""
@@ -59,6 +65,18 @@ def generate(name: str, rng: np.random.Generator) -> NDArray[np.float64]:
         + (np.maximum(np.abs(x), np.abs(y)) > landing)
     )
     return np.minimum(ring * step_height, MAX_HEIGHT)
+
+
+def ends_in_cliff(heights: NDArray[np.float64]) -> bool:
+    """Whether the border of ``heights`` stands more than :data:`CLIFF` above the floor beyond the terrain.
+
+    Example:
+        >>> rng = np.random.default_rng(0)
+        >>> ends_in_cliff(generate("stairs", rng)), ends_in_cliff(generate("uneven", rng))
+        (True, False)
+    """
+    border = np.concatenate([heights[0], heights[-1], heights[:, 0], heights[:, -1]])
+    return bool(border.max() > CLIFF)
 
 
 def height_at(heights: NDArray[np.float64], x: float, y: float) -> float:
