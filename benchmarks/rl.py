@@ -22,6 +22,7 @@ import argparse
 import csv
 import json
 import tempfile
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -121,7 +122,8 @@ def run_set(
                 **({"contact_head": spec["contact_head"]} if obs == "pi+contact" else {}),
             )  # fmt: skip
             out = scratch / name / f"{obs}-{seed}"
-            record = train(config, out, progress=False, resume=True)
+            record = _finished(config, out) or train(config, out, progress=False, resume=True)
+            done.mkdir(parents=True, exist_ok=True)
             if spec["tracking"]:
                 agent, _, env = load_agent(out)
                 record["tracking"] = tracking(agent, env, 10)
@@ -129,7 +131,6 @@ def run_set(
                 if not reference.is_file():
                     env = make_env(config, 1, seed + 20_000, training=False)
                     reference.write_text(json.dumps(tracking(None, env, 10), indent=1))
-            done.mkdir(parents=True, exist_ok=True)
             curve = np.load(out / "evaluations.npz")
             with (done / "curve.csv").open("w", newline="") as f:
                 writer = csv.writer(f)
@@ -138,6 +139,15 @@ def run_set(
                     writer.writerow([int(t), f"{r.mean():.3f}", f"{r.std():.3f}", f"{n.mean():.1f}"])
             (done / "run.json").write_text(json.dumps(record, indent=1))
             print(f"{name} {obs} seed {seed}: {record['final']['mean_return']:.1f}", flush=True)
+
+
+def _finished(config: RunConfig, out: Path) -> dict[str, Any] | None:
+    """The record of a run of ``config`` that finished training in ``out`` (its results not copied yet)."""
+    path = out / "run.json"
+    if not path.is_file():
+        return None
+    record = json.loads(path.read_text())
+    return record if record["config"] == json.loads(json.dumps(asdict(config))) else None
 
 
 def report(plot: Path) -> None:
