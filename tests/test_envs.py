@@ -122,7 +122,7 @@ def test_an_episode_is_truncated_1_m_before_a_terrains_cliff(terrain, ends):
     _, _, terminated, truncated, info = env.step(np.zeros(12, np.float32))
     assert not (terminated or truncated or info["left_terrain"])
     top = terrains.height_at(env._heights, terrains.EDGE + 0.05, 0.0)
-    env.data.qpos[:3] = [terrains.EDGE + 0.05, 0.0, top + env.standing_height]  # on the plateau, near the edge
+    env.data.qpos[:3] = [terrains.EDGE + 0.05, 0.0, top + env.standing_height]  # near the edge
     _, _, terminated, truncated, info = env.step(np.zeros(12, np.float32))
     assert not terminated and truncated == ends == info["left_terrain"]
 
