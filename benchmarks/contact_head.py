@@ -125,12 +125,6 @@ def _ort_version() -> str:
     return onnxruntime.__version__
 
 
-def tile_probabilities(head: ContactHead, tiles: np.ndarray) -> np.ndarray:
-    """The head's per-foot probabilities ``(N, n_legs)`` of PI tiles ``(N, n_tiles, 3, 2w, 2w)``."""
-    logits = predict_logits(head.model, torch.from_numpy(tiles))
-    return contact_probabilities(logits / head.temperature, len(head.legs)).numpy()
-
-
 def agreement(
     name: str, robot: str | None, seconds: float, cycles: int, seed: int, noise: bool = True
 ) -> dict[str, object]:
@@ -163,7 +157,7 @@ def agreement(
             for i, episode in enumerate(dataset.episodes):
                 tiles, contact = dataset.subset([i]).pi_windows(head.bounds(robot), first=0)
                 label = f"{controller} / {episode.attrs['behaviour']}"
-                agree.setdefault(label, []).append((tile_probabilities(head, tiles) > 0.5) == contact)
+                agree.setdefault(label, []).append((head.tile_probabilities(tiles) > 0.5) == contact)
     rows = {
         label: {
             span: float(np.mean(np.concatenate([e[a:b] for e in episodes]))) for span, (a, b) in spans.items()

@@ -296,9 +296,18 @@ class ContactHead:
             self._session = session(self._graph(), torch.get_num_threads())
         return self._session.run(None, images)[0]
 
-    @torch.inference_mode()
     def _predict_torch(self, images: dict[str, NDArray[np.uint8]]) -> NDArray[np.float32]:
-        logits = self.model(torch.from_numpy(np.ascontiguousarray(pi_tiles(images, self.layout))))
+        return self.tile_probabilities(pi_tiles(images, self.layout))
+
+    @torch.inference_mode()
+    def tile_probabilities(self, tiles: NDArray[np.uint8], batch_size: int = 1024) -> NDArray[np.float32]:
+        """Per-foot probabilities ``(N, n_legs)`` of PI tiles ``(N, n_tiles, 3, 2w, 2w)``, in torch.
+
+        The torch backend's path, for images already cut into tiles (:func:`~pi_gym.datasets.pi_tiles`, a
+        dataset's ``pi_windows``), run in batches of ``batch_size``.
+        """
+        x = torch.from_numpy(np.ascontiguousarray(tiles))
+        logits = torch.cat([self.model(x[i : i + batch_size]) for i in range(0, len(x), batch_size)])
         if self.temperature != 1.0:
             logits = logits / self.temperature
         return contact_probabilities(logits, len(self.legs)).numpy().astype(np.float32)
