@@ -22,14 +22,13 @@ import argparse
 import csv
 import json
 import tempfile
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from pi_gym.policies.train import OBS_MODES, RunConfig, load_agent, make_env, train
+from pi_gym.policies.train import OBS_MODES, RunConfig, load_agent, make_env, same_config, train
 
 RESULTS = Path(__file__).parent / "results" / "rl"
 SETS: dict[str, dict[str, Any]] = {
@@ -147,7 +146,7 @@ def _finished(config: RunConfig, out: Path) -> dict[str, Any] | None:
     if not path.is_file():
         return None
     record = json.loads(path.read_text())
-    return record if record["config"] == json.loads(json.dumps(asdict(config))) else None
+    return record if same_config(config, record["config"]) else None
 
 
 def report(plot: Path) -> None:

@@ -306,6 +306,17 @@ class _Clock:
         }
 
 
+def same_config(config: RunConfig, recorded: dict[str, Any]) -> bool:
+    """Whether ``recorded`` (a ``run.json`` or resume point's ``config``, read from JSON) is ``config``.
+
+    Example:
+        >>> config = RunConfig("Ant-v5", obs="raw")
+        >>> same_config(config, json.loads(json.dumps(asdict(config))))
+        True
+    """
+    return recorded == json.loads(json.dumps(asdict(config)))
+
+
 def _resume_state(config: RunConfig, folder: Path) -> dict[str, Any] | None:
     """The resume point saved in ``folder`` (or its ``.new`` twin, complete), ``None`` where there is none.
 
@@ -319,7 +330,7 @@ def _resume_state(config: RunConfig, folder: Path) -> dict[str, Any] | None:
     for candidate in (folder, folder.with_name(folder.name + ".new")):
         if (candidate / "state.json").is_file():
             state = json.loads((candidate / "state.json").read_text())
-            if state["config"] != json.loads(json.dumps(asdict(config))):
+            if not same_config(config, state["config"]):
                 raise ValueError(
                     f"{candidate} is the resume point of another run: its config is {state['config']}, "
                     f"this one is {asdict(config)}; remove it or train into another directory"
