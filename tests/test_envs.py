@@ -137,6 +137,17 @@ def test_reward_prefers_tracking_the_command():
     assert walking > standing
 
 
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_reward_pays_the_reference_gait_on_every_robot(robot):
+    # Torques count relative to each motor's limit, so a 60 kg B2 is not fined for its weight: its reference
+    # gait earned -0.36 a step with absolute torques, and PPO learned to fall at once to stop paying.
+    env = LocomotionEnv(robot, command=(0.4, 0.0, 0.0), action_type="residual", gait="trot")
+    env.reset(seed=0)
+    rewards = [env.step(np.zeros(12))[1] for _ in range(100)]
+    assert min(rewards) >= 0.0
+    assert np.mean(rewards) > 0.5
+
+
 @pytest.mark.parametrize(
     ("make", "match"),
     [

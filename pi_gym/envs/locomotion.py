@@ -46,7 +46,7 @@ REWARD_WEIGHTS = {
     "yaw_rate": 0.5,  # exp(-(w_z - cmd_yaw)^2 / 0.25)
     "vertical": -2.0,  # v_z^2
     "roll_pitch_rate": -0.05,  # w_x^2 + w_y^2
-    "torque": -2e-5,  # sum of squared joint torques
+    "torque": -0.1,  # mean over motors of (torque / torque limit)^2: the same weight for every robot's size
     "action_rate": -0.01,  # sum of squared action changes
 }
 """Weights of the velocity-tracking reward terms (each term's definition in the comment)."""
@@ -75,9 +75,10 @@ class LocomotionEnv(gym.Env):
     m/s: a foot in contact that moves is slipping), ``clean_proprio`` (the signals without noise),
     ``command``, ``terrain``, ``friction``.
 
-    Reward: the weighted sum of :data:`REWARD_WEIGHTS`. Termination: the base falls below 40 % of its standing
-    height above the ground, tilts past 60 degrees, or the simulation diverges. Truncation: by the registered
-    time limit (20 s).
+    Reward: the weighted sum of :data:`REWARD_WEIGHTS`, clipped at 0 from below (legged_gym's
+    ``only_positive_rewards``: ending an episode early never pays). Termination: the base falls below 40 % of
+    its standing height above the ground, tilts past 60 degrees, or the simulation diverges. Truncation: by
+    the registered time limit (20 s).
 
     Args:
         robot: One of :data:`~pi_gym.envs.robots.ROBOTS`.
@@ -444,10 +445,10 @@ class LocomotionEnv(gym.Env):
             "yaw_rate": np.exp(-((w[2] - cmd[2]) ** 2) / 0.25),
             "vertical": v[2] ** 2,
             "roll_pitch_rate": w[0] ** 2 + w[1] ** 2,
-            "torque": float(np.sum(d.actuator_force**2)),
+            "torque": float(np.mean((d.actuator_force / self.torque_limits) ** 2)),
             "action_rate": float(np.sum((self._last_action - previous) ** 2)),
         }
-        return float(sum(REWARD_WEIGHTS[k] * v for k, v in terms.items()))
+        return max(0.0, float(sum(REWARD_WEIGHTS[k] * v for k, v in terms.items())))
 
     def render(self) -> NDArray[np.uint8] | None:
         """An RGB frame from a camera following the robot (needs an OpenGL backend, e.g. MUJOCO_GL=egl)."""
