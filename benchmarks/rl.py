@@ -149,8 +149,19 @@ def _finished(config: RunConfig, out: Path) -> dict[str, Any] | None:
     return record if same_config(config, record["config"]) else None
 
 
+def _spread(values: list[float], digits: int = 1) -> str:
+    """``mean +- std`` over seeds, or the one value of a single seed."""
+    if len(values) == 1:
+        return f"{values[0]:.{digits}f}"
+    return f"{np.mean(values):.{digits}f} +- {np.std(values):.{digits}f}"
+
+
 def report(plot: Path) -> None:
-    """Print the table of finished runs (mean +- std over seeds) and write the learning curves to ``plot``."""
+    """Print the tables of finished runs (mean +- std over seeds) and write the learning curves to ``plot``.
+
+    Sets scored on velocity tracking get a second table: tracking return, fall rate and error of each mode,
+    and of the reference gait alone (``reference-<seed>.json``).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -158,35 +169,72 @@ def report(plot: Path) -> None:
 
     names = [n for n in SETS if (RESULTS / n).is_dir()]
     fig, axes = plt.subplots(1, max(len(names), 1), figsize=(5.5 * max(len(names), 1), 3.6), squeeze=False)
+    tracked: list[str] = []
     print("| env | observation | what it holds | seeds | final return (mean +- std, seeds) | env steps/s |")
     print("|---|---|---|---:|---:|---:|")
     for ax, name in zip(axes[0], names, strict=False):
         spec = SETS[name]
         for obs in spec["obs"]:
-            runs = sorted((RESULTS / name).glob(f"{obs}-*/run.json"))
-            runs = [p for p in runs if p.parent.name.rsplit("-", 1)[0] == obs]
-            if not runs:
+            records, curves = _finished(name, obs)
+            if not records:
                 continue
-            records = [json.loads(p.read_text()) for p in runs]
             finals = [r["final"]["mean_return"] for r in records]
             rate = np.mean([r["steps_per_second"] for r in records])
             print(
-                f"| {spec['env_id']} | `{obs}` | {OBS_MODES[obs]} | {len(runs)} | "
-                f"{np.mean(finals):.1f} +- {np.std(finals):.1f} | {rate:.0f} |"
+                f"| {spec['env_id']} | `{obs}` | {OBS_MODES[obs]} | {len(records)} | {_spread(finals)} | "
+                f"{rate:.0f} |"
             )
-            curves = [np.genfromtxt(p.parent / "curve.csv", delimiter=",", names=True) for p in runs]
+            if spec["tracking"]:
+                scores = [r["tracking"] for r in records]
+                tracked.append(f"| {spec['env_id']} | `{obs}` | {len(records)} | " + _tracking_cells(scores))
             n = min(len(c) for c in curves)
             values = np.array([c["mean_return"][:n] for c in curves])
-            label = f"{obs} ({len(runs)} seed{'s' * (len(runs) > 1)})"
+            label = f"{obs} ({len(records)} seed{'s' * (len(records) > 1)})"
             ax.plot(curves[0]["timesteps"][:n], values.mean(axis=0), label=label)
             ax.fill_between(curves[0]["timesteps"][:n], values.min(axis=0), values.max(axis=0), alpha=0.2)
+        if spec["tracking"]:
+            references = [
+                json.loads(p.read_text()) for p in sorted((RESULTS / name).glob("reference-*.json"))
+            ]
+            if references:
+                level = np.mean([r["mean_return"] for r in references])
+                ax.axhline(level, color="grey", linestyle="--", label="reference gait alone")
+                tracked.append(
+                    f"| {spec['env_id']} | reference gait alone | {len(references)} | "
+                    + _tracking_cells(references)
+                )
         ax.set_title(f"PPO on {spec['env_id']}")
         ax.set_xlabel("environment steps")
         ax.set_ylabel("evaluation return (10 episodes)")
         ax.legend(fontsize=8)
+    if tracked:
+        print()
+        print("| env | policy | seeds | return (10 episodes) | fall rate | tracking error (m/s) |")
+        print("|---|---|---:|---:|---:|---:|")
+        print("\n".join(tracked))
     fig.tight_layout()
     fig.savefig(plot, dpi=110)
     print(f"wrote {plot}")
+
+
+def _finished(name: str, obs: str) -> tuple[list[dict[str, Any]], list[Any]]:
+    """The run records and evaluation curves of the finished runs of one set and mode, by seed."""
+    runs = [
+        p
+        for p in sorted((RESULTS / name).glob(f"{obs}-*/run.json"))
+        if p.parent.name.rsplit("-", 1)[0] == obs
+    ]
+    records = [json.loads(p.read_text()) for p in runs]
+    curves = [np.genfromtxt(p.parent / "curve.csv", delimiter=",", names=True) for p in runs]
+    return records, curves
+
+
+def _tracking_cells(scores: list[dict[str, float]]) -> str:
+    """The return, fall-rate and tracking-error cells of a tracking table row."""
+    return (
+        f"{_spread([s['mean_return'] for s in scores])} | {_spread([s['fall_rate'] for s in scores], 2)} | "
+        f"{_spread([s['tracking_error'] for s in scores], 2)} |"
+    )
 
 
 def main() -> None:

@@ -86,3 +86,18 @@ def test_ci_runs_the_readme_quickstart_as_written():
     )
     assert result.stdout == block and block.count("\n") == 2
     assert block.startswith("pip install torch==") and block.endswith("\npytest\n")  # CPU torch pinned first
+
+
+def test_rl_benchmark_reports_the_committed_runs(tmp_path):
+    plot = tmp_path / "curves.png"
+    result = subprocess.run(
+        [sys.executable, ROOT / "benchmarks" / "rl.py", "--report", "--plot", plot],
+        check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    results = ROOT / "benchmarks" / "results" / "rl"
+    modes = {(p.parents[1].name, p.parent.name.rsplit("-", 1)[0]) for p in results.glob("*/*/run.json")}
+    returns = result.stdout.split("\n\n")[0].splitlines()
+    assert len(returns) == 2 + len(modes)  # header, rule, one row per finished mode
+    if (results / "b2" / "reference-0.json").exists():
+        assert "| pi_gym/B2-v0 | reference gait alone |" in result.stdout
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
