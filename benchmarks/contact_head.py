@@ -9,7 +9,9 @@ time (the best of 7 rounds that time every row in turn, so a shared machine's ot
 Step rows are ``PIObservation(pi_gym/B2-v0)`` steps without and with ``contact_head``; head rows are
 ``ContactHead.predict`` alone at batch 1 and 64 on real B2 PI observations. Backends: ``torch`` (eager,
 under ``torch.inference_mode``, channels-last as the ConcatCNN already runs) and ``onnxruntime`` (the graph
-of ``ContactHead.export_onnx``); heads: those ``--head`` lists (bundled names or trained directories).
+of ``ContactHead.export_onnx``); heads: those ``--head`` lists (bundled names or trained directories). A
+LightCNN head also gets a ``tiled graph`` row: the onnxruntime session of its graph as exported before
+``PatchHeadGraph`` (the tiles cut in the graph), timed side by side.
 
 Agreement: a head's per-foot agreement (P > 0.5 against the simulator's contacts) on fresh episodes of both
 controllers and every behaviour of ``pi-gym collect --behaviour`` (walking, stepping in place, standing,
@@ -39,7 +41,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 import pi_gym  # noqa: E402
-from pi_gym.contact import ContactHead, contact_probabilities  # noqa: E402
+from pi_gym.contact import ContactHead, LightCNN, contact_probabilities  # noqa: E402
 from pi_gym.contact.calibration import calibration_errors, fit_temperature  # noqa: E402
 from pi_gym.contact.train import predict_logits  # noqa: E402
 from pi_gym.registration import LOCOMOTION_IDS  # noqa: E402
@@ -84,10 +86,14 @@ def speed(names: list[str]) -> dict[str, object]:
     obs, _ = plain.reset(seed=0)
     for _ in range(20):
         obs, *_ = plain.step(plain.action_space.sample())
+    tiled = {f"{label}, tiled graph": tiled_session(head) for label, head in heads.items()
+             if head.backend == "onnxruntime" and isinstance(head.model, LightCNN)}  # fmt: skip
     predict = {}
     for batch in (1, 64):
         batched = {k: np.repeat(v[None], batch, axis=0) for k, v in obs.items()}
         calls = {label: lambda h=head, b=batched: h.predict(b) for label, head in heads.items()}
+        images = {s: batched[s] for s in next(iter(heads.values())).signals}
+        calls |= {label: lambda s=session, b=images: s.run(None, b) for label, session in tiled.items()}
         for label, seconds in best_times(calls, max(200 // batch, 5)).items():
             predict[f"{label} @ {batch}"] = {"batch": batch, "us_per_call": seconds * 1e6,
                                              "us_per_env": seconds / batch * 1e6}  # fmt: skip
@@ -117,6 +123,15 @@ def speed(names: list[str]) -> dict[str, object]:
     for k, v in step_rows.items():
         print(f"| {k} | {v['us_per_step']:.0f} | {v['added']:+.0%} |")
     return {"heads": names, "env": env_id, "predict": predict, "step": step_rows}
+
+
+def tiled_session(head: ContactHead) -> object:
+    """A one-thread onnxruntime session of the head's graph as before ``PatchHeadGraph`` (tiles cut in it)."""
+    from pi_gym.contact.onnx import HeadGraph, graph_bytes, session
+
+    examples = {s: np.zeros((1, 3, *(2 * head.window * n for n in head.layout.shape(s)[:2])), np.uint8)
+                for s in head.signals}  # fmt: skip
+    return session(graph_bytes(HeadGraph(head.model, head.layout, head.temperature), examples, {}), 1)
 
 
 def _ort_version() -> str:

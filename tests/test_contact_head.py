@@ -136,3 +136,34 @@ def test_light_cnn_is_a_head_and_exports(tmp_path):
     assert sum(p.numel() for p in light.parameters()) < sum(p.numel() for p in model.parameters())
     with pytest.raises(ValueError, match="image_size must be a multiple of patch 4, got 18"):
         LightCNN(18, 18)
+
+
+@pytest.mark.parametrize(
+    ("signals", "legs", "grid"),
+    [
+        (("joint_pos", "foot_vel", "base_ang_vel"), (("LF", (0, 0)), ("RF", (0, 1)), ("LH", (1, 0))), (2, 2)),
+        (("base_lin_acc", "joint_vel"), (("R", (0, 1)), ("L", (0, 0))), (1, 2)),
+        (("joint_pos",), (("LF", (0, 0)), ("RF", (0, 1)), ("LH", (1, 0)), ("RH", (1, 1))), (2, 2)),
+    ],
+)
+def test_light_cnn_graph_on_whole_images_equals_the_tiled_one(signals, legs, grid):
+    # any signals, legs in any cells (an empty cell, legs out of grid order), with or without trunk signals
+    from pi_gym.contact.onnx import HeadGraph, PatchHeadGraph, head_graph
+    from pi_gym.morphology import Leg, Morphology
+    from pi_gym.signals import Layout
+
+    layout = Layout(signals, Morphology("base", tuple(Leg(n, c) for n, c in legs), grid))
+    torch.manual_seed(0)
+    n_tiles = sum(len(legs) if s.startswith(("joint", "foot")) else 1 for s in signals)
+    model = LightCNN(n_tiles, 20, n_classes=2 ** len(legs)).eval()
+    images = {
+        s: torch.randint(0, 256, (5, 3, *(20 * n for n in layout.shape(s)[:2])), dtype=torch.uint8)
+        for s in signals
+    }
+    with torch.no_grad():
+        # a low temperature spreads an untrained model's near-uniform probabilities out
+        tiled = HeadGraph(model, layout, 0.05)(*images.values())
+        whole = head_graph(model, layout, 0.05)(*images.values())
+    assert isinstance(head_graph(model, layout), PatchHeadGraph)
+    assert np.ptp(tiled.numpy(), axis=0).max() > 0.05  # random images give different probabilities
+    np.testing.assert_allclose(whole.numpy(), tiled.numpy(), atol=1e-5, rtol=0)

@@ -269,14 +269,14 @@ class ContactHead:
         return path
 
     def _graph(self) -> bytes:
-        from .onnx import HeadGraph, graph_bytes
+        from .onnx import graph_bytes, head_graph
 
         examples = {
             s: np.zeros((1, 3, *(2 * self.window * n for n in self.layout.shape(s)[:2])), np.uint8)
             for s in self.signals
         }
         card = {**self.card, "control_dt": self.control_dt}  # the rate a robot must sample at, resolved
-        return graph_bytes(HeadGraph(self.model, self.layout, self.temperature), examples, card)
+        return graph_bytes(head_graph(self.model, self.layout, self.temperature), examples, card)
 
     def predict(self, observation: dict[str, NDArray[np.uint8]]) -> NDArray[np.float32]:
         """Per-foot contact probabilities ``(B, n_legs)`` of a PI observation, single or batched.
