@@ -99,6 +99,13 @@ def _floats(text: str) -> tuple[float, ...]:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
+def _ints(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+
+
 def _names(text: str) -> tuple[str, ...]:
     return tuple(v.strip() for v in text.split(",") if v.strip())
 
@@ -237,6 +244,8 @@ def _value_parser(hint: Any) -> Callable[[str], Any]:
     origin, items = get_origin(hint), get_args(hint)
     if origin is tuple and set(items) - {Ellipsis} == {float}:
         return _floats
+    if origin is tuple and set(items) - {Ellipsis} == {int}:
+        return _ints
     if origin is tuple and set(items) - {Ellipsis} == {str}:
         return _names
     if origin is dict:

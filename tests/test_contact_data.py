@@ -120,8 +120,8 @@ def test_training_joins_directories_of_one_robot_and_takes_the_reset_windows(mix
         progress=False, log=lambda _: None,
     )  # fmt: skip
     config = TrainConfig(
-        data=(str(walk), str(mix_dir)), model="light_cnn", stride=20, reset_steps=10, epochs=1, lr=1e-3,
-        split=(0.5, 0.25, 0.25), versions=("noisy", "clean"),
+        data=(str(walk), str(mix_dir)), model="light_cnn", stride=20, data_strides=(20, 7), reset_steps=10,
+        epochs=1, lr=1e-3, split=(0.5, 0.25, 0.25), versions=("noisy", "clean"),
     )  # fmt: skip
     card = train_contact(config, tmp_path / "head", progress=False, log=lambda _: None)
     assert card["robots"] == ["go1"] and len(card["dataset"]["commands"]) == 2
@@ -133,5 +133,11 @@ def test_training_joins_directories_of_one_robot_and_takes_the_reset_windows(mix
     ends = RolloutDataset(walk, 10).window_ends(100, stride=20, reset_steps=10)
     assert list(ends) == [*range(10), 29, 49, 69, 89]
     train = [load_splits(d, 10, DEFAULT_SIGNALS, None, config.split, 0)["train"] for d in config.data]
-    windows = sum(len(d.window_ends(e.steps, None, 20, 10)) for d in train for e in d.episodes)
+    windows = sum(
+        len(d.window_ends(e.steps, None, stride, 10))
+        for d, stride in zip(train, config.data_strides, strict=True)
+        for e in d.episodes
+    )  # every directory at its own stride
     assert card["training"]["train_windows"] == 2 * windows >= 2 * 8 * 10  # each window noisy and clean
+    with pytest.raises(ValueError, match=r"one stride >= 1 per data directory \(2\), got \(20,\)"):
+        TrainConfig(data=config.data, data_strides=(20,))

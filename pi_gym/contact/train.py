@@ -55,6 +55,8 @@ class TrainConfig:
         first: Step of each episode at which the first window ends (default ``window - 1``); the same value
             for every model gives every model the same labelled samples.
         stride: Steps between consecutive windows of the training and validation sets.
+        data_strides: ``stride`` per directory of ``data``, in its order (default: ``stride`` for every
+            one), to weigh a mix: e.g. a large walking dataset taken sparsely beside small behaviour mixes.
         reset_steps: Also take the windows ending at each of the first ``reset_steps`` steps of every
             episode (all three splits), whatever ``first`` and ``stride``: the windows right after a reset,
             padded with the first sample as an env wrapper pads them, so that a head is right from an
@@ -78,6 +80,7 @@ class TrainConfig:
     split_seed: int = 0
     first: int | None = None
     stride: int = 1
+    data_strides: tuple[int, ...] | None = None
     reset_steps: int = 0
     versions: tuple[str, ...] = ("noisy",)
     eval_stride: int | None = None
@@ -97,6 +100,13 @@ class TrainConfig:
             raise ValueError(f"model must be one of {list(MODELS)}, got {self.model!r}")
         if not self.data:
             raise ValueError("give at least one dataset directory")
+        if self.data_strides is not None and (
+            len(self.data_strides) != len(self.data) or min(self.data_strides) < 1
+        ):
+            raise ValueError(
+                f"data_strides must be one stride >= 1 per data directory ({len(self.data)}), got "
+                f"{self.data_strides}"
+            )
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
             raise ValueError(
                 "epochs and batch_size must be >= 1 and lr > 0, got "
@@ -269,19 +279,21 @@ def train_contact(
     torch.manual_seed(config.seed)
 
     def inputs(
-        part: str, frictions: Sequence[float] | None, stride: int, clean: Sequence[bool] = (False,)
+        part: str, frictions: Sequence[float] | None, strides: Sequence[int], clean: Sequence[bool] = (False,)
     ) -> tuple[torch.Tensor, torch.Tensor]:
         xs, ys = zip(
             *(
                 tensor_inputs(
                     model_class.input_kind,
-                    keep_frictions(p[part], frictions).reading(clean=c),
-                    bounds[p[part].robot],
+                    keep_frictions(d[part], frictions).reading(clean=c),
+                    bounds[d[part].robot],
                     first,
                     stride,
                     config.reset_steps,
                 )
-                for p in parts
+                for robot in robots
+                for d, stride in zip(dirs, strides, strict=True)
+                if d[part].robot == robot
                 for c in clean
             ),
             strict=True,
@@ -291,11 +303,12 @@ def train_contact(
     start = time.perf_counter()
     first = config.first
     versions = [v == "clean" for v in config.versions]
+    strides = config.data_strides or (config.stride,) * len(dirs)
     train, val = (
-        inputs("train", config.frictions, config.stride, versions),
-        inputs("val", config.frictions, config.stride, versions),
+        inputs("train", config.frictions, strides, versions),
+        inputs("val", config.frictions, strides, versions),
     )
-    test = inputs("test", None, config.eval_stride or config.stride)
+    test = inputs("test", None, (config.eval_stride or config.stride,) * len(dirs))
     log(
         f"{config.model}: {len(train[1])} training, {len(val[1])} validation, {len(test[1])} test windows "
         f"({time.perf_counter() - start:.0f} s to build)"
