@@ -121,14 +121,14 @@ def test_training_joins_directories_of_one_robot_and_takes_the_reset_windows(mix
     )  # fmt: skip
     config = TrainConfig(
         data=(str(walk), str(mix_dir)), model="light_cnn", stride=20, data_strides=(20, 7), reset_steps=10,
-        epochs=1, lr=1e-3, split=(0.5, 0.25, 0.25), versions=("noisy", "clean"),
+        epochs=1, lr=1e-3, split=(0.5, 0.25, 0.25), versions=("noisy", "clean"), model_config={"channels": 8},
     )  # fmt: skip
     card = train_contact(config, tmp_path / "head", progress=False, log=lambda _: None)
     assert card["robots"] == ["go1"] and len(card["dataset"]["commands"]) == 2
     assert "--behaviour walk,step,stand,perturb" in card["dataset"]["commands"][1]
     assert card["dataset"]["controllers"] == ["reference"]
     assert card["dataset"]["behaviours"] == ["perturb", "stand", "step", "walk"]
-    assert card["training"]["reset_steps"] == 10
+    assert card["training"]["reset_steps"] == 10 and card["model"]["config"]["channels"] == 8
     # each directory split on its own, half its episodes training; windows end at 0..9 and 9, 29, ...
     ends = RolloutDataset(walk, 10).window_ends(100, stride=20, reset_steps=10)
     assert list(ends) == [*range(10), 29, 49, 69, 89]
@@ -141,3 +141,5 @@ def test_training_joins_directories_of_one_robot_and_takes_the_reset_windows(mix
     assert card["training"]["train_windows"] == 2 * windows >= 2 * 8 * 10  # each window noisy and clean
     with pytest.raises(ValueError, match=r"one stride >= 1 per data directory \(2\), got \(20,\)"):
         TrainConfig(data=config.data, data_strides=(20,))
+    with pytest.raises(ValueError, match="model_config of light_cnn: unexpected keyword argument 'width'"):
+        TrainConfig(data=config.data, model="light_cnn", model_config={"width": 8})

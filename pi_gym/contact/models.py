@@ -47,9 +47,12 @@ class TileModel(nn.Module):
     default_window: ClassVar[int] = 10
 
     @classmethod
-    def for_inputs(cls, x: torch.Tensor, window: int) -> TileModel:
-        """A fresh model for PI tiles ``(N, n_tiles, 3, 2w, 2w)`` of windows of ``window`` steps."""
-        return cls(x.shape[1], 2 * window)
+    def for_inputs(cls, x: torch.Tensor, window: int, **config: Any) -> TileModel:
+        """A fresh model for PI tiles ``(N, n_tiles, 3, 2w, 2w)`` of windows of ``window`` steps.
+
+        ``config`` holds further constructor arguments (e.g. a LightCNN's ``channels``).
+        """
+        return cls(x.shape[1], 2 * window, **config)
 
 
 class TileEncoder(nn.Module):
@@ -214,9 +217,9 @@ class LinCNN(nn.Module):
     default_window: ClassVar[int] = 150
 
     @classmethod
-    def for_inputs(cls, x: torch.Tensor, window: int) -> LinCNN:
-        """A fresh model for raw windows ``(N, window, D)``."""
-        return cls(x.shape[-1], window)
+    def for_inputs(cls, x: torch.Tensor, window: int, **config: Any) -> LinCNN:
+        """A fresh model for raw windows ``(N, window, D)`` (``config``: further constructor arguments)."""
+        return cls(x.shape[-1], window, **config)
 
     def __init__(self, n_features: int, window: int = 150, n_classes: int = 16, dropout: float = 0.2) -> None:
         super().__init__()
@@ -261,9 +264,12 @@ class WindowMLP(nn.Module):
     default_window: ClassVar[int] = 10
 
     @classmethod
-    def for_inputs(cls, x: torch.Tensor, window: int) -> WindowMLP:
-        """A fresh model for raw windows ``(N, window, D)``, standardised with their mean and std."""
-        model = cls(x.shape[-1], window)
+    def for_inputs(cls, x: torch.Tensor, window: int, **config: Any) -> WindowMLP:
+        """A fresh model for raw windows ``(N, window, D)``, standardised with their mean and std.
+
+        ``config`` holds further constructor arguments (e.g. ``hidden``).
+        """
+        model = cls(x.shape[-1], window, **config)
         model.standardise(x)
         return model
 

@@ -22,6 +22,7 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
+from ..arguments import check_keywords
 from ..bounds import Bounds, percentile_bounds
 from ..datasets import RolloutDataset
 from ..encoding import ENCODING_VERSION
@@ -45,6 +46,8 @@ class TrainConfig:
             robot are split each on its own and joined).
         model: A kind of :data:`~pi_gym.contact.models.MODELS`: ``concat_cnn`` (PIs), ``lin_cnn`` or ``mlp``
             (raw windows).
+        model_config: Further arguments of the model's constructor, e.g. ``{"channels": 8}`` for a narrower
+            ``light_cnn`` (default: the model's own defaults).
         window: Window length (default: the model's ``default_window``, the paper's 10 steps, Lin et al.'s
             150).
         signals: Signals the model sees.
@@ -72,6 +75,7 @@ class TrainConfig:
 
     data: tuple[str, ...]
     model: str = "concat_cnn"
+    model_config: dict[str, Any] | None = None
     window: int | None = None
     signals: tuple[str, ...] = DEFAULT_SIGNALS
     gaits: tuple[str, ...] | None = None
@@ -100,6 +104,10 @@ class TrainConfig:
             raise ValueError(f"model must be one of {list(MODELS)}, got {self.model!r}")
         if not self.data:
             raise ValueError("give at least one dataset directory")
+        if self.model_config:  # the input sizes come from the data
+            check_keywords(
+                MODELS[self.model], self.model_config, what=f"model_config of {self.model}", positional=2
+            )
         if self.data_strides is not None and (
             len(self.data_strides) != len(self.data) or min(self.data_strides) < 1
         ):
@@ -313,7 +321,7 @@ def train_contact(
         f"{config.model}: {len(train[1])} training, {len(val[1])} validation, {len(test[1])} test windows "
         f"({time.perf_counter() - start:.0f} s to build)"
     )
-    model = model_class.for_inputs(train[0], w)
+    model = model_class.for_inputs(train[0], w, **(config.model_config or {}))
     start = time.perf_counter()
     history = fit(model, train, val, config, out, progress)
     seconds = time.perf_counter() - start
