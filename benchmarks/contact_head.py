@@ -1,7 +1,7 @@
 """The contact heads: their cost per step by backend, their agreement from step 0 by behaviour, calibration.
 
     python benchmarks/contact_head.py --head b2,b2-v1 --json   # speed: one core, tables, one JSON line
-    python benchmarks/contact_head.py --agreement       # per-foot agreement from step 0, by behaviour
+    python benchmarks/contact_head.py --agreement --head b2,b2-v1  # agreement from step 0, by behaviour
     python benchmarks/contact_head.py --calibration     # per-foot ECE on fresh data, temperature scaling
 
 Speed: the process pins itself to one core, one torch thread and one onnxruntime thread, and counts CPU
@@ -141,24 +141,26 @@ def _ort_version() -> str:
 
 
 def agreement(
-    name: str, robot: str | None, seconds: float, cycles: int, seed: int, noise: bool = True
+    names: list[str], robot: str | None, seconds: float, cycles: int, seed: int, noise: bool = True
 ) -> dict[str, object]:
-    """Per-foot agreement of a head with the simulator, from the first step of fresh episodes, by behaviour.
+    """Per-foot agreement of heads with the simulator, from the first step of fresh episodes, by behaviour.
 
     Fresh episodes (seed ``seed`` on) are collected with each controller and every behaviour of
     :data:`~pi_gym.datasets.behaviours.BEHAVIOURS` on flat and uneven ground, trot and crawl, friction 1.0
     and 0.2, sensor noise on (or off with ``noise=False``, as pi-gym's envs are by default); every step of
     every episode is scored, its window padded as an env wrapper pads it after a reset
-    (``RolloutDataset.pi_windows(first=0)``, tested equal to the wrapper's images).
+    (``RolloutDataset.pi_windows(first=0)``, tested equal to the wrapper's images). Every head of ``names``
+    (one robot, one window and signals) is scored on the same episodes.
     """
     from pi_gym.datasets import CollectConfig, RolloutDataset, collect
     from pi_gym.datasets.behaviours import BEHAVIOURS
 
-    head = ContactHead.from_pretrained(name, backend="torch")
-    robot = robot or env_of(head)[0]
+    heads = {name: ContactHead.from_pretrained(name, backend="torch") for name in names}
+    first = next(iter(heads.values()))
+    robot = robot or env_of(first)[0]
     spans = {"step 0": (0, 1), "steps 1-4": (1, 5), "steps 5-9": (5, 10), "steps 10+": (10, None),
              "all steps": (0, None)}  # fmt: skip
-    agree: dict[str, list[np.ndarray]] = {}
+    agree: dict[str, dict[str, list[np.ndarray]]] = {name: {} for name in names}
     with tempfile.TemporaryDirectory() as out:
         for controller in ("mpc", "reference"):
             config = CollectConfig(
@@ -168,27 +170,50 @@ def agreement(
                 **({} if noise else {"noise": {}}),
             )  # fmt: skip
             collect(config, progress=False, log=lambda _: None)
-            dataset = RolloutDataset(config.out, head.window, head.signals)
+            dataset = RolloutDataset(config.out, first.window, first.signals)
             for i, episode in enumerate(dataset.episodes):
-                tiles, contact = dataset.subset([i]).pi_windows(head.bounds(robot), first=0)
                 label = f"{controller} / {episode.attrs['behaviour']}"
-                agree.setdefault(label, []).append((head.tile_probabilities(tiles) > 0.5) == contact)
+                for name, head in heads.items():
+                    tiles, contact = dataset.subset([i]).pi_windows(head.bounds(robot), first=0)
+                    agree[name].setdefault(label, []).append(
+                        (head.tile_probabilities(tiles) > 0.5) == contact
+                    )
     rows = {
-        label: {
-            span: float(np.mean(np.concatenate([e[a:b] for e in episodes]))) for span, (a, b) in spans.items()
+        name: {
+            label: {
+                span: float(np.mean(np.concatenate([e[a:b] for e in episodes])))
+                for span, (a, b) in spans.items()
+            }
+            | {"episodes": len(episodes)}
+            for label, episodes in by_label.items()
         }
-        | {"episodes": len(episodes)}
-        for label, episodes in agree.items()
+        for name, by_label in agree.items()
     }
     print(
-        f"\nhead {name!r} on {robot}: per-foot agreement with the simulator, fresh episodes (seed {seed} on)"
+        f"\nper-foot agreement with the simulator on {robot}, fresh episodes (seed {seed} on, noise {noise})"
     )
     print(
-        "| controller / behaviour | episodes | " + " | ".join(spans) + " |\n|---|---:|" + "---:|" * len(spans)
+        "| controller / behaviour | head | episodes | "
+        + " | ".join(spans)
+        + " |\n|---|---|---:|"
+        + "---:|" * len(spans)
     )
-    for label, row in rows.items():
-        print(f"| {label} | {row['episodes']} | " + " | ".join(f"{row[s]:.1%}" for s in spans) + " |")
-    return {"head": name, "robot": robot, "seed": seed, "seconds": seconds, "noise": noise, "agreement": rows}
+    for label in rows[names[0]]:
+        for name in names:
+            row = rows[name][label]
+            print(
+                f"| {label} | {name} | {row['episodes']} | "
+                + " | ".join(f"{row[s]:.1%}" for s in spans)
+                + " |"
+            )
+    return {
+        "heads": names,
+        "robot": robot,
+        "seed": seed,
+        "seconds": seconds,
+        "noise": noise,
+        "agreement": rows,
+    }
 
 
 def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[str, object]:
@@ -235,7 +260,7 @@ def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[s
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
-        "--head", default="b2", help="a head (name or directory); for speed, a comma-separated list"
+        "--head", default="b2", help="heads (names or directories), comma-separated; one for --calibration"
     )
     parser.add_argument("--robot", default=None, help="robot (default: the head's first)")
     parser.add_argument(
@@ -261,7 +286,7 @@ def main() -> None:
     if args.agreement:
         seed = 2000 if args.seed is None else args.seed
         results["agreement"] = agreement(
-            args.head, args.robot, args.seconds, args.cycles, seed, not args.no_noise
+            args.head.split(","), args.robot, args.seconds, args.cycles, seed, not args.no_noise
         )
     if args.calibration:
         seed = 1000 if args.seed is None else args.seed
