@@ -129,6 +129,13 @@ def test_training_joins_directories_of_one_robot_and_takes_the_reset_windows(mix
     assert card["dataset"]["controllers"] == ["reference"]
     assert card["dataset"]["behaviours"] == ["perturb", "stand", "step", "walk"]
     assert card["training"]["reset_steps"] == 10 and card["model"]["config"]["channels"] == 8
+    # the card holds the one command that reruns the training
+    command = card["training"]["command"]
+    assert command.startswith(f"pi-gym train-contact --data {walk},{mix_dir} --model light_cnn ")
+    assert "--data-strides 20,7 --reset-steps 10 --versions noisy,clean --epochs 1" in command
+    assert """--model-config '{"channels": 8}'""" in command and command.endswith(
+        f"--out {tmp_path / 'head'}"
+    )
     # each directory split on its own, half its episodes training; windows end at 0..9 and 9, 29, ...
     ends = RolloutDataset(walk, 10).window_ends(100, stride=20, reset_steps=10)
     assert list(ends) == [*range(10), 29, 49, 69, 89]

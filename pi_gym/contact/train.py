@@ -14,7 +14,7 @@ import json
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -352,6 +352,7 @@ def train_contact(
             "epochs_run": len(history),
             "best_val_loss": min(h["val_loss"] for h in history),
             "torch_threads": torch.get_num_threads(),
+            "command": train_command(config, out, torch.get_num_threads()),
         },
         "metrics": {"test": metrics},
         "temperature": temperature,  # fitted on the validation split; heads divide their logits by it
@@ -360,6 +361,26 @@ def train_contact(
     save_model(model, card, out)
     log(f"test: state accuracy {metrics['state_accuracy']:.4f}, foot F1 {metrics['foot_f1_mean']:.4f}")
     return card
+
+
+def train_command(config: TrainConfig, out: str | Path, threads: int = 0) -> str:
+    """The ``pi-gym train-contact`` command that runs ``config``: the settings that differ from the defaults.
+
+    Example:
+        >>> train_command(TrainConfig(("data/b2",), model="light_cnn", data_strides=(30,)), "runs/b2", 1)
+        'pi-gym train-contact --data data/b2 --model light_cnn --data-strides 30 --threads 1 --out runs/b2'
+    """
+    flags, words = {"gaits": "--gait", "frictions": "--friction"}, ["pi-gym train-contact"]
+    for field in fields(TrainConfig):
+        value = getattr(config, field.name)
+        if value == field.default:
+            continue
+        if isinstance(value, dict):
+            text = f"'{json.dumps(value)}'"
+        else:
+            text = ",".join(map(str, value)) if isinstance(value, tuple) else str(value)
+        words.append(f"{flags.get(field.name, '--' + field.name.replace('_', '-'))} {text}")
+    return " ".join([*words, *([f"--threads {threads}"] if threads else []), f"--out {out}"])
 
 
 def join_by_robot(splits: Sequence[dict[str, RolloutDataset]]) -> list[dict[str, RolloutDataset]]:
