@@ -11,7 +11,9 @@ Step rows are ``PIObservation(pi_gym/B2-v0)`` steps without and with ``contact_h
 under ``torch.inference_mode``, channels-last as the ConcatCNN already runs) and ``onnxruntime`` (the graph
 of ``ContactHead.export_onnx``); heads: those ``--head`` lists (bundled names or trained directories). A
 LightCNN head also gets a ``tiled graph`` row: the onnxruntime session of its graph as exported before
-``PatchHeadGraph`` (the tiles cut in the graph), timed side by side.
+``PatchHeadGraph`` (the tiles cut in the graph), timed side by side. The step row ``no head, an almost empty
+onnxruntime graph called`` is the floor of any head: each step calls a graph of the same inputs that only
+averages one image.
 
 Agreement: a head's per-foot agreement (P > 0.5 against the simulator's contacts) on fresh episodes of both
 controllers and every behaviour of ``pi-gym collect --behaviour`` (walking, stepping in place, standing,
@@ -99,19 +101,26 @@ def speed(names: list[str]) -> dict[str, object]:
                                              "us_per_env": seconds / batch * 1e6}  # fmt: skip
     actions = [plain.action_space.sample() for _ in range(200)]
     envs = {"no head": plain, **{label: pi_gym.make(env_id, contact_head=h) for label, h in heads.items()}}
+    signals, empty = next(iter(heads.values())).signals, empty_session(next(iter(heads.values())).signals)
 
-    def stepper(env: gym.Env) -> Callable[[], None]:
+    def stepper(env: gym.Env, after: Callable[[dict], object] = lambda obs: None) -> Callable[[], None]:
         env.reset(seed=0)
         counter = iter(range(10**9))
 
         def step() -> None:
-            _, _, terminated, truncated, _ = env.step(actions[next(counter) % len(actions)])
+            obs, _, terminated, truncated, _ = env.step(actions[next(counter) % len(actions)])
+            after(obs)
             if terminated or truncated:
                 env.reset()
 
         return step
 
-    steps = {k: v * 1e6 for k, v in best_times({k: stepper(e) for k, e in envs.items()}, 50).items()}
+    steppers = {k: stepper(e) for k, e in envs.items()}
+    steppers[FLOOR] = stepper(
+        pi_gym.make(env_id, bounds=next(iter(heads.values())).bounds(robot)),
+        lambda obs: empty.run(None, {s: obs[s][None] for s in signals}),
+    )
+    steps = {k: v * 1e6 for k, v in best_times(steppers, 50).items()}
     base = steps["no head"]
     step_rows = {k: {"us_per_step": v, "added": (v - base) / base} for k, v in steps.items()}
     print(f"heads {names}, torch {torch.__version__}, onnxruntime {_ort_version()}, 1 core, 1 thread, "
@@ -123,6 +132,26 @@ def speed(names: list[str]) -> dict[str, object]:
     for k, v in step_rows.items():
         print(f"| {k} | {v['us_per_step']:.0f} | {v['added']:+.0%} |")
     return {"heads": names, "env": env_id, "predict": predict, "step": step_rows}
+
+
+FLOOR = "no head, an almost empty onnxruntime graph called"
+"""The step row that calls a graph of the head's inputs doing next to nothing: the cost of any call."""
+
+
+def empty_session(signals: tuple[str, ...]) -> object:
+    """A one-thread onnxruntime session of a graph of these uint8 images that only averages the first."""
+    from onnx import TensorProto, helper
+
+    from pi_gym.contact.onnx import session
+
+    inputs = [helper.make_tensor_value_info(s, TensorProto.UINT8, ["batch", 3, None, None]) for s in signals]
+    nodes = [helper.make_node("Cast", [signals[0]], ["x"], to=TensorProto.FLOAT),
+             helper.make_node("ReduceMean", ["x"], ["mean"], keepdims=0)]  # fmt: skip
+    output = helper.make_tensor_value_info("mean", TensorProto.FLOAT, [])
+    graph = helper.make_graph(nodes, "empty", inputs, [output])
+    return session(
+        helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)]).SerializeToString(), 1
+    )
 
 
 def tiled_session(head: ContactHead) -> object:
