@@ -83,10 +83,11 @@ class PatchHeadGraph(HeadGraph):
     Example:
         >>> from pi_gym.contact import ContactHead
         >>> head = ContactHead.from_pretrained("b2")
-        >>> graph = PatchHeadGraph(head.model, head.layout)
-        >>> graph(*(torch.zeros(2, 3, 40, 40, dtype=torch.uint8) for _ in range(4)),
-        ...       *(torch.zeros(2, 3, 20, 20, dtype=torch.uint8) for _ in range(2))).shape
-        torch.Size([2, 4])
+        >>> sides = [40] * 4 + [20] * 2  # the four leg grids, the two trunk images
+        >>> images = [torch.randint(0, 256, (2, 3, n, n), dtype=torch.uint8) for n in sides]
+        >>> whole = PatchHeadGraph(head.model, head.layout)(*images)
+        >>> bool(torch.allclose(whole, HeadGraph(head.model, head.layout)(*images), atol=1e-5))
+        True
     """
 
     def __init__(self, model: LightCNN, layout: Layout, temperature: float = 1.0) -> None:
