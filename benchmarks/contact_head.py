@@ -1,7 +1,7 @@
 """The contact heads: their cost per step by backend, their agreement from step 0 by behaviour, calibration.
 
     python benchmarks/contact_head.py --head b2,b2-v1 --json   # speed: one core, tables, one JSON line
-    python benchmarks/contact_head.py --agreement       # per-foot agreement from step 0, by behaviour
+    python benchmarks/contact_head.py --agreement --head b2,b2-v1  # agreement from step 0, by behaviour
     python benchmarks/contact_head.py --calibration     # per-foot ECE on fresh data, temperature scaling
 
 Speed: the process pins itself to one core, one torch thread and one onnxruntime thread, and counts CPU
@@ -9,7 +9,11 @@ time (the best of 7 rounds that time every row in turn, so a shared machine's ot
 Step rows are ``PIObservation(pi_gym/B2-v0)`` steps without and with ``contact_head``; head rows are
 ``ContactHead.predict`` alone at batch 1 and 64 on real B2 PI observations. Backends: ``torch`` (eager,
 under ``torch.inference_mode``, channels-last as the ConcatCNN already runs) and ``onnxruntime`` (the graph
-of ``ContactHead.export_onnx``); heads: those ``--head`` lists (bundled names or trained directories).
+of ``ContactHead.export_onnx``); heads: those ``--head`` lists (bundled names or trained directories). A
+LightCNN head also gets a ``tiled graph`` row: the onnxruntime session of its graph as exported before
+``PatchHeadGraph`` (the tiles cut in the graph), timed side by side. The step row ``no head, an almost empty
+onnxruntime graph called`` is the floor of any head: each step calls a graph of the same inputs that only
+averages one image.
 
 Agreement: a head's per-foot agreement (P > 0.5 against the simulator's contacts) on fresh episodes of both
 controllers and every behaviour of ``pi-gym collect --behaviour`` (walking, stepping in place, standing,
@@ -39,7 +43,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 import pi_gym  # noqa: E402
-from pi_gym.contact import ContactHead, contact_probabilities  # noqa: E402
+from pi_gym.contact import ContactHead, LightCNN, contact_probabilities  # noqa: E402
 from pi_gym.contact.calibration import calibration_errors, fit_temperature  # noqa: E402
 from pi_gym.contact.train import predict_logits  # noqa: E402
 from pi_gym.registration import LOCOMOTION_IDS  # noqa: E402
@@ -84,28 +88,39 @@ def speed(names: list[str]) -> dict[str, object]:
     obs, _ = plain.reset(seed=0)
     for _ in range(20):
         obs, *_ = plain.step(plain.action_space.sample())
+    tiled = {f"{label}, tiled graph": tiled_session(head) for label, head in heads.items()
+             if head.backend == "onnxruntime" and isinstance(head.model, LightCNN)}  # fmt: skip
     predict = {}
     for batch in (1, 64):
         batched = {k: np.repeat(v[None], batch, axis=0) for k, v in obs.items()}
         calls = {label: lambda h=head, b=batched: h.predict(b) for label, head in heads.items()}
+        images = {s: batched[s] for s in next(iter(heads.values())).signals}
+        calls |= {label: lambda s=session, b=images: s.run(None, b) for label, session in tiled.items()}
         for label, seconds in best_times(calls, max(200 // batch, 5)).items():
             predict[f"{label} @ {batch}"] = {"batch": batch, "us_per_call": seconds * 1e6,
                                              "us_per_env": seconds / batch * 1e6}  # fmt: skip
     actions = [plain.action_space.sample() for _ in range(200)]
     envs = {"no head": plain, **{label: pi_gym.make(env_id, contact_head=h) for label, h in heads.items()}}
+    signals, empty = next(iter(heads.values())).signals, empty_session(next(iter(heads.values())).signals)
 
-    def stepper(env: gym.Env) -> Callable[[], None]:
+    def stepper(env: gym.Env, after: Callable[[dict], object] = lambda obs: None) -> Callable[[], None]:
         env.reset(seed=0)
         counter = iter(range(10**9))
 
         def step() -> None:
-            _, _, terminated, truncated, _ = env.step(actions[next(counter) % len(actions)])
+            obs, _, terminated, truncated, _ = env.step(actions[next(counter) % len(actions)])
+            after(obs)
             if terminated or truncated:
                 env.reset()
 
         return step
 
-    steps = {k: v * 1e6 for k, v in best_times({k: stepper(e) for k, e in envs.items()}, 50).items()}
+    steppers = {k: stepper(e) for k, e in envs.items()}
+    steppers[FLOOR] = stepper(
+        pi_gym.make(env_id, bounds=next(iter(heads.values())).bounds(robot)),
+        lambda obs: empty.run(None, {s: obs[s][None] for s in signals}),
+    )
+    steps = {k: v * 1e6 for k, v in best_times(steppers, 50).items()}
     base = steps["no head"]
     step_rows = {k: {"us_per_step": v, "added": (v - base) / base} for k, v in steps.items()}
     print(f"heads {names}, torch {torch.__version__}, onnxruntime {_ort_version()}, 1 core, 1 thread, "
@@ -119,6 +134,35 @@ def speed(names: list[str]) -> dict[str, object]:
     return {"heads": names, "env": env_id, "predict": predict, "step": step_rows}
 
 
+FLOOR = "no head, an almost empty onnxruntime graph called"
+"""The step row that calls a graph of the head's inputs doing next to nothing: the cost of any call."""
+
+
+def empty_session(signals: tuple[str, ...]) -> object:
+    """A one-thread onnxruntime session of a graph of these uint8 images that only averages the first."""
+    from onnx import TensorProto, helper
+
+    from pi_gym.contact.onnx import session
+
+    inputs = [helper.make_tensor_value_info(s, TensorProto.UINT8, ["batch", 3, None, None]) for s in signals]
+    nodes = [helper.make_node("Cast", [signals[0]], ["x"], to=TensorProto.FLOAT),
+             helper.make_node("ReduceMean", ["x"], ["mean"], keepdims=0)]  # fmt: skip
+    output = helper.make_tensor_value_info("mean", TensorProto.FLOAT, [])
+    graph = helper.make_graph(nodes, "empty", inputs, [output])
+    return session(
+        helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)]).SerializeToString(), 1
+    )
+
+
+def tiled_session(head: ContactHead) -> object:
+    """A one-thread onnxruntime session of the head's graph as before ``PatchHeadGraph`` (tiles cut in it)."""
+    from pi_gym.contact.onnx import HeadGraph, graph_bytes, session
+
+    examples = {s: np.zeros((1, 3, *(2 * head.window * n for n in head.layout.shape(s)[:2])), np.uint8)
+                for s in head.signals}  # fmt: skip
+    return session(graph_bytes(HeadGraph(head.model, head.layout, head.temperature), examples, {}), 1)
+
+
 def _ort_version() -> str:
     import onnxruntime
 
@@ -126,24 +170,26 @@ def _ort_version() -> str:
 
 
 def agreement(
-    name: str, robot: str | None, seconds: float, cycles: int, seed: int, noise: bool = True
+    names: list[str], robot: str | None, seconds: float, cycles: int, seed: int, noise: bool = True
 ) -> dict[str, object]:
-    """Per-foot agreement of a head with the simulator, from the first step of fresh episodes, by behaviour.
+    """Per-foot agreement of heads with the simulator, from the first step of fresh episodes, by behaviour.
 
     Fresh episodes (seed ``seed`` on) are collected with each controller and every behaviour of
     :data:`~pi_gym.datasets.behaviours.BEHAVIOURS` on flat and uneven ground, trot and crawl, friction 1.0
     and 0.2, sensor noise on (or off with ``noise=False``, as pi-gym's envs are by default); every step of
     every episode is scored, its window padded as an env wrapper pads it after a reset
-    (``RolloutDataset.pi_windows(first=0)``, tested equal to the wrapper's images).
+    (``RolloutDataset.pi_windows(first=0)``, tested equal to the wrapper's images). Every head of ``names``
+    (one robot, one window and signals) is scored on the same episodes.
     """
     from pi_gym.datasets import CollectConfig, RolloutDataset, collect
     from pi_gym.datasets.behaviours import BEHAVIOURS
 
-    head = ContactHead.from_pretrained(name, backend="torch")
-    robot = robot or env_of(head)[0]
+    heads = {name: ContactHead.from_pretrained(name, backend="torch") for name in names}
+    first = next(iter(heads.values()))
+    robot = robot or env_of(first)[0]
     spans = {"step 0": (0, 1), "steps 1-4": (1, 5), "steps 5-9": (5, 10), "steps 10+": (10, None),
              "all steps": (0, None)}  # fmt: skip
-    agree: dict[str, list[np.ndarray]] = {}
+    agree: dict[str, dict[str, list[np.ndarray]]] = {name: {} for name in names}
     with tempfile.TemporaryDirectory() as out:
         for controller in ("mpc", "reference"):
             config = CollectConfig(
@@ -153,27 +199,50 @@ def agreement(
                 **({} if noise else {"noise": {}}),
             )  # fmt: skip
             collect(config, progress=False, log=lambda _: None)
-            dataset = RolloutDataset(config.out, head.window, head.signals)
+            dataset = RolloutDataset(config.out, first.window, first.signals)
             for i, episode in enumerate(dataset.episodes):
-                tiles, contact = dataset.subset([i]).pi_windows(head.bounds(robot), first=0)
                 label = f"{controller} / {episode.attrs['behaviour']}"
-                agree.setdefault(label, []).append((head.tile_probabilities(tiles) > 0.5) == contact)
+                for name, head in heads.items():
+                    tiles, contact = dataset.subset([i]).pi_windows(head.bounds(robot), first=0)
+                    agree[name].setdefault(label, []).append(
+                        (head.tile_probabilities(tiles) > 0.5) == contact
+                    )
     rows = {
-        label: {
-            span: float(np.mean(np.concatenate([e[a:b] for e in episodes]))) for span, (a, b) in spans.items()
+        name: {
+            label: {
+                span: float(np.mean(np.concatenate([e[a:b] for e in episodes])))
+                for span, (a, b) in spans.items()
+            }
+            | {"episodes": len(episodes)}
+            for label, episodes in by_label.items()
         }
-        | {"episodes": len(episodes)}
-        for label, episodes in agree.items()
+        for name, by_label in agree.items()
     }
     print(
-        f"\nhead {name!r} on {robot}: per-foot agreement with the simulator, fresh episodes (seed {seed} on)"
+        f"\nper-foot agreement with the simulator on {robot}, fresh episodes (seed {seed} on, noise {noise})"
     )
     print(
-        "| controller / behaviour | episodes | " + " | ".join(spans) + " |\n|---|---:|" + "---:|" * len(spans)
+        "| controller / behaviour | head | episodes | "
+        + " | ".join(spans)
+        + " |\n|---|---|---:|"
+        + "---:|" * len(spans)
     )
-    for label, row in rows.items():
-        print(f"| {label} | {row['episodes']} | " + " | ".join(f"{row[s]:.1%}" for s in spans) + " |")
-    return {"head": name, "robot": robot, "seed": seed, "seconds": seconds, "noise": noise, "agreement": rows}
+    for label in rows[names[0]]:
+        for name in names:
+            row = rows[name][label]
+            print(
+                f"| {label} | {name} | {row['episodes']} | "
+                + " | ".join(f"{row[s]:.1%}" for s in spans)
+                + " |"
+            )
+    return {
+        "heads": names,
+        "robot": robot,
+        "seed": seed,
+        "seconds": seconds,
+        "noise": noise,
+        "agreement": rows,
+    }
 
 
 def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[str, object]:
@@ -220,7 +289,7 @@ def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[s
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
-        "--head", default="b2", help="a head (name or directory); for speed, a comma-separated list"
+        "--head", default="b2", help="heads (names or directories), comma-separated; one for --calibration"
     )
     parser.add_argument("--robot", default=None, help="robot (default: the head's first)")
     parser.add_argument(
@@ -246,7 +315,7 @@ def main() -> None:
     if args.agreement:
         seed = 2000 if args.seed is None else args.seed
         results["agreement"] = agreement(
-            args.head, args.robot, args.seconds, args.cycles, seed, not args.no_noise
+            args.head.split(","), args.robot, args.seconds, args.cycles, seed, not args.no_noise
         )
     if args.calibration:
         seed = 1000 if args.seed is None else args.seed

@@ -14,7 +14,7 @@ import json
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +22,7 @@ import torch
 from torch import nn
 from tqdm.auto import tqdm
 
+from ..arguments import check_keywords
 from ..bounds import Bounds, percentile_bounds
 from ..datasets import RolloutDataset
 from ..encoding import ENCODING_VERSION
@@ -45,6 +46,8 @@ class TrainConfig:
             robot are split each on its own and joined).
         model: A kind of :data:`~pi_gym.contact.models.MODELS`: ``concat_cnn`` (PIs), ``lin_cnn`` or ``mlp``
             (raw windows).
+        model_config: Further arguments of the model's constructor, e.g. ``{"channels": 8}`` for a narrower
+            ``light_cnn`` (default: the model's own defaults).
         window: Window length (default: the model's ``default_window``, the paper's 10 steps, Lin et al.'s
             150).
         signals: Signals the model sees.
@@ -55,6 +58,8 @@ class TrainConfig:
         first: Step of each episode at which the first window ends (default ``window - 1``); the same value
             for every model gives every model the same labelled samples.
         stride: Steps between consecutive windows of the training and validation sets.
+        data_strides: ``stride`` per directory of ``data``, in its order (default: ``stride`` for every
+            one), to weigh a mix: e.g. a large walking dataset taken sparsely beside small behaviour mixes.
         reset_steps: Also take the windows ending at each of the first ``reset_steps`` steps of every
             episode (all three splits), whatever ``first`` and ``stride``: the windows right after a reset,
             padded with the first sample as an env wrapper pads them, so that a head is right from an
@@ -70,6 +75,7 @@ class TrainConfig:
 
     data: tuple[str, ...]
     model: str = "concat_cnn"
+    model_config: dict[str, Any] | None = None
     window: int | None = None
     signals: tuple[str, ...] = DEFAULT_SIGNALS
     gaits: tuple[str, ...] | None = None
@@ -78,6 +84,7 @@ class TrainConfig:
     split_seed: int = 0
     first: int | None = None
     stride: int = 1
+    data_strides: tuple[int, ...] | None = None
     reset_steps: int = 0
     versions: tuple[str, ...] = ("noisy",)
     eval_stride: int | None = None
@@ -97,6 +104,17 @@ class TrainConfig:
             raise ValueError(f"model must be one of {list(MODELS)}, got {self.model!r}")
         if not self.data:
             raise ValueError("give at least one dataset directory")
+        if self.model_config:  # the input sizes come from the data
+            check_keywords(
+                MODELS[self.model], self.model_config, what=f"model_config of {self.model}", positional=2
+            )
+        if self.data_strides is not None and (
+            len(self.data_strides) != len(self.data) or min(self.data_strides) < 1
+        ):
+            raise ValueError(
+                f"data_strides must be one stride >= 1 per data directory ({len(self.data)}), got "
+                f"{self.data_strides}"
+            )
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
             raise ValueError(
                 "epochs and batch_size must be >= 1 and lr > 0, got "
@@ -269,19 +287,21 @@ def train_contact(
     torch.manual_seed(config.seed)
 
     def inputs(
-        part: str, frictions: Sequence[float] | None, stride: int, clean: Sequence[bool] = (False,)
+        part: str, frictions: Sequence[float] | None, strides: Sequence[int], clean: Sequence[bool] = (False,)
     ) -> tuple[torch.Tensor, torch.Tensor]:
         xs, ys = zip(
             *(
                 tensor_inputs(
                     model_class.input_kind,
-                    keep_frictions(p[part], frictions).reading(clean=c),
-                    bounds[p[part].robot],
+                    keep_frictions(d[part], frictions).reading(clean=c),
+                    bounds[d[part].robot],
                     first,
                     stride,
                     config.reset_steps,
                 )
-                for p in parts
+                for robot in robots
+                for d, stride in zip(dirs, strides, strict=True)
+                if d[part].robot == robot
                 for c in clean
             ),
             strict=True,
@@ -291,16 +311,17 @@ def train_contact(
     start = time.perf_counter()
     first = config.first
     versions = [v == "clean" for v in config.versions]
+    strides = config.data_strides or (config.stride,) * len(dirs)
     train, val = (
-        inputs("train", config.frictions, config.stride, versions),
-        inputs("val", config.frictions, config.stride, versions),
+        inputs("train", config.frictions, strides, versions),
+        inputs("val", config.frictions, strides, versions),
     )
-    test = inputs("test", None, config.eval_stride or config.stride)
+    test = inputs("test", None, (config.eval_stride or config.stride,) * len(dirs))
     log(
         f"{config.model}: {len(train[1])} training, {len(val[1])} validation, {len(test[1])} test windows "
         f"({time.perf_counter() - start:.0f} s to build)"
     )
-    model = model_class.for_inputs(train[0], w)
+    model = model_class.for_inputs(train[0], w, **(config.model_config or {}))
     start = time.perf_counter()
     history = fit(model, train, val, config, out, progress)
     seconds = time.perf_counter() - start
@@ -331,6 +352,7 @@ def train_contact(
             "epochs_run": len(history),
             "best_val_loss": min(h["val_loss"] for h in history),
             "torch_threads": torch.get_num_threads(),
+            "command": train_command(config, out, torch.get_num_threads()),
         },
         "metrics": {"test": metrics},
         "temperature": temperature,  # fitted on the validation split; heads divide their logits by it
@@ -339,6 +361,26 @@ def train_contact(
     save_model(model, card, out)
     log(f"test: state accuracy {metrics['state_accuracy']:.4f}, foot F1 {metrics['foot_f1_mean']:.4f}")
     return card
+
+
+def train_command(config: TrainConfig, out: str | Path, threads: int = 0) -> str:
+    """The ``pi-gym train-contact`` command that runs ``config``: the settings that differ from the defaults.
+
+    Example:
+        >>> train_command(TrainConfig(("data/b2",), model="light_cnn", data_strides=(30,)), "runs/b2", 1)
+        'pi-gym train-contact --data data/b2 --model light_cnn --data-strides 30 --threads 1 --out runs/b2'
+    """
+    flags, words = {"gaits": "--gait", "frictions": "--friction"}, ["pi-gym train-contact"]
+    for field in fields(TrainConfig):
+        value = getattr(config, field.name)
+        if value == field.default:
+            continue
+        if isinstance(value, dict):
+            text = f"'{json.dumps(value)}'"
+        else:
+            text = ",".join(map(str, value)) if isinstance(value, tuple) else str(value)
+        words.append(f"{flags.get(field.name, '--' + field.name.replace('_', '-'))} {text}")
+    return " ".join([*words, *([f"--threads {threads}"] if threads else []), f"--out {out}"])
 
 
 def join_by_robot(splits: Sequence[dict[str, RolloutDataset]]) -> list[dict[str, RolloutDataset]]:
