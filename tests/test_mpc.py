@@ -16,7 +16,7 @@ from pi_gym.envs import (
     controller_env_kwargs,
     make_controller,
 )
-from pi_gym.envs.mpc import SOLVERS, CentroidalMPC, rigid_body
+from pi_gym.envs.mpc import SOLVERS, CentroidalMPC, FrictionEstimate, rigid_body
 from pi_gym.envs.mpc.swing import SwingTrajectory
 from pi_gym.envs.terrain import CELLS, MAX_HEIGHT, height_at
 from pi_gym.registration import LOCOMOTION_IDS
@@ -71,6 +71,21 @@ def test_the_controller_assumes_its_own_friction_not_the_grounds():
     controller = MPCController(env, mu=0.4, adapt_friction=False)
     controller.action()
     assert controller.mpc.mu == 0.4
+
+
+@pytest.mark.parametrize("friction", [1.0, 0.2])
+def test_the_friction_estimate_holds_on_grippy_ground_and_measures_slippery_ground(friction):
+    env = LocomotionEnv("b2", friction=friction, command=(0.6, -0.2, 0.2), **MPCController.env_kwargs)
+    env.reset(seed=0)
+    controller = MPCController(env, "trot", mu=0.5)
+    estimates = []
+    for _ in range(round(2.0 / env.dt)):
+        env.step(controller.action())
+        estimates.append(controller.mpc.mu)
+    if friction > controller.mu:  # touchdowns move the soles, but no foot slides: the plan keeps mu
+        assert min(estimates) > 0.9 * controller.mu
+    else:  # a sliding foot pushes at the ground's friction: the plan takes 0.8 of its force ratio
+        assert 0.9 * 0.8 * friction < min(estimates) <= friction
 
 
 @pytest.mark.parametrize(
@@ -225,3 +240,5 @@ def test_the_controllers_registry_and_bad_input():
         MPCController(motor, solver="cplex")
     with pytest.raises(ValueError, match="mu must be > 0"):
         MPCController(motor, mu=0.0)
+    with pytest.raises(ValueError, match=r"needs 0 < floor <= nominal, got floor=0.6, nominal=0.5"):
+        FrictionEstimate(0.5, floor=0.6)

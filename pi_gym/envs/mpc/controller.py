@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 from ..gaits import com_offset, get_gait, leg_kinematics, stride_frequency
 from ..locomotion import LocomotionEnv
 from .centroidal import WEIGHTS, CentroidalMPC, rigid_body
+from .friction import FrictionEstimate
 from .gait import PeriodicGait
 from .ground import GroundPlane
 from .swing import GRAVITY, FootholdPlanner, SwingTrajectory
@@ -54,9 +55,12 @@ class MPCController:
         weights: The MPC's state weights (:data:`~pi_gym.envs.mpc.centroidal.WEIGHTS`).
         force_weight: The MPC's weight of squared forces, per (m g)^2.
         tangential_weight: Its multiplier for the tangential forces (see :class:`CentroidalMPC`).
-        adapt_friction: Lower the friction coefficient the MPC assumes (``mpc.mu``, never below 0.1) by 20 %
-            at every control step in which a stance foot's sole moves faster than 0.1 m/s (found from the
-            joints and the base, not the ground), and let it recover by 0.05 per second up to ``mu``.
+        min_force: The least normal force of a stance foot, as a fraction of the weight: the MPC keeps a
+            foot that is about to lift loaded instead of letting the passive leg drag it.
+        adapt_friction: Plan with a :class:`~pi_gym.envs.mpc.friction.FrictionEstimate` (``friction``)
+            instead of ``mu``: a stance foot whose sole (found from the joints and the base, not the ground)
+            slides for three control steps caps it at 0.8 times the foot's measured force ratio; it recovers
+            by 0.05 per second up to ``mu``.
         ground_attitude: How much of the ground plane's roll and pitch the body follows (0: level).
         ground_time_constant: Seconds of the ground plane's slope filter.
         touchdown_sensing: Stand a swing foot that touches down in the second half of its swing.
@@ -65,6 +69,7 @@ class MPCController:
 
     Attributes:
         mpc: The force QP (``solve_times``, ``failures``).
+        friction: The friction estimate the MPC plans with while ``adapt_friction``.
 
     Example:
         >>> env = LocomotionEnv("go1", command=(0.5, 0.0, 0.0), **MPCController.env_kwargs)
@@ -96,6 +101,7 @@ class MPCController:
         weights: Sequence[float] = WEIGHTS,
         force_weight: float = 1e-2,
         tangential_weight: float = 1.0,
+        min_force: float = 0.0,
         adapt_friction: bool = True,
         ground_attitude: float = 1.0,
         ground_time_constant: float = 0.2,
@@ -106,6 +112,7 @@ class MPCController:
             "controller": "mpc", "gait": gait, "mu": mu, "horizon": horizon, "mpc_rate": mpc_rate,
             "step_height": step_height, "solver": solver, "stance_damping": stance_damping,
             "weights": list(weights), "force_weight": force_weight, "tangential_weight": tangential_weight,
+            "min_force": min_force,
             "adapt_friction": adapt_friction, "ground_attitude": ground_attitude,
             "ground_time_constant": ground_time_constant, "touchdown_sensing": touchdown_sensing,
             "attitude_gain": attitude_gain,
@@ -134,8 +141,9 @@ class MPCController:
         self.com_height = float(env.standing_height + self.com_offset[2])  # above the ground, standing
         weight = mass * GRAVITY
         self.mpc = CentroidalMPC(
-            mass, inertia, horizon, 1.0 / (self.base_frequency * horizon), mu, (0.0, 1.5 * weight),
-            weights, force_weight, tangential_weight, solver, iteration_limit,
+            mass, inertia, horizon, 1.0 / (self.base_frequency * horizon), mu,
+            (min_force * weight, 1.5 * weight), weights, force_weight, tangential_weight, solver,
+            iteration_limit,
         )  # fmt: skip
         self.planner = FootholdPlanner(self.com_height, max_correction=0.15 * self.length)
         self.swing = SwingTrajectory(0.15 * self.length if step_height is None else step_height)
@@ -143,7 +151,8 @@ class MPCController:
         self.dofs = model.jnt_dofadr[joints].reshape(4, 3)
         self.kp, self.kd = env.robot.kp, env.robot.kd
         self.stance_kd = stance_damping * env.robot.kd
-        self.mu, self.adapt_friction, self.mu_floor, self.slip_speed = mu, adapt_friction, 0.1, 0.1
+        self.mu, self.adapt_friction = mu, adapt_friction
+        self.friction = FrictionEstimate(mu, floor=min(0.1, mu))
         self.ramp_time = 0.5
         self.ground, self.ground_attitude = GroundPlane(ground_time_constant), ground_attitude
         self.radius = np.array(env.foot_radius)
@@ -163,6 +172,7 @@ class MPCController:
         self.clock.reset()
         self.mpc.reset()
         self.mpc.mu = self.mu
+        self.friction.reset()
         self.time, self.steps = 0.0, 0
         self.forces = np.zeros((4, 3))
         self.was_stance = np.ones(4, bool)
@@ -282,14 +292,6 @@ class MPCController:
         forces, _ = mpc.solve(x0, reference, points - predicted[:, None], schedule)
         return forces
 
-    def _adapt_friction(self, slipping: bool) -> None:
-        """Lower the assumed friction while a stance foot slips; let it recover towards ``mu`` otherwise."""
-        mpc, mu = self.mpc, self.mu
-        if slipping:
-            mpc.mu = max(self.mu_floor, mpc.mu * 0.8)
-        else:
-            mpc.mu = min(mu, mpc.mu + 0.05 * self.env.dt)
-
     def _motor_command(
         self, stance, rot, base, velocity, omega, feet, soles, footholds
     ) -> NDArray[np.float64]:
@@ -323,7 +325,8 @@ class MPCController:
         joint = np.linalg.solve(jacobian, wanted)  # joint velocities and accelerations
         if self.adapt_friction:
             sole_speed = np.hypot(*(carried + np.einsum("lij,lj->li", jacobian, d.qvel[self.dofs]))[:, :2].T)
-            self._adapt_friction(bool(np.any(stance & (sole_speed > self.slip_speed))))
+            measured, touching = env.source.last_contacts  # the foot-force sensors (base frame)
+            self.mpc.mu = self.friction.update(stance & touching, sole_speed, measured @ rot.T, env.dt)
         command[1] = joint[:, :, 0].ravel()
         swing = np.repeat(~stance, 3)
         command[2] = np.where(swing, self.kp, 0.0)
