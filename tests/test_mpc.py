@@ -73,7 +73,7 @@ def test_the_controller_assumes_its_own_friction_not_the_grounds():
     assert controller.mpc.mu == 0.4
 
 
-@pytest.mark.parametrize("friction", [1.0, 0.2])
+@pytest.mark.parametrize("friction", [1.0, 0.3])
 def test_the_friction_estimate_holds_on_grippy_ground_and_measures_slippery_ground(friction):
     env = LocomotionEnv("b2", friction=friction, command=(0.6, -0.2, 0.2), **MPCController.env_kwargs)
     env.reset(seed=0)
@@ -84,8 +84,8 @@ def test_the_friction_estimate_holds_on_grippy_ground_and_measures_slippery_grou
         estimates.append(controller.mpc.mu)
     if friction > controller.mu:  # touchdowns move the soles, but no foot slides: the plan keeps mu
         assert min(estimates) > 0.9 * controller.mu
-    else:  # a sliding foot pushes at the ground's friction: the plan takes 0.8 of its force ratio
-        assert 0.9 * 0.8 * friction < min(estimates) <= friction
+    else:  # a sliding foot pushes at the ground's friction: the plan takes half its force ratio
+        np.testing.assert_allclose(min(estimates), controller.friction.margin * friction, rtol=0.1)
 
 
 @pytest.mark.parametrize(

@@ -59,7 +59,7 @@ class MPCController:
             foot that is about to lift loaded instead of letting the passive leg drag it.
         adapt_friction: Plan with a :class:`~pi_gym.envs.mpc.friction.FrictionEstimate` (``friction``)
             instead of ``mu``: a stance foot whose sole (found from the joints and the base, not the ground)
-            slides for three control steps caps it at 0.8 times the foot's measured force ratio; it recovers
+            slides for three control steps caps it at half the foot's measured force ratio; it recovers
             by 0.05 per second up to ``mu``.
         ground_attitude: How much of the ground plane's roll and pitch the body follows (0: level).
         ground_time_constant: Seconds of the ground plane's slope filter.

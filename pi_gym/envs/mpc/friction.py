@@ -13,8 +13,10 @@ class FrictionEstimate:
     normal force, so its foot-force sensor measures the ground's friction while it slides. A foot counts as
     sliding when its sole has moved faster than ``slip_speed`` for ``slip_steps`` control steps in a row: a
     touchdown's impact moves the sole for a step or two without the foot sliding (its force ratio then says
-    nothing about the ground). Each sliding foot's ratio, times ``margin``, caps the estimate; without a
-    slide it recovers towards ``nominal`` at ``recovery`` per second. On ground at least as grippy as
+    nothing about the ground). Each sliding foot's ratio, times ``margin``, caps the estimate (by default
+    half of it: the legs' forces stray from the plan's, so a plan at the cone's edge slides more often;
+    docs/environments.md has the measurements); without a slide it recovers towards ``nominal`` at
+    ``recovery`` per second. On ground at least as grippy as
     ``nominal`` the estimate stays there: a foot that slides there slides at the ground's higher ratio.
 
     Args:
@@ -32,11 +34,11 @@ class FrictionEstimate:
     Example:
         >>> estimate = FrictionEstimate(nominal=0.5)
         >>> stance, moving = np.ones(4, bool), np.array([0.3, 0.0, 0.0, 0.0])  # LF slides at 0.3 m/s
-        >>> forces = np.array([[20.0, 0.0, 100.0]] * 4)  # pushing forward at 0.2 of the normal force
+        >>> forces = np.array([[30.0, 0.0, 100.0]] * 4)  # pushing forward at 0.3 of the normal force
         >>> for _ in range(3):
         ...     mu = estimate.update(stance, moving, forces, dt=0.02)
         >>> round(mu, 2)
-        0.16
+        0.15
     """
 
     def __init__(
@@ -45,7 +47,7 @@ class FrictionEstimate:
         floor: float = 0.1,
         slip_speed: float = 0.1,
         slip_steps: int = 3,
-        margin: float = 0.8,
+        margin: float = 0.5,
         recovery: float = 0.05,
     ) -> None:
         if not 0 < floor <= nominal:
