@@ -101,7 +101,7 @@ class MPCController:
         weights: Sequence[float] = WEIGHTS,
         force_weight: float = 1e-2,
         tangential_weight: float = 1.0,
-        min_force: float = 0.0,
+        min_force: float = 0.1,
         adapt_friction: bool = True,
         ground_attitude: float = 1.0,
         ground_time_constant: float = 0.2,
