@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, ClassVar
@@ -11,7 +12,7 @@ import pytest
 
 from pi_gym.datasets import CollectConfig, RolloutDataset, collect, read_index
 from pi_gym.datasets.format import STEP_FIELDS, read_episode
-from pi_gym.envs import CONTROLLERS
+from pi_gym.envs import CONTROLLERS, LocomotionEnv
 from pi_gym.envs.gaits import GaitController
 
 
@@ -88,6 +89,8 @@ def test_the_controller_is_a_parameter_recorded_in_every_shard(tmp_path, monkeyp
     ds = RolloutDataset(cfg.out)
     assert [e.steps for e in ds.episodes] == [100] and ds.meta.dt == pytest.approx(0.01)
     assert (ds.meta.controller, ds.meta.controller_settings) == ("reference-100hz", {"step_height": 0.05})
+    settings = json.loads(ds.episodes[0].attrs["controller"])  # each episode: the settings it walked with
+    assert settings == Fast(LocomotionEnv("go1"), "trot", step_height=0.05).settings
 
 
 def test_the_default_controller_is_the_mpc_and_its_stance_feet_hold(tmp_path):
@@ -96,6 +99,8 @@ def test_the_default_controller_is_the_mpc_and_its_stance_feet_hold(tmp_path):
     collect(cfg, progress=False)
     ds = RolloutDataset(cfg.out)
     assert ds.meta.controller == "mpc" and ds.meta.dt == pytest.approx(0.02)
+    settings = json.loads(ds.episodes[0].attrs["controller"])
+    assert (settings["controller"], settings["gait"], settings["min_force"]) == ("mpc", "trot", 0.1)
     episode = read_episode(ds.episodes[0])
     stance = episode["contact"].astype(bool)
     assert 0.2 < stance.mean() < 0.9  # a trot: feet alternate between stance and swing

@@ -219,6 +219,7 @@ def rollout(config: CollectConfig, episode: int) -> dict[str, Any]:
         "steps": len(arrays["signals"]),
         "command": env.command,
         "behaviour": behaviour.name,
+        "controller": json.dumps(controller.settings),  # every setting, defaults included
     }
     return arrays
 
