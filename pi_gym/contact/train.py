@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from torch import nn
 from tqdm.auto import tqdm
@@ -165,19 +166,6 @@ def dataset_bounds(dataset: RolloutDataset, stride: int = 10) -> Bounds:
     return bounds
 
 
-def tensor_inputs(
-    kind: ModelInput,
-    dataset: RolloutDataset,
-    bounds: Bounds | None,
-    first: int | None,
-    stride: int,
-    reset_steps: int = 0,
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """:func:`~pi_gym.contact.inputs.model_inputs` as tensors."""
-    x, states = model_inputs(kind, dataset, bounds, first, stride, reset_steps)
-    return torch.from_numpy(x), torch.from_numpy(states)
-
-
 @torch.inference_mode()
 def predict_logits(model: nn.Module, x: torch.Tensor, batch_size: int = 1024) -> torch.Tensor:
     """Logits of ``x`` in evaluation mode, in batches."""
@@ -291,7 +279,7 @@ def train_contact(
     ) -> tuple[torch.Tensor, torch.Tensor]:
         xs, ys = zip(
             *(
-                tensor_inputs(
+                model_inputs(
                     model_class.input_kind,
                     keep_frictions(d[part], frictions).reading(clean=c),
                     bounds[d[part].robot],
@@ -306,7 +294,7 @@ def train_contact(
             ),
             strict=True,
         )
-        return torch.cat(xs), torch.cat(ys)
+        return torch.from_numpy(np.concatenate(xs)), torch.from_numpy(np.concatenate(ys))
 
     start = time.perf_counter()
     first = config.first
@@ -480,7 +468,7 @@ def evaluate_model(
         else:
             bounds = dataset_bounds(dataset)
             log(f"{dataset.robot} is not among the model's robots {card['robots']}: bounds from its signals")
-    x, y = tensor_inputs(
+    x, states = model_inputs(
         kind,
         dataset,
         bounds,
@@ -488,4 +476,4 @@ def evaluate_model(
         training.get("eval_stride") or training["stride"],
         training.get("reset_steps", 0),
     )
-    return contact_metrics(predict_logits(model, x).argmax(1).numpy(), y.numpy())
+    return contact_metrics(predict_logits(model, torch.from_numpy(x)).argmax(1).numpy(), states)
