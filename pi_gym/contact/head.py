@@ -32,7 +32,7 @@ from ..encoding import ENCODING_VERSION
 from ..morphology import Morphology
 from ..signals import Layout
 from .inputs import ModelInput
-from .models import build_model, contact_probabilities
+from .models import batched_logits, build_model, contact_probabilities
 
 WEIGHTS, CARD = "model.safetensors", "card.json"
 CARD_KEYS = ("name", "model", "robots", "signals", "window", "legs", "grid", "encoding_version", "bounds")
@@ -306,8 +306,7 @@ class ContactHead:
         The torch backend's path, for images already cut into tiles (:func:`~pi_gym.datasets.pi_tiles`, a
         dataset's ``pi_windows``), run in batches of ``batch_size``.
         """
-        x = torch.from_numpy(np.ascontiguousarray(tiles))
-        logits = torch.cat([self.model(x[i : i + batch_size]) for i in range(0, len(x), batch_size)])
+        logits = batched_logits(self.model, torch.from_numpy(np.ascontiguousarray(tiles)), batch_size)
         if self.temperature != 1.0:
             logits = logits / self.temperature
         return contact_probabilities(logits, len(self.legs)).numpy().astype(np.float32)

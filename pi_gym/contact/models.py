@@ -325,6 +325,12 @@ def build_model(kind: str, config: Mapping[str, Any]) -> nn.Module:
     return get_model(kind)(**{k: tuple(v) if isinstance(v, list) else v for k, v in config.items()})
 
 
+@torch.inference_mode()
+def batched_logits(model: nn.Module, x: torch.Tensor, batch_size: int = 1024) -> torch.Tensor:
+    """``model(x)`` in batches of ``batch_size``, without gradients (the model's mode left as it is)."""
+    return torch.cat([model(x[i : i + batch_size]) for i in range(0, len(x), batch_size)])
+
+
 def contact_probabilities(logits: torch.Tensor, n_legs: int = 4) -> torch.Tensor:
     """Per-foot contact probabilities ``(B, n_legs)``: marginals of the softmax over the states.
 

@@ -32,7 +32,7 @@ from .calibration import calibration_errors, fit_temperature
 from .head import load_model, save_model
 from .inputs import ModelInput, model_inputs
 from .metrics import contact_metrics
-from .models import MODELS, get_model
+from .models import MODELS, batched_logits, get_model
 
 SIGNAL_VERSIONS = ("noisy", "clean")
 """The versions of a dataset's signals a model can train on (:attr:`TrainConfig.versions`)."""
@@ -166,11 +166,10 @@ def dataset_bounds(dataset: RolloutDataset, stride: int = 10) -> Bounds:
     return bounds
 
 
-@torch.inference_mode()
 def predict_logits(model: nn.Module, x: torch.Tensor, batch_size: int = 1024) -> torch.Tensor:
     """Logits of ``x`` in evaluation mode, in batches."""
     model.eval()
-    return torch.cat([model(x[i : i + batch_size]) for i in range(0, len(x), batch_size)])
+    return batched_logits(model, x, batch_size)
 
 
 def fit(
