@@ -18,6 +18,19 @@ from .gait import PeriodicGait
 from .ground import GroundPlane
 from .swing import GRAVITY, FootholdPlanner, SwingTrajectory
 
+ROBOT_DEFAULTS: dict[str, dict[str, float]] = {
+    "go1": {"mu": 0.3, "swing_gain": 1.5},
+    "go2": {"mu": 0.3, "swing_gain": 1.5},
+}
+"""Robot-specific defaults of :class:`MPCController`'s ``mu`` and ``swing_gain`` (else 0.5 and 1.0).
+
+Go1 and Go2 (the two smallest legs, 0.43 m, and the fastest swings) plan with a lower friction and swing
+on stiffer motors: their swing feet lag their trajectories most (16 and 23 mm, 4 and 5 % of the leg, against
+B2's 2 %) and land late and fast, and their crawl's lightly loaded feet slide at the plan's pyramid corners
+(``sqrt(2) mu`` of the normal force). docs/environments.md has the diagnosis and the measurements."""
+
+_DEFAULTS = {"mu": 0.5, "swing_gain": 1.0}
+
 
 def _rotation_z(yaw: NDArray[np.float64]) -> NDArray[np.float64]:
     """``(..., 2, 2)`` planar rotations by ``yaw``."""
@@ -45,11 +58,14 @@ class MPCController:
         env: A :class:`LocomotionEnv` made with :attr:`env_kwargs` (motor commands every 20 ms, elliptic
             friction cones).
         gait: ``"trot"`` or ``"crawl"``.
-        mu: The friction coefficient the controller assumes.
+        mu: The friction coefficient the controller assumes (default 0.5, or the robot's in
+            :data:`ROBOT_DEFAULTS`).
         horizon: MPC steps over one gait cycle.
         mpc_rate: MPC solves per second.
         step_height: Swing apex height (m); default 15 % of the leg length.
         solver: The QP back-end (:data:`~pi_gym.envs.mpc.solvers.SOLVERS`).
+        swing_gain: The swing legs' motor stiffness and damping, as a multiple of the robot's position-control
+            gains (default 1.0, or the robot's in :data:`ROBOT_DEFAULTS`).
         stance_damping: Joint damping of stance legs, as a fraction of the robot's position-control damping.
         iteration_limit: The QP solver's iteration limit.
         weights: The MPC's state weights (:data:`~pi_gym.envs.mpc.centroidal.WEIGHTS`).
@@ -91,11 +107,12 @@ class MPCController:
         self,
         env: LocomotionEnv | gym.Env,
         gait: str = "trot",
-        mu: float = 0.5,
+        mu: float | None = None,
         horizon: int = 12,
         mpc_rate: float = 25.0,
         step_height: float | None = None,
         solver: str = "daqp",
+        swing_gain: float | None = None,
         stance_damping: float = 0.5,
         iteration_limit: int = 1000,
         weights: Sequence[float] = WEIGHTS,
@@ -108,17 +125,20 @@ class MPCController:
         touchdown_sensing: bool = True,
         attitude_gain: float = 2.0,
     ) -> None:
+        env = env.unwrapped
+        robot = ROBOT_DEFAULTS.get(env.robot.name, {}) if isinstance(env, LocomotionEnv) else {}
+        mu = robot.get("mu", _DEFAULTS["mu"]) if mu is None else mu
+        swing_gain = robot.get("swing_gain", _DEFAULTS["swing_gain"]) if swing_gain is None else swing_gain
         self.settings = {
             "controller": "mpc", "gait": gait, "mu": mu, "horizon": horizon, "mpc_rate": mpc_rate,
-            "step_height": step_height, "solver": solver, "stance_damping": stance_damping,
-            "weights": list(weights), "force_weight": force_weight, "tangential_weight": tangential_weight,
-            "min_force": min_force,
+            "step_height": step_height, "solver": solver, "swing_gain": swing_gain,
+            "stance_damping": stance_damping, "weights": list(weights), "force_weight": force_weight,
+            "tangential_weight": tangential_weight, "min_force": min_force,
             "adapt_friction": adapt_friction, "ground_attitude": ground_attitude,
             "ground_time_constant": ground_time_constant, "touchdown_sensing": touchdown_sensing,
             "attitude_gain": attitude_gain,
         }  # fmt: skip
         """The controller's arguments, JSON-ready (for the records of the data it generates)."""
-        env = env.unwrapped
         if not isinstance(env, LocomotionEnv) or env.action_type != "motor":
             got = (
                 f"action_type={env.action_type!r}"
@@ -149,7 +169,7 @@ class MPCController:
         self.swing = SwingTrajectory(0.15 * self.length if step_height is None else step_height)
         joints = model.actuator_trnid[:, 0]
         self.dofs = model.jnt_dofadr[joints].reshape(4, 3)
-        self.kp, self.kd = env.robot.kp, env.robot.kd
+        self.kp, self.kd = swing_gain * env.robot.kp, swing_gain * env.robot.kd  # swing legs
         self.stance_kd = stance_damping * env.robot.kd
         self.mu, self.adapt_friction = mu, adapt_friction
         self.friction = FrictionEstimate(mu, floor=min(0.1, mu))
