@@ -17,6 +17,7 @@ from pi_gym.envs import (
     make_controller,
 )
 from pi_gym.envs.mpc import SOLVERS, CentroidalMPC, FrictionEstimate, rigid_body
+from pi_gym.envs.mpc.controller import ROBOT_DEFAULTS
 from pi_gym.envs.mpc.swing import SwingTrajectory
 from pi_gym.envs.terrain import CELLS, MAX_HEIGHT, height_at
 from pi_gym.registration import LOCOMOTION_IDS
@@ -116,6 +117,36 @@ def test_each_robot_walks_a_demanding_command_without_falling_or_slipping(robot,
     assert slips / contacts < 0.1
     np.testing.assert_allclose(np.mean(velocities, axis=0), command, atol=0.1)
     assert controller.info() == {"mpc_solves": len(controller.mpc.solve_times), "mpc_failures": 0}
+
+
+def _slip(robot: str, gait: str, seconds: float, **settings) -> float:
+    """The stance slip fraction of a walk at a demanding command (the benchmark's measure)."""
+    env = LocomotionEnv(robot, command=(0.6, -0.2, 0.2), **MPCController.env_kwargs)
+    env.reset(seed=0)
+    controller = MPCController(env, gait, **settings)
+    contacts = slips = 0
+    for _ in range(round(seconds / env.dt)):
+        _, _, terminated, _, info = env.step(controller.action())
+        assert not terminated
+        contacts += info["contact"].sum()
+        slips += (info["contact"] & (info["foot_speed"] > 0.1)).sum()
+    return slips / contacts
+
+
+@pytest.mark.parametrize("robot", ["go1", "go2"])
+def test_the_small_robots_own_defaults_take_their_crawls_slip_down(robot):
+    env = LocomotionEnv(robot, **MPCController.env_kwargs)
+    controller = MPCController(env, "crawl")
+    assert {k: controller.settings[k] for k in ("mu", "swing_gain")} == ROBOT_DEFAULTS[robot]
+    np.testing.assert_allclose(controller.kp, ROBOT_DEFAULTS[robot]["swing_gain"] * env.robot.kp)
+    assert _slip(robot, "crawl", 6.0) < _slip(robot, "crawl", 6.0, mu=0.5, swing_gain=1.0)
+
+
+def test_b2_keeps_the_general_defaults_and_arguments_override_a_robots_own():
+    b2 = MPCController(LocomotionEnv("b2", **MPCController.env_kwargs))
+    assert (b2.settings["mu"], b2.settings["swing_gain"], b2.mpc.mu) == (0.5, 1.0, 0.5)
+    go1 = MPCController(LocomotionEnv("go1", **MPCController.env_kwargs), mu=0.4, swing_gain=1.0)
+    assert (go1.settings["mu"], go1.settings["swing_gain"], go1.mpc.mu) == (0.4, 1.0, 0.4)
 
 
 @pytest.mark.parametrize(("gait", "command"), [("trot", (0.6, 0.0, 0.0)), ("crawl", (-0.6, 0.2, 0.0))])
