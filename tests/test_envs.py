@@ -93,6 +93,16 @@ def test_friction_is_drawn_per_reset_and_used_by_the_ground():
     assert min(seen) >= 0.2 and max(seen) <= 1.0 and len(set(seen)) == 5
 
 
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_the_feet_touch_the_ground_at_its_friction_whatever_their_own(robot):
+    env = LocomotionEnv(robot, friction=0.3)  # go1's feet have friction 0.8 and priority 1 in its model
+    env.reset(seed=0)
+    mujoco.mj_forward(env.model, env.data)
+    assert env.data.ncon > 0
+    np.testing.assert_array_equal(env.data.contact.friction[: env.data.ncon, :2], 0.3)
+    np.testing.assert_array_equal(env.data.contact.dim[: env.data.ncon], 3)
+
+
 def test_commands_fixed_or_drawn():
     _, info = LocomotionEnv("go1", command=(0.3, 0.0, 0.1)).reset(seed=0)
     np.testing.assert_array_equal(info["command"], [0.3, 0.0, 0.1])

@@ -249,9 +249,11 @@ class LocomotionEnv(gym.Env):
         )
         world = spec.worldbody
         world.add_light(pos=[0, 0, 4], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8])
+        # the ground's contact parameters (friction, condim, solref) win over any foot's: priority above the
+        # feet's (go1's are 1; at equal priority MuJoCo takes the larger friction, so go1 ignored a lower one)
         for name, kind in (("floor", mujoco.mjtGeom.mjGEOM_PLANE), ("terrain", mujoco.mjtGeom.mjGEOM_HFIELD)):
             geom = world.add_geom(
-                name=name, type=kind, priority=1, rgba=[0.5, 0.55, 0.6, 1.0], size=[size, size, 0.1]
+                name=name, type=kind, priority=2, rgba=[0.5, 0.55, 0.6, 1.0], size=[size, size, 0.1]
             )
             if kind == mujoco.mjtGeom.mjGEOM_HFIELD:
                 geom.hfieldname = "terrain"
