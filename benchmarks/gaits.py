@@ -8,10 +8,11 @@ Each episode draws a command from the default command range and walks for 20 s (
 velocity errors compare each episode's mean base velocity (after its first second) with its command; the
 speed error is the norm of the x y error. A foot slips when it is in contact and its sole moves faster than
 0.1 m/s horizontally (``info["foot_speed"]``); the slip fraction is over all foot-steps in contact, sampled
-every 20 ms for both controllers. The terrains are 16 m squares with flat floor beyond, so the stairs'
-plateau ends in a 0.6 m cliff: the env truncates a stairs episode that comes within 1 m of the edge
-(``info["left_terrain"]``), counted in ``left``, not as a fall. ``--workers`` runs settings in parallel
-processes.
+every 20 ms for both controllers; "at touchdown" is the part of it (of the same foot-steps) in a foot's first
+sample in contact, while the landing's impact is still being stopped. The terrains are 16 m squares with
+flat floor beyond, so the stairs' plateau ends in a 0.6 m cliff: the env truncates a stairs episode that
+comes within 1 m of the edge (``info["left_terrain"]``), counted in ``left``, not as a fall. ``--workers``
+runs settings in parallel processes.
 """
 
 from __future__ import annotations
@@ -43,19 +44,22 @@ def evaluate(
     """Falls, slip, time walked and mean absolute velocity errors over ``episodes`` episodes."""
     env = LocomotionEnv(robot, terrain=terrain, friction=friction, **controller_env_kwargs(controller))
     every = round(SAMPLE_DT / env.dt)
-    falls, left, walked, errors, contacts, slips, failures = 0, 0, 0.0, [], 0, 0, 0
+    falls, left, walked, errors, contacts, slips, landing_slips, failures = 0, 0, 0.0, [], 0, 0, 0, 0
     for episode in range(episodes):
         env.reset(seed=episode)
         policy = make_controller(controller, env, gait, **(options or {}))
-        velocities = []
+        velocities, touching = [], np.zeros(len(env.foot_bodies), bool)
         for step in range(round(seconds / env.dt)):
             _, _, terminated, truncated, info = env.step(policy.action())
             if step % every == every - 1:
                 rot = env.data.xmat[env.base_body].reshape(3, 3)
                 if step * env.dt >= 1.0:  # after the first second
                     velocities.append(np.r_[(rot.T @ env.data.qvel[:3])[:2], env.data.qvel[5]])
+                slipping = info["contact"] & (info["foot_speed"] > 0.1)
                 contacts += int(info["contact"].sum())
-                slips += int((info["contact"] & (info["foot_speed"] > 0.1)).sum())
+                slips += int(slipping.sum())
+                landing_slips += int((slipping & ~touching).sum())
+                touching = info["contact"]
             walked += env.dt
             if terminated:
                 falls += 1
@@ -80,6 +84,7 @@ def evaluate(
         "fall_rate": falls / episodes,
         "left": left,
         "slip": slips / max(contacts, 1),
+        "slip_touchdown": landing_slips / max(contacts, 1),
         "minutes": walked / 60,
         "error_vx": error[0],
         "error_vy": error[1],
@@ -93,6 +98,7 @@ def _row(row: dict) -> str:
     return (
         f"| {row['controller']} | {row['robot']} | {row['gait']} | {row['terrain']} | {row['friction']} | "
         f"{row['episodes']} | {row['left']} | {row['falls']} | {row['fall_rate']:.0%} | {row['slip']:.1%} | "
+        f"{row['slip_touchdown']:.1%} | "
         f"{row['error_vx']:.2f} | {row['error_vy']:.2f} | {row['error_speed']:.2f} | {row['error_yaw']:.2f} |"
     )
 
@@ -123,9 +129,9 @@ def main() -> None:
     ]  # fmt: skip
     print(
         "| controller | robot | gait | terrain | friction | episodes | left | falls | fall rate | slip |"
-        " vx error m/s | vy error m/s | speed error m/s | yaw rate error rad/s |"
+        " at touchdown | vx error m/s | vy error m/s | speed error m/s | yaw rate error rad/s |"
     )
-    print("|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     rows = []
     with ProcessPoolExecutor(args.workers) as pool:
         for row in pool.map(evaluate, *zip(*settings, strict=True)):
