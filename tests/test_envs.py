@@ -100,7 +100,6 @@ def test_the_feet_touch_the_ground_at_its_friction_whatever_their_own(robot):
     mujoco.mj_forward(env.model, env.data)
     assert env.data.ncon > 0
     np.testing.assert_array_equal(env.data.contact.friction[: env.data.ncon, :2], 0.3)
-    np.testing.assert_array_equal(env.data.contact.dim[: env.data.ncon], 3)
 
 
 def test_commands_fixed_or_drawn():

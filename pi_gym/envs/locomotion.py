@@ -249,11 +249,9 @@ class LocomotionEnv(gym.Env):
         )
         world = spec.worldbody
         world.add_light(pos=[0, 0, 4], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8])
-        # the ground's contact parameters (friction, condim, solref) win over any foot's: priority above the
-        # feet's (go1's are 1; at equal priority MuJoCo takes the larger friction, so go1 ignored a lower one)
         for name, kind in (("floor", mujoco.mjtGeom.mjGEOM_PLANE), ("terrain", mujoco.mjtGeom.mjGEOM_HFIELD)):
             geom = world.add_geom(
-                name=name, type=kind, priority=2, rgba=[0.5, 0.55, 0.6, 1.0], size=[size, size, 0.1]
+                name=name, type=kind, priority=1, rgba=[0.5, 0.55, 0.6, 1.0], size=[size, size, 0.1]
             )
             if kind == mujoco.mjtGeom.mjGEOM_HFIELD:
                 geom.hfieldname = "terrain"
@@ -287,6 +285,10 @@ class LocomotionEnv(gym.Env):
         self.torque_limits = np.asarray(limits)
         self._floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         self._terrain_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "terrain")
+        # the ground's friction: its geoms, and the robot's geoms at its priority (go1's feet), with which
+        # MuJoCo mixes it by taking the larger friction (go1's feet, 0.8, would hide a lower ground's)
+        ties = (model.geom_priority == model.geom_priority[self._floor]) & (model.geom_bodyid != 0)
+        self._ground_friction = [self._floor, self._terrain_geom, *np.flatnonzero(ties)]
         joints = model.actuator_trnid[:, 0]
         self.joint_range = np.where(
             model.jnt_limited[joints, None], model.jnt_range[joints], [-np.inf, np.inf]
@@ -343,7 +345,7 @@ class LocomotionEnv(gym.Env):
         m.geom_contype[self._terrain_geom] = m.geom_conaffinity[self._terrain_geom] = int(solid)
         m.geom_rgba[self._terrain_geom, 3] = float(solid)
         self._friction = float(rng.uniform(*self.friction_range))
-        m.geom_friction[[self._floor, self._terrain_geom], 0] = self._friction
+        m.geom_friction[self._ground_friction, 0] = self._friction
         self._command = (
             self.fixed_command.copy()
             if self.fixed_command is not None
