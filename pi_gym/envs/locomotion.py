@@ -285,6 +285,10 @@ class LocomotionEnv(gym.Env):
         self.torque_limits = np.asarray(limits)
         self._floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         self._terrain_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "terrain")
+        # the ground's friction: its geoms, and the robot's geoms at its priority (go1's feet), with which
+        # MuJoCo mixes it by taking the larger friction (go1's feet, 0.8, would hide a lower ground's)
+        ties = (model.geom_priority == model.geom_priority[self._floor]) & (model.geom_bodyid != 0)
+        self._ground_friction = [self._floor, self._terrain_geom, *np.flatnonzero(ties)]
         joints = model.actuator_trnid[:, 0]
         self.joint_range = np.where(
             model.jnt_limited[joints, None], model.jnt_range[joints], [-np.inf, np.inf]
@@ -341,7 +345,7 @@ class LocomotionEnv(gym.Env):
         m.geom_contype[self._terrain_geom] = m.geom_conaffinity[self._terrain_geom] = int(solid)
         m.geom_rgba[self._terrain_geom, 3] = float(solid)
         self._friction = float(rng.uniform(*self.friction_range))
-        m.geom_friction[[self._floor, self._terrain_geom], 0] = self._friction
+        m.geom_friction[self._ground_friction, 0] = self._friction
         self._command = (
             self.fixed_command.copy()
             if self.fixed_command is not None
