@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from .adapters import mujoco_state, reset_pair
 from .encoding import ENCODING_VERSION, SignalGroup, check_bounds
 from .morphology import Morphology
-from .signals import DEFAULT_SIGNALS, Layout
+from .signals import DEFAULT_SIGNALS, SIGNALS, Layout
 from .sources import ObservationSpec, SampleReader, build_source
 
 BoundsLike = Mapping[str, tuple[ArrayLike, ArrayLike]]
@@ -191,13 +191,22 @@ def _torque_limit(model: mujoco.MjModel, joint: int) -> float | None:
 
 
 def _reach_box(model: mujoco.MjModel, layout: Layout, legs: list) -> tuple[NDArray, NDArray]:
+    shape = (*layout.morphology.grid, 3)
+    lo, hi = -np.ones(shape), np.ones(shape)
+    for (i, _), (hip, length) in zip(legs, _leg_chains(model, layout, legs), strict=True):
+        r, c = divmod(i, shape[1])
+        lo[r, c], hi[r, c] = hip - length, hip + length
+    return lo, hi
+
+
+def _leg_chains(model: mujoco.MjModel, layout: Layout, legs: list) -> list[tuple[NDArray, float]]:
+    """Each leg's hip (base frame) and length (its links from hip to foot tip) at the reference pose."""
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     base = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, layout.morphology.base)
     rot, origin = data.xmat[base].reshape(3, 3), data.xpos[base]
-    shape = (*layout.morphology.grid, 3)
-    lo, hi = -np.ones(shape), np.ones(shape)
-    for i, leg in legs:
+    chains = []
+    for _, leg in legs:
         foot = (
             leg.foot
             if isinstance(leg.foot, int)
@@ -209,10 +218,70 @@ def _reach_box(model: mujoco.MjModel, layout: Layout, legs: list) -> tuple[NDArr
         points = [data.xpos[b] for b in reversed(chain)]
         points.append(data.xpos[foot] + data.xmat[foot].reshape(3, 3) @ np.asarray(leg.foot_offset))
         length = sum(float(np.linalg.norm(b - a)) for a, b in itertools.pairwise(points))
-        hip = rot.T @ (points[0] - origin)
-        r, c = divmod(i, shape[1])
-        lo[r, c], hi[r, c] = hip - length, hip + length
-    return lo, hi
+        chains.append((rot.T @ (points[0] - origin), length))
+    return chains
+
+
+def leg_lengths(model: mujoco.MjModel, layout: Layout) -> dict[str, float]:
+    """Each leg's length in metres: the sum of its links from the hip to the foot tip, at the reference pose.
+
+    The length scale of :func:`froude_scaled` (and the half-width of ``model_bounds``' ``foot_pos`` box).
+
+    Example:
+        >>> import pi_gym
+        >>> env = pi_gym.make("pi_gym/Go1-v0")
+        >>> leg_lengths(env.unwrapped.model, env.layout)["LF"]  # hip link, thigh and calf
+        0.506
+    """
+    legs = [leg for leg in layout.morphology.cell_legs() if leg is not None]
+    chains = _leg_chains(model, layout, list(enumerate(legs)))
+    return {leg.name: length for leg, (_, length) in zip(legs, chains, strict=True)}
+
+
+FROUDE_EXPONENTS: dict[str, tuple[float, float]] = {
+    "rad": (0.0, 0.0),
+    "rad/s": (-0.5, 0.0),
+    "m": (1.0, 0.0),
+    "m/s": (0.5, 0.0),
+    "m/s^2": (0.0, 0.0),
+    "N": (0.0, 1.0),
+    "N m": (1.0, 1.0),
+}
+"""Exponents ``(a, b)`` of each signal unit under dynamic similarity: a quantity scales by ``λ^a μ^b``
+between two robots of length ratio ``λ`` and mass ratio ``μ`` that move at the same Froude number (gravity
+the same, so times scale by ``λ^0.5``: lengths by ``λ``, velocities by ``λ^0.5``, angular rates by
+``λ^-0.5``, accelerations and angles by 1, forces by ``μ``, torques by ``μ λ``)."""
+
+
+def froude_scaled(bounds: Bounds, length_ratio: float, mass_ratio: float = 1.0) -> Bounds:
+    """Bounds of one robot carried to a dynamically similar one ``length_ratio`` times as long.
+
+    Each signal's ``lo`` and ``hi`` are multiplied by its unit's :data:`FROUDE_EXPONENTS` factor, so that a
+    robot's PIs of a gait at the same Froude number look like the reference robot's, from its size alone.
+
+    Args:
+        bounds: The reference robot's bounds.
+        length_ratio: Leg length of the new robot over the reference's (:func:`leg_lengths`).
+        mass_ratio: Mass of the new robot over the reference's (scales forces and torques only).
+
+    Raises:
+        ValueError: If a ratio is not a positive finite number.
+
+    Example:
+        >>> b = Bounds({"base_ang_vel": (-np.ones((1, 1, 3)), np.ones((1, 1, 3)))})
+        >>> froude_scaled(b, 0.25).values["base_ang_vel"][1][0, 0]  # rates scale by 0.25^-0.5
+        array([2., 2., 2.])
+    """
+    for name, ratio in (("length_ratio", length_ratio), ("mass_ratio", mass_ratio)):
+        if not (np.isfinite(ratio) and ratio > 0):
+            raise ValueError(f"{name} must be a positive finite number, got {ratio}")
+    values = {}
+    for s, (lo, hi) in bounds.values.items():
+        a, b = FROUDE_EXPONENTS[SIGNALS[s].unit]
+        factor = length_ratio**a * mass_ratio**b
+        values[s] = check_bounds(lo * factor, hi * factor)
+    meta = {"froude_scaled": {"from": bounds.meta, "length_ratio": length_ratio, "mass_ratio": mass_ratio}}
+    return Bounds(values, dict(bounds.sources), meta)
 
 
 def preset_bounds(robot: str | None, layout: Layout) -> dict[str, tuple[NDArray, NDArray]]:

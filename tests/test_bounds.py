@@ -48,3 +48,52 @@ def test_calibrate_percentiles():
     lo, hi = bounds.values["joint_vel"]
     assert lo.shape == (2, 2, 3) and np.all(hi > lo)
     assert bounds.meta["steps"] == 400
+
+
+def _pendulum_ranges(length: float) -> dict[str, tuple[float, float]]:
+    """A point-mass pendulum of ``length`` swung from 1 rad: ranges of its rate, tip speed, acceleration."""
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string(
+        f"""<mujoco><option timestep="0.0005" integrator="RK4"/><worldbody><body>
+        <joint name="swing" type="hinge" axis="0 1 0"/>
+        <geom type="sphere" size="0.01" pos="0 0 -{length}" mass="1"/>
+        <site name="tip" pos="0 0 -{length}"/></body></worldbody>
+        <sensor><accelerometer site="tip"/></sensor></mujoco>"""
+    )
+    data = mujoco.MjData(model)
+    data.qpos[0] = 1.0
+    rate, speed, acc = [], [], []
+    for _ in range(int(3 * np.sqrt(length / 9.81) * 2 * np.pi / model.opt.timestep)):  # 3 small-angle periods
+        mujoco.mj_step(model, data)
+        rate.append(data.qvel[0])
+        speed.append(data.qvel[0] * length)
+        acc.append(np.linalg.norm(data.sensordata))
+    return {
+        s: (min(v), max(v)) for s, v in (("base_ang_vel", rate), ("foot_vel", speed), ("base_lin_acc", acc))
+    }
+
+
+def test_froude_scaled_bounds_of_a_pendulum_are_those_of_a_pendulum_four_times_longer():
+    short, long = _pendulum_ranges(0.25), _pendulum_ranges(1.0)
+    bounds = Bounds({s: (np.full((1, 1, 3), lo), np.full((1, 1, 3), hi)) for s, (lo, hi) in short.items()})
+    scaled = pi_gym.bounds.froude_scaled(bounds, 4.0)
+    for s, (lo, hi) in long.items():  # rates halve, speeds double, accelerations stay
+        np.testing.assert_allclose(scaled.values[s][0][0, 0, 0], lo, rtol=2e-3)
+        np.testing.assert_allclose(scaled.values[s][1][0, 0, 0], hi, rtol=2e-3)
+    assert scaled.meta["froude_scaled"]["length_ratio"] == 4.0
+    with pytest.raises(ValueError, match="length_ratio must be a positive finite number, got 0"):
+        pi_gym.bounds.froude_scaled(bounds, 0)
+
+
+def test_froude_scaled_model_reach_of_go1_is_that_of_b2():
+    go1, b2 = pi_gym.make("pi_gym/Go1-v0"), pi_gym.make("pi_gym/B2-v0")
+    lengths = [pi_gym.bounds.leg_lengths(e.unwrapped.model, e.layout) for e in (go1, b2)]
+    assert lengths[0]["LF"] == pytest.approx(0.506) and lengths[1]["LF"] == pytest.approx(0.8197, abs=1e-4)
+    reach = [
+        Bounds({"foot_pos": pi_gym.bounds.model_bounds(e.unwrapped.model, e.layout)["foot_pos"]})
+        for e in (go1, b2)
+    ]
+    scaled = pi_gym.bounds.froude_scaled(reach[0], lengths[1]["LF"] / lengths[0]["LF"])
+    half_width = [(b.values["foot_pos"][1] - b.values["foot_pos"][0]) / 2 for b in (scaled, reach[1])]
+    np.testing.assert_allclose(half_width[0], half_width[1])  # the box of a leg's reach grows with its length
