@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-from pi_gym import DEFAULT_SIGNALS, PIObservation, make_vec
+from pi_gym import DEFAULT_SIGNALS, Bounds, PIObservation, make_vec
+from pi_gym.bounds import froude_scaled
 from pi_gym.cli import main
 from pi_gym.contact import (
     MODELS,
@@ -204,6 +205,10 @@ def test_training_is_repeatable_with_a_seed(data_dir, trained, tmp_path):
 def test_evaluation_reproduces_the_test_metrics_of_training(trained, data_dir):
     out, card = trained
     assert evaluate_model(out, data_dir, "test") == card["metrics"]["test"]
+    own = Bounds.from_dict(card["bounds"]["go1"])
+    assert evaluate_model(out, data_dir, "test", bounds=own) == card["metrics"]["test"]
+    # bounds given are the ones encoded: a go1 carried to twice its size sees other images
+    assert evaluate_model(out, data_dir, "test", bounds=froude_scaled(own, 2.0)) != card["metrics"]["test"]
 
 
 def test_eval_contact_prints_json_on_its_last_line(trained, data_dir, capsys):

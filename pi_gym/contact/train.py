@@ -430,6 +430,7 @@ def evaluate_model(
     frictions: Sequence[float] | None = None,
     gaits: Sequence[str] | None = None,
     log: Callable[[str], None] = print,
+    bounds: Bounds | None = None,
 ) -> dict[str, Any]:
     """Metrics of a saved model on a dataset directory.
 
@@ -441,9 +442,9 @@ def evaluate_model(
         frictions: Keep only episodes on these frictions.
         gaits: Keep only these gaits (default: the model's training gaits).
         log: Where messages go.
-
-    A PI model encodes with its card's bounds for the dataset's robot; for a robot it was not trained on, with
-    percentile bounds of the evaluated signals themselves (a calibration without labels), which is logged.
+        bounds: The bounds a PI model encodes with (default: its card's for the dataset's robot; for a robot
+            it was not trained on, percentile bounds of the evaluated signals themselves, a calibration
+            without labels, which is logged).
     """
     model, card = load_model(name_or_dir)
     kind, training = model.input_kind, card["training"]
@@ -460,8 +461,7 @@ def evaluate_model(
         dataset = keep_frictions(dataset, frictions)
     except ValueError as err:
         raise ValueError(f"{data} ({split} episodes): {err}") from None
-    bounds = None
-    if kind is ModelInput.PI_TILES:
+    if kind is ModelInput.PI_TILES and bounds is None:
         if dataset.robot in card["bounds"]:
             bounds = Bounds.from_dict(card["bounds"][dataset.robot])
         else:
