@@ -8,6 +8,12 @@ leg length and mass, averaged over the four; no data of the new robot needed). T
 on the test splits of the four it was trained on, for reference. Finished runs in ``--out`` are skipped.
 ``--describe`` prints each robot's size, gait frequency and signal spreads first.
 
+The robots' models do not share one sign convention for the joints: mini_cheetah's hip and knee
+flexion-extension axes point to the robot's right (-y of the base), the Unitree robots' to its left, so the
+same knee bend is a positive angle on one and a negative one on the other. ``--joint-axes canonical``
+trains and tests on copies of the datasets (written under ``--out``) whose joint signals are measured about
+one convention, HAA about +x and HFE and KFE about +y of the base frame.
+
     python benchmarks/cross_robot.py --data data/cross --out runs/cross --held-out go1
 """
 
@@ -15,8 +21,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 from pathlib import Path
 
+import h5py
 import mujoco
 import numpy as np
 import torch
@@ -34,6 +42,42 @@ def robot_size(dataset: RolloutDataset) -> tuple[float, float]:
     """Mean leg length (m) and total mass (kg) of a dataset's robot, from its MuJoCo model."""
     model = mujoco.MjModel.from_xml_path(str(get_robot(dataset.robot).xml))
     return float(np.mean(list(leg_lengths(model, dataset.layout).values()))), float(model.body_subtreemass[0])
+
+
+def joint_axis_signs(dataset: RolloutDataset) -> np.ndarray:
+    """+1 or -1 per signal of the files: -1 on joint signals whose axis opposes HAA +x, HFE and KFE +y."""
+    model = mujoco.MjModel.from_xml_path(str(get_robot(dataset.robot).xml))
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    names, signs = list(dataset.file_layout.feature_names), np.ones(len(dataset.file_layout.feature_names))
+    for leg in dataset.layout.morphology.legs:
+        for channel, joint, axis in zip(("HAA", "HFE", "KFE"), leg.joints, ((1, 0, 0), (0, 1, 0), (0, 1, 0)),
+                                        strict=True):  # fmt: skip
+            j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+            sign = np.sign(np.dot(axis, data.xmat[model.jnt_bodyid[j]].reshape(3, 3) @ model.jnt_axis[j]))
+            for signal in ("joint_pos", "joint_vel", "joint_torque"):
+                if f"{signal}/{leg.name}/{channel}" in names:
+                    signs[names.index(f"{signal}/{leg.name}/{channel}")] = sign
+    return signs
+
+
+def canonical_copy(src: Path, dst: Path) -> Path:
+    """``src``'s shards with joint signals about the canonical axes (:func:`joint_axis_signs`) in ``dst``."""
+    signs = joint_axis_signs(load_dataset(src, 10, None))
+    if (signs > 0).all():
+        return src
+    if not dst.is_dir():
+        partial = dst.with_name(dst.name + ".partial")
+        shutil.rmtree(partial, ignore_errors=True)
+        partial.mkdir(parents=True)
+        for shard in sorted(src.glob("shard-*.h5")):
+            shutil.copyfile(shard, partial / shard.name)
+            with h5py.File(partial / shard.name, "r+") as f:
+                for episode in f["episodes"].values():
+                    for field in ("signals", "clean_signals"):
+                        episode[field][...] = episode[field][...] * signs.astype(np.float32)
+        partial.rename(dst)
+    return dst
 
 
 def froude_bounds(card: dict, dataset: RolloutDataset, sizes: dict[str, tuple[float, float]]) -> Bounds:
@@ -70,19 +114,25 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default="data/cross")
     parser.add_argument("--out", default="runs/cross")
-    parser.add_argument("--held-out", default=",".join(ROBOTS), help="comma-separated robots to hold out")
+    parser.add_argument("--robots", default=",".join(ROBOTS), help="the robots of the protocol")
+    parser.add_argument("--held-out", default=None, help="comma-separated robots to hold out (default: each)")
     parser.add_argument("--held-out-bounds", default=",".join(HELD_OUT_BOUNDS), help="own and/or froude")
     parser.add_argument("--stride", type=int, default=10)
     parser.add_argument("--epochs", type=int, default=8)
     parser.add_argument("--lr", type=float, default=1e-3)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--joint-axes", choices=("native", "canonical"), default="native")
     parser.add_argument("--describe", action="store_true", help="print each robot's gait and signals first")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     kinds = args.held_out_bounds.split(",")
     if set(kinds) - set(HELD_OUT_BOUNDS):
         parser.error(f"--held-out-bounds takes some of {HELD_OUT_BOUNDS}, got {args.held_out_bounds}")
-    datasets = {r: load_dataset(Path(args.data) / r, 10, None) for r in ROBOTS}
+    robots = args.robots.split(",")
+    dirs = {r: Path(args.data) / r for r in robots}
+    if args.joint_axes == "canonical":
+        dirs = {r: canonical_copy(d, Path(args.out) / "canonical-data" / r) for r, d in dirs.items()}
+    datasets = {r: load_dataset(d, 10, None) for r, d in dirs.items()}
     sizes = {r: robot_size(d) for r, d in datasets.items()}
     if args.describe:
         print("| robot | leg length (m) | mass (kg) | trot: touchdowns/s (cycles per window) | duty | crawl: "
@@ -92,24 +142,23 @@ def main() -> None:
         for r, d in datasets.items():
             print(describe(d, sizes[r]))
     rows = []
-    for held_out in args.held_out.split(","):
-        train_robots = [r for r in ROBOTS if r != held_out]
+    held_outs = args.held_out.split(",") if args.held_out else robots
+    for held_out in held_outs:
+        train_robots = [r for r in robots if r != held_out]
         out = Path(args.out) / f"without-{held_out}"
         if not (out / "card.json").is_file():
             config = TrainConfig(
-                data=tuple(str(Path(args.data) / r) for r in train_robots), stride=args.stride,
+                data=tuple(str(dirs[r]) for r in train_robots), stride=args.stride,
                 epochs=args.epochs, lr=args.lr, name=out.name,
             )  # fmt: skip
             train_contact(config, out, progress=False)
         card = json.loads((out / "card.json").read_text())
         bounds = {"own": None, "froude": froude_bounds(card, datasets[held_out], sizes)}
-        held = {k: evaluate_model(out, Path(args.data) / held_out, "all", bounds=bounds[k]) for k in kinds}
+        held = {k: evaluate_model(out, dirs[held_out], "all", bounds=bounds[k]) for k in kinds}
         rows.append({"held_out": held_out, "train": train_robots, "held_out_metrics": held,
                      "seen_test_metrics": card["metrics"]["test"], "seconds": card["training"]["seconds"],
                      "train_windows": card["training"]["train_windows"]})  # fmt: skip
-    (Path(args.out) / f"results-{args.held_out.replace(',', '-')}.json").write_text(
-        json.dumps(rows, indent=1)
-    )
+    (Path(args.out) / f"results-{'-'.join(held_outs)}.json").write_text(json.dumps(rows, indent=1))
     print("| held-out robot | trained on | held-out bounds | state acc. | leg avg acc. | foot F1 | "
           "seen robots: state acc. | foot F1 | train time |")  # fmt: skip
     print("|---|---|---|---:|---:|---:|---:|---:|---:|")
