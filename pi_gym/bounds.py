@@ -265,7 +265,7 @@ def froude_scaled(bounds: Bounds, length_ratio: float, mass_ratio: float = 1.0) 
         mass_ratio: Mass of the new robot over the reference's (scales forces and torques only).
 
     Raises:
-        ValueError: If a ratio is not a positive finite number.
+        ValueError: If a ratio is not a positive finite number, or a signal is not one of pi-gym's.
 
     Example:
         >>> b = Bounds({"base_ang_vel": (-np.ones((1, 1, 3)), np.ones((1, 1, 3)))})
@@ -275,6 +275,9 @@ def froude_scaled(bounds: Bounds, length_ratio: float, mass_ratio: float = 1.0) 
     for name, ratio in (("length_ratio", length_ratio), ("mass_ratio", mass_ratio)):
         if not (np.isfinite(ratio) and ratio > 0):
             raise ValueError(f"{name} must be a positive finite number, got {ratio}")
+    unknown = sorted(set(bounds.values) - set(SIGNALS))
+    if unknown:
+        raise ValueError(f"cannot scale bounds of signals {unknown}: no unit known; known: {list(SIGNALS)}")
     values = {}
     for s, (lo, hi) in bounds.values.items():
         a, b = FROUDE_EXPONENTS[SIGNALS[s].unit]

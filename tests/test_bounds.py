@@ -84,6 +84,8 @@ def test_froude_scaled_bounds_of_a_pendulum_are_those_of_a_pendulum_four_times_l
     assert scaled.meta["froude_scaled"]["length_ratio"] == 4.0
     with pytest.raises(ValueError, match="length_ratio must be a positive finite number, got 0"):
         pi_gym.bounds.froude_scaled(bounds, 0)
+    with pytest.raises(ValueError, match=r"signals \['knee'\]: no unit known"):
+        pi_gym.bounds.froude_scaled(Bounds({"knee": bounds.values["foot_vel"]}), 2.0)
 
 
 def test_froude_scaled_model_reach_of_go1_is_that_of_b2():
