@@ -1,9 +1,18 @@
 """Cross-robot generalisation of the PI contact head: train on four robots, test on the fifth.
 
 Every robot's dataset lives in ``--data/<robot>`` (written by ``pi-gym collect``). The held-out robot is
-tested on all its episodes, its PIs encoded with percentile bounds of its own signals (a calibration that
-needs no labels, as a user would run on a new robot). The same model trained on the other four is also
-tested on their own test splits, for reference. Finished runs in ``--out`` are skipped.
+tested on all its episodes, its PIs encoded with each of ``--held-out-bounds``: ``own``, percentile bounds of
+its own signals (a calibration that needs no labels, as a user would run on a new robot), and ``froude``, the
+training robots' bounds carried to its size by dynamic similarity (:func:`pi_gym.bounds.froude_scaled` by
+leg length and mass, averaged over the four; no data of the new robot needed). The same model is also tested
+on the test splits of the four it was trained on, for reference. Finished runs in ``--out`` are skipped.
+``--describe`` prints each robot's size, gait frequency and signal spreads first.
+
+The robots' models do not share one sign convention for the joints: mini_cheetah's hip and knee
+flexion-extension axes point to the robot's right (-y of the base), the Unitree robots' to its left, so the
+same knee bend is a positive angle on one and a negative one on the other. ``--joint-axes canonical``
+trains and tests on copies of the datasets (written under ``--out``) whose joint signals are measured about
+one convention, HAA about +x and HFE and KFE about +y of the base frame.
 
     python benchmarks/cross_robot.py --data data/cross --out runs/cross --held-out go1
 """
@@ -12,54 +21,155 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 from pathlib import Path
 
+import h5py
+import mujoco
+import numpy as np
 import torch
 
-from pi_gym.contact.train import TrainConfig, evaluate_model, train_contact
+from pi_gym.bounds import Bounds, froude_scaled, leg_lengths
+from pi_gym.contact.train import TrainConfig, evaluate_model, load_dataset, train_contact
+from pi_gym.datasets import RolloutDataset
+from pi_gym.envs.robots import get_robot
 
 ROBOTS = ("b2", "go1", "go2", "aliengo", "mini_cheetah")
+HELD_OUT_BOUNDS = ("own", "froude")
+
+
+def robot_size(dataset: RolloutDataset) -> tuple[float, float]:
+    """Mean leg length (m) and total mass (kg) of a dataset's robot, from its MuJoCo model."""
+    model = mujoco.MjModel.from_xml_path(str(get_robot(dataset.robot).xml))
+    return float(np.mean(list(leg_lengths(model, dataset.layout).values()))), float(model.body_subtreemass[0])
+
+
+def joint_axis_signs(dataset: RolloutDataset) -> np.ndarray:
+    """+1 or -1 per signal of the files: -1 on joint signals whose axis opposes HAA +x, HFE and KFE +y."""
+    model = mujoco.MjModel.from_xml_path(str(get_robot(dataset.robot).xml))
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    names, signs = list(dataset.file_layout.feature_names), np.ones(len(dataset.file_layout.feature_names))
+    for leg in dataset.layout.morphology.legs:
+        for channel, joint, axis in zip(("HAA", "HFE", "KFE"), leg.joints, ((1, 0, 0), (0, 1, 0), (0, 1, 0)),
+                                        strict=True):  # fmt: skip
+            j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+            sign = np.sign(np.dot(axis, data.xmat[model.jnt_bodyid[j]].reshape(3, 3) @ model.jnt_axis[j]))
+            for signal in ("joint_pos", "joint_vel", "joint_torque"):
+                if f"{signal}/{leg.name}/{channel}" in names:
+                    signs[names.index(f"{signal}/{leg.name}/{channel}")] = sign
+    return signs
+
+
+def canonical_copy(src: Path, dst: Path) -> Path:
+    """``src``'s shards with joint signals about the canonical axes (:func:`joint_axis_signs`) in ``dst``."""
+    signs = joint_axis_signs(load_dataset(src, 10, None))
+    if (signs > 0).all():
+        return src
+    if not dst.is_dir():
+        partial = dst.with_name(dst.name + ".partial")
+        shutil.rmtree(partial, ignore_errors=True)
+        partial.mkdir(parents=True)
+        for shard in sorted(src.glob("shard-*.h5")):
+            shutil.copyfile(shard, partial / shard.name)
+            with h5py.File(partial / shard.name, "r+") as f:
+                for episode in f["episodes"].values():
+                    for field in ("signals", "clean_signals"):
+                        episode[field][...] = episode[field][...] * signs.astype(np.float32)
+        partial.rename(dst)
+    return dst
+
+
+def froude_bounds(card: dict, dataset: RolloutDataset, sizes: dict[str, tuple[float, float]]) -> Bounds:
+    """The mean of the card's robots' bounds, each carried to the size of ``dataset``'s robot."""
+    length, mass = sizes[dataset.robot]
+    scaled = [
+        froude_scaled(Bounds.from_dict(card["bounds"][r]), length / sizes[r][0], mass / sizes[r][1])
+        for r in card["robots"]
+    ]
+    values = {
+        s: tuple(np.mean([b.values[s][k] for b in scaled], axis=0) for k in (0, 1)) for s in scaled[0].values
+    }
+    return Bounds(values, dict.fromkeys(values, "froude"), {"robot": dataset.robot, "from": card["robots"]})
+
+
+def describe(dataset: RolloutDataset, size: tuple[float, float]) -> str:
+    """A table row: size, touchdowns per second and duty factor by gait, 1st-99th percentile spreads."""
+    names, span = list(dataset.file_layout.feature_names), dataset.window * dataset.meta.dt
+    cells = [dataset.robot, f"{size[0]:.3f}", f"{size[1]:.1f}"]
+    for gait in ("trot", "crawl"):
+        part = dataset.filter(gait=gait)
+        contacts = [part.episode(i)[1] for i in range(len(part.episodes))]
+        hz = np.mean([np.sum(np.diff(c.astype(int), axis=0) == 1) / (len(c) * dataset.meta.dt * c.shape[1])
+                      for c in contacts])  # fmt: skip
+        cells += [f"{hz:.2f} Hz ({span * hz:.2f})", f"{np.mean([c.mean() for c in contacts]):.2f}"]
+    x = dataset.samples(stride=10)[0]
+    for n in ("joint_pos/LF/HFE", "joint_pos/LF/KFE", "joint_vel/LF/KFE", "foot_vel/LF/x", "base_ang_vel/x"):
+        lo, mid, hi = np.percentile(x[:, names.index(n)], (1, 50, 99))
+        cells.append(f"{lo:.2f} / {mid:.2f} / {hi:.2f}")
+    return "| " + " | ".join(cells) + " |"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default="data/cross")
     parser.add_argument("--out", default="runs/cross")
-    parser.add_argument("--held-out", default=",".join(ROBOTS), help="comma-separated robots to hold out")
+    parser.add_argument("--robots", default=",".join(ROBOTS), help="the robots of the protocol")
+    parser.add_argument("--held-out", default=None, help="comma-separated robots to hold out (default: each)")
+    parser.add_argument("--held-out-bounds", default=",".join(HELD_OUT_BOUNDS), help="own and/or froude")
     parser.add_argument("--stride", type=int, default=10)
     parser.add_argument("--epochs", type=int, default=8)
     parser.add_argument("--lr", type=float, default=1e-3)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--joint-axes", choices=("native", "canonical"), default="native")
+    parser.add_argument("--describe", action="store_true", help="print each robot's gait and signals first")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    kinds = args.held_out_bounds.split(",")
+    if set(kinds) - set(HELD_OUT_BOUNDS):
+        parser.error(f"--held-out-bounds takes some of {HELD_OUT_BOUNDS}, got {args.held_out_bounds}")
+    robots = args.robots.split(",")
+    dirs = {r: Path(args.data) / r for r in robots}
+    if args.joint_axes == "canonical":
+        dirs = {r: canonical_copy(d, Path(args.out) / "canonical-data" / r) for r, d in dirs.items()}
+    datasets = {r: load_dataset(d, 10, None) for r, d in dirs.items()}
+    sizes = {r: robot_size(d) for r, d in datasets.items()}
+    if args.describe:
+        print("| robot | leg length (m) | mass (kg) | trot: touchdowns/s (cycles per window) | duty | crawl: "
+              "touchdowns/s | duty | LF HFE (rad): p1 / p50 / p99 | LF KFE (rad) | LF KFE (rad/s) | "
+              "LF foot x (m/s) | base roll rate (rad/s) |")  # fmt: skip
+        print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for r, d in datasets.items():
+            print(describe(d, sizes[r]))
     rows = []
-    for held_out in args.held_out.split(","):
-        train_robots = [r for r in ROBOTS if r != held_out]
+    held_outs = args.held_out.split(",") if args.held_out else robots
+    for held_out in held_outs:
+        train_robots = [r for r in robots if r != held_out]
         out = Path(args.out) / f"without-{held_out}"
         if not (out / "card.json").is_file():
             config = TrainConfig(
-                data=tuple(str(Path(args.data) / r) for r in train_robots), stride=args.stride,
+                data=tuple(str(dirs[r]) for r in train_robots), stride=args.stride,
                 epochs=args.epochs, lr=args.lr, name=out.name,
             )  # fmt: skip
             train_contact(config, out, progress=False)
         card = json.loads((out / "card.json").read_text())
-        held = evaluate_model(out, Path(args.data) / held_out, "all")
+        bounds = {"own": None, "froude": froude_bounds(card, datasets[held_out], sizes)}
+        held = {k: evaluate_model(out, dirs[held_out], "all", bounds=bounds[k]) for k in kinds}
         rows.append({"held_out": held_out, "train": train_robots, "held_out_metrics": held,
                      "seen_test_metrics": card["metrics"]["test"], "seconds": card["training"]["seconds"],
                      "train_windows": card["training"]["train_windows"]})  # fmt: skip
-    (Path(args.out) / f"results-{args.held_out.replace(',', '-')}.json").write_text(
-        json.dumps(rows, indent=1)
-    )
-    print("| held-out robot | trained on | state acc. | leg avg acc. | foot F1 | seen robots: state acc. | "
-          "foot F1 | train time |")  # fmt: skip
-    print("|---|---|---:|---:|---:|---:|---:|---:|")
+    (Path(args.out) / f"results-{'-'.join(held_outs)}.json").write_text(json.dumps(rows, indent=1))
+    print("| held-out robot | trained on | held-out bounds | state acc. | leg avg acc. | foot F1 | "
+          "seen robots: state acc. | foot F1 | train time |")  # fmt: skip
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|")
     for r in rows:
-        h, s = r["held_out_metrics"], r["seen_test_metrics"]
-        print(
-            f"| {r['held_out']} | {', '.join(r['train'])} | {100 * h['state_accuracy']:.2f} | "
-            f"{100 * h['leg_avg_accuracy']:.2f} | {h['foot_f1_mean']:.4f} | "
-            f"{100 * s['state_accuracy']:.2f} | {s['foot_f1_mean']:.4f} | {r['seconds'] / 60:.1f} min |"
-        )
+        s = r["seen_test_metrics"]
+        for kind, h in r["held_out_metrics"].items():
+            print(
+                f"| {r['held_out']} | {', '.join(r['train'])} | {kind} | {100 * h['state_accuracy']:.2f} | "
+                f"{100 * h['leg_avg_accuracy']:.2f} | {h['foot_f1_mean']:.4f} | "
+                f"{100 * s['state_accuracy']:.2f} | {s['foot_f1_mean']:.4f} | {r['seconds'] / 60:.1f} min |"
+            )
 
 
 if __name__ == "__main__":
