@@ -147,7 +147,7 @@ def test_subprocess_workers_extract_and_the_main_process_encodes():
 def test_extractor_starts_from_a_pretrained_head(name):
     head = ContactHead.from_pretrained(name)
     env = PIObservation(gym.make("Ant-v5"))
-    if head.card["model"]["kind"] != "concat_cnn":  # the b2 and b2-v2 heads are LightCNNs: no such encoder
+    if head.card["model"]["kind"] != "concat_cnn":  # LightCNN heads (b2, quadrupeds, ...): no such encoder
         with pytest.raises(ValueError, match=f"from a ConcatCNN contact head; '{name}' is a light_cnn"):
             PIExtractor(env.observation_space, contact_head=name)
         return
