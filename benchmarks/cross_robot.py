@@ -153,8 +153,8 @@ def main() -> None:
             )  # fmt: skip
             train_contact(config, out, progress=False)
         card = json.loads((out / "card.json").read_text())
-        bounds = {"own": None, "froude": froude_bounds(card, datasets[held_out], sizes)}
-        held = {k: evaluate_model(out, dirs[held_out], "all", bounds=bounds[k]) for k in kinds}
+        bounds = {k: froude_bounds(card, datasets[held_out], sizes) if k == "froude" else None for k in kinds}
+        held = {k: evaluate_model(out, dirs[held_out], "all", bounds=b) for k, b in bounds.items()}
         rows.append({"held_out": held_out, "train": train_robots, "held_out_metrics": held,
                      "seen_test_metrics": card["metrics"]["test"], "seconds": card["training"]["seconds"],
                      "train_windows": card["training"]["train_windows"]})  # fmt: skip
