@@ -24,6 +24,7 @@ from pi_gym.datasets import (
     check_shard,
     collect,
     contact_state,
+    decimate,
     export_mat,
     import_mat,
     lin_state,
@@ -247,6 +248,28 @@ def test_write_shard_checks_every_episode(dataset_dir, tmp_path):
     with pytest.raises(ValueError, match=f"episode 0: steps {info.steps} and field lengths"):
         write_shard(tmp_path / "bad.h5", [{**episode, "contact": episode["contact"][:-1]}], meta)
     assert not list(tmp_path.glob("bad.h5*"))  # nothing written
+
+
+def test_decimate_keeps_every_nth_sample_as_a_slower_collection_would(dataset_dir, tmp_path):
+    src = RolloutDataset(dataset_dir.out)
+    written = decimate(dataset_dir.out, tmp_path / "slow", 3)
+    assert [p.name for p in written] == [p.name for p in sorted(Path(dataset_dir.out).glob("shard-*.h5"))]
+    slow = RolloutDataset(tmp_path / "slow")
+    assert slow.meta.dt == pytest.approx(3 * src.meta.dt) and slow.meta.source.endswith("one sample in 3")
+    assert slow.meta.collection == src.meta.collection and slow.meta.layout == src.meta.layout
+    for fast, decimated in zip(src.episodes, slow.episodes, strict=True):
+        a, b = read_episode(fast), read_episode(decimated)
+        for name in a:  # 50 steps of 20 ms -> samples 2, 5, ..., 47 (16 of 60 ms, the last of each three)
+            np.testing.assert_array_equal(b[name], a[name][2::3], err_msg=name)
+        assert decimated.steps == len(b["signals"]) == fast.steps // 3
+        assert decimated.attrs["dt"] == pytest.approx(3 * fast.attrs["dt"])
+    with pytest.raises(ValueError, match=r"already holds shards"):
+        decimate(dataset_dir.out, tmp_path / "slow", 2)
+    for bad in (1, 2.0, True):
+        with pytest.raises(ValueError, match=rf"every is the integer .* \(>= 2\), got {bad!r}"):
+            decimate(dataset_dir.out, tmp_path / "bad", bad)
+    with pytest.raises(ValueError, match=r"dataset directory .*bad does not exist"):
+        decimate(tmp_path / "bad", tmp_path / "bad2", 2)
 
 
 def test_missing_or_empty_dataset_directory(tmp_path):

@@ -78,7 +78,7 @@ def test_the_controller_is_a_parameter_recorded_in_every_shard(tmp_path, monkeyp
         env_kwargs: ClassVar[dict[str, Any]] = {
             "action_scale": 1.0,
             "control_dt": 0.01,
-        }  # the env's it needs win
+        }  # its rate is the default
 
     monkeypatch.setitem(CONTROLLERS, "reference-100hz", Fast)
     cfg = config(
@@ -91,6 +91,20 @@ def test_the_controller_is_a_parameter_recorded_in_every_shard(tmp_path, monkeyp
     assert (ds.meta.controller, ds.meta.controller_settings) == ("reference-100hz", {"step_height": 0.05})
     settings = json.loads(ds.episodes[0].attrs["controller"])  # each episode: the settings it walked with
     assert settings == Fast(LocomotionEnv("go1"), "trot", step_height=0.05).settings
+    slower = replace(cfg, control_dt=0.02)  # a rate given explicitly wins
+    assert (slower.episode_steps, slower.env_kwargs["control_dt"]) == (50, 0.02)
+
+
+def test_the_mpc_collects_at_any_rate_the_settings_record(tmp_path):
+    assert CollectConfig("go1").control_dt == 0.02  # the controller's own rate, resolved
+    cfg = CollectConfig("go1", out=str(tmp_path / "fast"), samples=100, seconds=1.0, control_dt=0.01)
+    assert cfg.settings()["control_dt"] == 0.01 and cfg.episode_steps == 100
+    collect(cfg, progress=False)
+    ds = RolloutDataset(cfg.out)
+    assert ds.meta.dt == pytest.approx(0.01) and [e.steps for e in ds.episodes] == [100]
+    assert ds.meta.collection["control_dt"] == 0.01
+    with pytest.raises(ValueError, match=r"control_dt is a step in seconds > 0, got 0.0"):
+        CollectConfig("go1", control_dt=0.0)
 
 
 def test_the_default_controller_is_the_mpc_and_its_stance_feet_hold(tmp_path):

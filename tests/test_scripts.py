@@ -101,3 +101,31 @@ def test_rl_benchmark_reports_the_committed_runs(tmp_path):
     if (results / "b2" / "reference-0.json").exists():
         assert "| pi_gym/B2-v0 | reference gait alone |" in result.stdout
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_sample_rate_benchmark_scores_both_rates_on_the_same_instants(tmp_path):
+    from pi_gym.datasets import CollectConfig, collect
+
+    fast = CollectConfig(
+        "go1", controller="reference", control_dt=0.01, seconds=2.0, samples=1600, out=str(tmp_path / "fast")
+    )
+    collect(fast, progress=False)
+    result = subprocess.run(
+        [sys.executable, ROOT / "benchmarks" / "sample_rate.py", "--data", fast.out, "--out",
+         tmp_path / "runs", "--models", "mlp", "--window", "4", "--first", "20", "--stride", "2",
+         "--epochs", "1", "--json"],
+        check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    rows = json.loads(result.stdout.strip().splitlines()[-1])
+    runs = [(r["rate_hz"], r["window"], r["span_ms"]) for r in rows]
+    assert runs == [(50, 4, 80), (100, 4, 40), (100, 8, 80)]
+    assert len({r["test_samples"] for r in rows}) == 1 and len({r["train_windows"] for r in rows}) == 1
+    assert len({r["feet_near"] for r in rows}) == 1  # the same instants, whatever the rate
+    assert all(0 <= r["near"][0] <= r["near"][1] <= 1 for r in rows)
+    assert any((tmp_path / "runs" / "fast-every2").glob("shard-*.h5"))
+    cards = {r: json.loads((tmp_path / "runs" / r / "card.json").read_text()) for r in ("fast-w4-mlp",
+             "fast-every2-w4-mlp")}  # fmt: skip
+    fast_command, slow_command = (card["dataset"]["commands"][0] for card in cards.values())
+    assert "--control-dt 0.01 " in fast_command and cards["fast-w4-mlp"]["control_dt"] == 0.01
+    assert slow_command.endswith("# then: pi-gym collect, decimated: one sample in 2")
+    assert cards["fast-every2-w4-mlp"]["control_dt"] == 0.02

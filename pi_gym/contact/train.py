@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from numpy.typing import NDArray
 from torch import nn
 from tqdm.auto import tqdm
 
@@ -418,8 +419,10 @@ def _dataset_command(dataset: RolloutDataset) -> str | None:
         f"--controller {config.get('controller', 'reference')} "
         + (f"--controller-settings '{json.dumps(settings)}' " if settings else "")
         + (f"--behaviour {','.join(behaviours)} " if behaviours != ["walk"] else "")
-        + f"--seconds {config['seconds']:g} --samples {config['samples']} --seed {config['seed']} "
-        + f"--out {config['out']}"
+        + f"--seconds {config['seconds']:g} "
+        + (f"--control-dt {config['control_dt']:g} " if config.get("control_dt", 0.02) != 0.02 else "")
+        + f"--samples {config['samples']} --seed {config['seed']} --out {config['out']}"
+        + ("" if dataset.meta.source == "pi-gym collect" else f"  # then: {dataset.meta.source}")
     )
 
 
@@ -445,6 +448,27 @@ def evaluate_model(
         bounds: The bounds a PI model encodes with (default: its card's for the dataset's robot; for a robot
             it was not trained on, percentile bounds of the evaluated signals themselves, a calibration
             without labels, which is logged).
+    """
+    return contact_metrics(*predict_split(name_or_dir, data, split, frictions, gaits, log, bounds)[:2])
+
+
+def predict_split(
+    name_or_dir: str | Path,
+    data: str | Path,
+    split: str = "test",
+    frictions: Sequence[float] | None = None,
+    gaits: Sequence[str] | None = None,
+    log: Callable[[str], None] = print,
+    bounds: Bounds | None = None,
+) -> tuple[NDArray[np.int64], NDArray[np.int64], RolloutDataset]:
+    """What :func:`evaluate_model` scores: the predicted and true contact states of the windows it takes.
+
+    Arguments as :func:`evaluate_model`'s. The windows end at the card's ``first`` step of each episode of the
+    returned dataset (in its order), every ``eval_stride`` steps.
+
+    Example:
+        >>> predicted, states, test = predict_split("runs/b2", "data/b2")  # doctest: +SKIP
+        >>> (predicted != states).mean()  # doctest: +SKIP
     """
     model, card = load_model(name_or_dir)
     kind, training = model.input_kind, card["training"]
@@ -475,4 +499,4 @@ def evaluate_model(
         training.get("eval_stride") or training["stride"],
         training.get("reset_steps", 0),
     )
-    return contact_metrics(predict_logits(model, torch.from_numpy(x)).argmax(1).numpy(), states)
+    return predict_logits(model, torch.from_numpy(x)).argmax(1).numpy(), states, dataset

@@ -1,8 +1,8 @@
 """Rollout datasets, without torch: the HDF5 shard format, collection, reader, statistics, Lin et al. files.
 
-Modules: :mod:`~pi_gym.datasets.format` (the shard schema: write, check, open, metadata, format version),
-:mod:`~pi_gym.datasets.collect` (controllers walk envs x gaits into shards, in worker processes or on Ray),
-:mod:`~pi_gym.datasets.reader` (:class:`RolloutDataset`: episodes, filters, splits, windows),
+Modules: :mod:`~pi_gym.datasets.format` (the shard schema: write, check, open, metadata, format version,
+decimation), :mod:`~pi_gym.datasets.collect` (controllers walk envs x gaits into shards, in worker processes
+or on Ray), :mod:`~pi_gym.datasets.reader` (:class:`RolloutDataset`: episodes, filters, splits, windows),
 :mod:`~pi_gym.datasets.statistics`, :mod:`~pi_gym.datasets.lin_mat` (the Mini Cheetah ``.mat`` files),
 :mod:`~pi_gym.datasets.contact_states` (the 16-class contact code) and :mod:`~pi_gym.datasets.tiles` (PI
 images cut into per-leg tiles).
@@ -28,6 +28,7 @@ from .format import (
     ShardError,
     ShardMeta,
     check_shard,
+    decimate,
     read_index,
     upgrade,
     write_shard,
@@ -48,6 +49,7 @@ __all__ = [
     "check_shard",
     "collect",
     "contact_state",
+    "decimate",
     "export_mat",
     "import_mat",
     "lin_state",

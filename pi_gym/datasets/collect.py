@@ -72,7 +72,9 @@ class CollectConfig:
         out: Output directory.
         episodes_per_shard: Episodes in one shard file.
         seconds: Length of an episode, seconds.
-        control_dt: Seconds per step, unless the controller sets its own (its ``env_kwargs``).
+        control_dt: Seconds per step, the dataset's sample period (default: the controller's rate, its
+            ``env_kwargs["control_dt"]``, else 0.02 s). A controller runs at any rate (the MPC solves at its
+            own ``mpc_rate`` whatever the step).
         noise: Sensor noise per signal (see :data:`DEFAULT_NOISE`); an empty mapping for none.
         seed: Seed of episode 0.
         controller: Name of the controller that walks the episodes, one of :data:`pi_gym.envs.CONTROLLERS`
@@ -96,7 +98,7 @@ class CollectConfig:
     out: str = "data"
     episodes_per_shard: int = 10
     seconds: float = 20.0
-    control_dt: float = 0.02
+    control_dt: float | None = None
     noise: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_NOISE))
     seed: int = 0
     controller: str = "mpc"
@@ -104,6 +106,12 @@ class CollectConfig:
     behaviours: tuple[str, ...] = ("walk",)
 
     def __post_init__(self) -> None:
+        if self.control_dt is None:  # resolved here, so that the recorded settings name the rate
+            object.__setattr__(
+                self, "control_dt", get_controller(self.controller).env_kwargs.get("control_dt", 0.02)
+            )
+        if not self.control_dt > 0:
+            raise ValueError(f"control_dt is a step in seconds > 0, got {self.control_dt}")
         get_robot(self.robot)
         for b in self.behaviours:
             get_behaviour(b)
@@ -124,7 +132,7 @@ class CollectConfig:
             raise ValueError(
                 "samples, episodes_per_shard and the steps of an episode (seconds / control_dt) must be "
                 f"positive, got {self.samples}, {self.episodes_per_shard} and "
-                f"{self.seconds} / {self.env_kwargs['control_dt']}"
+                f"{self.seconds} / {self.control_dt}"
             )
 
     @property
@@ -137,14 +145,14 @@ class CollectConfig:
         """Arguments of the :class:`~pi_gym.envs.LocomotionEnv` of every episode (the controller's win)."""
         return {
             "noise": self.noise,
-            "control_dt": self.control_dt,
             **get_controller(self.controller).env_kwargs,
+            "control_dt": self.control_dt,
         }
 
     @property
     def episode_steps(self) -> int:
         """Steps of an episode that does not fall."""
-        return round(self.seconds / self.env_kwargs["control_dt"])
+        return round(self.seconds / self.control_dt)
 
     def shard_path(self, index: int) -> Path:
         """File of shard ``index``."""

@@ -14,7 +14,7 @@ from __future__ import annotations
 import contextlib
 import json
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -378,3 +378,48 @@ def upgrade(root: str | Path) -> list[Path]:
         [PosixPath('data/b2/shard-00000.h5'), ...]
     """
     return [path for path in shard_paths(root) if upgrade_shard(path)]
+
+
+def decimate(src: str | Path, dst: str | Path, every: int) -> list[Path]:
+    """Write a copy of dataset ``src`` into ``dst`` that keeps every ``every``-th sample of each episode.
+
+    The copy is what sampling the same episodes ``every`` times more slowly records: samples
+    ``every - 1, 2 every - 1, ...`` (the last of each group, so a copy's sample ``k`` is at time
+    ``(k + 1) every dt``, like a dataset collected at that rate), with ``dt`` scaled by ``every``. The
+    collection settings stay those the episodes were collected with; ``source`` says the copy is decimated.
+    Models of two sample rates then compare on the same walking.
+
+    Args:
+        src: A dataset directory.
+        dst: A new, empty or absent directory.
+        every: Keep one sample in ``every`` (>= 2).
+
+    Returns:
+        The shards written.
+
+    Raises:
+        ValueError: If ``every`` is not an integer >= 2, ``src`` holds no shard or ``dst`` already does.
+
+    Example:
+        >>> decimate("data/b2-100hz", "data/b2-50hz", 2)  # doctest: +SKIP
+        [PosixPath('data/b2-50hz/shard-00000.h5'), ...]
+    """
+    if isinstance(every, bool) or not isinstance(every, int) or every < 2:
+        raise ValueError(f"every is the integer number of samples kept one of (>= 2), got {every!r}")
+    dst = Path(dst)
+    if any(dst.glob(SHARD_GLOB)):
+        raise ValueError(f"{dst} already holds shards; decimate writes into a new directory")
+    paths = shard_paths(src)
+    dst.mkdir(parents=True, exist_ok=True)
+    written = []
+    for path in paths:
+        meta, episodes = read_index(path)
+        copies = []
+        for episode in episodes:
+            arrays = {k: v[every - 1 :: every] for k, v in read_episode(episode).items()}
+            steps = len(arrays["signals"])
+            attrs = {**episode.attrs, "dt": episode.attrs["dt"] * every, "steps": steps}
+            copies.append({**arrays, "attrs": attrs})
+        source = f"{meta.source}, decimated: one sample in {every}"
+        written.append(write_shard(dst / path.name, copies, replace(meta, dt=meta.dt * every, source=source)))
+    return written
