@@ -7,8 +7,9 @@ many steps (half the time span for ``--every 2``) and at the fast rate with the 
 steps). Every run trains, validates and is tested on the same instants of the same episodes (the slow rate's
 windows from step ``--first``, every ``--stride`` steps; the fast rate's end at the same times), so only the
 rate and the window differ. For each run the table also says where the wrong feet are: the share within one
-and two slow-rate sample periods of that foot's nearest contact change (a touchdown or a lift-off). Finished
-runs are kept in ``--out`` and skipped when the script is run again.
+and two slow-rate sample periods of that foot's nearest contact change (a touchdown or a lift-off), and the
+state accuracy when a foot whose contact changes within one slow period of the instant counts as right either
+way (timing within one sample). Finished runs are kept in ``--out`` and skipped when the script is run again.
 
     pi-gym collect --robot b2 --terrain flat,uneven,stairs --gait trot --friction 1.0 --control-dt 0.01 \
         --samples 360000 --workers 2 --out data/b2-mpc-100hz
@@ -68,6 +69,8 @@ def run(args: argparse.Namespace, data: str, window: int, every: int, kind: str)
         "seconds": card["training"]["seconds"], "test_samples": len(states),
         "near": [float(np.mean(distance[wrong] <= k * period)) for k in (1, 2)],
         "feet_near": float(np.mean(distance <= period)),
+        # a foot whose contact changes within one slow period of the instant is right either way
+        "tolerant_state_accuracy": float(np.mean(np.all(~wrong | (distance <= period), axis=1))),
         **contact_metrics(predicted, states),
     }  # fmt: skip
 
@@ -103,14 +106,16 @@ def main() -> None:
         ):
             rows.append(run(args, data, window, every, kind))
     print(
-        "| model | rate | window | span | state acc. | leg avg | foot F1 | wrong feet within 1 / 2 slow "
-        "periods of a contact change | all feet within 1 period | train windows | train time |"
+        "| model | rate | window | span | state acc. | state acc., ±1 period | leg avg | foot F1 | wrong "
+        "feet within 1 / 2 slow periods of a contact change | all feet within 1 period | train windows | "
+        "train time |"
     )
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         print(
             f"| {r['model']} | {r['rate_hz']} Hz | {r['window']} | {r['span_ms']} ms | "
-            f"{100 * r['state_accuracy']:.2f} | {100 * r['leg_avg_accuracy']:.2f} | "
+            f"{100 * r['state_accuracy']:.2f} | {100 * r['tolerant_state_accuracy']:.2f} | "
+            f"{100 * r['leg_avg_accuracy']:.2f} | "
             f"{r['foot_f1_mean']:.4f} | {100 * r['near'][0]:.1f} / {100 * r['near'][1]:.1f} % | "
             f"{100 * r['feet_near']:.1f} % | "
             f"{r['train_windows']} | {r['seconds'] / 60:.1f} min |"

@@ -122,6 +122,7 @@ def test_sample_rate_benchmark_scores_both_rates_on_the_same_instants(tmp_path):
     assert len({r["test_samples"] for r in rows}) == 1 and len({r["train_windows"] for r in rows}) == 1
     assert len({r["feet_near"] for r in rows}) == 1  # the same instants, whatever the rate
     assert all(0 <= r["near"][0] <= r["near"][1] <= 1 for r in rows)
+    assert all(r["state_accuracy"] <= r["tolerant_state_accuracy"] <= 1 for r in rows)
     assert any((tmp_path / "runs" / "fast-every2").glob("shard-*.h5"))
     cards = {r: json.loads((tmp_path / "runs" / r / "card.json").read_text()) for r in ("fast-w4-mlp",
              "fast-every2-w4-mlp")}  # fmt: skip
