@@ -18,7 +18,8 @@ averages one image.
 Agreement: a head's per-foot agreement (P > 0.5 against the simulator's contacts) on fresh episodes of both
 controllers and every behaviour of ``pi-gym collect --behaviour`` (walking, stepping in place, standing,
 perturbed by random joint motions and pushes), from an episode's first step (a window of one repeated
-sample, as after a reset) on.
+sample, as after a reset) on; and over all steps with one step of timing tolerance (a foot whose contact
+changes at the step before or after counts as right either way).
 
 Calibration: fresh episodes (a seed the head never saw) collected like its training data; the per-foot
 expected calibration error of the head as it is, and after temperature scaling fitted on half the episodes
@@ -45,6 +46,7 @@ import torch  # noqa: E402
 import pi_gym  # noqa: E402
 from pi_gym.contact import ContactHead, LightCNN, contact_probabilities  # noqa: E402
 from pi_gym.contact.calibration import calibration_errors, fit_temperature  # noqa: E402
+from pi_gym.contact.metrics import steps_to_change  # noqa: E402
 from pi_gym.contact.train import predict_logits  # noqa: E402
 from pi_gym.registration import LOCOMOTION_IDS  # noqa: E402
 
@@ -204,20 +206,23 @@ def agreement(
                 label = f"{controller} / {episode.attrs['behaviour']}"
                 for name, head in heads.items():
                     tiles, contact = dataset.subset([i]).pi_windows(head.bounds(robot), first=0)
-                    agree[name].setdefault(label, []).append(
-                        (head.tile_probabilities(tiles) > 0.5) == contact
-                    )
+                    agrees = (head.tile_probabilities(tiles) > 0.5) == contact
+                    near_change = steps_to_change(contact) <= 1
+                    agree[name].setdefault(label, []).append(np.stack([agrees, near_change]))
     rows = {
         name: {
             label: {
-                span: float(np.mean(np.concatenate([e[a:b] for e in episodes])))
+                span: float(np.mean(np.concatenate([e[0, a:b] for e in episodes])))
                 for span, (a, b) in spans.items()
             }
+            # a foot whose contact changes at the step before or after counts as right either way
+            | {"all steps, ±1 step": float(np.mean(np.concatenate([e[0] | e[1] for e in episodes])))}
             | {"episodes": len(episodes)}
             for label, episodes in by_label.items()
         }
         for name, by_label in agree.items()
     }
+    spans["all steps, ±1 step"] = (0, None)
     print(
         f"\nper-foot agreement with the simulator on {robot}, fresh episodes (seed {seed} on, noise {noise})"
     )

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pi_gym.contact.metrics import contact_metrics
+from pi_gym.contact.metrics import contact_metrics, steps_to_change
 from pi_gym.contact.train import TrainConfig, predict_split, train_contact
 from pi_gym.datasets import RolloutDataset, decimate, state_contacts
 from pi_gym.datasets.format import read_episode
@@ -37,14 +37,8 @@ def transition_distance(dataset: RolloutDataset, first: int, stride: int) -> np.
     out = []
     for episode in dataset.episodes:
         ends = dataset.window_ends(episode.steps, first, stride)
-        contact = read_episode(episode, ("contact",))["contact"].astype(bool)
-        distance = np.full((len(ends), contact.shape[1]), np.inf)
-        for leg in range(contact.shape[1]):
-            # a change between steps t and t + 1 lies half a step from each
-            changes = np.flatnonzero(np.diff(contact[:, leg].astype(np.int8))) + 0.5
-            if len(changes):
-                distance[:, leg] = np.min(np.abs(ends[:, None] - changes[None]), axis=1)
-        out.append(distance * episode.attrs["dt"])
+        contact = read_episode(episode, ("contact",))["contact"]
+        out.append(steps_to_change(contact)[ends] * episode.attrs["dt"])
     return np.concatenate(out)
 
 

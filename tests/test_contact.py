@@ -30,7 +30,8 @@ from pi_gym.contact import (
     pretrained_names,
     train_contact,
 )
-from pi_gym.contact.train import dataset_bounds
+from pi_gym.contact.metrics import steps_to_change
+from pi_gym.contact.train import dataset_bounds, predict_split
 from pi_gym.datasets import CollectConfig, RolloutDataset, collect, pi_tiles, tile_names
 from pi_gym.encoding import PIEncoder
 from pi_gym.envs import LocomotionEnv
@@ -67,6 +68,14 @@ def test_metrics_refuse_bad_states():
         contact_metrics([1, 2], [1])
     with pytest.raises(ValueError, match=r"\[0, 16\)"):
         contact_metrics([16], [1])
+
+
+def test_steps_to_each_foots_nearest_contact_change_by_hand():
+    contact = [[True, False], [True, False], [False, False], [True, False]]  # LF: off after 1, down at 3
+    np.testing.assert_array_equal(steps_to_change(contact), [[1.5, np.inf], [0.5, np.inf], [0.5, np.inf],
+                                                              [0.5, np.inf]])  # fmt: skip
+    with pytest.raises(ValueError, match=r"\(T, n_legs\) bools, got shape \(3,\)"):
+        steps_to_change([True, False, True])
 
 
 # --- models --------------------------------------------------------------------------------------------
@@ -209,6 +218,11 @@ def test_evaluation_reproduces_the_test_metrics_of_training(trained, data_dir):
     assert evaluate_model(out, data_dir, "test", bounds=own) == card["metrics"]["test"]
     # bounds given are the ones encoded: a go1 carried to twice its size sees other images
     assert evaluate_model(out, data_dir, "test", bounds=froude_scaled(own, 2.0)) != card["metrics"]["test"]
+    predicted, states, test = predict_split(out, data_dir, "test")  # what it scores, one state per window
+    assert contact_metrics(predicted, states) == card["metrics"]["test"]
+    windows = sum(len(test.window_ends(e.steps, card["training"]["first"], card["training"]["stride"]))
+                  for e in test.episodes)  # fmt: skip
+    assert len(predicted) == len(states) == windows
 
 
 def test_eval_contact_prints_json_on_its_last_line(trained, data_dir, capsys):

@@ -64,6 +64,33 @@ def contact_metrics(pred: ArrayLike, true: ArrayLike, legs: Sequence[str] = LEGS
     }
 
 
+def steps_to_change(contact: ArrayLike) -> NDArray[np.float64]:
+    """Steps from each sample to its foot's nearest contact change (a touchdown or a lift-off).
+
+    A change between samples ``t`` and ``t + 1`` lies half a step from each, so the samples on either side
+    of a change are 0.5 from it; ``inf`` where a foot's contact never changes. Where a foot is 0.5 (or 1.5)
+    from a change, its contact one step (or two) earlier or later differs: a prediction off by that much in
+    time is wrong at that sample.
+
+    Args:
+        contact: Contacts of one episode ``(T, n_legs)``, in time order.
+
+    Example:
+        >>> steps_to_change([[True], [True], [False], [False], [False]])[:, 0].tolist()
+        [1.5, 0.5, 0.5, 1.5, 2.5]
+    """
+    contact = np.asarray(contact, dtype=bool)
+    if contact.ndim != 2:
+        raise ValueError(f"contact is one episode's (T, n_legs) bools, got shape {contact.shape}")
+    steps = np.arange(len(contact))
+    distance = np.full(contact.shape, np.inf)
+    for leg in range(contact.shape[1]):
+        changes = np.flatnonzero(np.diff(contact[:, leg].astype(np.int8))) + 0.5
+        if len(changes):
+            distance[:, leg] = np.min(np.abs(steps[:, None] - changes[None]), axis=1)
+    return distance
+
+
 def expected_calibration_error(
     prob: ArrayLike, contact: ArrayLike, legs: Sequence[str] = LEGS, bins: int = 10
 ) -> dict[str, float]:
