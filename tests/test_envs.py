@@ -94,12 +94,19 @@ def test_friction_is_drawn_per_reset_and_used_by_the_ground():
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
-def test_the_feet_touch_the_ground_at_its_friction_whatever_their_own(robot):
-    env = LocomotionEnv(robot, friction=0.3)  # go1's feet have friction 0.8 and priority 1 in its model
+def test_the_feet_touch_the_ground_at_its_friction_and_stiffness_whatever_their_own(robot):
+    env = LocomotionEnv(robot, friction=0.3)  # go1's feet: friction 0.8, a soft solimp, priority 1
     env.reset(seed=0)
-    mujoco.mj_forward(env.model, env.data)
-    assert env.data.ncon > 0
-    np.testing.assert_array_equal(env.data.contact.friction[: env.data.ncon, :2], 0.3)
+    for _ in range(50):  # 1 s standing
+        env.step(np.zeros(12, np.float32))
+    contacts = env.data.contact[: env.data.ncon]
+    assert len(contacts.dist) == 4
+    np.testing.assert_array_equal(contacts.friction[:, :2], 0.3)
+    np.testing.assert_array_equal(contacts.solimp, env.model.geom_solimp[[env._floor] * 4])
+    feet = np.isin(env.model.geom_bodyid, env.foot_bodies)
+    assert np.all(contacts.dim == max(3, env.model.geom_condim[feet].max()))  # go1's: 6, its feet's
+    # loaded, the feet sink a little, not half their radius (go1's in its softer mixed contact: 47 %)
+    assert np.all(-contacts.dist < 0.4 * np.asarray(env.foot_radius))
 
 
 def test_commands_fixed_or_drawn():

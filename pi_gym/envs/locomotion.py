@@ -249,10 +249,20 @@ class LocomotionEnv(gym.Env):
         )
         world = spec.worldbody
         world.add_light(pos=[0, 0, 4], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8])
+        # The ground outranks every robot geom, so each contact with it takes the ground's solref and solimp
+        # (go1's feet carry priority 1: tied with a priority-1 ground, MuJoCo averaged their solimp into a
+        # softer one under which its loaded feet sank half their radius). Its condim and its torsional and
+        # rolling friction are the largest of its own and the robot's, MuJoCo's rule for tied geoms (go1's
+        # feet: condim 6, 0.02 and 0.01); its sliding friction is the env's.
+        colliding = [geom for geom in spec.geoms if geom.contype or geom.conaffinity]
+        priority = 1 + max((geom.priority for geom in colliding), default=0)
+        condim = max([3, *(geom.condim for geom in colliding)])
+        spin = np.max([[0.005, 0.0001], *(geom.friction[1:] for geom in colliding)], axis=0)
         for name, kind in (("floor", mujoco.mjtGeom.mjGEOM_PLANE), ("terrain", mujoco.mjtGeom.mjGEOM_HFIELD)):
             geom = world.add_geom(
-                name=name, type=kind, priority=1, rgba=[0.5, 0.55, 0.6, 1.0], size=[size, size, 0.1]
-            )
+                name=name, type=kind, priority=priority, condim=condim, friction=[1.0, *spin],
+                rgba=[0.5, 0.55, 0.6, 1.0], size=[size, size, 0.1],
+            )  # fmt: skip
             if kind == mujoco.mjtGeom.mjGEOM_HFIELD:
                 geom.hfieldname = "terrain"
         limits = []
@@ -285,10 +295,7 @@ class LocomotionEnv(gym.Env):
         self.torque_limits = np.asarray(limits)
         self._floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         self._terrain_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "terrain")
-        # the ground's friction: its geoms, and the robot's geoms at its priority (go1's feet), with which
-        # MuJoCo mixes it by taking the larger friction (go1's feet, 0.8, would hide a lower ground's)
-        ties = (model.geom_priority == model.geom_priority[self._floor]) & (model.geom_bodyid != 0)
-        self._ground_friction = [self._floor, self._terrain_geom, *np.flatnonzero(ties)]
+        self._ground_friction = [self._floor, self._terrain_geom]
         joints = model.actuator_trnid[:, 0]
         self.joint_range = np.where(
             model.jnt_limited[joints, None], model.jnt_range[joints], [-np.inf, np.inf]
