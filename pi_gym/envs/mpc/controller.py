@@ -20,16 +20,19 @@ from .swing import GRAVITY, FootholdPlanner, SwingTrajectory
 
 ROBOT_DEFAULTS: dict[str, dict[str, float]] = {
     "go1": {"mu": 0.3, "swing_gain": 1.5},
-    "go2": {"mu": 0.3, "swing_gain": 1.5},
+    "go2": {"mu": 0.3, "swing_gain": 2.0, "stance_damping": 2.0},
 }
-"""Robot-specific defaults of :class:`MPCController`'s ``mu`` and ``swing_gain`` (else 0.5 and 1.0).
+"""Robot-specific defaults of :class:`MPCController`'s ``mu``, ``swing_gain`` and ``stance_damping`` (else
+0.5, 1.0 and 0.5).
 
 Go1 and Go2 (the two smallest legs, 0.43 m, and the fastest swings) plan with a lower friction and swing
 on stiffer motors: their swing feet lag their trajectories most (16 and 23 mm, 4 and 5 % of the leg, against
 B2's 2 %) and land late and fast, and their crawl's lightly loaded feet slide at the plan's pyramid corners
-(``sqrt(2) mu`` of the normal force). docs/environments.md has the diagnosis and the measurements."""
+(``sqrt(2) mu`` of the normal force). Go2, whose feet lag most, swings on twice its motor gains and damps
+its stance legs at that same doubled damping, which stops a landing foot sooner. docs/environments.md has
+the diagnosis and the measurements."""
 
-_DEFAULTS = {"mu": 0.5, "swing_gain": 1.0}
+_DEFAULTS = {"mu": 0.5, "swing_gain": 1.0, "stance_damping": 0.5}
 
 
 def _rotation_z(yaw: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -66,7 +69,8 @@ class MPCController:
         solver: The QP back-end (:data:`~pi_gym.envs.mpc.solvers.SOLVERS`).
         swing_gain: The swing legs' motor stiffness and damping, as a multiple of the robot's position-control
             gains (default 1.0, or the robot's in :data:`ROBOT_DEFAULTS`).
-        stance_damping: Joint damping of stance legs, as a fraction of the robot's position-control damping.
+        stance_damping: Joint damping of stance legs, as a fraction of the robot's position-control damping
+            (default 0.5, or the robot's in :data:`ROBOT_DEFAULTS`).
         iteration_limit: The QP solver's iteration limit.
         weights: The MPC's state weights (:data:`~pi_gym.envs.mpc.centroidal.WEIGHTS`).
         force_weight: The MPC's weight of squared forces, per (m g)^2.
@@ -113,7 +117,7 @@ class MPCController:
         step_height: float | None = None,
         solver: str = "daqp",
         swing_gain: float | None = None,
-        stance_damping: float = 0.5,
+        stance_damping: float | None = None,
         iteration_limit: int = 1000,
         weights: Sequence[float] = WEIGHTS,
         force_weight: float = 1e-2,
@@ -127,8 +131,10 @@ class MPCController:
     ) -> None:
         env = env.unwrapped
         robot = ROBOT_DEFAULTS.get(env.robot.name, {}) if isinstance(env, LocomotionEnv) else {}
-        mu = robot.get("mu", _DEFAULTS["mu"]) if mu is None else mu
-        swing_gain = robot.get("swing_gain", _DEFAULTS["swing_gain"]) if swing_gain is None else swing_gain
+        given = {"mu": mu, "swing_gain": swing_gain, "stance_damping": stance_damping}
+        mu, swing_gain, stance_damping = (
+            robot.get(name, _DEFAULTS[name]) if value is None else value for name, value in given.items()
+        )
         self.settings = {
             "controller": "mpc", "gait": gait, "mu": mu, "horizon": horizon, "mpc_rate": mpc_rate,
             "step_height": step_height, "solver": solver, "swing_gain": swing_gain,
