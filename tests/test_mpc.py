@@ -140,14 +140,14 @@ def test_the_small_robots_own_defaults_take_their_crawls_slip_down(robot):
     own = ROBOT_DEFAULTS[robot]
     assert {k: controller.settings[k] for k in own} == own
     np.testing.assert_allclose(controller.kp, own["swing_gain"] * env.robot.kp)
-    np.testing.assert_allclose(controller.stance_kd, own.get("stance_damping", 0.5) * env.robot.kd)
-    general = {"mu": 0.5, "swing_gain": 1.0, "stance_damping": 0.5}
+    np.testing.assert_allclose(controller.contact_kd, own.get("contact_damping", 0.0) * env.robot.kd)
+    general = {"mu": 0.5, "swing_gain": 1.0, "contact_damping": 0.0, "step_height": 0.15 * controller.length}
     assert _slip(robot, "crawl", 6.0) < _slip(robot, "crawl", 6.0, **general)
 
 
 def test_b2_keeps_the_general_defaults_and_arguments_override_a_robots_own():
     b2 = MPCController(LocomotionEnv("b2", **MPCController.env_kwargs))
-    assert (b2.settings["mu"], b2.settings["swing_gain"], b2.settings["stance_damping"]) == (0.5, 1.0, 0.5)
+    assert (b2.settings["mu"], b2.settings["swing_gain"], b2.settings["contact_damping"]) == (0.5, 1.0, 0.0)
     assert b2.mpc.mu == 0.5
     go1 = MPCController(LocomotionEnv("go1", **MPCController.env_kwargs), mu=0.4, swing_gain=1.0)
     assert (go1.settings["mu"], go1.settings["swing_gain"], go1.mpc.mu) == (0.4, 1.0, 0.4)

@@ -18,21 +18,22 @@ from .gait import PeriodicGait
 from .ground import GroundPlane
 from .swing import GRAVITY, FootholdPlanner, SwingTrajectory
 
-ROBOT_DEFAULTS: dict[str, dict[str, float]] = {
+ROBOT_DEFAULTS: dict[str, dict[str, float | None]] = {
     "go1": {"mu": 0.3, "swing_gain": 1.5},
-    "go2": {"mu": 0.3, "swing_gain": 2.0, "stance_damping": 2.0},
+    "go2": {"mu": 0.3, "swing_gain": 1.5, "contact_damping": 1.0, "step_height": 0.05},
 }
-"""Robot-specific defaults of :class:`MPCController`'s ``mu``, ``swing_gain`` and ``stance_damping`` (else
-0.5, 1.0 and 0.5).
+"""Robot-specific defaults of :class:`MPCController`'s ``mu``, ``swing_gain``, ``contact_damping`` and
+``step_height`` (else 0.5, 1.0, 0 and None: 15 % of the leg length).
 
 Go1 and Go2 (the two smallest legs, 0.43 m, and the fastest swings) plan with a lower friction and swing
 on stiffer motors: their swing feet lag their trajectories most (16 and 23 mm, 4 and 5 % of the leg, against
 B2's 2 %) and land late and fast, and their crawl's lightly loaded feet slide at the plan's pyramid corners
-(``sqrt(2) mu`` of the normal force). Go2, whose feet lag most, swings on twice its motor gains and damps
-its stance legs at that same doubled damping, which stops a landing foot sooner. docs/environments.md has
+(``sqrt(2) mu`` of the normal force). Go2, whose feet lag most, also damps the stance legs whose feet
+touch the ground at 1.5 of its motors' damping (0.5 + 1.0), which stops a landing foot sooner, and swings
+lower (0.05 m, 12 % of its leg, instead of 15 %), so its feet come down slower. docs/environments.md has
 the diagnosis and the measurements."""
 
-_DEFAULTS = {"mu": 0.5, "swing_gain": 1.0, "stance_damping": 0.5}
+_DEFAULTS = {"mu": 0.5, "swing_gain": 1.0, "contact_damping": 0.0, "step_height": None}
 
 
 def _rotation_z(yaw: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -65,12 +66,15 @@ class MPCController:
             :data:`ROBOT_DEFAULTS`).
         horizon: MPC steps over one gait cycle.
         mpc_rate: MPC solves per second.
-        step_height: Swing apex height (m); default 15 % of the leg length.
+        step_height: Swing apex height (m); default 15 % of the leg length, or the robot's in
+            :data:`ROBOT_DEFAULTS`.
         solver: The QP back-end (:data:`~pi_gym.envs.mpc.solvers.SOLVERS`).
         swing_gain: The swing legs' motor stiffness and damping, as a multiple of the robot's position-control
             gains (default 1.0, or the robot's in :data:`ROBOT_DEFAULTS`).
-        stance_damping: Joint damping of stance legs, as a fraction of the robot's position-control damping
-            (default 0.5, or the robot's in :data:`ROBOT_DEFAULTS`).
+        stance_damping: Joint damping of stance legs, as a fraction of the robot's position-control damping.
+        contact_damping: Extra joint damping of the stance legs whose feet touch the ground (their contact
+            sensors), in the same unit (default 0, or the robot's in :data:`ROBOT_DEFAULTS`): it stops a
+            landing foot's slide without holding up a stance foot that is still reaching for the ground.
         iteration_limit: The QP solver's iteration limit.
         weights: The MPC's state weights (:data:`~pi_gym.envs.mpc.centroidal.WEIGHTS`).
         force_weight: The MPC's weight of squared forces, per (m g)^2.
@@ -117,7 +121,8 @@ class MPCController:
         step_height: float | None = None,
         solver: str = "daqp",
         swing_gain: float | None = None,
-        stance_damping: float | None = None,
+        stance_damping: float = 0.5,
+        contact_damping: float | None = None,
         iteration_limit: int = 1000,
         weights: Sequence[float] = WEIGHTS,
         force_weight: float = 1e-2,
@@ -131,14 +136,17 @@ class MPCController:
     ) -> None:
         env = env.unwrapped
         robot = ROBOT_DEFAULTS.get(env.robot.name, {}) if isinstance(env, LocomotionEnv) else {}
-        given = {"mu": mu, "swing_gain": swing_gain, "stance_damping": stance_damping}
-        mu, swing_gain, stance_damping = (
+        given = {
+            "mu": mu, "swing_gain": swing_gain, "contact_damping": contact_damping, "step_height": step_height
+        }  # fmt: skip
+        mu, swing_gain, contact_damping, step_height = (
             robot.get(name, _DEFAULTS[name]) if value is None else value for name, value in given.items()
         )
         self.settings = {
             "controller": "mpc", "gait": gait, "mu": mu, "horizon": horizon, "mpc_rate": mpc_rate,
             "step_height": step_height, "solver": solver, "swing_gain": swing_gain,
-            "stance_damping": stance_damping, "weights": list(weights), "force_weight": force_weight,
+            "stance_damping": stance_damping, "contact_damping": contact_damping, "weights": list(weights),
+            "force_weight": force_weight,
             "tangential_weight": tangential_weight, "min_force": min_force,
             "adapt_friction": adapt_friction, "ground_attitude": ground_attitude,
             "ground_time_constant": ground_time_constant, "touchdown_sensing": touchdown_sensing,
@@ -177,6 +185,7 @@ class MPCController:
         self.dofs = model.jnt_dofadr[joints].reshape(4, 3)
         self.kp, self.kd = swing_gain * env.robot.kp, swing_gain * env.robot.kd  # swing legs
         self.stance_kd = stance_damping * env.robot.kd
+        self.contact_kd = contact_damping * env.robot.kd  # added to stance_kd while the foot touches
         self.mu, self.adapt_friction = mu, adapt_friction
         self.friction = FrictionEstimate(mu, floor=min(0.1, mu))
         self.ramp_time = 0.5
@@ -349,14 +358,14 @@ class MPCController:
             wanted[leg, :, 0] += v
             wanted[leg, :, 1] = a
         joint = np.linalg.solve(jacobian, wanted)  # joint velocities and accelerations
+        measured, touching = env.source.last_contacts  # the foot-force sensors (base frame)
         if self.adapt_friction:
             sole_speed = np.hypot(*(carried + np.einsum("lij,lj->li", jacobian, d.qvel[self.dofs]))[:, :2].T)
-            measured, touching = env.source.last_contacts  # the foot-force sensors (base frame)
             self.mpc.mu = self.friction.update(stance & touching, sole_speed, measured @ rot.T, env.dt)
         command[1] = joint[:, :, 0].ravel()
         swing = np.repeat(~stance, 3)
         command[2] = np.where(swing, self.kp, 0.0)
-        command[3] = np.where(swing, self.kd, self.stance_kd)
+        command[3] = np.where(swing, self.kd, self.stance_kd + self.contact_kd * np.repeat(touching, 3))
         mujoco.mj_fullM(m, d, self._mass_matrix)
         dofs = self.dofs.ravel()
         inertial = self._mass_matrix[dofs[:, None], dofs] @ joint[:, :, 1].ravel()
