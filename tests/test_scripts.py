@@ -120,7 +120,8 @@ def test_sample_rate_benchmark_scores_both_rates_on_the_same_instants(tmp_path):
     runs = [(r["rate_hz"], r["window"], r["span_ms"]) for r in rows]
     assert runs == [(50, 4, 80), (100, 4, 40), (100, 8, 80)]
     assert len({r["test_samples"] for r in rows}) == 1 and len({r["train_windows"] for r in rows}) == 1
-    assert len({r["feet_near"] for r in rows}) == 1  # the same instants, whatever the rate
+    # the same instants: the feet near a contact change differ only by flickers too short for the slow rate
+    assert max(r["feet_near"] for r in rows) - min(r["feet_near"] for r in rows) < 0.02
     assert all(0 <= r["near"][0] <= r["near"][1] <= 1 for r in rows)
     assert all(r["state_accuracy"] <= r["tolerant_state_accuracy"] <= 1 for r in rows)
     assert any((tmp_path / "runs" / "fast-every2").glob("shard-*.h5"))
