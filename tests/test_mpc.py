@@ -145,6 +145,14 @@ def test_the_small_robots_own_defaults_take_their_crawls_slip_down(robot):
     assert _slip(robot, "crawl", 6.0) < _slip(robot, "crawl", 6.0, **general)
 
 
+def test_mini_cheetah_swings_above_the_highest_stair_step_and_damps_its_touching_feet():
+    env = LocomotionEnv("mini_cheetah", **MPCController.env_kwargs)
+    controller = MPCController(env, "crawl")
+    assert controller.settings["step_height"] == 0.08 > 0.07  # the stairs' highest step
+    np.testing.assert_allclose(controller.contact_kd, 1.0 * env.robot.kd)
+    assert controller.settings["mu"] == 0.5 and controller.settings["swing_gain"] == 1.0
+
+
 def test_b2_keeps_the_general_defaults_and_arguments_override_a_robots_own():
     b2 = MPCController(LocomotionEnv("b2", **MPCController.env_kwargs))
     assert (b2.settings["mu"], b2.settings["swing_gain"], b2.settings["contact_damping"]) == (0.5, 1.0, 0.0)

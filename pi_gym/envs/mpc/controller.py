@@ -21,6 +21,7 @@ from .swing import GRAVITY, FootholdPlanner, SwingTrajectory
 ROBOT_DEFAULTS: dict[str, dict[str, float | None]] = {
     "go1": {"mu": 0.3, "swing_gain": 1.5},
     "go2": {"mu": 0.3, "swing_gain": 1.5, "contact_damping": 1.0, "step_height": 0.05},
+    "mini_cheetah": {"contact_damping": 1.0, "step_height": 0.08},
 }
 """Robot-specific defaults of :class:`MPCController`'s ``mu``, ``swing_gain``, ``contact_damping`` and
 ``step_height`` (else 0.5, 1.0, 0 and None: 15 % of the leg length).
@@ -30,8 +31,10 @@ on stiffer motors: their swing feet lag their trajectories most (16 and 23 mm, 4
 B2's 2 %) and land late and fast, and their crawl's lightly loaded feet slide at the plan's pyramid corners
 (``sqrt(2) mu`` of the normal force). Go2, whose feet lag most, also damps the stance legs whose feet
 touch the ground at 1.5 of its motors' damping (0.5 + 1.0), which stops a landing foot sooner, and swings
-lower (0.05 m, 12 % of its leg, instead of 15 %), so its feet come down slower. docs/environments.md has
-the diagnosis and the measurements."""
+lower (0.05 m, 12 % of its leg, instead of 15 %), so its feet come down slower. Mini cheetah, for which
+the project's 3-7 cm stair steps are up to 18 % of the leg, swings higher (0.08 m, 21 %, above the highest
+step) and damps its touching stance legs like go2: its blind crawl on stairs fell in 28 % of 50 episodes,
+now 8 %. docs/environments.md has the diagnosis and the measurements."""
 
 _DEFAULTS = {"mu": 0.5, "swing_gain": 1.0, "contact_damping": 0.0, "step_height": None}
 
