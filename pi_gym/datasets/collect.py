@@ -142,7 +142,10 @@ class CollectConfig:
 
     @property
     def env_kwargs(self) -> dict[str, Any]:
-        """Arguments of the :class:`~pi_gym.envs.LocomotionEnv` of every episode (the controller's win)."""
+        """Arguments of the :class:`~pi_gym.envs.LocomotionEnv` of every episode.
+
+        The controller's ``env_kwargs`` win over the collection's, except the sample rate ``control_dt``.
+        """
         return {
             "noise": self.noise,
             **get_controller(self.controller).env_kwargs,
