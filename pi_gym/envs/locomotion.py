@@ -295,7 +295,6 @@ class LocomotionEnv(gym.Env):
         self.torque_limits = np.asarray(limits)
         self._floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         self._terrain_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "terrain")
-        self._ground_friction = [self._floor, self._terrain_geom]
         joints = model.actuator_trnid[:, 0]
         self.joint_range = np.where(
             model.jnt_limited[joints, None], model.jnt_range[joints], [-np.inf, np.inf]
@@ -352,7 +351,7 @@ class LocomotionEnv(gym.Env):
         m.geom_contype[self._terrain_geom] = m.geom_conaffinity[self._terrain_geom] = int(solid)
         m.geom_rgba[self._terrain_geom, 3] = float(solid)
         self._friction = float(rng.uniform(*self.friction_range))
-        m.geom_friction[self._ground_friction, 0] = self._friction
+        m.geom_friction[[self._floor, self._terrain_geom], 0] = self._friction
         self._command = (
             self.fixed_command.copy()
             if self.fixed_command is not None
