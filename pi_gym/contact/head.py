@@ -27,6 +27,7 @@ from torch import nn
 
 from ..adapters import robot_name
 from ..bounds import Bounds
+from ..datasets.collect import DEFAULT_CONTROL_DT
 from ..datasets.tiles import pi_tiles, tile_names
 from ..encoding import ENCODING_VERSION
 from ..morphology import Morphology
@@ -36,9 +37,6 @@ from .models import batched_logits, build_model, contact_probabilities
 
 WEIGHTS, CARD = "model.safetensors", "card.json"
 CARD_KEYS = ("name", "model", "robots", "signals", "window", "legs", "grid", "encoding_version", "bounds")
-DEFAULT_CONTROL_DT = 0.02
-"""Seconds per step of a card that does not record its ``control_dt``: every dataset ``pi-gym collect``
-wrote before cards recorded it was collected at 50 Hz (``CollectConfig.control_dt``'s default)."""
 
 Backend = Literal["auto", "torch", "onnxruntime"]
 """How a head runs: ``torch`` (eager), ``onnxruntime`` (its ONNX graph) or ``auto`` (onnxruntime when
@@ -46,7 +44,11 @@ installed, the faster by ``benchmarks/contact_head.py``, else torch)."""
 
 
 def card_control_dt(card: dict[str, Any]) -> float:
-    """Seconds per step of the data a card's model learnt from (:data:`DEFAULT_CONTROL_DT` if unrecorded)."""
+    """Seconds per step of the data a card's model learnt from.
+
+    A card that does not record it is :data:`~pi_gym.datasets.collect.DEFAULT_CONTROL_DT`'s: every dataset
+    ``pi-gym collect`` wrote before cards recorded their rate was collected at that default.
+    """
     return float(card.get("control_dt") or DEFAULT_CONTROL_DT)
 
 

@@ -27,6 +27,7 @@ from tqdm.auto import tqdm
 from ..arguments import check_keywords
 from ..bounds import Bounds, percentile_bounds
 from ..datasets import RolloutDataset
+from ..datasets.collect import DEFAULT_CONTROL_DT
 from ..encoding import ENCODING_VERSION
 from ..signals import DEFAULT_SIGNALS
 from .calibration import calibration_errors, fit_temperature
@@ -413,6 +414,7 @@ def _dataset_command(dataset: RolloutDataset) -> str | None:
         return None
     settings = config.get("controller_settings") or {}
     behaviours = list(config.get("behaviours", ["walk"]))
+    rate = config.get("control_dt", DEFAULT_CONTROL_DT)
     return (
         f"pi-gym collect --robot {config['robot']} --terrain {','.join(config['terrains'])} "
         f"--gait {','.join(config['gaits'])} --friction {','.join(map(str, config['frictions']))} "
@@ -420,7 +422,7 @@ def _dataset_command(dataset: RolloutDataset) -> str | None:
         + (f"--controller-settings '{json.dumps(settings)}' " if settings else "")
         + (f"--behaviour {','.join(behaviours)} " if behaviours != ["walk"] else "")
         + f"--seconds {config['seconds']:g} "
-        + (f"--control-dt {config['control_dt']:g} " if config.get("control_dt", 0.02) != 0.02 else "")
+        + (f"--control-dt {rate:g} " if rate != DEFAULT_CONTROL_DT else "")
         + f"--samples {config['samples']} --seed {config['seed']} --out {config['out']}"
         + ("" if dataset.meta.source == "pi-gym collect" else f"  # then: {dataset.meta.source}")
     )

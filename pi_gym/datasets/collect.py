@@ -46,6 +46,10 @@ from .format import (
     write_shard,
 )
 
+DEFAULT_CONTROL_DT = 0.02
+"""Seconds per sample (50 Hz) of a collection whose controller sets no rate of its own (the MPC sets the
+same)."""
+
 DEFAULT_NOISE = {
     "joint_pos": 0.01,
     "joint_vel": 0.2,
@@ -73,8 +77,8 @@ class CollectConfig:
         episodes_per_shard: Episodes in one shard file.
         seconds: Length of an episode, seconds.
         control_dt: Seconds per step, the dataset's sample period (default: the controller's rate, its
-            ``env_kwargs["control_dt"]``, else 0.02 s). A controller runs at any rate (the MPC solves at its
-            own ``mpc_rate`` whatever the step).
+            ``env_kwargs["control_dt"]``, else :data:`DEFAULT_CONTROL_DT`). A controller runs at any rate
+            (the MPC solves at its own ``mpc_rate`` whatever the step).
         noise: Sensor noise per signal (see :data:`DEFAULT_NOISE`); an empty mapping for none.
         seed: Seed of episode 0.
         controller: Name of the controller that walks the episodes, one of :data:`pi_gym.envs.CONTROLLERS`
@@ -107,9 +111,8 @@ class CollectConfig:
 
     def __post_init__(self) -> None:
         if self.control_dt is None:  # resolved here, so that the recorded settings name the rate
-            object.__setattr__(
-                self, "control_dt", get_controller(self.controller).env_kwargs.get("control_dt", 0.02)
-            )
+            rate = get_controller(self.controller).env_kwargs.get("control_dt", DEFAULT_CONTROL_DT)
+            object.__setattr__(self, "control_dt", rate)
         if not self.control_dt > 0:
             raise ValueError(f"control_dt is a step in seconds > 0, got {self.control_dt}")
         get_robot(self.robot)
