@@ -49,6 +49,7 @@ from pi_gym.contact.calibration import calibration_errors, fit_temperature  # no
 from pi_gym.contact.metrics import steps_to_change  # noqa: E402
 from pi_gym.contact.train import predict_logits  # noqa: E402
 from pi_gym.registration import LOCOMOTION_IDS  # noqa: E402
+from pi_gym.sources import WINDOW_KEY  # noqa: E402
 
 torch.set_num_threads(1)
 BACKENDS = ("torch", "onnxruntime")
@@ -86,10 +87,13 @@ def speed(names: list[str]) -> dict[str, object]:
             head = ContactHead.from_pretrained(name, backend=backend)
             heads[f"{name} ({head.card['model']['kind']}) / {backend}"] = head
     robot, env_id = env_of(next(iter(heads.values())))
-    plain = pi_gym.make(env_id, bounds=next(iter(heads.values())).bounds(robot))
+    # the PIs of the first PI head (a head of raw windows has no bounds of its own)
+    bounds = next((h.bounds(robot) for h in heads.values() if h.uses_pis), None)
+    plain = pi_gym.make(env_id, bounds=bounds)
     obs, _ = plain.reset(seed=0)
     for _ in range(20):
         obs, *_ = plain.step(plain.action_space.sample())
+    obs = {**obs, WINDOW_KEY: plain.get_wrapper_attr("encoder").windows()[0]}  # a raw-window head's input
     tiled = {f"{label}, tiled graph": tiled_session(head) for label, head in heads.items()
              if head.backend == "onnxruntime" and isinstance(head.model, LightCNN)}  # fmt: skip
     predict = {}
@@ -119,7 +123,7 @@ def speed(names: list[str]) -> dict[str, object]:
 
     steppers = {k: stepper(e) for k, e in envs.items()}
     steppers[FLOOR] = stepper(
-        pi_gym.make(env_id, bounds=next(iter(heads.values())).bounds(robot)),
+        pi_gym.make(env_id, bounds=bounds),
         lambda obs: empty.run(None, {s: obs[s][None] for s in signals}),
     )
     steps = {k: v * 1e6 for k, v in best_times(steppers, 50).items()}
@@ -180,8 +184,8 @@ def agreement(
     :data:`~pi_gym.datasets.behaviours.BEHAVIOURS` on flat and uneven ground, trot and crawl, friction 1.0
     and 0.2, sensor noise on (or off with ``noise=False``, as pi-gym's envs are by default); every step of
     every episode is scored, its window padded as an env wrapper pads it after a reset
-    (``RolloutDataset.pi_windows(first=0)``, tested equal to the wrapper's images). Every head of ``names``
-    (one robot, one window and signals) is scored on the same episodes.
+    (``ContactHead.dataset_inputs(first=0)``, tested equal to the wrapper's images and windows). Every head
+    of ``names`` (one robot, one window and signals) is scored on the same episodes.
     """
     from pi_gym.datasets import CollectConfig, RolloutDataset, collect
     from pi_gym.datasets.behaviours import BEHAVIOURS
@@ -205,8 +209,8 @@ def agreement(
             for i, episode in enumerate(dataset.episodes):
                 label = f"{controller} / {episode.attrs['behaviour']}"
                 for name, head in heads.items():
-                    tiles, contact = dataset.subset([i]).pi_windows(head.bounds(robot), first=0)
-                    agrees = (head.tile_probabilities(tiles) > 0.5) == contact
+                    x, contact = head.dataset_inputs(dataset.subset([i]), robot, first=0)
+                    agrees = (head.probabilities(x) > 0.5) == contact
                     near_change = steps_to_change(contact) <= 1
                     agree[name].setdefault(label, []).append(np.stack([agrees, near_change]))
     rows = {
@@ -263,7 +267,7 @@ def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[s
         )  # fmt: skip
         collect(config, progress=False, log=lambda _: None)
         parts = RolloutDataset(out, head.window, head.signals).split((0.5, 0.5), seed=0)
-        (fit_x, fit_contact), (x, contact) = (p.pi_windows(head.bounds(robot), None, 5) for p in parts)
+        (fit_x, fit_contact), (x, contact) = (head.dataset_inputs(p, robot, None, 5) for p in parts)
     fit_logits, logits = (predict_logits(head.model, torch.from_numpy(a)) for a in (fit_x, x))
     temperature = fit_temperature(fit_logits, torch.as_tensor(contact_state(fit_contact)))
     errors = calibration_errors(logits, torch.as_tensor(contact_state(contact)), temperature, head.legs)

@@ -29,6 +29,9 @@ ObservationSpec = Mapping[str, tuple[str | None, ArrayLike]]
 SAMPLE_KEY = "proprio"
 """The key of the raw sample in a PI observation and, with pass-through entries, in a ProprioObservation."""
 
+WINDOW_KEY = "proprio_window"
+"""The input of a contact head of raw windows: the last ``w`` samples ``(B, w, n_features)``, oldest first."""
+
 _KINEMATIC = ("joint_pos", "joint_vel", "joint_torque", "foot_pos", "foot_vel")
 """The signals :func:`_legs_kernel` fills, in the order of its ``starts``."""
 

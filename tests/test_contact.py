@@ -105,8 +105,8 @@ def test_every_model_says_what_it_takes_and_builds_itself_for_its_inputs():
     assert mlp.config["n_features"] == 6 and torch.allclose(
         mlp.mean, windows.reshape(-1, 6).mean(0), atol=1e-5
     )
-    with pytest.raises(ValueError, match="a contact head takes PIs"):
-        ContactHead(LinCNN(6, 10), {"model": {"kind": "lin_cnn"}})
+    with pytest.raises(ValueError, match=r"a contact head takes PIs or raw windows: .* got 'grf'"):
+        ContactHead(GRFThreshold(), {"model": {"kind": "grf"}})
 
 
 def test_baselines_shapes():
@@ -185,6 +185,12 @@ def test_windows_from_the_first_step_are_the_pictures_a_wrapper_shows_after_a_re
     # a padded window holds the first sample in the slots before it
     raw, _ = ds.subset([0]).raw_windows(first=0, stride=1)
     assert np.array_equal(raw[2], np.concatenate([np.repeat(x[:1], 7, 0), x[:3]]).astype(np.float32))
+    # and the encoder's own windows, what a head of raw windows reads in a wrapper, are those windows
+    encoder.reset(x[:1])
+    for t in range(12):
+        if t:
+            encoder.push(x[t : t + 1])
+        assert np.array_equal(encoder.windows()[0].astype(np.float32), raw[t]), t
 
 
 def test_training_writes_weights_card_logs_and_test_metrics(trained):
@@ -320,13 +326,13 @@ def test_bundled_heads_load_and_match_their_robots(name):
         env.close()
 
 
-@pytest.mark.skipif("b2" not in pretrained_names(), reason="the b2 head is not bundled")
-def test_bundled_b2_head_finds_the_feet_of_a_trotting_b2():
+@pytest.mark.parametrize("name", ["b2", "b2-mlp"])
+def test_bundled_b2_heads_find_the_feet_of_a_trotting_b2(name):
     from pi_gym.datasets import DEFAULT_NOISE
     from pi_gym.envs.gaits import GaitController
 
     base = LocomotionEnv("b2", command=(0.5, 0.0, 0.0), noise=DEFAULT_NOISE, action_scale=1.0)
-    env = PIObservation(base, contact_head="b2")
+    env = PIObservation(base, contact_head=name)
     env.reset(seed=0)
     controller = GaitController(base, "trot")
     estimate, truth = [], []
@@ -340,10 +346,11 @@ def test_bundled_b2_head_finds_the_feet_of_a_trotting_b2():
     env.close()
 
 
-def test_bundled_b2_head_is_right_from_the_first_steps_of_a_standing_b2():
-    # right after a reset the history is one repeated sample: the head was trained on such windows, and on
+@pytest.mark.parametrize("name", ["b2", "b2-mlp"])
+def test_bundled_b2_heads_are_right_from_the_first_steps_of_a_standing_b2(name):
+    # right after a reset the history is one repeated sample: the heads were trained on such windows, and on
     # clean signals as well as noisy ones (this env has no sensor noise)
-    env = PIObservation(LocomotionEnv("b2"), contact_head="b2")
+    env = PIObservation(LocomotionEnv("b2"), contact_head=name)
     obs, info = env.reset(seed=3)
     estimate, truth = [obs["contact"]], [info["contact"]]
     for _ in range(30):

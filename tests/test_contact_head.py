@@ -1,4 +1,5 @@
-"""The contact head deployed: ONNX export, backends, sample-rate checks, calibration error, LightCNN."""
+"""The contact head deployed: ONNX export, backends, sample-rate checks, calibration error, LightCNN, and
+heads of raw windows."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from pi_gym.contact import ContactHead, LightCNN, contact_probabilities, expecte
 from pi_gym.contact.head import DEFAULT_CONTROL_DT, load_model, resolve_backend
 from pi_gym.datasets.tiles import pi_tiles
 from pi_gym.envs import LocomotionEnv
+from pi_gym.sources import WINDOW_KEY
 
 
 def _observations(robot: str, head: ContactHead, steps: int = 12) -> dict[str, np.ndarray]:
@@ -167,3 +169,49 @@ def test_light_cnn_graph_on_whole_images_equals_the_tiled_one(signals, legs, gri
     assert isinstance(head_graph(model, layout), PatchHeadGraph)
     assert np.ptp(tiled.numpy(), axis=0).max() > 0.05  # random images give different probabilities
     np.testing.assert_allclose(whole.numpy(), tiled.numpy(), atol=1e-5, rtol=0)
+
+
+def test_a_head_of_raw_windows_reads_the_wrappers_histories_and_exports(tmp_path):
+    head = ContactHead.from_pretrained("b2-mlp", backend="torch")
+    assert not head.uses_pis and head.inputs == (WINDOW_KEY,) and head.bounds_for(LocomotionEnv("b2")) is None
+    # the wrapper feeds it the last 10 samples, the first one repeated after a reset
+    env = PIObservation(LocomotionEnv("b2"), contact_head=head, include_proprio=True)
+    env.action_space.seed(0)
+    obs, _ = env.reset(seed=0)
+    samples, contacts = [obs["proprio"]] * 10, [obs["contact"]]
+    for _ in range(14):
+        obs, *_ = env.step(env.action_space.sample())
+        samples.append(obs["proprio"])
+        contacts.append(obs["contact"])
+    windows = np.stack([samples[t : t + 10] for t in range(15)]).astype(np.float32)
+    expected = head.predict({WINDOW_KEY: windows})
+    np.testing.assert_allclose(np.stack(contacts), expected, atol=1e-6)
+    assert np.ptp(expected, axis=0).max() > 0.05
+    np.testing.assert_allclose(head.predict({WINDOW_KEY: windows[3]}), expected[3:4], atol=1e-6)
+    # its ONNX graph: the window in (float32, any batch), the same probabilities out
+    session = onnxruntime.InferenceSession(head.export_onnx(tmp_path / "mlp.onnx"))
+    assert [(i.name, i.type, i.shape) for i in session.get_inputs()] == [
+        (WINDOW_KEY, "tensor(float)", ["batch", 10, 54])
+    ]
+    np.testing.assert_allclose(session.run(None, {WINDOW_KEY: windows})[0], expected, atol=1e-4, rtol=0)
+    fast = ContactHead.from_pretrained("b2-mlp", backend="onnxruntime")
+    np.testing.assert_allclose(fast.predict({WINDOW_KEY: windows}), expected, atol=1e-4, rtol=0)
+    # it has no PI bounds: the PIs beside it may use any
+    other = PIObservation(LocomotionEnv("b2"), contact_head=head, bounds={"joint_pos": (-3.0, 3.0)})
+    assert other.observation_space["contact"].shape == (4,)
+    with pytest.raises(ValueError, match="reads raw windows, not PIs"):
+        head.bounds("b2")
+
+
+def test_a_head_of_raw_windows_refuses_a_missing_or_misshapen_window():
+    head = ContactHead.from_pretrained("b2-mlp")
+    with pytest.raises(ValueError, match=r"reads the raw window \['proprio_window'\]; the observation lacks"):
+        head.predict({"joint_pos": np.zeros((3, 40, 40), np.uint8)})
+    shape = r"windows \(B, 10, 54\) under 'proprio_window', got shape \(2, 9, 54\)"
+    with pytest.raises(ValueError, match=shape):
+        head.predict({WINDOW_KEY: np.zeros((2, 9, 54))})
+    with pytest.raises(ValueError, match="expects window 10, got 12"):
+        PIObservation(LocomotionEnv("b2"), window=12, contact_head=head)
+    model, card = load_model("b2-mlp")
+    with pytest.raises(ValueError, match=r"takes 54 features per step, but its signals .* give 42"):
+        ContactHead(model, {**card, "signals": card["signals"][1:]})

@@ -2,7 +2,8 @@
 
 A saved model is a directory with ``model.safetensors`` (the weights; safetensors holds only tensors, so
 nothing is ever unpickled) and ``card.json``: the model kind and its constructor arguments, the robots,
-signals, window, legs, the bounds the PIs were encoded with, the encoding version, the sample rate
+signals, window, legs, the bounds the PIs were encoded with (``null`` for a model of raw windows), the
+encoding version, the sample rate
 (``control_dt``), the dataset command and the test metrics; optionally a softmax ``temperature`` and the
 calibration that chose it. ``pi_gym/contact/pretrained/<name>/`` holds the bundled heads
 (``docs/contact.md``).
@@ -15,7 +16,7 @@ import json
 import math
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -32,8 +33,12 @@ from ..datasets.tiles import pi_tiles, tile_names
 from ..encoding import ENCODING_VERSION
 from ..morphology import Morphology
 from ..signals import Layout
+from ..sources import WINDOW_KEY
 from .inputs import ModelInput
 from .models import batched_logits, build_model, contact_probabilities
+
+if TYPE_CHECKING:
+    from ..datasets import RolloutDataset
 
 WEIGHTS, CARD = "model.safetensors", "card.json"
 CARD_KEYS = ("name", "model", "robots", "signals", "window", "legs", "grid", "encoding_version", "bounds")
@@ -126,10 +131,15 @@ def load_model(name_or_dir: str | Path) -> tuple[nn.Module, dict[str, Any]]:
 
 
 class ContactHead:
-    """A trained PI contact model (ConcatCNN or LightCNN) that turns PIs into per-foot contact probabilities.
+    """A trained contact model that turns PI observations into per-foot contact probabilities.
+
+    A head of PI tiles (ConcatCNN, LightCNN) reads the PI images of the observation; a head of raw windows
+    (WindowMLP) reads the last ``w`` samples themselves, under :data:`~pi_gym.sources.WINDOW_KEY`, which the
+    PI wrappers give it from their histories. :attr:`inputs` names what a head reads.
 
     Args:
-        model: A model of PI tiles (:class:`~pi_gym.contact.models.ConcatCNN`, ``LightCNN``).
+        model: A model of PI tiles (:class:`~pi_gym.contact.models.ConcatCNN`, ``LightCNN``) or of raw
+            windows (:class:`~pi_gym.contact.models.WindowMLP`).
         card: Its card (see :mod:`pi_gym.contact.head`).
         backend: How :meth:`predict` runs (see :data:`Backend`); onnxruntime runs the graph of
             :meth:`export_onnx` with ``torch.get_num_threads()`` threads and matches torch within 1e-4.
@@ -143,18 +153,26 @@ class ContactHead:
     """
 
     def __init__(self, model: nn.Module, card: dict[str, Any], backend: Backend = "auto") -> None:
-        if getattr(model, "input_kind", None) is not ModelInput.PI_TILES:
+        kind = getattr(model, "input_kind", None)
+        if kind not in (ModelInput.PI_TILES, ModelInput.RAW_WINDOWS):
             raise ValueError(
-                f"a contact head takes PIs: expected a model of PI tiles, got {card['model']['kind']!r}"
+                "a contact head takes PIs or raw windows: expected a model of PI tiles or raw windows, got "
+                f"{card['model']['kind']!r}"
             )
-        self.model, self.card = model.eval(), card
+        self.model, self.card, self.input_kind = model.eval(), card, kind
         self.window, self.signals = int(card["window"]), tuple(card["signals"])
         self.morphology = Morphology.from_dict(card)
         self.layout = Layout(self.signals, self.morphology)
-        tiles, takes = len(tile_names(self.layout)), getattr(model, "config", {}).get("n_images")
+        self.inputs: tuple[str, ...] = self.signals if self.uses_pis else (WINDOW_KEY,)
+        """The observation keys :meth:`predict` reads: the PI images by signal, or the raw window."""
+        if self.uses_pis:
+            tiles, takes = len(tile_names(self.layout)), model.config.get("n_images")
+        else:
+            tiles, takes = self.layout.size, model.config.get("n_features")
         if takes != tiles:
+            what = "PI tiles" if self.uses_pis else "features per step"
             raise ValueError(
-                f"contact head {card['name']!r}: its model takes {takes} PI tiles, but its signals "
+                f"contact head {card['name']!r}: its model takes {takes} {what}, but its signals "
                 f"{list(self.signals)} on legs {self.legs} give {tiles}; the card does not describe the model"
             )
         self.control_dt = card_control_dt(card)
@@ -174,12 +192,22 @@ class ContactHead:
         return cls(*load_model(name_or_dir), backend=backend)
 
     @property
+    def uses_pis(self) -> bool:
+        """Whether the head reads PI images (else the raw window, :data:`~pi_gym.sources.WINDOW_KEY`)."""
+        return self.input_kind is ModelInput.PI_TILES
+
+    @property
     def legs(self) -> tuple[str, ...]:
         """Leg names, in the order of :meth:`predict`'s columns."""
         return tuple(leg.name for leg in self.morphology.legs)
 
     def bounds(self, robot: str) -> Bounds:
-        """The bounds this head's PIs of ``robot`` were encoded with."""
+        """The bounds this head's PIs of ``robot`` were encoded with (a head of PI tiles only)."""
+        if not self.uses_pis:
+            raise ValueError(
+                f"contact head {self.card['name']!r} reads raw windows, not PIs: it has no PI bounds, and "
+                "the PIs beside it may use any"
+            )
         if robot not in self.card["bounds"]:
             raise ValueError(
                 f"contact head {self.card['name']!r} was trained on robots {list(self.card['bounds'])}, not "
@@ -187,12 +215,14 @@ class ContactHead:
             )
         return Bounds.from_dict(self.card["bounds"][robot])
 
-    def bounds_for(self, env: gym.Env) -> Bounds:
-        """The bounds this head's PIs of the robot of ``env`` were encoded with.
+    def bounds_for(self, env: gym.Env) -> Bounds | None:
+        """The bounds this head's PIs of the robot of ``env`` were encoded with; None for a raw-window head.
 
         Raises:
             ValueError: If pi-gym cannot tell the robot of ``env``; the message says how to give the bounds.
         """
+        if not self.uses_pis:
+            return None
         robot = robot_name(env)
         if robot is None:
             raise ValueError(
@@ -216,7 +246,7 @@ class ContactHead:
             )
 
     def check(self, layout: Layout, bounds: Bounds, window: int) -> None:
-        """Refuse PIs this head was not trained on: other signals, legs, window or bounds.
+        """Refuse PIs this head was not trained on: other signals, legs, window or bounds (PI heads).
 
         Raises:
             ValueError: Naming what differs, the head's value and the value given.
@@ -230,6 +260,8 @@ class ContactHead:
             )
         if window != self.window:
             raise ValueError(f"contact head expects window {self.window}, got {window}")
+        if not self.uses_pis:
+            return
         robot = bounds.meta.get("robot")
         known = {r: Bounds.from_dict(b) for r, b in self.card["bounds"].items()}
         if not any(bounds == b for b in known.values()):
@@ -238,24 +270,35 @@ class ContactHead:
                 f"was trained with (robots {list(known)}): pass bounds=head.bounds(robot) to the wrapper"
             )
 
-    def _images(self, observation: dict[str, NDArray[np.uint8]]) -> dict[str, NDArray[np.uint8]]:
-        """The head's PI images of ``observation``, batched; a clear error for missing ones."""
-        missing = [s for s in self.signals if s not in observation]
+    def _inputs(self, observation: dict[str, NDArray]) -> dict[str, NDArray]:
+        """The inputs of ``observation`` this head reads, batched; a clear error for missing ones."""
+        missing = [k for k in self.inputs if k not in observation]
         if missing:
+            what = "the PI images" if self.uses_pis else "the raw window"
             raise ValueError(
-                f"contact head {self.card['name']!r} reads the PI images {list(self.signals)}; the "
-                f"observation lacks {missing} (it has {sorted(observation)})"
+                f"contact head {self.card['name']!r} reads {what} {list(self.inputs)}; the observation "
+                f"lacks {missing} (it has {sorted(observation)})"
             )
-        return {
-            s: np.ascontiguousarray(observation[s] if observation[s].ndim == 4 else observation[s][None])
-            for s in self.signals
-        }
+        if self.uses_pis:
+            return {
+                s: np.ascontiguousarray(observation[s] if observation[s].ndim == 4 else observation[s][None])
+                for s in self.signals
+            }
+        window = np.asarray(observation[WINDOW_KEY], dtype=np.float32)
+        window = window if window.ndim == 3 else window[None]
+        if window.shape[1:] != (self.window, self.layout.size):
+            raise ValueError(
+                f"contact head {self.card['name']!r} reads windows (B, {self.window}, {self.layout.size}) "
+                f"under {WINDOW_KEY!r}, got shape {np.shape(observation[WINDOW_KEY])}"
+            )
+        return {WINDOW_KEY: np.ascontiguousarray(window)}
 
     def export_onnx(self, path: str | Path) -> Path:
-        """Write this head as one ONNX graph: its PI images in, per-foot probabilities out.
+        """Write this head as one ONNX graph: its inputs in, per-foot probabilities out.
 
-        The inputs are named by their observation keys (:attr:`signals`), uint8 ``(B, 3, H, W)`` with any
-        ``B``; the output ``contact`` is ``(B, n_legs)`` float32, in :attr:`legs` order; the card, with its
+        The inputs are named by their observation keys (:attr:`inputs`): the PI images, uint8
+        ``(B, 3, H, W)``, or the raw window, float32 ``(B, w, n_features)``, with any ``B``; the output
+        ``contact`` is ``(B, n_legs)`` float32, in :attr:`legs` order; the card, with its
         :attr:`control_dt`, is in the graph's metadata under ``pi_gym_card``. Run it with onnxruntime alone
         (``docs/contact.md``).
 
@@ -273,42 +316,57 @@ class ContactHead:
     def _graph(self) -> bytes:
         from .onnx import graph_bytes, head_graph
 
-        examples = {
-            s: np.zeros((1, 3, *(2 * self.window * n for n in self.layout.shape(s)[:2])), np.uint8)
-            for s in self.signals
-        }
+        if self.uses_pis:
+            examples = {
+                s: np.zeros((1, 3, *(2 * self.window * n for n in self.layout.shape(s)[:2])), np.uint8)
+                for s in self.signals
+            }
+        else:
+            examples = {WINDOW_KEY: np.zeros((1, self.window, self.layout.size), np.float32)}
         card = {**self.card, "control_dt": self.control_dt}  # the rate a robot must sample at, resolved
         return graph_bytes(head_graph(self.model, self.layout, self.temperature), examples, card)
 
-    def predict(self, observation: dict[str, NDArray[np.uint8]]) -> NDArray[np.float32]:
-        """Per-foot contact probabilities ``(B, n_legs)`` of a PI observation, single or batched.
+    def predict(self, observation: dict[str, NDArray]) -> NDArray[np.float32]:
+        """Per-foot contact probabilities ``(B, n_legs)`` of an observation, single or batched.
 
         Args:
-            observation: The PI images by signal, each ``(3, H, W)`` or ``(B, 3, H, W)`` (other keys ignored).
+            observation: The head's :attr:`inputs`: the PI images by signal, each ``(3, H, W)`` or
+                ``(B, 3, H, W)``, or the raw window ``(w, n_features)`` or ``(B, w, n_features)`` under
+                :data:`~pi_gym.sources.WINDOW_KEY` (other keys ignored).
 
         Raises:
-            ValueError: If one of the head's PI images is missing.
+            ValueError: If one of the head's inputs is missing, or a window has another shape.
         """
-        images = self._images(observation)
+        inputs = self._inputs(observation)
         if self.backend == "torch":
-            return self._predict_torch(images)
+            x = pi_tiles(inputs, self.layout) if self.uses_pis else inputs[WINDOW_KEY]
+            return self.probabilities(x)
         if self._session is None:
             from .onnx import session
 
             self._session = session(self._graph(), torch.get_num_threads())
-        return self._session.run(None, images)[0]
+        return self._session.run(None, inputs)[0]
 
-    def _predict_torch(self, images: dict[str, NDArray[np.uint8]]) -> NDArray[np.float32]:
-        return self.tile_probabilities(pi_tiles(images, self.layout))
+    def dataset_inputs(
+        self, dataset: RolloutDataset, robot: str, first: int | None = None, stride: int = 1
+    ) -> tuple[NDArray, NDArray[np.bool_]]:
+        """The model inputs of a dataset's windows and the contacts ``(N, n_legs)`` at their ends.
+
+        PI tiles encoded with the head's bounds for ``robot`` (:meth:`RolloutDataset.pi_windows`), or raw
+        windows (:meth:`RolloutDataset.raw_windows`): what :meth:`probabilities` takes.
+        """
+        if self.uses_pis:
+            return dataset.pi_windows(self.bounds(robot), first, stride)
+        return dataset.raw_windows(first, stride)
 
     @torch.inference_mode()
-    def tile_probabilities(self, tiles: NDArray[np.uint8], batch_size: int = 1024) -> NDArray[np.float32]:
-        """Per-foot probabilities ``(N, n_legs)`` of PI tiles ``(N, n_tiles, 3, 2w, 2w)``, in torch.
+    def probabilities(self, x: NDArray, batch_size: int = 1024) -> NDArray[np.float32]:
+        """Per-foot probabilities ``(N, n_legs)`` of model inputs, in torch, in batches of ``batch_size``.
 
-        The torch backend's path, for images already cut into tiles (:func:`~pi_gym.datasets.pi_tiles`, a
-        dataset's ``pi_windows``), run in batches of ``batch_size``.
+        The torch backend's path: PI tiles ``(N, n_tiles, 3, 2w, 2w)`` (:func:`~pi_gym.datasets.pi_tiles`)
+        or raw windows ``(N, w, n_features)``, as :meth:`dataset_inputs` gives them.
         """
-        logits = batched_logits(self.model, torch.from_numpy(np.ascontiguousarray(tiles)), batch_size)
+        logits = batched_logits(self.model, torch.from_numpy(np.ascontiguousarray(x)), batch_size)
         if self.temperature != 1.0:
             logits = logits / self.temperature
         return contact_probabilities(logits, len(self.legs)).numpy().astype(np.float32)

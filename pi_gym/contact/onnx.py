@@ -1,13 +1,14 @@
-"""A contact head as one ONNX graph (PI images in, per-foot probabilities out) and its onnxruntime session.
+"""A contact head as one ONNX graph (its inputs in, per-foot probabilities out) and its onnxruntime session.
 
 The graph holds everything :meth:`~pi_gym.contact.ContactHead.predict` does after encoding: cutting the leg
 grids into tiles, the model, the temperature and the per-foot marginals. A ``LightCNN`` head's graph cuts no
 tiles (:class:`PatchHeadGraph`): its patch convolution runs on each whole image, which computes the same
 with a tenth of the nodes at about half the cost (``benchmarks/contact_head.py``). Its inputs are the PI
-images the head reads, named by their observation keys (``uint8``, ``(B, 3, H, W)``, any ``B``); its output
-``contact`` is ``(B, n_legs)`` float32. The head's card is stored in the graph's metadata (``pi_gym_card``),
-so a robot needs only the ``.onnx`` file, onnxruntime and numpy (``docs/contact.md``). Needs the ``onnx``
-extra (``pip install pi-gym[onnx]``).
+images the head reads, named by their observation keys (``uint8``, ``(B, 3, H, W)``, any ``B``), or for a
+head of raw windows (:class:`WindowHeadGraph`) the window ``proprio_window`` (``float32``,
+``(B, w, n_features)``); its output ``contact`` is ``(B, n_legs)`` float32. The head's card is stored in
+the graph's metadata (``pi_gym_card``), so a robot needs only the ``.onnx`` file, onnxruntime and numpy
+(``docs/contact.md``). Needs the ``onnx`` extra (``pip install pi-gym[onnx]``).
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ from torch import nn
 
 from ..datasets.tiles import pi_tiles, tile_names
 from ..signals import SIGNALS, Layout
+from ..sources import WINDOW_KEY
+from .inputs import ModelInput
 from .models import LightCNN, contact_probabilities
 
 if TYPE_CHECKING:
@@ -56,6 +59,8 @@ class HeadGraph(nn.Module):
     def __init__(self, model: nn.Module, layout: Layout, temperature: float = 1.0) -> None:
         super().__init__()
         self.model, self.layout, self.temperature = model, layout, float(temperature)
+        self.input_names: tuple[str, ...] = tuple(layout.signals)
+        """The graph's inputs, in the order :meth:`forward` takes them."""
         self.eval()  # the exporter restores this mode, recursively, to the head's shared model
 
     def forward(self, *images: torch.Tensor) -> torch.Tensor:
@@ -130,16 +135,42 @@ class PatchHeadGraph(HeadGraph):
         return self.probabilities(model.head(model.fusion[1](fused)))
 
 
+class WindowHeadGraph(HeadGraph):
+    """A head of raw windows (:class:`~pi_gym.contact.models.WindowMLP`): the window in, probabilities out.
+
+    Example:
+        >>> from pi_gym.contact import WindowMLP
+        >>> from pi_gym.morphology import Leg, Morphology
+        >>> legs = Morphology("base", (Leg("L", (0, 0)), Leg("R", (0, 1))), (1, 2))
+        >>> WindowHeadGraph(WindowMLP(6, 10, n_classes=4), Layout(("joint_pos",), legs))(
+        ...     torch.zeros(2, 10, 6)).shape
+        torch.Size([2, 2])
+    """
+
+    def __init__(self, model: nn.Module, layout: Layout, temperature: float = 1.0) -> None:
+        super().__init__(model, layout, temperature)
+        self.input_names = (WINDOW_KEY,)
+
+    def forward(self, window: torch.Tensor) -> torch.Tensor:  # type: ignore[override]
+        """Probabilities ``(B, n_legs)`` of raw windows ``(B, w, n_features)``."""
+        return self.probabilities(self.model(window))
+
+
 def head_graph(model: nn.Module, layout: Layout, temperature: float = 1.0) -> HeadGraph:
-    """The graph of a head's model: :class:`PatchHeadGraph` for a ``LightCNN``, else :class:`HeadGraph`."""
+    """The graph of a head's model: :class:`PatchHeadGraph`, :class:`WindowHeadGraph` or :class:`HeadGraph`.
+
+    A ``LightCNN`` gets the first, a model of raw windows the second, any other model of PI tiles the third.
+    """
+    if getattr(model, "input_kind", None) is ModelInput.RAW_WINDOWS:
+        return WindowHeadGraph(model, layout, temperature)
     return (PatchHeadGraph if isinstance(model, LightCNN) else HeadGraph)(model, layout, temperature)
 
 
-def graph_bytes(graph: HeadGraph, examples: dict[str, NDArray[np.uint8]], card: dict[str, Any]) -> bytes:
-    """``graph`` as a serialised ONNX model holding ``card``, traced on ``examples`` (images by signal)."""
+def graph_bytes(graph: HeadGraph, examples: dict[str, NDArray], card: dict[str, Any]) -> bytes:
+    """``graph`` as a serialised ONNX model holding ``card``, traced on ``examples`` (its inputs by name)."""
     import onnx  # the onnx extra
 
-    signals = list(graph.layout.signals)
+    signals = list(graph.input_names)
     inputs = tuple(torch.from_numpy(np.ascontiguousarray(examples[s])) for s in signals)
     buffer = io.BytesIO()
     with warnings.catch_warnings(), torch.inference_mode(False), torch.no_grad():

@@ -221,6 +221,21 @@ class PIEncoder:
         """Global bounds ``(lo, hi)`` of every group, each of shape ``(rows, cols, 3)``."""
         return {g.name: (g.lo.copy(), g.hi.copy()) for g in self.groups}
 
+    def windows(self) -> NDArray[np.float64]:
+        """Every environment's current window of samples, ``(num_envs, window, n_features)``, oldest first.
+
+        The samples as the images see them (after a reset, every slot holds the first sample; under
+        ``nan_policy="hold"``, held values), in sample order (:attr:`feature_names`); a copy.
+
+        Example:
+            >>> enc = PIEncoder([SignalGroup("base_ang_vel", lo=-5.0, hi=5.0)], window=3)
+            >>> _ = enc.reset(np.zeros((1, 3)))
+            >>> _ = enc.push(np.ones((1, 3)))
+            >>> enc.windows()[0, :, 0].tolist()
+            [0.0, 0.0, 1.0]
+        """
+        return self._hist[:, :, self._start : self._start + self.window].transpose(0, 2, 1).copy()
+
     def reset(
         self, sample: ArrayLike | Mapping[str, ArrayLike], mask: ArrayLike | None = None
     ) -> dict[str, NDArray[np.uint8]]:

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from ..bounds import Bounds
 from ..encoding import NanPolicy, PIEncoder
 from ..signals import Layout
-from ..sources import SAMPLE_KEY
+from ..sources import SAMPLE_KEY, WINDOW_KEY
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -96,7 +96,8 @@ class BatchEncoder:
         bounds: Their global bounds.
         num_envs: Number of streams.
         window, include_proprio, nan_policy, alpha, margin: As for :class:`~pi_gym.PIObservation`.
-        contact_head: A loaded contact head (it must have been trained on these PIs) or None.
+        contact_head: A loaded contact head (trained on these PIs, or on raw windows of these signals, which
+            it is given from the histories) or None.
         autoreset_mode: How the streams restart after an episode ends.
 
     Example:
@@ -159,7 +160,8 @@ class BatchEncoder:
         if self.include_proprio:
             obs[SAMPLE_KEY] = samples
         if self.contact_head is not None:
-            obs["contact"] = self.contact_head.predict(images)
+            head_inputs = images if self.contact_head.uses_pis else {WINDOW_KEY: self.encoder.windows()}
+            obs["contact"] = self.contact_head.predict(head_inputs)
         obs.update(extras)
         return obs
 

@@ -59,9 +59,10 @@ class PIObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         calibration_steps: Length of the calibration rollout for signals no other source bounds.
         contact_head: A pretrained contact head (its name, e.g. ``"b2"``, a directory written by
             ``pi-gym train-contact``, or a :class:`~pi_gym.contact.ContactHead`) whose per-foot contact
-            probabilities are added under ``"contact"``. Its bounds are used unless ``bounds`` is given, and
-            the PIs must be those it was trained on (signals, legs, window, bounds, sample rate), else
-            ``ValueError``.
+            probabilities are added under ``"contact"``. A head of PIs: its bounds are used unless
+            ``bounds`` is given, and the PIs must be those it was trained on (signals, legs, window, bounds,
+            sample rate), else ``ValueError``. A head of raw windows (e.g. ``"b2-mlp"``) reads the last
+            ``window`` samples from the wrapper's histories; signals, legs, window and rate must match.
 
     Example:
         >>> import gymnasium as gym
