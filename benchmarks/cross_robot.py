@@ -6,7 +6,9 @@ its own signals (a calibration that needs no labels, as a user would run on a ne
 training robots' bounds carried to its size by dynamic similarity (:func:`pi_gym.bounds.froude_scaled` by
 leg length and mass, averaged over the four; no data of the new robot needed). The same model is also tested
 on the test splits of the four it was trained on, for reference. Finished runs in ``--out`` are skipped.
-``--describe`` prints each robot's size, gait frequency and signal spreads first.
+``--describe`` prints each robot's size, gait frequency and signal spreads first. ``--model`` trains
+another kind than the ConcatCNN (e.g. ``mlp``, the raw-window MLP: it has no bounds, so the held-out robot's
+windows are standardised with the training robots' statistics, its row's bounds ``none``).
 
 The robots' models do not share one sign convention for the joints: mini_cheetah's hip and knee
 flexion-extension axes point to the robot's right (-y of the base), the Unitree robots' to its left, so the
@@ -30,6 +32,8 @@ import numpy as np
 import torch
 
 from pi_gym.bounds import Bounds, froude_scaled, leg_lengths
+from pi_gym.contact import ModelInput
+from pi_gym.contact.models import get_model
 from pi_gym.contact.train import TrainConfig, evaluate_model, load_dataset, train_contact
 from pi_gym.datasets import RolloutDataset
 from pi_gym.envs.robots import get_robot
@@ -122,12 +126,17 @@ def main() -> None:
     parser.add_argument("--lr", type=float, default=1e-3)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--joint-axes", choices=("native", "canonical"), default="native")
+    parser.add_argument(
+        "--model", default="concat_cnn", help="the model kind to train (pi-gym train-contact's)"
+    )
     parser.add_argument("--describe", action="store_true", help="print each robot's gait and signals first")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     kinds = args.held_out_bounds.split(",")
     if set(kinds) - set(HELD_OUT_BOUNDS):
         parser.error(f"--held-out-bounds takes some of {HELD_OUT_BOUNDS}, got {args.held_out_bounds}")
+    if get_model(args.model).input_kind is not ModelInput.PI_TILES:
+        kinds = ["none"]  # a model of raw windows encodes nothing: no bounds to choose
     robots = args.robots.split(",")
     dirs = {r: Path(args.data) / r for r in robots}
     if args.joint_axes == "canonical":
@@ -148,7 +157,7 @@ def main() -> None:
         out = Path(args.out) / f"without-{held_out}"
         if not (out / "card.json").is_file():
             config = TrainConfig(
-                data=tuple(str(dirs[r]) for r in train_robots), stride=args.stride,
+                data=tuple(str(dirs[r]) for r in train_robots), model=args.model, stride=args.stride,
                 epochs=args.epochs, lr=args.lr, name=out.name,
             )  # fmt: skip
             train_contact(config, out, progress=False)
