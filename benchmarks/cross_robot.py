@@ -7,8 +7,9 @@ training robots' bounds carried to its size by dynamic similarity (:func:`pi_gym
 leg length and mass, averaged over the four; no data of the new robot needed). The same model is also tested
 on the test splits of the four it was trained on, for reference. Finished runs in ``--out`` are skipped.
 ``--describe`` prints each robot's size, gait frequency and signal spreads first. ``--model`` trains
-another kind than the ConcatCNN (e.g. ``mlp``, the raw-window MLP: it has no bounds, so the held-out robot's
-windows are standardised with the training robots' statistics, its row's bounds ``none``).
+another kind than the ConcatCNN; a model of raw windows (``mlp``) has no bounds, so its held-out rows are
+``training`` (the windows standardised with the training robots' mean and std, as the model was saved) and
+``own`` (with the held-out robot's own, the raw-window counterpart of own-signal bounds: no labels needed).
 
 The robots' models do not share one sign convention for the joints: mini_cheetah's hip and knee
 flexion-extension axes point to the robot's right (-y of the base), the Unitree robots' to its left, so the
@@ -32,9 +33,9 @@ import numpy as np
 import torch
 
 from pi_gym.bounds import Bounds, froude_scaled, leg_lengths
-from pi_gym.contact import ModelInput
+from pi_gym.contact import ModelInput, contact_metrics, load_model, model_inputs
 from pi_gym.contact.models import get_model
-from pi_gym.contact.train import TrainConfig, evaluate_model, load_dataset, train_contact
+from pi_gym.contact.train import TrainConfig, evaluate_model, load_dataset, predict_logits, train_contact
 from pi_gym.datasets import RolloutDataset
 from pi_gym.envs.robots import get_robot
 
@@ -97,6 +98,23 @@ def froude_bounds(card: dict, dataset: RolloutDataset, sizes: dict[str, tuple[fl
     return Bounds(values, dict.fromkeys(values, "froude"), {"robot": dataset.robot, "from": card["robots"]})
 
 
+def own_standardised(model_dir: Path, data: Path) -> dict:
+    """Metrics of a raw-window model on every episode of ``data``, standardised with their own mean and std.
+
+    The windows are those :func:`evaluate_model` scores (the card's first step, stride and reset steps).
+    """
+    model, card = load_model(model_dir)
+    training = card["training"]
+    dataset = load_dataset(data, card["window"], card["signals"], training["gaits"])
+    x, states = model_inputs(
+        ModelInput.RAW_WINDOWS, dataset, None, training["first"],
+        training.get("eval_stride") or training["stride"], training.get("reset_steps", 0),
+    )  # fmt: skip
+    x = torch.from_numpy(x)
+    model.standardise(x)
+    return contact_metrics(predict_logits(model, x).argmax(1).numpy(), states)
+
+
 def describe(dataset: RolloutDataset, size: tuple[float, float]) -> str:
     """A table row: size, touchdowns per second and duty factor by gait, 1st-99th percentile spreads."""
     names, span = list(dataset.file_layout.feature_names), dataset.window * dataset.meta.dt
@@ -136,7 +154,7 @@ def main() -> None:
     if set(kinds) - set(HELD_OUT_BOUNDS):
         parser.error(f"--held-out-bounds takes some of {HELD_OUT_BOUNDS}, got {args.held_out_bounds}")
     if get_model(args.model).input_kind is not ModelInput.PI_TILES:
-        kinds = ["none"]  # a model of raw windows encodes nothing: no bounds to choose
+        kinds = ["training", "own"]  # a model of raw windows encodes nothing: its standardisation instead
     robots = args.robots.split(",")
     dirs = {r: Path(args.data) / r for r in robots}
     if args.joint_axes == "canonical":
@@ -162,8 +180,16 @@ def main() -> None:
             )  # fmt: skip
             train_contact(config, out, progress=False)
         card = json.loads((out / "card.json").read_text())
-        bounds = {k: froude_bounds(card, datasets[held_out], sizes) if k == "froude" else None for k in kinds}
-        held = {k: evaluate_model(out, dirs[held_out], "all", bounds=b) for k, b in bounds.items()}
+        if "own" in kinds:
+            held = {
+                "training": evaluate_model(out, dirs[held_out], "all"),
+                "own": own_standardised(out, dirs[held_out]),
+            }
+        else:
+            bounds = {
+                k: froude_bounds(card, datasets[held_out], sizes) if k == "froude" else None for k in kinds
+            }
+            held = {k: evaluate_model(out, dirs[held_out], "all", bounds=b) for k, b in bounds.items()}
         rows.append({"held_out": held_out, "train": train_robots, "held_out_metrics": held,
                      "seen_test_metrics": card["metrics"]["test"], "seconds": card["training"]["seconds"],
                      "train_windows": card["training"]["train_windows"]})  # fmt: skip
