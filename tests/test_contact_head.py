@@ -212,6 +212,13 @@ def test_a_head_of_raw_windows_refuses_a_missing_or_misshapen_window():
         head.predict({WINDOW_KEY: np.zeros((2, 9, 54))})
     with pytest.raises(ValueError, match="expects window 10, got 12"):
         PIObservation(LocomotionEnv("b2"), window=12, contact_head=head)
+    # go1 has the same signals and legs as b2: only its name tells a raw window of it from one of b2
+    with pytest.raises(ValueError, match=r"trained on robots \['b2'\], not 'go1'"):
+        PIObservation(LocomotionEnv("go1"), contact_head=head)
+    from pi_gym import make_vec
+
+    with pytest.raises(ValueError, match=r"not 'go1'"):
+        make_vec("pi_gym/Go1-v0", 2, contact_head=head)
     model, card = load_model("b2-mlp")
     with pytest.raises(ValueError, match=r"takes 54 features per step, but its signals .* give 42"):
         ContactHead(model, {**card, "signals": card["signals"][1:]})

@@ -231,12 +231,23 @@ class ContactHead:
             )
         return self.bounds(robot)
 
-    def check_rate(self, env: gym.Env) -> None:
-        """Refuse an env stepping at another rate than this head's data (envs that report no ``dt`` pass).
+    def check_env(self, env: gym.Env) -> None:
+        """Refuse an env this head was not trained on: another sample rate, or another robot.
+
+        The rate is ``env.unwrapped.dt`` (envs that report none pass). The robot is checked here for a head
+        of raw windows, where pi-gym can tell it (:func:`~pi_gym.adapters.robot_name`); a PI head checks its
+        robots through their bounds (:meth:`bounds_for`, :meth:`check`).
 
         Raises:
-            ValueError: Naming both rates, if ``env.unwrapped.dt`` differs from :attr:`control_dt`.
+            ValueError: Naming both rates, if ``env.unwrapped.dt`` differs from :attr:`control_dt`; naming
+                the robots, if a raw-window head gets another robot than its card's.
         """
+        robot = None if self.uses_pis else robot_name(env)
+        if robot is not None and robot not in self.card["robots"]:
+            raise ValueError(
+                f"contact head {self.card['name']!r} was trained on robots {self.card['robots']}, not "
+                f"{robot!r}; train one on {robot} with `pi-gym train-contact`"
+            )
         dt = getattr(env.unwrapped, "dt", None)
         if dt is not None and not math.isclose(float(dt), self.control_dt, rel_tol=1e-6):
             raise ValueError(

@@ -104,7 +104,7 @@ class PIObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             )  # fmt: skip
         gym.Wrapper.__init__(self, env)
         if self.contact_head is not None:
-            self.contact_head.check_rate(env)
+            self.contact_head.check_env(env)
         self.layout, self.bounds = env.layout, env.bounds
         self.pi = BatchEncoder(
             env.observation_space, self.layout, self.bounds, 1, window=window,

@@ -121,7 +121,7 @@ def shared_extraction(
     head's bounds for the robot are used.
     """
     if head is not None:
-        head.check_rate(env)
+        head.check_env(env)
     if head is not None and extraction.get("bounds") is None:
         extraction = {**extraction, "bounds": head.bounds_for(env)}
     probe = ProprioObservation(env, **extraction)
