@@ -147,8 +147,9 @@ def test_subprocess_workers_extract_and_the_main_process_encodes():
 def test_extractor_starts_from_a_pretrained_head(name):
     head = ContactHead.from_pretrained(name)
     env = PIObservation(gym.make("Ant-v5"))
-    if head.card["model"]["kind"] != "concat_cnn":  # LightCNN heads (b2, quadrupeds, ...): no such encoder
-        with pytest.raises(ValueError, match=f"from a ConcatCNN contact head; '{name}' is a light_cnn"):
+    kind = head.card["model"]["kind"]
+    if kind != "concat_cnn":  # LightCNN heads (b2, quadrupeds, ...) and b2-mlp: no such encoder
+        with pytest.raises(ValueError, match=f"from a ConcatCNN contact head; '{name}' is a {kind}"):
             PIExtractor(env.observation_space, contact_head=name)
         return
     extractor = PIExtractor(env.observation_space, contact_head=name)
