@@ -78,6 +78,21 @@ def test_streaming_keeps_the_last_w_samples():
         history = stream[max(0, t - W + 1) : t + 1]
         window = np.concatenate([np.repeat(stream[:1], W - len(history), axis=0), history])  # (W, 2, 3)
         np.testing.assert_array_equal(images, triplet_pi(window.transpose(1, 2, 0), LO, HI))
+        # the windows themselves, (envs, W, features), oldest first: what a head of raw windows reads
+        np.testing.assert_array_equal(enc.windows(), window.transpose(1, 0, 2))
+
+
+def test_windows_by_hand_with_a_masked_reset_and_a_held_value():
+    enc = PIEncoder([SignalGroup("s", LO, HI)], window=3, num_envs=2, nan_policy="hold")
+    enc.reset(np.array([[1.0, 2.0, 3.0], [0.0, 0.0, 0.0]]))
+    enc.push(np.array([[4.0, 5.0, 6.0], [1.0, 1.0, 1.0]]))
+    enc.push(np.array([[7.0, np.nan, 9.0], [2.0, 2.0, 2.0]]), reset_mask=np.array([False, True]))
+    assert enc.windows().tolist() == [
+        [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 5.0, 9.0]],  # the NaN holds the last 5.0
+        [[2.0, 2.0, 2.0]] * 3,  # restarted on its newest sample
+    ]
+    enc.windows()[0, 0, 0] = -1.0  # a copy: the history is untouched
+    assert enc.windows()[0, 0, 0] == 1.0
 
 
 def test_masked_reset_touches_only_masked_envs():
