@@ -153,7 +153,8 @@ def main() -> None:
     kinds = args.held_out_bounds.split(",")
     if set(kinds) - set(HELD_OUT_BOUNDS):
         parser.error(f"--held-out-bounds takes some of {HELD_OUT_BOUNDS}, got {args.held_out_bounds}")
-    if get_model(args.model).input_kind is not ModelInput.PI_TILES:
+    raw = get_model(args.model).input_kind is not ModelInput.PI_TILES
+    if raw:
         kinds = ["training", "own"]  # a model of raw windows encodes nothing: its standardisation instead
     robots = args.robots.split(",")
     dirs = {r: Path(args.data) / r for r in robots}
@@ -180,7 +181,7 @@ def main() -> None:
             )  # fmt: skip
             train_contact(config, out, progress=False)
         card = json.loads((out / "card.json").read_text())
-        if "own" in kinds:
+        if raw:
             held = {
                 "training": evaluate_model(out, dirs[held_out], "all"),
                 "own": own_standardised(out, dirs[held_out]),
