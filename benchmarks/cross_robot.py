@@ -33,9 +33,16 @@ import numpy as np
 import torch
 
 from pi_gym.bounds import Bounds, froude_scaled, leg_lengths
-from pi_gym.contact import ModelInput, contact_metrics, load_model, model_inputs
+from pi_gym.contact import ModelInput, contact_metrics, load_model
 from pi_gym.contact.models import get_model
-from pi_gym.contact.train import TrainConfig, evaluate_model, load_dataset, predict_logits, train_contact
+from pi_gym.contact.train import (
+    TrainConfig,
+    evaluate_model,
+    load_dataset,
+    predict_logits,
+    split_inputs,
+    train_contact,
+)
 from pi_gym.datasets import RolloutDataset
 from pi_gym.envs.robots import get_robot
 
@@ -101,15 +108,10 @@ def froude_bounds(card: dict, dataset: RolloutDataset, sizes: dict[str, tuple[fl
 def own_standardised(model_dir: Path, data: Path) -> dict:
     """Metrics of a raw-window model on every episode of ``data``, standardised with their own mean and std.
 
-    The windows are those :func:`evaluate_model` scores (the card's first step, stride and reset steps).
+    The windows are those :func:`evaluate_model` scores (:func:`~pi_gym.contact.train.split_inputs`).
     """
     model, card = load_model(model_dir)
-    training = card["training"]
-    dataset = load_dataset(data, card["window"], card["signals"], training["gaits"])
-    x, states = model_inputs(
-        ModelInput.RAW_WINDOWS, dataset, None, training["first"],
-        training.get("eval_stride") or training["stride"], training.get("reset_steps", 0),
-    )  # fmt: skip
+    x, states, _ = split_inputs(model, card, data, "all")
     x = torch.from_numpy(x)
     model.standardise(x)
     return contact_metrics(predict_logits(model, x).argmax(1).numpy(), states)

@@ -473,6 +473,25 @@ def predict_split(
         >>> (predicted != states).mean()  # doctest: +SKIP
     """
     model, card = load_model(name_or_dir)
+    x, states, dataset = split_inputs(model, card, data, split, frictions, gaits, log, bounds)
+    return predict_logits(model, torch.from_numpy(x)).argmax(1).numpy(), states, dataset
+
+
+def split_inputs(
+    model: nn.Module,
+    card: dict[str, Any],
+    data: str | Path,
+    split: str = "test",
+    frictions: Sequence[float] | None = None,
+    gaits: Sequence[str] | None = None,
+    log: Callable[[str], None] = print,
+    bounds: Bounds | None = None,
+) -> tuple[NDArray, NDArray[np.int64], RolloutDataset]:
+    """The inputs and true states of the windows :func:`predict_split` scores, for a loaded model and card.
+
+    For evaluations that change the model first (e.g. a raw-window model standardised with the evaluated
+    robot's own statistics); the other arguments as :func:`evaluate_model`'s.
+    """
     kind, training = model.input_kind, card["training"]
     if split not in ("all", "train", "val", "test"):
         raise ValueError(f"split must be all, train, val or test, got {split!r}")
@@ -501,4 +520,4 @@ def predict_split(
         training.get("eval_stride") or training["stride"],
         training.get("reset_steps", 0),
     )
-    return predict_logits(model, torch.from_numpy(x)).argmax(1).numpy(), states, dataset
+    return x, states, dataset
