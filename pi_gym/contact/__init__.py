@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from .baselines import GRFThreshold
 from .head import ContactHead, load_model, pretrained_names, save_model
-from .inputs import ModelInput, model_inputs, vertical_forces
+from .inputs import ModelInput, model_inputs, model_windows, vertical_forces
 from .metrics import contact_metrics, expected_calibration_error
 from .models import MODELS, ConcatCNN, LightCNN, LinCNN, WindowMLP, contact_probabilities
 from .train import TrainConfig, evaluate_model, train_contact
@@ -29,6 +29,7 @@ __all__ = [
     "expected_calibration_error",
     "load_model",
     "model_inputs",
+    "model_windows",
     "pretrained_names",
     "save_model",
     "train_contact",

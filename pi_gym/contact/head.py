@@ -34,7 +34,7 @@ from ..encoding import ENCODING_VERSION
 from ..morphology import Morphology
 from ..signals import Layout
 from ..sources import WINDOW_KEY
-from .inputs import ModelInput
+from .inputs import ModelInput, model_windows
 from .models import batched_logits, build_model, contact_probabilities
 
 if TYPE_CHECKING:
@@ -366,9 +366,9 @@ class ContactHead:
         PI tiles encoded with the head's bounds for ``robot`` (:meth:`RolloutDataset.pi_windows`), or raw
         windows (:meth:`RolloutDataset.raw_windows`): what :meth:`probabilities` takes.
         """
-        if self.uses_pis:
-            return dataset.pi_windows(self.bounds(robot), first, stride)
-        return dataset.raw_windows(first, stride)
+        return model_windows(
+            self.input_kind, dataset, self.bounds(robot) if self.uses_pis else None, first, stride
+        )
 
     @torch.inference_mode()
     def probabilities(self, x: NDArray, batch_size: int = 1024) -> NDArray[np.float32]:

@@ -57,6 +57,22 @@ def model_inputs(
 ) -> tuple[NDArray, NDArray[np.int64]]:
     """The inputs of a model of input ``kind`` and the true contact states, at the ends of the same windows.
 
+    :func:`model_windows`, its per-foot contacts coded as states (:func:`~pi_gym.datasets.contact_state`).
+    """
+    x, contact = model_windows(kind, dataset, bounds, first, stride, reset_steps)
+    return x, contact_state(contact)
+
+
+def model_windows(
+    kind: ModelInput,
+    dataset: RolloutDataset,
+    bounds: Bounds | None,
+    first: int | None,
+    stride: int,
+    reset_steps: int = 0,
+) -> tuple[NDArray, NDArray[np.bool_]]:
+    """The inputs of a model of input ``kind`` and the per-foot contacts ``(N, n_legs)`` at the window ends.
+
     Args:
         kind: What the model takes.
         dataset: The episodes.
@@ -74,4 +90,4 @@ def model_inputs(
         x, contact = dataset.raw_windows(first, stride, reset_steps)
     else:
         x, contact = vertical_forces(dataset, first, stride, reset_steps)
-    return x, contact_state(contact)
+    return x, contact
