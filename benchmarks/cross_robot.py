@@ -15,7 +15,8 @@ The robots' models do not share one sign convention for the joints: mini_cheetah
 flexion-extension axes point to the robot's right (-y of the base), the Unitree robots' to its left, so the
 same knee bend is a positive angle on one and a negative one on the other. ``--joint-axes canonical``
 trains and tests on copies of the datasets (written under ``--out``) whose joint signals are measured about
-one convention, HAA about +x and HFE and KFE about +y of the base frame.
+one convention, HAA about +x and HFE and KFE about +y of the base frame. ``--signals`` trains on a subset
+of the six signals (which of them carry across robots), ``--seed`` sets the training seed.
 
     python benchmarks/cross_robot.py --data data/cross --out runs/cross --held-out go1
 """
@@ -45,6 +46,7 @@ from pi_gym.contact.train import (
 )
 from pi_gym.datasets import RolloutDataset
 from pi_gym.envs.robots import get_robot
+from pi_gym.signals import DEFAULT_SIGNALS
 
 ROBOTS = ("b2", "go1", "go2", "aliengo", "mini_cheetah")
 HELD_OUT_BOUNDS = ("own", "froude")
@@ -150,6 +152,10 @@ def main() -> None:
         "--model", default="concat_cnn", help="the model kind to train (pi-gym train-contact's)"
     )
     parser.add_argument("--describe", action="store_true", help="print each robot's gait and signals first")
+    parser.add_argument(
+        "--signals", default=",".join(DEFAULT_SIGNALS), help="comma-separated signals the model sees"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of initialisation, shuffling and dropout")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     kinds = args.held_out_bounds.split(",")
@@ -179,7 +185,8 @@ def main() -> None:
         if not (out / "card.json").is_file():
             config = TrainConfig(
                 data=tuple(str(dirs[r]) for r in train_robots), model=args.model, stride=args.stride,
-                epochs=args.epochs, lr=args.lr, name=out.name,
+                epochs=args.epochs, lr=args.lr, signals=tuple(args.signals.split(",")), seed=args.seed,
+                name=out.name,
             )  # fmt: skip
             train_contact(config, out, progress=False)
         card = json.loads((out / "card.json").read_text())
