@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from pi_gym import Bounds
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -131,3 +133,32 @@ def test_sample_rate_benchmark_scores_both_rates_on_the_same_instants(tmp_path):
     assert "--control-dt 0.01 " in fast_command and cards["fast-w4-mlp"]["control_dt"] == 0.01
     assert slow_command.endswith("# then: pi-gym collect, decimated: one sample in 2")
     assert cards["fast-every2-w4-mlp"]["control_dt"] == 0.02
+
+
+def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheetahs_joints(tmp_path):
+    from pi_gym.datasets import CollectConfig, RolloutDataset, collect
+
+    for robot in ("go1", "mini_cheetah"):
+        collect(CollectConfig(robot, controller="reference", seconds=1.0, samples=800,
+                              out=str(tmp_path / "data" / robot)), progress=False)  # fmt: skip
+    out = tmp_path / "runs"
+    subprocess.run(
+        [sys.executable, ROOT / "benchmarks" / "cross_robot.py", "--data", tmp_path / "data", "--robots",
+         "go1,mini_cheetah", "--held-out", "mini_cheetah", "--model", "mlp", "--joint-axes", "canonical",
+         "--signals", "foot_vel,base_lin_acc", "--seed", "3", "--stride", "5", "--epochs", "1", "--out", out],
+        check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    card = json.loads((out / "without-mini_cheetah" / "card.json").read_text())
+    assert card["signals"] == ["foot_vel", "base_lin_acc"] and card["training"]["seed"] == 3
+    (row,) = json.loads((out / "results-mini_cheetah.json").read_text())
+    assert row["train"] == ["go1"] and set(row["held_out_metrics"]) == {"training", "own"}
+    assert all(0 <= m["state_accuracy"] <= 1 for m in row["held_out_metrics"].values())
+    # mini_cheetah's HFE and KFE turn about -y of its base: the canonical copy negates them, and only them
+    native = RolloutDataset(tmp_path / "data" / "mini_cheetah").read(0, ("signals",))["signals"]
+    canonical = RolloutDataset(out / "canonical-data" / "mini_cheetah").read(0, ("signals",))["signals"]
+    names = list(RolloutDataset(tmp_path / "data" / "mini_cheetah").file_layout.feature_names)
+    joints = ("joint_pos/", "joint_vel/", "joint_torque/")
+    flipped = [n.startswith(joints) and n.endswith(("/HFE", "/KFE")) for n in names]
+    assert sum(flipped) == 3 * 4 * 2  # three joint signals, four legs, two sagittal joints
+    np.testing.assert_array_equal(canonical, np.where(flipped, -native, native))
+    assert not (out / "canonical-data" / "go1").exists()  # go1's axes are already canonical
