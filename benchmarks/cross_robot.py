@@ -5,7 +5,8 @@ tested on all its episodes, its PIs encoded with each of ``--held-out-bounds``: 
 its own signals (a calibration that needs no labels, as a user would run on a new robot), and ``froude``, the
 training robots' bounds carried to its size by dynamic similarity (:func:`pi_gym.bounds.froude_scaled` by
 leg length and mass, averaged over the four; no data of the new robot needed). The same model is also tested
-on the test splits of the four it was trained on, for reference. Finished runs in ``--out`` are skipped.
+on the test splits of the four it was trained on, for reference. Finished runs in ``--out`` are skipped;
+one of another model, signals or seed is refused.
 ``--describe`` prints each robot's size, gait frequency and signal spreads first. ``--model`` trains
 another kind than the ConcatCNN; a model of raw windows (``mlp``) has no bounds, so its held-out rows are
 ``training`` (the windows standardised with the training robots' mean and std, as the model was saved) and
@@ -190,6 +191,12 @@ def main() -> None:
             )  # fmt: skip
             train_contact(config, out, progress=False)
         card = json.loads((out / "card.json").read_text())
+        trained = (card["model"]["kind"], ",".join(card["signals"]), card["training"]["seed"])
+        if trained != (args.model, args.signals, args.seed):
+            raise SystemExit(
+                f"{out} holds a finished run of (model, signals, seed) {trained}, not the "
+                f"{(args.model, args.signals, args.seed)} asked: pass another --out"
+            )
         if raw:
             held = {
                 "training": evaluate_model(out, dirs[held_out], "all"),

@@ -142,12 +142,14 @@ def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheeta
         collect(CollectConfig(robot, controller="reference", seconds=1.0, samples=800,
                               out=str(tmp_path / "data" / robot)), progress=False)  # fmt: skip
     out = tmp_path / "runs"
-    subprocess.run(
-        [sys.executable, ROOT / "benchmarks" / "cross_robot.py", "--data", tmp_path / "data", "--robots",
-         "go1,mini_cheetah", "--held-out", "mini_cheetah", "--model", "mlp", "--joint-axes", "canonical",
-         "--signals", "foot_vel,base_lin_acc", "--seed", "3", "--stride", "5", "--epochs", "1", "--out", out],
-        check=True, capture_output=True, text=True,
-    )  # fmt: skip
+    args = [sys.executable, ROOT / "benchmarks" / "cross_robot.py", "--data", tmp_path / "data", "--robots",
+            "go1,mini_cheetah", "--held-out", "mini_cheetah", "--model", "mlp", "--joint-axes", "canonical",
+            "--stride", "5", "--epochs", "1", "--out", out]  # fmt: skip
+    asked = ["--signals", "foot_vel,base_lin_acc", "--seed", "3"]
+    subprocess.run([*args, *asked], check=True, capture_output=True)
+    # a finished run of other signals is not taken for the one asked
+    other = subprocess.run([*args, "--signals", "foot_vel", "--seed", "3"], capture_output=True, text=True)
+    assert other.returncode != 0 and "holds a finished run of" in other.stderr
     card = json.loads((out / "without-mini_cheetah" / "card.json").read_text())
     assert card["signals"] == ["foot_vel", "base_lin_acc"] and card["training"]["seed"] == 3
     (row,) = json.loads((out / "results-mini_cheetah.json").read_text())
