@@ -1,0 +1,19 @@
+"""Settings for the whole test session."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _sb3_logger_folders_in_pytests_tmp(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Keep SB3's logger folders out of the system's temporary folder.
+
+    Every ``learn`` without a log path makes an empty ``$TMPDIR/SB3-<date and time>`` folder; the test session
+    and the scripts it runs (which inherit the variable) put them in one folder of pytest's instead.
+    """
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("SB3_LOGDIR", str(tmp_path_factory.mktemp("sb3-logs")))
+        yield
