@@ -316,8 +316,9 @@ class ContactHead:
         Example:
             >>> import tempfile, onnxruntime
             >>> head = ContactHead.from_pretrained("b2")
-            >>> path = head.export_onnx(Path(tempfile.mkdtemp()) / "b2.onnx")
-            >>> [i.name for i in onnxruntime.InferenceSession(path).get_inputs()][:2]
+            >>> with tempfile.TemporaryDirectory() as folder:
+            ...     path = head.export_onnx(Path(folder) / "b2.onnx")
+            ...     [i.name for i in onnxruntime.InferenceSession(path).get_inputs()][:2]
             ['joint_pos', 'joint_vel']
         """
         path = Path(path)
