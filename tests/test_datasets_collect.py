@@ -7,10 +7,12 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, ClassVar
 
+import h5py
 import numpy as np
 import pytest
 
 from pi_gym.datasets import CollectConfig, RolloutDataset, collect, read_index
+from pi_gym.datasets.collect import software_versions
 from pi_gym.datasets.format import STEP_FIELDS, read_episode
 from pi_gym.envs import CONTROLLERS, LocomotionEnv
 from pi_gym.envs.gaits import GaitController
@@ -71,6 +73,23 @@ def test_resuming_with_other_settings_is_refused(tmp_path):
     collect(config(tmp_path), progress=False)
     with pytest.raises(ValueError, match=r"shard-00000\.h5 was collected with other settings"):
         collect(config(tmp_path, gaits=("crawl",)), progress=False)
+
+
+def test_every_shard_records_its_software_and_resuming_on_other_software_warns(tmp_path):
+    cfg = config(tmp_path)
+    collect(cfg, progress=False)
+    versions = software_versions()
+    assert {"python", "pi-gym", "mujoco", "numpy"} <= set(versions)
+    assert read_index(cfg.shard_path(0))[0].software == versions
+    with h5py.File(cfg.shard_path(0), "a") as f:  # as if written on a machine with another MuJoCo
+        f.attrs["software"] = json.dumps({**versions, "mujoco": "0.0.1"})
+    with h5py.File(cfg.shard_path(1), "a") as f:  # as if written before pi-gym recorded it
+        del f.attrs["software"]
+    assert read_index(cfg.shard_path(1))[0].software is None
+    collect(cfg, progress=False)  # nothing to collect: nothing mixed, no warning
+    with pytest.warns(UserWarning, match=r"2 of the \d+ shards kept .* 'mujoco': '0\.0\.1'") as caught:
+        collect(config(tmp_path, samples=400), progress=False)
+    assert len(caught) == 1
 
 
 def test_the_controller_is_a_parameter_recorded_in_every_shard(tmp_path, monkeypatch):

@@ -126,6 +126,10 @@ class ShardMeta:
         collection: The collection settings (:class:`~pi_gym.datasets.collect.CollectConfig` as a dict),
             or None for data that was not collected by pi-gym.
         source: Where the data comes from.
+        software: Versions of the software that wrote the episodes (in pi-gym's collections,
+            :func:`~pi_gym.datasets.collect.software_versions`), or None where not recorded (imported data,
+            shards written before pi-gym recorded it). The same settings give the same episodes only with the
+            same software.
         format_version: The version the shard was written in (always :data:`FORMAT_VERSION` when writing).
         encoding_version: The PI encoding version of the pi-gym that wrote it.
 
@@ -144,6 +148,7 @@ class ShardMeta:
     controller_settings: Mapping[str, Any] = field(default_factory=dict)
     collection: Mapping[str, Any] | None = None
     source: str = "pi-gym collect"
+    software: Mapping[str, str] | None = None
     format_version: int = FORMAT_VERSION
     encoding_version: int = ENCODING_VERSION
 
@@ -166,6 +171,7 @@ class ShardMeta:
             "controller": json.dumps({"name": self.controller, "settings": dict(self.controller_settings)}),
             "collection": json.dumps(None if self.collection is None else dict(self.collection)),
             "source": self.source,
+            "software": json.dumps(None if self.software is None else dict(self.software)),
         }
 
     @classmethod
@@ -192,6 +198,7 @@ class ShardMeta:
                 controller_settings=controller["settings"],
                 collection=json.loads(attrs["collection"]),
                 source=str(attrs["source"]),
+                software=json.loads(attrs.get("software", "null")),
                 format_version=version,
                 encoding_version=int(attrs["encoding_version"]),
             )
