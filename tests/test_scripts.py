@@ -164,3 +164,44 @@ def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheeta
     assert sum(flipped) == 3 * 4 * 2  # three joint signals, four legs, two sagittal joints
     np.testing.assert_array_equal(canonical, np.where(flipped, -native, native))
     assert not (out / "canonical-data" / "go1").exists()  # go1's axes are already canonical
+
+
+def test_pi_window_benchmark_trains_the_hybrid_on_both_inputs(tmp_path):
+    from pi_gym.datasets import CollectConfig, collect
+
+    data = CollectConfig("go1", controller="reference", seconds=2.0, samples=2000, out=str(tmp_path / "data"))
+    collect(data, progress=False)
+    result = subprocess.run(
+        [sys.executable, ROOT / "benchmarks" / "pi_window.py", "--data", data.out, "--gaits", "trot",
+         "--seeds", "0,1", "--epochs", "1", "--first", "20", "--stride", "5", "--json"],
+        check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    runs = json.loads(result.stdout.strip().splitlines()[-1])
+    assert [(r["model"], r["seed"]) for r in runs] == [
+        (m, s) for s in (0, 1) for m in ("mlp", "light_cnn", "hybrid")
+    ]
+    assert all(0 < r["state_accuracy"] <= 1 for r in runs)
+    table = [line for line in result.stdout.splitlines() if line.startswith("| trot |")]
+    assert len(table) == 3 and all(line.count(" / ") == 1 for line in table)  # two seeds a row
+
+
+def test_the_hybrid_reads_both_the_pi_tiles_and_the_raw_window():
+    import importlib.util
+
+    import torch
+
+    spec = importlib.util.spec_from_file_location("pi_window", ROOT / "benchmarks" / "pi_window.py")
+    pi_window = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(pi_window)
+    Pair, build = pi_window.Pair, pi_window.build
+    torch.manual_seed(0)
+    x = Pair(torch.randint(0, 256, (4, 18, 3, 20, 20), dtype=torch.uint8), torch.randn(4, 10, 54))
+    model, reads = build("hybrid", x)
+    assert reads == "both" and model(x).shape == (4, 16)
+    model(x).sum().backward()
+    for branch in (model.light.encoder, model.mlp.net):  # each input reaches the logits
+        assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in branch.parameters())
+    changed = Pair(x.tiles, x.windows + 1.0)
+    assert not torch.allclose(model.eval()(x), model(changed))  # the raw window changes the output
+    changed = Pair(255 - x.tiles, x.windows)
+    assert not torch.allclose(model(x), model(changed))  # and so do the images
