@@ -28,6 +28,8 @@ from pi_gym.contact.models import LightCNN, WindowMLP, classifier, fused_maps
 from pi_gym.contact.train import TrainConfig, dataset_bounds, fit, keep_frictions, load_splits, predict_logits
 
 MODELS = ("mlp", "light_cnn", "hybrid")
+STABLE = (1.0,)
+"""The frictions of the training and validation windows (Table II's stable ground)."""
 
 
 class Pair:
@@ -49,9 +51,8 @@ class Hybrid(nn.Module):
     def __init__(self, light: LightCNN, mlp: WindowMLP, hidden: int = 128, dropout: float = 0.3) -> None:
         super().__init__()
         self.light, self.mlp = light, mlp
-        c = light.config
-        n_maps = c["fusion"] * (c["image_size"] // c["patch"]) ** 2
-        self.head = classifier(n_maps + mlp.net[-1].in_features, hidden, dropout, c["n_classes"])
+        features = light.head[1].in_features + mlp.net[-1].in_features  # what each one's own classifier reads
+        self.head = classifier(features, hidden, dropout, light.config["n_classes"])
 
     def forward(self, x: Pair) -> torch.Tensor:
         """Logits ``(B, n_classes)`` of the tiles and windows of ``B`` windows."""
@@ -98,10 +99,10 @@ def main() -> None:
     runs = []
     for gait in args.gaits.split(","):
         parts = load_splits(args.data, 10, TrainConfig.signals, (gait,), TrainConfig.split, 0)
-        bounds = dataset_bounds(keep_frictions(parts["train"], (1.0,)))
+        bounds = dataset_bounds(keep_frictions(parts["train"], STABLE))
         train, val, test = (
             split_inputs(parts, bounds, part, frictions, args.first, args.stride)
-            for part, frictions in (("train", (1.0,)), ("val", (1.0,)), ("test", None))
+            for part, frictions in (("train", STABLE), ("val", STABLE), ("test", None))
         )
         print(f"{gait}: {len(train[1])} training, {len(val[1])} validation, {len(test[1])} test windows")
         for seed in (int(s) for s in args.seeds.split(",")):
