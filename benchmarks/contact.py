@@ -5,9 +5,11 @@ episodes; train on fused (both) and test on fused. Every model is tested on the 
 (windows end at step ``--first`` of an episode or later, every ``--stride`` steps) of the same split by
 episode. Training takes every ``--stride``-th window of the stable episodes and every ``--fused-stride``-th of
 the fused ones (twice as many), so both training sets are about the same size. Finished runs are kept in
-``--out`` and skipped when the script is run again.
+``--out`` and skipped when the script is run again; ``--train`` picks the training sets, so that the two
+halves of a table can train side by side, one process each.
 
     python benchmarks/contact.py --data data/b2 --out runs/table2 --gaits trot
+    python benchmarks/contact.py --data data/b2 --out runs/table2 --gaits trot --train fused
 """
 
 from __future__ import annotations
@@ -40,7 +42,8 @@ NAMES = {
 def grf_rows(args: argparse.Namespace, gait: str) -> list[dict]:
     parts = load_splits(args.data, 10, ("foot_force",), (gait,), TrainConfig.split, 0)
     rows = []
-    for train_set, frictions in TRAIN_SETS.items():
+    for train_set in args.train:
+        frictions = TRAIN_SETS[train_set]
         start = time.perf_counter()
         train = keep_frictions(parts["train"], frictions)
         forces, states = model_inputs(GRFThreshold.input_kind, train, None, args.first, args.stride)
@@ -58,7 +61,8 @@ def grf_rows(args: argparse.Namespace, gait: str) -> list[dict]:
 
 def learned_rows(args: argparse.Namespace, gait: str, kind: str) -> list[dict]:
     rows = []
-    for train_set, frictions in TRAIN_SETS.items():
+    for train_set in args.train:
+        frictions = TRAIN_SETS[train_set]
         out = Path(args.out) / f"{gait}-{train_set}-{kind}"
         if not (out / "card.json").is_file():
             stride = args.fused_stride if train_set == "fused" else args.stride
@@ -104,6 +108,9 @@ def main() -> None:
     parser.add_argument("--gaits", default="trot,crawl")
     parser.add_argument("--models", default="concat_cnn,lin_cnn,mlp,grf")
     parser.add_argument(
+        "--train", default="stable,fused", help=f"training sets, comma-separated, of {', '.join(TRAIN_SETS)}"
+    )
+    parser.add_argument(
         "--first", type=int, default=149, help="Lin et al.'s window needs 150 steps of history"
     )
     parser.add_argument("--stride", type=int, default=10, help="steps between windows (test: always)")
@@ -116,13 +123,18 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch threads of this process")
     parser.add_argument("--progress", action="store_true")
     args = parser.parse_args()
+    args.train = args.train.split(",")
+    unknown = sorted(set(args.train) - set(TRAIN_SETS))
+    if unknown:
+        parser.error(f"--train takes {', '.join(TRAIN_SETS)}, comma-separated; got {', '.join(unknown)}")
     torch.set_num_threads(args.threads)
     rows = []
     for gait in args.gaits.split(","):
         for kind in args.models.split(","):
             rows += grf_rows(args, gait) if kind == "grf" else learned_rows(args, gait, kind)
     Path(args.out).mkdir(parents=True, exist_ok=True)
-    (Path(args.out) / f"results-{args.gaits.replace(',', '-')}.json").write_text(json.dumps(rows, indent=1))
+    name = "-".join([args.gaits, args.models, *args.train]).replace(",", "-")
+    (Path(args.out) / f"results-{name}.json").write_text(json.dumps(rows, indent=1))
     print_table(rows)
 
 
