@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from pi_gym.datasets import CollectConfig, RolloutDataset, collect, read_index
-from pi_gym.datasets.collect import software_versions
+from pi_gym.datasets.collect import _plan, software_versions
 from pi_gym.datasets.format import STEP_FIELDS, read_episode
 from pi_gym.envs import CONTROLLERS, LocomotionEnv
 from pi_gym.envs.gaits import GaitController
@@ -48,6 +48,44 @@ def test_resume_after_a_kill_keeps_finished_shards(tmp_path):
     assert summary["collected"] == summary["shards"] - len(finished) and summary["recollected"] == 0
     assert all((out / p).stat().st_mtime_ns == stamp[p] for p in finished)  # untouched
     assert not list(out.glob("*.partial"))
+
+
+def test_the_plan_is_the_shortest_run_of_episodes_from_episode_0_that_reaches_the_samples(tmp_path):
+    cfg = config(tmp_path, samples=250)  # 50-step episodes, 2 a shard
+    assert _plan(cfg, {}) == [(0, 2), (1, 2), (2, 1)]
+    # episode 1 fell after 20 steps: shard 2 needs its second episode, not a new shard 3 of one episode
+    assert _plan(cfg, {0: [50, 20], 1: [50, 50], 2: [50]}) == [(2, 2)]
+    # a kill left shard 0 unwritten: it is planned first, the rest of the run as before
+    assert _plan(cfg, {1: [50, 50]}) == [(0, 2), (2, 1)]
+    assert _plan(cfg, {0: [50, 50], 1: [50, 50], 2: [50]}) == []
+    assert _plan(cfg, {0: [50, 50], 1: [50, 50], 2: [50, 50]}) == []  # more than the run: nothing to do
+
+
+def test_a_killed_and_resumed_collection_writes_the_episodes_of_an_uninterrupted_one(tmp_path):
+    whole, killed = config(tmp_path, "whole", samples=350), config(tmp_path, "killed", samples=350)
+    collect(whole, progress=False)
+    collect(killed, progress=False)
+    for index in (0, 3):  # shards a kill left unwritten, at the start and the end
+        killed.shard_path(index).unlink()
+    summary = collect(killed, workers=2, progress=False)
+    assert summary["resumed"] == 2 and summary["collected"] == 2
+    names = sorted(p.name for p in Path(whole.out).glob("shard-*.h5"))
+    assert names == sorted(p.name for p in Path(killed.out).glob("shard-*.h5"))
+    for name in names:
+        episodes = read_index(Path(whole.out) / name)[1]
+        again = read_index(Path(killed.out) / name)[1]
+        assert [(e.attrs["seed"], e.steps) for e in episodes] == [(e.attrs["seed"], e.steps) for e in again]
+        np.testing.assert_array_equal(
+            read_episode(episodes[-1])["signals"], read_episode(again[-1])["signals"]
+        )
+
+
+def test_a_collection_grown_later_fills_its_short_last_shard_with_the_next_episodes(tmp_path):
+    collect(config(tmp_path, samples=120), progress=False)  # shard 0: episodes 0 and 1, shard 1: episode 2
+    summary = collect(config(tmp_path, samples=200), progress=False)
+    assert summary == {"shards": 2, "samples": 200, "resumed": 1, "recollected": 0, "collected": 1}
+    seeds = [e.attrs["seed"] for e in RolloutDataset(tmp_path / "data").episodes]
+    assert seeds == [0, 1, 2, 3]  # no gap: episode 3 joins shard 1, not a new shard of its own
 
 
 def test_a_damaged_shard_is_collected_again_and_counted_as_such(tmp_path):

@@ -3,12 +3,13 @@
 Episode ``i`` walks configuration ``i mod n`` of the (terrain, gait, friction) grid with seed ``seed + i``,
 doing behaviour ``(i div n) mod m`` of the ``m`` behaviours asked for (walking, by default: see
 :mod:`~pi_gym.datasets.behaviours`);
-shard ``k`` holds episodes ``k * E, k * E + 1, ...`` (``E`` episodes, fewer in the last shard of a wave).
-Collection runs in waves: each wave plans just enough episodes for the missing samples as if none fell, so the
-dataset ends within one episode of the samples asked for, and the plan depends only on the settings and the
-shards already written, never on the workers: one process, a process pool and a Ray cluster write the same
-shards. Shards are written atomically, so a killed collection leaves every finished shard readable, and
-rerunning the same command keeps them, collects damaged ones again and resumes.
+shard ``k`` holds episodes ``k * E, k * E + 1, ...`` (``E`` episodes, fewer in the last shard). The dataset
+is the shortest run of episodes from episode 0 whose steps reach the samples asked for, so it ends within one
+episode of them, and it is the same episodes whatever the workers (one process, a process pool and a Ray
+cluster write the same shards) and however often the collection was killed and resumed. Collection runs in
+waves: each plans the episodes that run needs as if none of the missing ones fell. Shards are written
+atomically, so a killed collection leaves every finished shard readable, and rerunning the same command keeps
+them, collects damaged ones again and resumes.
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ import contextlib
 import importlib.metadata
 import itertools
 import json
-import math
 import multiprocessing
 import platform
 import warnings
@@ -44,6 +44,7 @@ from .format import (
     ShardMeta,
     ShardVersionError,
     check_shard,
+    read_index,
     shard_index,
     shard_name,
     write_shard,
@@ -264,8 +265,11 @@ def rollout(config: CollectConfig, episode: int) -> dict[str, Any]:
     return arrays
 
 
-def collect_shard(config: CollectConfig, index: int, episodes: int) -> tuple[int, int]:
-    """Collect and write shard ``index`` of ``episodes`` episodes; return ``(index, steps)``."""
+def collect_shard(config: CollectConfig, index: int, episodes: int) -> tuple[int, list[int]]:
+    """Collect and write the first ``episodes`` episodes of shard ``index``; return ``(index, steps)``.
+
+    ``steps`` lists each episode's steps, in order.
+    """
     first = index * config.episodes_per_shard
     data = [rollout(config, e) for e in range(first, first + episodes)]
     terrain, _, friction = config.grid[first % len(config.grid)]
@@ -280,15 +284,15 @@ def collect_shard(config: CollectConfig, index: int, episodes: int) -> tuple[int
         software=software_versions(),
     )
     write_shard(config.shard_path(index), data, meta)
-    return index, sum(len(e["signals"]) for e in data)
+    return index, [len(e["signals"]) for e in data]
 
 
-def _shard_job(args: tuple[CollectConfig, int, int]) -> tuple[int, int]:
+def _shard_job(args: tuple[CollectConfig, int, int]) -> tuple[int, list[int]]:
     return collect_shard(*args)
 
 
-Runner = Callable[[Sequence[tuple[CollectConfig, int, int]]], Iterable[tuple[int, int]]]
-"""Runs shard jobs, yielding ``(index, steps)`` as each shard is written."""
+Runner = Callable[[Sequence[tuple[CollectConfig, int, int]]], Iterable[tuple[int, list[int]]]]
+"""Runs shard jobs, yielding ``(index, steps)`` as each shard is written, ``steps`` one count per episode."""
 
 
 def collect(
@@ -301,9 +305,11 @@ def collect(
     """Collect shards until ``config.out`` holds at least ``config.samples`` steps; resume what exists.
 
     Finished shards found in ``config.out`` are kept (they must have been collected with the same settings,
-    ``samples`` aside); a damaged one (truncated, corrupt) is deleted, logged once and collected again in
-    full. Kept shards written by other software (:func:`software_versions`) give a warning: the same settings
-    give the same episodes only with the same software, so the dataset will mix two software's episodes.
+    ``samples`` aside); a damaged one (truncated, corrupt) is deleted, logged once and collected again with
+    the episodes the dataset needs from it. A directory whose shards, all readable, hold ``samples`` steps is
+    left as it is. Kept shards written by other software
+    (:func:`software_versions`) give a warning: the same settings give the same episodes only with the same
+    software, so the dataset will mix two software's episodes.
 
     Args:
         config: What to collect.
@@ -317,7 +323,8 @@ def collect(
 
     Returns:
         ``{"shards", "samples", "resumed", "recollected", "collected"}``: shards and steps in ``config.out``,
-        finished shards that were kept, damaged shards collected again, shards written (these included).
+        finished shards kept as they were, damaged shards collected again, shards written (these included;
+        a kept shard whose episodes the dataset needed more of is written again).
 
     Raises:
         ValueError: If a shard in ``config.out`` has other settings, or another format version.
@@ -326,12 +333,12 @@ def collect(
     out.mkdir(parents=True, exist_ok=True)
     for partial in out.glob(SHARD_GLOB + ".partial"):
         partial.unlink()  # a shard interrupted while being written: collected again below
-    done: dict[int, int] = {}
+    kept: dict[int, list[int]] = {}  # shard index: the steps of each of its episodes
     damaged: list[int] = []
     software, other_software = software_versions(), {}
     for path in sorted(out.glob(SHARD_GLOB)):
         try:
-            meta, steps = check_shard(path)
+            meta, _ = check_shard(path)
         except ShardVersionError:
             raise
         except ShardError as err:
@@ -346,12 +353,13 @@ def collect(
             )
         if meta.software != software:
             other_software[path.name] = meta.software
-        done[shard_index(path)] = steps
-    resumed, total, written = len(done), sum(done.values()), 0
+        kept[shard_index(path)] = [e.steps for e in read_index(path)[1]]
+    done = dict(kept)
+    total, written = sum(map(sum, done.values())), set()
     if other_software and (damaged or total < config.samples):
         name, versions = next(iter(other_software.items()))
         warnings.warn(
-            f"{len(other_software)} of the {len(done)} shards kept in {out} were written by other software "
+            f"{len(other_software)} of the {len(kept)} shards kept in {out} were written by other software "
             f"({name}: {'not recorded' if versions is None else versions}; this process: {software}); the "
             "shards collected now will not be the episodes that software would have written. Collect into "
             "another directory for one software's episodes.",
@@ -360,44 +368,45 @@ def collect(
     with contextlib.ExitStack() as stack:
         run = _runner(stack, workers, ray_address)
         bar = stack.enter_context(_progress(config.samples, total)) if progress else None
-        jobs = [(i, config.episodes_per_shard) for i in damaged]  # collected again in full
-        while jobs or total < config.samples:
-            jobs += _plan(config, total, jobs, set(done))
+        jobs = _plan(config, done) if damaged or total < config.samples else []
+        while jobs:
             for index, steps in run([(config, i, n) for i, n in jobs]):
-                done[index] = steps
-                total += steps
-                written += 1
+                gained = sum(steps) - sum(done.get(index, ()))
+                done[index], total = steps, total + gained
+                written.add(index)
                 if bar is not None:
-                    bar.update(min(steps, bar.total - bar.n))
-            jobs = []
+                    bar.update(min(gained, bar.total - bar.n))
+            jobs = _plan(config, done) if total < config.samples else []
         if bar is not None and total > bar.total:
             bar.total = bar.n = total  # less than one episode over the samples asked for: end at the truth
             bar.refresh()
+    for index in sorted(set(damaged) - written):
+        log(f"{config.shard_path(index).name} was not collected again: the other shards hold the samples")
     return {
         "shards": len(done),
         "samples": total,
-        "resumed": resumed,
-        "recollected": len(damaged),
-        "collected": written,
+        "resumed": len(kept.keys() - written),
+        "recollected": len(written & set(damaged)),
+        "collected": len(written),
     }
 
 
-def _plan(
-    config: CollectConfig, total: int, jobs: Sequence[tuple[int, int]], done: set[int]
-) -> list[tuple[int, int]]:
-    """Shards ``(index, episodes)`` for the samples still missing once ``jobs`` are done, if no episode falls.
+def _plan(config: CollectConfig, done: Mapping[int, Sequence[int]]) -> list[tuple[int, int]]:
+    """Shards ``(index, episodes)`` to write for the shortest run of episodes from 0 that reaches the samples.
 
-    Shards go to the lowest free indices; the last one planned holds just the episodes needed.
+    ``done`` holds the steps of each written episode, by shard; an episode not written yet counts as a whole
+    one (``episode_steps``), so the run is never longer than the one the samples need. A shard already
+    holding some of the run's episodes is planned again when the run needs more of them (its episodes are
+    the same ones, being seeded by their index).
     """
-    planned = total + sum(n for _, n in jobs) * config.episode_steps
-    needed = max(0, math.ceil((config.samples - planned) / config.episode_steps))
-    taken = done | {i for i, _ in jobs}
-    plan, index = [], 0
-    while needed:
-        if index not in taken:
-            n = min(config.episodes_per_shard, needed)
-            plan.append((index, n))
-            needed -= n
+    plan, steps, index = [], 0, 0
+    while steps < config.samples:
+        have, needed = done.get(index, ()), 0
+        while needed < config.episodes_per_shard and steps < config.samples:
+            steps += have[needed] if needed < len(have) else config.episode_steps
+            needed += 1
+        if needed > len(have):
+            plan.append((index, needed))
         index += 1
     return plan
 
