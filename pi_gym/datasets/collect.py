@@ -307,9 +307,9 @@ def collect(
     Finished shards found in ``config.out`` are kept (they must have been collected with the same settings,
     ``samples`` aside); a damaged one (truncated, corrupt) is deleted, logged once and collected again with
     the episodes the dataset needs from it. A directory whose shards, all readable, hold ``samples`` steps is
-    left as it is. Kept shards written by other software
-    (:func:`software_versions`) give a warning: the same settings give the same episodes only with the same
-    software, so the dataset will mix two software's episodes.
+    left as it is. Kept shards written by other software (:func:`software_versions`) give a warning: the
+    same settings give the same episodes only with the same software, so the dataset will mix two
+    software's episodes.
 
     Args:
         config: What to collect.
