@@ -42,8 +42,7 @@ NAMES = {
 def grf_rows(args: argparse.Namespace, gait: str) -> list[dict]:
     parts = load_splits(args.data, 10, ("foot_force",), (gait,), TrainConfig.split, 0)
     rows = []
-    for train_set in args.train:
-        frictions = TRAIN_SETS[train_set]
+    for train_set, frictions in args.train.items():
         start = time.perf_counter()
         train = keep_frictions(parts["train"], frictions)
         forces, states = model_inputs(GRFThreshold.input_kind, train, None, args.first, args.stride)
@@ -61,8 +60,7 @@ def grf_rows(args: argparse.Namespace, gait: str) -> list[dict]:
 
 def learned_rows(args: argparse.Namespace, gait: str, kind: str) -> list[dict]:
     rows = []
-    for train_set in args.train:
-        frictions = TRAIN_SETS[train_set]
+    for train_set, frictions in args.train.items():
         out = Path(args.out) / f"{gait}-{train_set}-{kind}"
         if not (out / "card.json").is_file():
             stride = args.fused_stride if train_set == "fused" else args.stride
@@ -123,10 +121,10 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch threads of this process")
     parser.add_argument("--progress", action="store_true")
     args = parser.parse_args()
-    args.train = args.train.split(",")
-    unknown = sorted(set(args.train) - set(TRAIN_SETS))
+    unknown = sorted(set(args.train.split(",")) - set(TRAIN_SETS))
     if unknown:
         parser.error(f"--train takes {', '.join(TRAIN_SETS)}, comma-separated; got {', '.join(unknown)}")
+    args.train = {t: TRAIN_SETS[t] for t in args.train.split(",")}
     torch.set_num_threads(args.threads)
     rows = []
     for gait in args.gaits.split(","):

@@ -334,7 +334,7 @@ def collect(
     for partial in out.glob(SHARD_GLOB + ".partial"):
         partial.unlink()  # a shard interrupted while being written: collected again below
     kept: dict[int, list[int]] = {}  # shard index: the steps of each of its episodes
-    damaged: list[int] = []
+    damaged: set[int] = set()
     software, other_software = software_versions(), {}
     for path in sorted(out.glob(SHARD_GLOB)):
         try:
@@ -344,7 +344,7 @@ def collect(
         except ShardError as err:
             log(f"re-collecting {path.name} (damaged: {err.reason})")
             path.unlink()
-            damaged.append(shard_index(path))
+            damaged.add(shard_index(path))
             continue
         if meta.collection is None or _settings(meta.collection) != config.settings():
             raise ValueError(
@@ -380,13 +380,13 @@ def collect(
         if bar is not None and total > bar.total:
             bar.total = bar.n = total  # less than one episode over the samples asked for: end at the truth
             bar.refresh()
-    for index in sorted(set(damaged) - written):
+    for index in sorted(damaged - written):
         log(f"{config.shard_path(index).name} was not collected again: the other shards hold the samples")
     return {
         "shards": len(done),
         "samples": total,
         "resumed": len(kept.keys() - written),
-        "recollected": len(written & set(damaged)),
+        "recollected": len(written & damaged),
         "collected": len(written),
     }
 
