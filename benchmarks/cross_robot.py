@@ -19,6 +19,13 @@ trains and tests on copies of the datasets (written under ``--out``) whose joint
 one convention, HAA about +x and HFE and KFE about +y of the base frame. ``--signals`` trains on a subset
 of the six signals (which of them carry across robots), ``--seed`` sets the training seed.
 
+``--adapt`` adds label-free adaptation to the held-out robot, as a user would adapt a head to a new robot
+from its logs: a raw-window MLP teacher whose windows (``--teacher-window``) end ``--teacher-lead`` steps
+after the step it labels is trained on the four robots; it labels the held-out robot's train and validation
+episodes (standardised with their own statistics; their contacts are never read), and the model trains on
+them beside the four robots' (``pi-gym train-contact --unlabelled --teacher``). Both the model without and
+with adaptation are then scored on the held-out robot's test episodes, with the bounds of its train episodes.
+
     python benchmarks/cross_robot.py --data data/cross --out runs/cross --held-out go1
 """
 
@@ -27,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import h5py
@@ -108,16 +116,42 @@ def froude_bounds(card: dict, dataset: RolloutDataset, sizes: dict[str, tuple[fl
     return Bounds(values, dict.fromkeys(values, "froude"), {"robot": dataset.robot, "from": card["robots"]})
 
 
-def own_standardised(model_dir: Path, data: Path) -> dict:
-    """Metrics of a raw-window model on every episode of ``data``, standardised with their own mean and std.
+def own_standardised(model_dir: Path, data: Path, split: str = "all") -> dict:
+    """Metrics of a raw-window model on ``split`` of ``data``, standardised with their own mean and std.
 
     The windows are those :func:`evaluate_model` scores (:func:`~pi_gym.contact.train.split_inputs`).
     """
     model, card = load_model(model_dir)
-    x, states, _ = split_inputs(model, card, data, "all")
+    x, states, _ = split_inputs(model, card, data, split)
     x = torch.from_numpy(x)
     model.standardise(x)
     return contact_metrics(predict_logits(model, x).argmax(1).numpy(), states)
+
+
+def finished_or_trained(config: TrainConfig, out: Path) -> dict:
+    """The card of ``config``'s run in ``out``: trained now, or finished before with the same settings.
+
+    Raises:
+        SystemExit: If ``out`` holds a finished run of another model, signals, seed, window or lead.
+    """
+    if not (out / "card.json").is_file():
+        train_contact(config, out, progress=False)
+    card = json.loads((out / "card.json").read_text())
+    training = card["training"]
+    trained = (
+        card["model"]["kind"],
+        card["signals"],
+        training["seed"],
+        card["window"],
+        training.get("lead", 0),
+    )
+    asked = (config.model, list(config.signals), config.seed, config.window_length, config.lead)
+    if trained != asked:
+        raise SystemExit(
+            f"{out} holds a finished run of (model, signals, seed, window, lead) {trained}, not the {asked} "
+            "asked: pass another --out"
+        )
+    return card
 
 
 def describe(dataset: RolloutDataset, size: tuple[float, float]) -> str:
@@ -157,6 +191,16 @@ def main() -> None:
         "--signals", default=",".join(DEFAULT_SIGNALS), help="comma-separated signals the model sees"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of initialisation, shuffling and dropout")
+    parser.add_argument(
+        "--adapt", action="store_true",
+        help="also train the model beside the held-out robot's train and val episodes labelled by a teacher "
+        "(no contact of the held-out robot read); score both on its test episodes",
+    )  # fmt: skip
+    parser.add_argument(
+        "--teacher-window", type=int, default=20, help="the teacher's window (raw-window MLP)"
+    )
+    parser.add_argument("--teacher-lead", type=int, default=10, help="later samples the teacher sees")
+    parser.add_argument("--unlabelled-stride", type=int, default=5, help="steps between the held-out windows")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     kinds = args.held_out_bounds.split(",")
@@ -183,21 +227,36 @@ def main() -> None:
     for held_out in held_outs:
         train_robots = [r for r in robots if r != held_out]
         out = Path(args.out) / f"without-{held_out}"
-        if not (out / "card.json").is_file():
-            config = TrainConfig(
-                data=tuple(str(dirs[r]) for r in train_robots), model=args.model, stride=args.stride,
-                epochs=args.epochs, lr=args.lr, signals=tuple(args.signals.split(",")), seed=args.seed,
-                name=out.name,
-            )  # fmt: skip
-            train_contact(config, out, progress=False)
-        card = json.loads((out / "card.json").read_text())
-        trained = (card["model"]["kind"], ",".join(card["signals"]), card["training"]["seed"])
-        if trained != (args.model, args.signals, args.seed):
-            raise SystemExit(
-                f"{out} holds a finished run of (model, signals, seed) {trained}, not the "
-                f"{(args.model, args.signals, args.seed)} asked: pass another --out"
+        config = TrainConfig(
+            data=tuple(str(dirs[r]) for r in train_robots), model=args.model, stride=args.stride,
+            epochs=args.epochs, lr=args.lr, signals=tuple(args.signals.split(",")), seed=args.seed,
+            name=out.name,
+        )  # fmt: skip
+        card = finished_or_trained(config, out)
+        if args.adapt:
+            teacher = Path(args.out) / f"teacher-without-{held_out}"
+            finished_or_trained(
+                replace(
+                    config, model="mlp", window=args.teacher_window, lead=args.teacher_lead, name=teacher.name
+                ),
+                teacher,
             )
-        if raw:
+            adapted = Path(args.out) / f"adapted-to-{held_out}"
+            adapted_card = finished_or_trained(
+                replace(config, unlabelled=(str(dirs[held_out]),), teacher=str(teacher),
+                        unlabelled_stride=args.unlabelled_stride, name=adapted.name),
+                adapted,
+            )  # fmt: skip
+            if raw:
+                before = own_standardised(out, dirs[held_out], "test")
+            else:  # the bounds the adapted model has: its unlabelled train episodes'
+                before = evaluate_model(out, dirs[held_out], "test", bounds=Bounds.from_dict(
+                    adapted_card["bounds"][held_out]))  # fmt: skip
+            held = {
+                "test split, own": before,
+                "test split, adapted": adapted_card["metrics"]["test_unlabelled"],
+            }
+        elif raw:
             held = {
                 "training": evaluate_model(out, dirs[held_out], "all"),
                 "own": own_standardised(out, dirs[held_out]),
@@ -210,17 +269,21 @@ def main() -> None:
         rows.append({"held_out": held_out, "train": train_robots, "held_out_metrics": held,
                      "seen_test_metrics": card["metrics"]["test"], "seconds": card["training"]["seconds"],
                      "train_windows": card["training"]["train_windows"]})  # fmt: skip
+        if args.adapt:  # the adapted model's own, on its row
+            rows[-1]["adapted"] = {k: adapted_card["training"][k] for k in ("seconds", "train_windows")}
+            rows[-1]["adapted"]["seen_test_metrics"] = adapted_card["metrics"]["test"]
     (Path(args.out) / f"results-{'-'.join(held_outs)}.json").write_text(json.dumps(rows, indent=1))
     print("| held-out robot | trained on | held-out bounds | state acc. | leg avg acc. | foot F1 | "
           "seen robots: state acc. | foot F1 | train time |")  # fmt: skip
     print("|---|---|---|---:|---:|---:|---:|---:|---:|")
     for r in rows:
-        s = r["seen_test_metrics"]
         for kind, h in r["held_out_metrics"].items():
+            run = r["adapted"] if kind.endswith("adapted") else r
+            s = run["seen_test_metrics"]
             print(
                 f"| {r['held_out']} | {', '.join(r['train'])} | {kind} | {100 * h['state_accuracy']:.2f} | "
                 f"{100 * h['leg_avg_accuracy']:.2f} | {h['foot_f1_mean']:.4f} | "
-                f"{100 * s['state_accuracy']:.2f} | {s['foot_f1_mean']:.4f} | {r['seconds'] / 60:.1f} min |"
+                f"{100 * s['state_accuracy']:.2f} | {s['foot_f1_mean']:.4f} | {run['seconds'] / 60:.1f} min |"
             )
 
 

@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 import re
 import shutil
+from dataclasses import replace
 
+import h5py
 import numpy as np
 import pytest
 import torch
@@ -31,7 +33,7 @@ from pi_gym.contact import (
     train_contact,
 )
 from pi_gym.contact.metrics import steps_to_change
-from pi_gym.contact.train import dataset_bounds, predict_split
+from pi_gym.contact.train import dataset_bounds, load_splits, predict_split, teacher_states
 from pi_gym.datasets import CollectConfig, RolloutDataset, collect, pi_tiles, tile_names
 from pi_gym.encoding import PIEncoder
 from pi_gym.envs import LocomotionEnv
@@ -376,3 +378,77 @@ def test_train_contact_command_trains_a_baseline_and_prints_its_metrics(data_dir
     assert metrics == card["metrics"]["test"] and metrics["samples"] > 0
     with pytest.raises(SystemExit):
         main(["train-contact", "--data", str(data_dir), "--model", "transformer", "--out", str(out)])
+
+
+def test_windows_that_lead_their_labels_end_later_and_label_the_same_steps(data_dir):
+    one = RolloutDataset(data_dir, 10).subset([0])
+    x, contact = one.episode(0)
+    windows, labels = one.raw_windows(first=9, stride=5, lead=3)
+    steps = np.arange(9, len(x) - 3, 5)  # the steps lead 0 labels, but the last 3 of the episode
+    assert np.array_equal(labels, contact[steps])
+    for window, t in zip(windows, steps, strict=True):  # each window ends 3 steps after its label's step
+        assert np.array_equal(window, x[t - 6 : t + 4].astype(np.float32))
+    with pytest.raises(ValueError, match="after its labelled step, >= 0; got -1"):
+        one.raw_windows(lead=-1)
+
+
+@pytest.fixture(scope="module")
+def unlabelled_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("contact") / "go2"
+    config = CollectConfig(
+        "go2", gaits=("trot",), frictions=(1.0,), samples=1500, out=str(out), episodes_per_shard=4,
+        seconds=4.0, controller="reference", seed=7,
+    )  # fmt: skip
+    collect(config, progress=False)
+    return out
+
+
+def test_a_teacher_of_later_samples_labels_a_new_robot_without_reading_its_contacts(
+    data_dir, unlabelled_dir, tmp_path
+):
+    teacher = tmp_path / "teacher"
+    config = TrainConfig(data=(str(data_dir),), model="mlp", window=12, lead=2, epochs=1, lr=1e-3)
+    assert train_contact(config, teacher, progress=False, log=lambda _: None)["training"]["lead"] == 2
+    with pytest.raises(ValueError, match="offline labeller"):
+        ContactHead.from_pretrained(teacher)
+    new = RolloutDataset(unlabelled_dir, 10)
+    states, labelled = teacher_states(teacher, new, None, 3, log=lambda _: None)
+    x, _ = model_inputs(ModelInput.RAW_WINDOWS, new, None, None, 3)
+    # every window of the 10-step model is there; the teacher labels all but each episode's last 2 steps
+    ends = [(new.window_ends(e.steps, None, 3), e.steps) for e in new.episodes]
+    assert np.array_equal(labelled, np.concatenate([t < steps - 2 for t, steps in ends]))
+    assert len(labelled) == len(x) and labelled.sum() == len(states) < len(x)
+    # the same with every foot's contacts flipped in the files: the teacher reads no contact
+    flipped = tmp_path / "flipped"
+    shutil.copytree(unlabelled_dir, flipped)
+    for shard in flipped.glob("shard-*.h5"):
+        with h5py.File(shard, "r+") as f:
+            for episode in f["episodes"].values():
+                episode["contact"][...] = ~episode["contact"][...]
+    again, _ = teacher_states(teacher, RolloutDataset(flipped, 10), None, 3, log=lambda _: None)
+    assert np.array_equal(again, states)
+
+
+def test_a_head_trained_beside_a_teachers_labels_knows_the_new_robot(data_dir, unlabelled_dir, tmp_path):
+    teacher = tmp_path / "teacher"
+    train_contact(TrainConfig(data=(str(data_dir),), model="mlp", lead=2, epochs=1, lr=1e-3), teacher,
+                  progress=False, log=lambda _: None)  # fmt: skip
+    config = TrainConfig(data=(str(data_dir),), epochs=1, lr=1e-3, unlabelled=(str(unlabelled_dir),),
+                         teacher=str(teacher), unlabelled_stride=3)  # fmt: skip
+    card = train_contact(config, tmp_path / "head", progress=False, log=lambda _: None)
+    alone = train_contact(replace(config, unlabelled=(), teacher=None), tmp_path / "alone", progress=False,
+                          log=lambda _: None)  # fmt: skip
+    parts = load_splits(unlabelled_dir, 10, DEFAULT_SIGNALS, None, config.split, config.split_seed)
+    labelled = teacher_states(teacher, parts["train"], None, 3, log=lambda _: None)[1].sum()
+    assert card["training"]["train_windows"] == alone["training"]["train_windows"] + labelled
+    assert card["robots"] == ["go1", "go2"] and set(card["bounds"]) == {"go1", "go2"}
+    assert set(card["metrics"]) == {"test", "test_unlabelled"} and card["training"]["teacher"] == str(teacher)
+    env = PIObservation(LocomotionEnv("go2"), contact_head=ContactHead.from_pretrained(tmp_path / "head"))
+    assert env.reset(seed=0)[0]["contact"].shape == (4,)
+    for bad, match in (
+        ({"unlabelled": (str(unlabelled_dir),), "teacher": None}, "needs a teacher"),
+        ({"lead": 1}, "lead must be 0"),
+        ({"unlabelled": (str(data_dir),)}, r"robots \['go1'\] are in both data and unlabelled"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            train_contact(replace(config, **bad), tmp_path / "bad", progress=False, log=lambda _: None)

@@ -185,6 +185,17 @@ def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheeta
     assert sum(flipped) == 3 * 4 * 2  # three joint signals, four legs, two sagittal joints
     np.testing.assert_array_equal(canonical, np.where(flipped, -native, native))
     assert not (out / "canonical-data" / "go1").exists()  # go1's axes are already canonical
+    # adapted to mini_cheetah by a teacher of later samples: both models scored on its test episodes
+    adapt = tmp_path / "adapt"
+    subprocess.run([*args[:-1], adapt, "--adapt", "--teacher-window", "6", "--teacher-lead", "2"], check=True,
+                   capture_output=True)  # fmt: skip
+    (row,) = json.loads((adapt / "results-mini_cheetah.json").read_text())
+    assert set(row["held_out_metrics"]) == {"test split, own", "test split, adapted"}
+    teacher = json.loads((adapt / "teacher-without-mini_cheetah" / "card.json").read_text())
+    assert teacher["window"] == 6 and teacher["training"]["lead"] == 2 and teacher["model"]["kind"] == "mlp"
+    adapted = json.loads((adapt / "adapted-to-mini_cheetah" / "card.json").read_text())
+    assert adapted["robots"] == ["go1", "mini_cheetah"]
+    assert adapted["training"]["unlabelled"] == [str(adapt / "canonical-data" / "mini_cheetah")]
 
 
 def test_pi_window_benchmark_trains_the_hybrid_on_both_inputs(tmp_path):

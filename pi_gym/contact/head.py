@@ -159,6 +159,13 @@ class ContactHead:
                 "a contact head takes PIs or raw windows: expected a model of PI tiles or raw windows, got "
                 f"{card['model']['kind']!r}"
             )
+        lead = int(card.get("training", {}).get("lead", 0))
+        if lead:
+            raise ValueError(
+                f"contact model {card['name']!r} labels each step from windows that end {lead} steps later "
+                "(its card's training.lead): an offline labeller, e.g. a teacher for train-contact's "
+                "--unlabelled data; an env has no later samples, so it is no head"
+            )
         self.model, self.card, self.input_kind = model.eval(), card, kind
         self.window, self.signals = int(card["window"]), tuple(card["signals"])
         self.morphology = Morphology.from_dict(card)

@@ -54,12 +54,13 @@ def model_inputs(
     first: int | None,
     stride: int,
     reset_steps: int = 0,
+    lead: int = 0,
 ) -> tuple[NDArray, NDArray[np.int64]]:
     """The inputs of a model of input ``kind`` and the true contact states, at the ends of the same windows.
 
     :func:`model_windows`, its per-foot contacts coded as states (:func:`~pi_gym.datasets.contact_state`).
     """
-    x, contact = model_windows(kind, dataset, bounds, first, stride, reset_steps)
+    x, contact = model_windows(kind, dataset, bounds, first, stride, reset_steps, lead)
     return x, contact_state(contact)
 
 
@@ -70,6 +71,7 @@ def model_windows(
     first: int | None,
     stride: int,
     reset_steps: int = 0,
+    lead: int = 0,
 ) -> tuple[NDArray, NDArray[np.bool_]]:
     """The inputs of a model of input ``kind`` and the per-foot contacts ``(N, n_legs)`` at the window ends.
 
@@ -81,13 +83,17 @@ def model_windows(
         stride: Steps between consecutive windows.
         reset_steps: Also the windows ending at each of the first ``reset_steps`` steps of every episode
             (padded as after a reset; see :meth:`RolloutDataset.window_ends`).
+        lead: Windows end this many steps after the step whose contacts they are given (an offline labeller;
+            see :meth:`RolloutDataset.raw_windows`); foot forces have no window, so none.
     """
+    if lead and kind is ModelInput.FOOT_FORCE:
+        raise ValueError(f"foot forces are read at the labelled step itself: lead must be 0, got {lead}")
     if kind is ModelInput.PI_TILES:
         if bounds is None:
             raise ValueError("a PI model needs bounds to encode its windows")
-        x, contact = dataset.pi_windows(bounds, first, stride, reset_steps)
+        x, contact = dataset.pi_windows(bounds, first, stride, reset_steps, lead)
     elif kind is ModelInput.RAW_WINDOWS:
-        x, contact = dataset.raw_windows(first, stride, reset_steps)
+        x, contact = dataset.raw_windows(first, stride, reset_steps, lead)
     else:
         x, contact = vertical_forces(dataset, first, stride, reset_steps)
     return x, contact

@@ -71,6 +71,16 @@ class TrainConfig:
             (the shards' noise-free signals) or both, each window once per version, so that a head also
             holds on envs without noise (pi-gym's envs have none unless asked); the test split stays noisy.
         eval_stride: Steps between consecutive windows of the test set (default: ``stride``).
+        lead: Windows end this many steps after the step whose contacts they are labelled with, so the model
+            also sees that many later samples: an offline labeller (a ``teacher``), not a head, since an env
+            has no later samples (heads refuse it).
+        unlabelled: Dataset directories of robots whose contacts are not read, e.g. a new robot's logs.
+            Their train and validation episodes join training with the states ``teacher`` predicts for
+            them; the teacher reads them with their own PI bounds or, if it takes raw windows, their own
+            mean and std. Their test episodes are scored with their true contacts for the card
+            (``metrics.test_unlabelled``).
+        teacher: A saved model that labels ``unlabelled``, typically one of ``lead`` > 0 trained on ``data``.
+        unlabelled_stride: Steps between consecutive windows of ``unlabelled`` (default: ``stride``).
         epochs, batch_size, lr, weight_decay, patience, factor: The optimisation recipe.
         seed: Seed of initialisation, shuffling and dropout.
         name: Name recorded in the model card.
@@ -91,6 +101,10 @@ class TrainConfig:
     reset_steps: int = 0
     versions: tuple[str, ...] = ("noisy",)
     eval_stride: int | None = None
+    lead: int = 0
+    unlabelled: tuple[str, ...] = ()
+    teacher: str | None = None
+    unlabelled_stride: int | None = None
     epochs: int = 40
     batch_size: int = 64
     lr: float = 1e-4
@@ -117,6 +131,19 @@ class TrainConfig:
             raise ValueError(
                 f"data_strides must be one stride >= 1 per data directory ({len(self.data)}), got "
                 f"{self.data_strides}"
+            )
+        if self.lead < 0:
+            raise ValueError(
+                f"lead is the steps a window ends after its labelled step, >= 0; got {self.lead}"
+            )
+        if bool(self.unlabelled) != (self.teacher is not None):
+            raise ValueError(
+                f"unlabelled data needs a teacher to label it and a teacher needs unlabelled data; got "
+                f"unlabelled={self.unlabelled}, teacher={self.teacher!r}"
+            )
+        if self.unlabelled and self.lead:
+            raise ValueError(
+                f"a model trained on a teacher's labels is a head: lead must be 0, got {self.lead}"
             )
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
             raise ValueError(
@@ -267,38 +294,59 @@ def train_contact(
     out.mkdir(parents=True, exist_ok=True)
     w, model_class = config.window_length, get_model(config.model)
     uses_pis = model_class.input_kind is ModelInput.PI_TILES
-    dirs = [
-        load_splits(p, w, config.signals, config.gaits, config.split, config.split_seed) for p in config.data
-    ]
-    parts = join_by_robot(dirs)
-    robots = [p["train"].robot for p in parts]
-    bounds = {p["train"].robot: dataset_bounds(keep_frictions(p["train"], config.frictions)) for p in parts}
+    dirs, unlabelled = (
+        [load_splits(p, w, config.signals, config.gaits, config.split, config.split_seed) for p in paths]
+        for paths in (config.data, config.unlabelled)
+    )
+    parts, new_parts = join_by_robot(dirs), join_by_robot(unlabelled)
+    robots, new_robots = ([p["train"].robot for p in ps] for ps in (parts, new_parts))
+    if set(robots) & set(new_robots):
+        raise ValueError(
+            f"robots {sorted(set(robots) & set(new_robots))} are in both data and unlabelled: a robot's "
+            "contacts are used or not"
+        )
+    bounds = {
+        p["train"].robot: dataset_bounds(keep_frictions(p["train"], config.frictions))
+        for p in parts + new_parts
+    }
     torch.manual_seed(config.seed)
+
+    def windows(datasets: Sequence[tuple[RolloutDataset, int]], lead: int = 0) -> tuple[NDArray, NDArray]:
+        """Model inputs and true contact states of ``(dataset, stride)`` pairs, concatenated."""
+        xs, ys = zip(
+            *(
+                model_inputs(kind, d, bounds[d.robot], first, stride, config.reset_steps, lead)
+                for d, stride in datasets
+            ),
+            strict=True,
+        )
+        return np.concatenate(xs), np.concatenate(ys)
 
     def inputs(
         part: str, frictions: Sequence[float] | None, strides: Sequence[int], clean: Sequence[bool] = (False,)
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        xs, ys = zip(
-            *(
-                model_inputs(
-                    model_class.input_kind,
-                    keep_frictions(d[part], frictions).reading(clean=c),
-                    bounds[d[part].robot],
-                    first,
-                    stride,
-                    config.reset_steps,
-                )
-                for robot in robots
-                for d, stride in zip(dirs, strides, strict=True)
-                if d[part].robot == robot
-                for c in clean
-            ),
-            strict=True,
-        )
-        return torch.from_numpy(np.concatenate(xs)), torch.from_numpy(np.concatenate(ys))
+        pairs = [
+            (keep_frictions(d[part], frictions).reading(clean=c), stride)
+            for robot in robots
+            for d, stride in zip(dirs, strides, strict=True)
+            if d[part].robot == robot
+            for c in clean
+        ]
+        x, y = windows(pairs, config.lead)
+        if part != "test" and unlabelled:
+            x2, y2 = zip(*(teacher_labelled(d[part], clean) for d in unlabelled), strict=True)
+            x, y = np.concatenate([x, *x2]), np.concatenate([y, *y2])
+        return torch.from_numpy(x), torch.from_numpy(y)
+
+    def teacher_labelled(dataset: RolloutDataset, clean: Sequence[bool]) -> tuple[NDArray, NDArray]:
+        """Windows of unlabelled data and the teacher's states for them (read from the noisy signals)."""
+        dataset, stride = keep_frictions(dataset, config.frictions), config.unlabelled_stride or config.stride
+        states, labelled = teacher_states(config.teacher, dataset, first, stride, config.reset_steps, log)
+        x, _ = windows([(dataset.reading(clean=c), stride) for c in clean])
+        return x[np.tile(labelled, len(clean))], np.tile(states, len(clean))
 
     start = time.perf_counter()
-    first = config.first
+    first, kind = config.first, model_class.input_kind
     versions = [v == "clean" for v in config.versions]
     strides = config.data_strides or (config.stride,) * len(dirs)
     train, val = (
@@ -316,17 +364,21 @@ def train_contact(
     seconds = time.perf_counter() - start
     test_logits = predict_logits(model, test[0])
     temperature = fit_temperature(predict_logits(model, val[0]), val[1])
-    metrics = contact_metrics(test_logits.argmax(1).numpy(), test[1].numpy())
+    metrics = {"test": contact_metrics(test_logits.argmax(1).numpy(), test[1].numpy())}
+    if unlabelled:  # scored with the true contacts, which training never read
+        x, y = windows([(d["test"], config.eval_stride or config.stride) for d in unlabelled])
+        predicted = predict_logits(model, torch.from_numpy(x)).argmax(1).numpy()
+        metrics["test_unlabelled"] = contact_metrics(predicted, y)
     legs = [leg.name for leg in parts[0]["train"].layout.morphology.legs]
     card = {
         "name": config.name,
         "model": {"kind": config.model, "config": model.config},
-        "robots": robots,
+        "robots": robots + new_robots,
         "signals": list(config.signals),
         "window": w,
         **parts[0]["train"].layout.morphology.to_dict(),  # base, grid, legs: what Morphology.from_dict reads
         "encoding_version": ENCODING_VERSION,
-        "control_dt": _control_dt([p["train"] for p in parts]),
+        "control_dt": _control_dt([p["train"] for p in parts + new_parts]),
         "bounds": {robot: b.to_dict() for robot, b in bounds.items()} if uses_pis else None,
         "dataset": {
             "dirs": [str(p) for p in config.data],
@@ -343,12 +395,13 @@ def train_contact(
             "torch_threads": torch.get_num_threads(),
             "command": train_command(config, out, torch.get_num_threads()),
         },
-        "metrics": {"test": metrics},
+        "metrics": metrics,
         "temperature": temperature,  # fitted on the validation split; heads divide their logits by it
         "calibration": {"fitted_on": "val", **calibration_errors(test_logits, test[1], temperature, legs)},
     }
     save_model(model, card, out)
-    log(f"test: state accuracy {metrics['state_accuracy']:.4f}, foot F1 {metrics['foot_f1_mean']:.4f}")
+    for split, m in metrics.items():
+        log(f"{split}: state accuracy {m['state_accuracy']:.4f}, foot F1 {m['foot_f1_mean']:.4f}")
     return card
 
 
@@ -507,11 +560,7 @@ def split_inputs(
     except ValueError as err:
         raise ValueError(f"{data} ({split} episodes): {err}") from None
     if kind is ModelInput.PI_TILES and bounds is None:
-        if dataset.robot in card["bounds"]:
-            bounds = Bounds.from_dict(card["bounds"][dataset.robot])
-        else:
-            bounds = dataset_bounds(dataset)
-            log(f"{dataset.robot} is not among the model's robots {card['robots']}: bounds from its signals")
+        bounds = card_bounds(card, dataset, log)
     x, states = model_inputs(
         kind,
         dataset,
@@ -519,5 +568,58 @@ def split_inputs(
         training["first"],
         training.get("eval_stride") or training["stride"],
         training.get("reset_steps", 0),
+        training.get("lead", 0),
     )
     return x, states, dataset
+
+
+def card_bounds(card: dict[str, Any], dataset: RolloutDataset, log: Callable[[str], None] = print) -> Bounds:
+    """A PI model's bounds for ``dataset``'s robot: its card's, or for another robot its own signals'."""
+    if dataset.robot in card["bounds"]:
+        return Bounds.from_dict(card["bounds"][dataset.robot])
+    log(f"{dataset.robot} is not among the model's robots {card['robots']}: bounds from its signals")
+    return dataset_bounds(dataset)
+
+
+def teacher_states(
+    teacher: str | Path,
+    dataset: RolloutDataset,
+    first: int | None = None,
+    stride: int = 1,
+    reset_steps: int = 0,
+    log: Callable[[str], None] = print,
+) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """A saved model's contact states for the windows of ``dataset`` that :func:`model_inputs` takes.
+
+    The labelled steps are those of ``dataset``'s windows with ``first``, ``stride`` and ``reset_steps``,
+    whatever the teacher's own window; a teacher of ``lead`` > 0 (its card's) sees ``lead`` steps after each
+    and cannot label an episode's last ``lead`` steps. On a robot the teacher was not trained on it calibrates
+    on ``dataset``'s own signals: PIs encoded with their percentile bounds, raw windows standardised with
+    their own mean and std. No true contact is read.
+
+    Returns:
+        The states of the labelled windows, and a mask over all of ``dataset``'s windows (those of
+        :func:`model_inputs` with lead 0) of the ones labelled.
+
+    Example:
+        >>> new = RolloutDataset("data/new")  # doctest: +SKIP
+        >>> states, labelled = teacher_states("runs/teacher", new)  # doctest: +SKIP
+        >>> x, _ = model_inputs(ModelInput.RAW_WINDOWS, new, None, None, 1)  # doctest: +SKIP
+        >>> len(x[labelled]) == len(states)  # doctest: +SKIP
+        True
+    """
+    model, card = load_model(teacher)
+    kind, lead = model.input_kind, int(card["training"].get("lead", 0))
+    first = dataset.window - 1 if first is None else first
+    seen = dataset.windowed(card["window"], card["signals"])
+    bounds = card_bounds(card, seen, log) if kind is ModelInput.PI_TILES else None
+    x = torch.from_numpy(model_inputs(kind, seen, bounds, first, stride, reset_steps, lead)[0])
+    if kind is ModelInput.RAW_WINDOWS and dataset.robot not in card["robots"]:
+        log(
+            f"{dataset.robot} is not among the teacher's robots {card['robots']}: standardised by its signals"
+        )
+        model.standardise(x)
+    labelled = np.concatenate(
+        [dataset.window_ends(e.steps, first, stride, reset_steps) < e.steps - lead for e in dataset.episodes]
+    )
+    return predict_logits(model, x).argmax(1).numpy(), labelled

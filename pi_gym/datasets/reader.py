@@ -59,9 +59,7 @@ class RolloutDataset:
         paths = shard_paths(root) if isinstance(root, str | Path) else [Path(p) for p in root]
         if not paths:
             raise ValueError("give at least one shard")
-        if window < 3:
-            raise ValueError(f"window must be >= 3, got {window}")
-        self.window, self.field = int(window), "clean_signals" if clean else "signals"
+        self.field = "clean_signals" if clean else "signals"
         self.episodes: list[EpisodeInfo] = []
         meta: ShardMeta | None = None
         for path in paths:
@@ -79,11 +77,18 @@ class RolloutDataset:
         self.robot = meta.robot
         self.file_layout = meta.layout
         self.file_signals = meta.layout.signals
+        self._read(window, signals)
+
+    def _read(self, window: int, signals: Sequence[str] | None) -> None:
+        """Read windows of ``window`` steps of ``signals`` (default: the files' own) from now on."""
+        if window < 3:
+            raise ValueError(f"window must be >= 3, got {window}")
+        self.window = int(window)
         self.signals = check_signals(signals) if signals is not None else self.file_signals
         missing = sorted(set(self.signals) - set(self.file_signals))
         if missing:
             raise ValueError(f"signals {missing} are not in the dataset, which has {list(self.file_signals)}")
-        self.layout = Layout(self.signals, meta.morphology)
+        self.layout = Layout(self.signals, self.meta.morphology)
 
     def __len__(self) -> int:
         """Number of windows."""
@@ -100,6 +105,17 @@ class RolloutDataset:
         """The same episodes, read with their clean (noise-free) signals or with the noisy ones."""
         other = self.subset(range(len(self.episodes)))
         other.field = "clean_signals" if clean else "signals"
+        return other
+
+    def windowed(self, window: int, signals: Sequence[str] | None = None) -> RolloutDataset:
+        """The same episodes, read in windows of ``window`` steps of ``signals`` (default: the files' own).
+
+        Example:
+            >>> RolloutDataset("data/b2", window=10).windowed(20).window  # doctest: +SKIP
+            20
+        """
+        other = self.subset(range(len(self.episodes)))
+        other._read(window, signals)
         return other
 
     def join(self, other: RolloutDataset) -> RolloutDataset:
@@ -213,21 +229,25 @@ class RolloutDataset:
         stride: int,
         reset_steps: int,
         transform: Callable[[NDArray[np.float64]], NDArray],
+        lead: int = 0,
     ) -> tuple[NDArray, NDArray[np.bool_]]:
         """The windows of :meth:`window_ends`, each episode's ``(n, D, w)`` transformed.
 
-        Returns the transformed windows of all episodes, concatenated, and the contacts ``(N, 4)`` at their
-        ends.
+        Returns the transformed windows of all episodes, concatenated, and the contacts ``(N, 4)`` at the
+        labelled steps: their ends, or ``lead`` steps before them (the steps :meth:`window_ends` gives for an
+        episode ``lead`` steps shorter, each window ending ``lead`` steps after its labelled step).
         """
         if not self.episodes:
             raise ValueError("this dataset has no episode")
+        if lead < 0:
+            raise ValueError(f"lead is the steps a window ends after its labelled step, >= 0; got {lead}")
         xs, ys = [], []
         for episode in self.episodes:
-            ends = self.window_ends(episode.steps, first, stride, reset_steps)
-            if len(ends):
+            labelled = self.window_ends(max(episode.steps - lead, 0), first, stride, reset_steps)
+            if len(labelled):
                 x, contact = self._episode_arrays(episode)
-                xs.append(transform(stream_windows(x, self.window)[ends]))
-                ys.append(contact[ends])
+                xs.append(transform(stream_windows(x, self.window)[labelled + lead]))
+                ys.append(contact[labelled])
         if not xs:
             raise ValueError(
                 f"no episode of this dataset is long enough for a window ending at step "
@@ -237,7 +257,7 @@ class RolloutDataset:
         return np.concatenate(xs), np.concatenate(ys)
 
     def raw_windows(
-        self, first: int | None = None, stride: int = 1, reset_steps: int = 0
+        self, first: int | None = None, stride: int = 1, reset_steps: int = 0, lead: int = 0
     ) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
         """Raw windows ``(N, w, D)`` float32 (oldest step first) and the contacts ``(N, 4)`` at their end.
 
@@ -247,13 +267,26 @@ class RolloutDataset:
             stride: Steps between the ends of consecutive windows.
             reset_steps: Also the windows ending at each of the first ``reset_steps`` steps of an episode
                 (padded as after a reset, see :func:`stream_windows`).
+            lead: Label each window ``lead`` steps before its end instead (the window also sees that many
+                later samples, as an offline labeller may): ``first``, ``stride`` and ``reset_steps`` then
+                place the labelled steps, so the same arguments label the same steps whatever ``lead``,
+                except the last ``lead`` steps of an episode.
+
+        Example:
+            >>> x, contact = ds.raw_windows(stride=10, lead=3)  # doctest: +SKIP
+            >>> # contact[i]: the feet 3 steps before the last step of x[i]
         """
         return self._at_window_ends(
-            first, stride, reset_steps, lambda w: w.transpose(0, 2, 1).astype(np.float32)
+            first, stride, reset_steps, lambda w: w.transpose(0, 2, 1).astype(np.float32), lead
         )
 
     def pi_windows(
-        self, bounds: Bounds, first: int | None = None, stride: int = 1, reset_steps: int = 0
+        self,
+        bounds: Bounds,
+        first: int | None = None,
+        stride: int = 1,
+        reset_steps: int = 0,
+        lead: int = 0,
     ) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:
         """PI tiles of windows ``(N, n_tiles, 3, 2w, 2w)`` (see :func:`pi_tiles`) and the contacts ``(N, 4)``.
 
@@ -262,7 +295,7 @@ class RolloutDataset:
         """
         groups = bounds.groups(self.layout)
         return self._at_window_ends(
-            first, stride, reset_steps, lambda w: pi_tiles(_encode_windows(groups, w), self.layout)
+            first, stride, reset_steps, lambda w: pi_tiles(_encode_windows(groups, w), self.layout), lead
         )
 
     def samples(
