@@ -17,7 +17,8 @@ flexion-extension axes point to the robot's right (-y of the base), the Unitree 
 same knee bend is a positive angle on one and a negative one on the other. ``--joint-axes canonical``
 trains and tests on copies of the datasets (written under ``--out``) whose joint signals are measured about
 one convention, HAA about +x and HFE and KFE about +y of the base frame. ``--signals`` trains on a subset
-of the six signals (which of them carry across robots), ``--seed`` sets the training seed.
+of the six signals (which of them carry across robots), ``--seed`` sets the training seed and
+``--split-seed`` the split of every robot's episodes.
 
 ``--adapt`` adds label-free adaptation to the held-out robot, as a user would adapt a head to a new robot
 from its logs: a raw-window MLP teacher whose windows (``--teacher-window``) end ``--teacher-lead`` steps
@@ -132,24 +133,26 @@ def finished_or_trained(config: TrainConfig, out: Path) -> dict:
     """The card of ``config``'s run in ``out``: trained now, or finished before with the same settings.
 
     Raises:
-        SystemExit: If ``out`` holds a finished run of another model, signals, seed, window or lead.
+        SystemExit: If ``out`` holds a finished run of another model, signals, seeds, window or lead.
     """
     if not (out / "card.json").is_file():
         train_contact(config, out, progress=False)
     card = json.loads((out / "card.json").read_text())
     training = card["training"]
-    trained = (
-        card["model"]["kind"],
-        card["signals"],
-        training["seed"],
-        card["window"],
-        training.get("lead", 0),
+    trained = (card["model"]["kind"], card["signals"], training["seed"], training["split_seed"],
+               card["window"], training.get("lead", 0))  # fmt: skip
+    asked = (
+        config.model,
+        list(config.signals),
+        config.seed,
+        config.split_seed,
+        config.window_length,
+        config.lead,
     )
-    asked = (config.model, list(config.signals), config.seed, config.window_length, config.lead)
     if trained != asked:
         raise SystemExit(
-            f"{out} holds a finished run of (model, signals, seed, window, lead) {trained}, not the {asked} "
-            "asked: pass another --out"
+            f"{out} holds a finished run of (model, signals, seed, split seed, window, lead) {trained}, not "
+            f"the {asked} asked: pass another --out"
         )
     return card
 
@@ -191,6 +194,7 @@ def main() -> None:
         "--signals", default=",".join(DEFAULT_SIGNALS), help="comma-separated signals the model sees"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of initialisation, shuffling and dropout")
+    parser.add_argument("--split-seed", type=int, default=0, help="seed of the split by episode")
     parser.add_argument(
         "--adapt", action="store_true",
         help="also train the model beside the held-out robot's train and val episodes labelled by a teacher "
@@ -230,7 +234,7 @@ def main() -> None:
         config = TrainConfig(
             data=tuple(str(dirs[r]) for r in train_robots), model=args.model, stride=args.stride,
             epochs=args.epochs, lr=args.lr, signals=tuple(args.signals.split(",")), seed=args.seed,
-            name=out.name,
+            split_seed=args.split_seed, name=out.name,
         )  # fmt: skip
         card = finished_or_trained(config, out)
         if args.adapt:
