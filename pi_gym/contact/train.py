@@ -305,9 +305,9 @@ def train_contact(
             f"robots {sorted(set(robots) & set(new_robots))} are in both data and unlabelled: a robot's "
             "contacts are used or not"
         )
-    bounds = {
+    bounds = {  # PI models only: a model of raw windows or forces encodes nothing
         p["train"].robot: dataset_bounds(keep_frictions(p["train"], config.frictions))
-        for p in parts + new_parts
+        for p in (parts + new_parts if uses_pis else [])
     }
     torch.manual_seed(config.seed)
 
@@ -315,7 +315,7 @@ def train_contact(
         """Model inputs and true contact states of ``(dataset, stride)`` pairs, concatenated."""
         xs, ys = zip(
             *(
-                model_inputs(kind, d, bounds[d.robot], first, stride, config.reset_steps, lead)
+                model_inputs(kind, d, bounds.get(d.robot), first, stride, config.reset_steps, lead)
                 for d, stride in datasets
             ),
             strict=True,
