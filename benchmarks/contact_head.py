@@ -190,7 +190,7 @@ def agreement(
     from pi_gym.datasets import CollectConfig, RolloutDataset, collect
     from pi_gym.datasets.behaviours import BEHAVIOURS
 
-    heads = {name: ContactHead.from_pretrained(name, backend="torch") for name in names}
+    heads = {name: ContactHead.from_pretrained(name, backend="torch", robot=robot) for name in names}
     first = next(iter(heads.values()))
     robot = robot or env_of(first)[0]
     spans = {"step 0": (0, 1), "steps 1-4": (1, 5), "steps 5-9": (5, 10), "steps 10+": (10, None),
@@ -258,7 +258,7 @@ def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[s
     """Per-foot ECE of the head on fresh data, before and after temperature scaling."""
     from pi_gym.datasets import CollectConfig, RolloutDataset, collect, contact_state
 
-    head = ContactHead.from_pretrained(name, backend="torch")
+    head = ContactHead.from_pretrained(name, backend="torch", robot=robot)
     robot = robot or env_of(head)[0]
     with tempfile.TemporaryDirectory() as out:
         config = CollectConfig(
@@ -300,7 +300,11 @@ def main() -> None:
     parser.add_argument(
         "--head", default="b2", help="heads (names or directories), comma-separated; one for --calibration"
     )
-    parser.add_argument("--robot", default=None, help="robot (default: the head's first)")
+    parser.add_argument(
+        "--robot",
+        default=None,
+        help="robot (default: the head's first; needed by a head standardised per robot)",
+    )
     parser.add_argument(
         "--agreement", action="store_true", help="measure agreement from step 0, by behaviour"
     )

@@ -10,7 +10,9 @@ one of another model, signals or seed is refused.
 ``--describe`` prints each robot's size, gait frequency and signal spreads first. ``--model`` trains
 another kind than the ConcatCNN; a model of raw windows (``mlp``) has no bounds, so its held-out rows are
 ``training`` (the windows standardised with the training robots' mean and std, as the model was saved) and
-``own`` (with the held-out robot's own, the raw-window counterpart of own-signal bounds: no labels needed).
+``own`` (with the held-out robot's own, the raw-window counterpart of own-signal bounds: no labels needed);
+``--standardise per_robot`` trains it (and the teacher of ``--adapt``) on each robot standardised by its own
+statistics, as PI bounds are per robot, so that only ``own`` is left.
 
 The robots' models do not share one sign convention for the joints: mini_cheetah's hip and knee
 flexion-extension axes point to the robot's right (-y of the base), the Unitree robots' to its left, so the
@@ -47,6 +49,7 @@ from pi_gym.bounds import Bounds, froude_scaled, leg_lengths
 from pi_gym.contact import ModelInput, contact_metrics, load_model
 from pi_gym.contact.models import get_model
 from pi_gym.contact.train import (
+    STANDARDISATIONS,
     TrainConfig,
     evaluate_model,
     load_dataset,
@@ -140,7 +143,7 @@ def finished_or_trained(config: TrainConfig, out: Path) -> dict:
     card = json.loads((out / "card.json").read_text())
     training = card["training"]
     trained = (card["model"]["kind"], card["signals"], training["seed"], training["split_seed"],
-               card["window"], training.get("lead", 0))  # fmt: skip
+               card["window"], training.get("lead", 0), training.get("standardise", "pooled"))  # fmt: skip
     asked = (
         config.model,
         list(config.signals),
@@ -148,11 +151,12 @@ def finished_or_trained(config: TrainConfig, out: Path) -> dict:
         config.split_seed,
         config.window_length,
         config.lead,
+        config.standardise,
     )
     if trained != asked:
         raise SystemExit(
-            f"{out} holds a finished run of (model, signals, seed, split seed, window, lead) {trained}, not "
-            f"the {asked} asked: pass another --out"
+            f"{out} holds a finished run of (model, signals, seed, split seed, window, lead, standardise) "
+            f"{trained}, not the {asked} asked: pass another --out"
         )
     return card
 
@@ -205,14 +209,18 @@ def main() -> None:
     )
     parser.add_argument("--teacher-lead", type=int, default=10, help="later samples the teacher sees")
     parser.add_argument("--unlabelled-stride", type=int, default=5, help="steps between the held-out windows")
+    parser.add_argument(
+        "--standardise", choices=STANDARDISATIONS, default="pooled",
+        help="raw-window models (the MLP, the teacher): one mean and std of all robots, or each robot's own",
+    )  # fmt: skip
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     kinds = args.held_out_bounds.split(",")
     if set(kinds) - set(HELD_OUT_BOUNDS):
         parser.error(f"--held-out-bounds takes some of {HELD_OUT_BOUNDS}, got {args.held_out_bounds}")
     raw = get_model(args.model).input_kind is not ModelInput.PI_TILES
-    if raw:
-        kinds = ["training", "own"]  # a model of raw windows encodes nothing: its standardisation instead
+    if raw:  # a model of raw windows encodes nothing: its standardisation instead
+        kinds = ["own"] if args.standardise == "per_robot" else ["training", "own"]
     robots = args.robots.split(",")
     dirs = {r: Path(args.data) / r for r in robots}
     if args.joint_axes == "canonical":
@@ -234,17 +242,14 @@ def main() -> None:
         config = TrainConfig(
             data=tuple(str(dirs[r]) for r in train_robots), model=args.model, stride=args.stride,
             epochs=args.epochs, lr=args.lr, signals=tuple(args.signals.split(",")), seed=args.seed,
-            split_seed=args.split_seed, name=out.name,
+            split_seed=args.split_seed, standardise=args.standardise if raw else "pooled", name=out.name,
         )  # fmt: skip
         card = finished_or_trained(config, out)
         if args.adapt:
             teacher = Path(args.out) / f"teacher-without-{held_out}"
-            finished_or_trained(
-                replace(
-                    config, model="mlp", window=args.teacher_window, lead=args.teacher_lead, name=teacher.name
-                ),
-                teacher,
-            )
+            teaching = replace(config, model="mlp", window=args.teacher_window, lead=args.teacher_lead,
+                               standardise=args.standardise, name=teacher.name)  # fmt: skip
+            finished_or_trained(teaching, teacher)
             adapted = Path(args.out) / f"adapted-to-{held_out}"
             adapted_card = finished_or_trained(
                 replace(config, unlabelled=(str(dirs[held_out]),), teacher=str(teacher),
@@ -261,10 +266,8 @@ def main() -> None:
                 "test split, adapted": adapted_card["metrics"]["test_unlabelled"],
             }
         elif raw:
-            held = {
-                "training": evaluate_model(out, dirs[held_out], "all"),
-                "own": own_standardised(out, dirs[held_out]),
-            }
+            held = {k: own_standardised(out, dirs[held_out]) if k == "own" else evaluate_model(
+                out, dirs[held_out], "all") for k in kinds}  # fmt: skip
         else:
             bounds = {
                 k: froude_bounds(card, datasets[held_out], sizes) if k == "froude" else None for k in kinds

@@ -395,11 +395,12 @@ def _stats_arguments(p: argparse.ArgumentParser) -> None:
 
 def _train_contact_arguments(p: argparse.ArgumentParser) -> None:
     from .contact.models import MODELS
-    from .contact.train import SIGNAL_VERSIONS, TrainConfig
+    from .contact.train import SIGNAL_VERSIONS, STANDARDISATIONS, TrainConfig
 
     add_config_arguments(
         p, TrainConfig, flags={"gaits": "--gait", "frictions": "--friction"},
-        choices={"model": tuple(MODELS), "versions": SIGNAL_VERSIONS}, parsers={"signals": _signals},
+        choices={"model": tuple(MODELS), "versions": SIGNAL_VERSIONS, "standardise": STANDARDISATIONS},
+        parsers={"signals": _signals},
         skip=("name",),
     )  # fmt: skip
     p.add_argument("--out", required=True, help="Output directory: weights, card, metrics.csv, tensorboard/.")

@@ -33,10 +33,11 @@ from pi_gym.contact import (
     train_contact,
 )
 from pi_gym.contact.metrics import steps_to_change
-from pi_gym.contact.train import dataset_bounds, load_splits, predict_split, teacher_states
+from pi_gym.contact.train import dataset_bounds, load_splits, predict_split, split_inputs, teacher_states
 from pi_gym.datasets import CollectConfig, RolloutDataset, collect, pi_tiles, tile_names
 from pi_gym.encoding import PIEncoder
 from pi_gym.envs import LocomotionEnv
+from pi_gym.sources import WINDOW_KEY
 
 # --- metrics -------------------------------------------------------------------------------------------
 
@@ -452,3 +453,96 @@ def test_a_head_trained_beside_a_teachers_labels_knows_the_new_robot(data_dir, u
     ):
         with pytest.raises(ValueError, match=match):
             train_contact(replace(config, **bad), tmp_path / "bad", progress=False, log=lambda _: None)
+
+
+@pytest.fixture(scope="module")
+def per_robot(data_dir, unlabelled_dir, tmp_path_factory):
+    config = TrainConfig(data=(str(data_dir), str(unlabelled_dir)), model="mlp", standardise="per_robot",
+                         stride=3, epochs=1, lr=1e-3)  # fmt: skip
+    out = tmp_path_factory.mktemp("model") / "per-robot"
+    return config, out, train_contact(config, out, progress=False, log=lambda _: None)
+
+
+def test_per_robot_standardisation_reads_each_robot_whatever_its_units(per_robot, unlabelled_dir, tmp_path):
+    config, out, card = per_robot
+    # go2's signals in other units (x 2 + 1): a model standardised per robot trains on the same windows
+    rescaled = tmp_path / "go2-rescaled"
+    shutil.copytree(unlabelled_dir, rescaled)
+    for shard in rescaled.glob("shard-*.h5"):
+        with h5py.File(shard, "r+") as f:
+            for episode in f["episodes"].values():
+                for field in ("signals", "clean_signals"):
+                    episode[field][...] = episode[field][...] * 2 + 1
+    other = train_contact(replace(config, data=(config.data[0], str(rescaled))), tmp_path / "rescaled",
+                          progress=False, log=lambda _: None)  # fmt: skip
+    go2, again = card["standardisation"]["go2"], other["standardisation"]["go2"]
+    np.testing.assert_allclose(again["mean"], 2 * np.asarray(go2["mean"]) + 1, rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(again["std"], 2 * np.asarray(go2["std"]), rtol=1e-4)
+    np.testing.assert_allclose(
+        other["standardisation"]["go1"]["std"], card["standardisation"]["go1"]["std"], rtol=1e-5
+    )
+    assert other["metrics"]["test"]["state_accuracy"] == card["metrics"]["test"]["state_accuracy"]
+    x, _ = model_inputs(
+        ModelInput.RAW_WINDOWS, RolloutDataset(unlabelled_dir, 10, DEFAULT_SIGNALS), None, None, 5
+    )
+    one, two = (
+        ContactHead.from_pretrained(d, backend="torch", robot="go2") for d in (out, tmp_path / "rescaled")
+    )
+    np.testing.assert_allclose(two.probabilities(x * 2 + 1), one.probabilities(x), atol=1e-3)
+    # pooled, go2's units move the one mean and std every robot is read with
+    pooled = train_contact(replace(config, standardise="pooled"), tmp_path / "pooled", progress=False,
+                           log=lambda _: None)  # fmt: skip
+    assert pooled["standardisation"] is None
+
+
+def test_evaluation_reads_each_robot_with_its_own_statistics(per_robot, data_dir, unlabelled_dir):
+    _, out, card = per_robot
+    for robot, d in (("go1", data_dir), ("go2", unlabelled_dir)):
+        predicted, _, test = predict_split(out, d, log=lambda _: None)
+        head = ContactHead.from_pretrained(out, backend="torch", robot=robot)
+        x, _ = model_inputs(ModelInput.RAW_WINDOWS, test, None, None, 3)
+        assert np.array_equal(head.model(torch.from_numpy(x)).argmax(1).numpy(), predicted)
+        scale = card["standardisation"][robot]
+        np.testing.assert_allclose(head.model.std.numpy(), scale["std"], rtol=1e-6)
+    # a robot the card does not know: its own statistics, and the log says so
+    said = []
+    predict_split(out, data_dir, log=said.append)
+    assert said == []
+    model, saved = load_model(out)
+    renamed = {**saved, "robots": ["go2"], "standardisation": {"go2": saved["standardisation"]["go2"]}}
+    x, _, _ = split_inputs(model, renamed, data_dir, log=said.append)
+    assert said == ["go1 is not among the model's robots ['go2']: standardised by its signals"]
+    flat = torch.from_numpy(x).reshape(-1, x.shape[-1]).double()
+    np.testing.assert_allclose(model.mean.numpy(), flat.mean(0).numpy(), rtol=1e-5, atol=1e-5)
+
+
+def test_a_head_standardised_per_robot_is_made_for_one_robot(per_robot, data_dir, tmp_path):
+    import onnxruntime
+
+    config, out, _ = per_robot
+    with pytest.raises(ValueError, match=r"by that robot's own statistics: say which robot it reads, robot= "
+                       r"one of \['go1', 'go2'\]"):  # fmt: skip
+        ContactHead.from_pretrained(out)
+    with pytest.raises(ValueError, match=r"trained on robots \['go1', 'go2'\], not 'b2'"):
+        ContactHead.from_pretrained(out, robot="b2")
+    heads = {r: ContactHead.from_pretrained(out, backend="torch", robot=r) for r in ("go1", "go2")}
+    assert PIObservation(LocomotionEnv("go2"), contact_head=heads["go2"]).reset(seed=0)[0][
+        "contact"
+    ].shape == (4,)
+    with pytest.raises(ValueError, match="was made for 'go2', whose statistics it standardises with; this "
+                       "env is 'go1': make it with robot='go1'"):  # fmt: skip
+        PIObservation(LocomotionEnv("go1"), contact_head=heads["go2"])
+    # each robot's ONNX graph holds its standardisation
+    x, _ = model_inputs(ModelInput.RAW_WINDOWS, RolloutDataset(data_dir, 10, DEFAULT_SIGNALS), None, None, 7)
+    for robot, head in heads.items():
+        session = onnxruntime.InferenceSession(head.export_onnx(tmp_path / f"{robot}.onnx"))
+        np.testing.assert_allclose(
+            session.run(None, {WINDOW_KEY: x})[0], head.predict({WINDOW_KEY: x}), atol=1e-4
+        )
+    assert np.abs(heads["go1"].predict({WINDOW_KEY: x}) - heads["go2"].predict({WINDOW_KEY: x})).max() > 0.01
+    for bad, match in (
+        ({"model": "light_cnn"}, r"'light_cnn' has none \(a PI model's bounds are per robot already\)"),
+        ({"standardise": "robot"}, r"standardise must be one of \('pooled', 'per_robot'\), got 'robot'"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            replace(config, **bad)

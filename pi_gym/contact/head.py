@@ -2,7 +2,8 @@
 
 A saved model is a directory with ``model.safetensors`` (the weights; safetensors holds only tensors, so
 nothing is ever unpickled) and ``card.json``: the model kind and its constructor arguments, the robots,
-signals, window, legs, the bounds the PIs were encoded with (``null`` for a model of raw windows), the
+signals, window, legs, the bounds the PIs were encoded with (``null`` for a model of raw windows), for a
+raw-window model standardised per robot each robot's feature mean and std (``standardisation``), the
 encoding version, the sample rate
 (``control_dt``), the dataset command and the test metrics; optionally a softmax ``temperature`` and the
 calibration that chose it. ``pi_gym/contact/pretrained/<name>/`` holds the bundled heads
@@ -11,6 +12,7 @@ calibration that chose it. ``pi_gym/contact/pretrained/<name>/`` holds the bundl
 
 from __future__ import annotations
 
+import copy
 import importlib.util
 import json
 import math
@@ -130,6 +132,22 @@ def load_model(name_or_dir: str | Path) -> tuple[nn.Module, dict[str, Any]]:
     return model.eval(), card
 
 
+def set_standardisation(model: nn.Module, scale: dict[str, list[float]]) -> None:
+    """Set a raw-window model's feature ``mean`` and ``std`` buffers (a per-robot card's, for one robot).
+
+    Raises:
+        ValueError: If ``scale`` has another number of features than the model.
+    """
+    for key in ("mean", "std"):
+        buffer = getattr(model, key)
+        values = torch.as_tensor(scale[key], dtype=buffer.dtype)
+        if values.shape != buffer.shape:
+            raise ValueError(
+                f"the standardisation's {key} has {values.numel()} features, the model takes {buffer.numel()}"
+            )
+        buffer.copy_(values)
+
+
 class ContactHead:
     """A trained contact model that turns PI observations into per-foot contact probabilities.
 
@@ -143,6 +161,9 @@ class ContactHead:
         card: Its card (see :mod:`pi_gym.contact.head`).
         backend: How :meth:`predict` runs (see :data:`Backend`); onnxruntime runs the graph of
             :meth:`export_onnx` with ``torch.get_num_threads()`` threads and matches torch within 1e-4.
+        robot: The robot the head reads, one of the card's. Needed by a head of raw windows standardised
+            per robot (a card with ``standardisation``, ``pi-gym train-contact --standardise per_robot``),
+            which reads each robot by its own statistics; :meth:`check_env` then refuses other robots.
 
     Example:
         >>> import pi_gym
@@ -152,7 +173,9 @@ class ContactHead:
         (1, 4)
     """
 
-    def __init__(self, model: nn.Module, card: dict[str, Any], backend: Backend = "auto") -> None:
+    def __init__(
+        self, model: nn.Module, card: dict[str, Any], backend: Backend = "auto", robot: str | None = None
+    ) -> None:
         kind = getattr(model, "input_kind", None)
         if kind not in (ModelInput.PI_TILES, ModelInput.RAW_WINDOWS):
             raise ValueError(
@@ -166,6 +189,22 @@ class ContactHead:
                 "(its card's training.lead): an offline labeller, e.g. a teacher for train-contact's "
                 "--unlabelled data; an env has no later samples, so it is no head"
             )
+        if robot is not None and robot not in card["robots"]:
+            raise ValueError(
+                f"contact head {card['name']!r} was trained on robots {card['robots']}, not {robot!r}; train "
+                f"one on {robot} with `pi-gym train-contact`"
+            )
+        scales = card.get("standardisation")
+        if scales:
+            if robot is None:
+                raise ValueError(
+                    f"contact head {card['name']!r} standardises each robot's windows by that robot's own "
+                    f"statistics: say which robot it reads, robot= one of {card['robots']}"
+                )
+            model = copy.deepcopy(model)  # the caller's model stays as it was
+            set_standardisation(model, scales[robot])
+        self.robot = robot
+        """The robot this head was made for, if one was given."""
         self.model, self.card, self.input_kind = model.eval(), card, kind
         self.window, self.signals = int(card["window"]), tuple(card["signals"])
         self.morphology = Morphology.from_dict(card)
@@ -194,9 +233,14 @@ class ContactHead:
         return {**self.__dict__, "_session": None}
 
     @classmethod
-    def from_pretrained(cls, name_or_dir: str | Path, backend: Backend = "auto") -> ContactHead:
-        """Load a bundled head by name (see :func:`pretrained_names`) or a directory written by training."""
-        return cls(*load_model(name_or_dir), backend=backend)
+    def from_pretrained(
+        cls, name_or_dir: str | Path, backend: Backend = "auto", robot: str | None = None
+    ) -> ContactHead:
+        """Load a bundled head by name (see :func:`pretrained_names`) or a directory written by training.
+
+        ``robot`` as the constructor's (needed by a head standardised per robot).
+        """
+        return cls(*load_model(name_or_dir), backend=backend, robot=robot)
 
     @property
     def uses_pis(self) -> bool:
@@ -247,13 +291,19 @@ class ContactHead:
 
         Raises:
             ValueError: Naming both rates, if ``env.unwrapped.dt`` differs from :attr:`control_dt`; naming
-                the robots, if a raw-window head gets another robot than its card's.
+                the robots, if a raw-window head gets another robot than its card's, or than the
+                :attr:`robot` it was made for.
         """
         robot = None if self.uses_pis else robot_name(env)
         if robot is not None and robot not in self.card["robots"]:
             raise ValueError(
                 f"contact head {self.card['name']!r} was trained on robots {self.card['robots']}, not "
                 f"{robot!r}; train one on {robot} with `pi-gym train-contact`"
+            )
+        if robot is not None and self.robot is not None and robot != self.robot:
+            raise ValueError(
+                f"contact head {self.card['name']!r} was made for {self.robot!r}, whose statistics it "
+                f"standardises with; this env is {robot!r}: make it with robot={robot!r}"
             )
         dt = getattr(env.unwrapped, "dt", None)
         if dt is not None and not math.isclose(float(dt), self.control_dt, rel_tol=1e-6):

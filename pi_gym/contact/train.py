@@ -31,13 +31,16 @@ from ..datasets.collect import DEFAULT_CONTROL_DT
 from ..encoding import ENCODING_VERSION
 from ..signals import DEFAULT_SIGNALS
 from .calibration import calibration_errors, fit_temperature
-from .head import load_model, save_model
+from .head import load_model, save_model, set_standardisation
 from .inputs import ModelInput, model_inputs
 from .metrics import contact_metrics
 from .models import MODELS, batched_logits, get_model
 
 SIGNAL_VERSIONS = ("noisy", "clean")
 """The versions of a dataset's signals a model can train on (:attr:`TrainConfig.versions`)."""
+
+STANDARDISATIONS = ("pooled", "per_robot")
+"""How a raw-window model's features are standardised (:attr:`TrainConfig.standardise`)."""
 
 
 @dataclass(frozen=True)
@@ -81,6 +84,11 @@ class TrainConfig:
             (``metrics.test_unlabelled``).
         teacher: A saved model that labels ``unlabelled``, typically one of ``lead`` > 0 trained on ``data``.
         unlabelled_stride: Steps between consecutive windows of ``unlabelled`` (default: ``stride``).
+        standardise: How a raw-window model with a mean and std (``mlp``) scales its features: ``pooled``,
+            by the mean and std of all training windows, or ``per_robot``, each robot's windows by their
+            own (of its train episodes, ``unlabelled`` robots' included), as a PI model's bounds are per
+            robot. The card keeps a per-robot model's statistics by robot (``standardisation``); a head of
+            it is made for one of them (:class:`~pi_gym.contact.ContactHead`'s ``robot``).
         epochs, batch_size, lr, weight_decay, patience, factor: The optimisation recipe.
         seed: Seed of initialisation, shuffling and dropout.
         name: Name recorded in the model card.
@@ -105,6 +113,7 @@ class TrainConfig:
     unlabelled: tuple[str, ...] = ()
     teacher: str | None = None
     unlabelled_stride: int | None = None
+    standardise: str = "pooled"
     epochs: int = 40
     batch_size: int = 64
     lr: float = 1e-4
@@ -140,6 +149,13 @@ class TrainConfig:
             raise ValueError(
                 f"unlabelled data needs a teacher to label it and a teacher needs unlabelled data; got "
                 f"unlabelled={self.unlabelled}, teacher={self.teacher!r}"
+            )
+        if self.standardise not in STANDARDISATIONS:
+            raise ValueError(f"standardise must be one of {STANDARDISATIONS}, got {self.standardise!r}")
+        if self.standardise == "per_robot" and not hasattr(MODELS[self.model], "standardise"):
+            raise ValueError(
+                f"standardise='per_robot' scales the features of a raw-window model with a mean and std "
+                f"(mlp); {self.model!r} has none (a PI model's bounds are per robot already)"
             )
         if self.unlabelled and self.lead:
             raise ValueError(
@@ -193,6 +209,25 @@ def dataset_bounds(dataset: RolloutDataset, stride: int = 10) -> Bounds:
     bounds = percentile_bounds(dataset.samples(stride=stride)[0], dataset.layout)
     bounds.meta["robot"] = dataset.robot
     return bounds
+
+
+def dataset_standardisation(dataset: RolloutDataset, stride: int = 10) -> dict[str, list[float]]:
+    """Mean and std of a dataset's features (every ``stride``-th step), as a per-robot raw-window model uses.
+
+    Example:
+        >>> scale = dataset_standardisation(RolloutDataset("data/b2", 10))  # doctest: +SKIP
+        >>> len(scale["mean"]) == len(scale["std"])  # doctest: +SKIP
+        True
+    """
+    x = dataset.samples(stride=stride)[0]
+    return {"mean": x.mean(0).tolist(), "std": np.maximum(x.std(0), 1e-6).tolist()}
+
+
+def standardised(x: NDArray, scale: dict[str, list[float]] | None) -> NDArray:
+    """Raw windows ``(N, w, D)`` standardised by ``scale`` (:func:`dataset_standardisation`), or as given."""
+    if scale is None:
+        return x
+    return ((x - np.asarray(scale["mean"])) / np.asarray(scale["std"])).astype(np.float32)
 
 
 def predict_logits(model: nn.Module, x: torch.Tensor, batch_size: int = 1024) -> torch.Tensor:
@@ -309,6 +344,10 @@ def train_contact(
         p["train"].robot: dataset_bounds(keep_frictions(p["train"], config.frictions))
         for p in (parts + new_parts if uses_pis else [])
     }
+    scales = {  # per-robot raw-window models only
+        p["train"].robot: dataset_standardisation(keep_frictions(p["train"], config.frictions))
+        for p in (parts + new_parts if config.standardise == "per_robot" else [])
+    }
     torch.manual_seed(config.seed)
 
     def windows(datasets: Sequence[tuple[RolloutDataset, int]], lead: int = 0) -> tuple[NDArray, NDArray]:
@@ -320,6 +359,7 @@ def train_contact(
             ),
             strict=True,
         )
+        xs = [standardised(x, scales.get(d.robot)) for x, (d, _) in zip(xs, datasets, strict=True)]
         return np.concatenate(xs), np.concatenate(ys)
 
     def inputs(
@@ -380,6 +420,7 @@ def train_contact(
         "encoding_version": ENCODING_VERSION,
         "control_dt": _control_dt([p["train"] for p in parts + new_parts]),
         "bounds": {robot: b.to_dict() for robot, b in bounds.items()} if uses_pis else None,
+        "standardisation": folded_standardisation(model, scales) if scales else None,
         "dataset": {
             "dirs": [str(p) for p in config.data],
             "commands": [_dataset_command(d["train"]) for d in dirs],
@@ -399,10 +440,30 @@ def train_contact(
         "temperature": temperature,  # fitted on the validation split; heads divide their logits by it
         "calibration": {"fitted_on": "val", **calibration_errors(test_logits, test[1], temperature, legs)},
     }
+    if scales:  # saved as the first robot's model
+        set_standardisation(model, card["standardisation"][robots[0]])
     save_model(model, card, out)
     for split, m in metrics.items():
         log(f"{split}: state accuracy {m['state_accuracy']:.4f}, foot F1 {m['foot_f1_mean']:.4f}")
     return card
+
+
+def folded_standardisation(
+    model: nn.Module, scales: dict[str, dict[str, list[float]]]
+) -> dict[str, dict[str, list[float]]]:
+    """Per robot, the mean and std that give ``model`` its raw windows, the robot's ``scales`` folded in.
+
+    ``model`` trained on windows standardised by each robot's ``scales`` and then by its own buffers; set
+    to a robot's result (:func:`~pi_gym.contact.head.set_standardisation`) it takes that robot's raw windows.
+    """
+    mean, std = (getattr(model, k).double().numpy() for k in ("mean", "std"))
+    return {
+        robot: {
+            "mean": (np.asarray(s["mean"]) + np.asarray(s["std"]) * mean).tolist(),
+            "std": (np.asarray(s["std"]) * std).tolist(),
+        }
+        for robot, s in scales.items()
+    }
 
 
 def train_command(config: TrainConfig, out: str | Path, threads: int = 0) -> str:
@@ -570,6 +631,8 @@ def split_inputs(
         training.get("reset_steps", 0),
         training.get("lead", 0),
     )
+    if card.get("standardisation"):  # each robot by its own statistics (a pooled model: as it was saved)
+        robot_standardisation(model, card, dataset.robot, x, log)
     return x, states, dataset
 
 
@@ -579,6 +642,23 @@ def card_bounds(card: dict[str, Any], dataset: RolloutDataset, log: Callable[[st
         return Bounds.from_dict(card["bounds"][dataset.robot])
     log(f"{dataset.robot} is not among the model's robots {card['robots']}: bounds from its signals")
     return dataset_bounds(dataset)
+
+
+def robot_standardisation(
+    model: nn.Module, card: dict[str, Any], robot: str, x: NDArray, log: Callable[[str], None] = print
+) -> None:
+    """Standardise a raw-window model for ``robot``, whose windows ``x`` it is about to read.
+
+    A robot of the card keeps the card's statistics (a per-robot card's for that robot, else the pooled
+    ones the model was saved with); a robot the card does not know is standardised by ``x``'s own mean and
+    std, a calibration without labels (logged), as :func:`card_bounds` calibrates a PI model.
+    """
+    if robot in card["robots"]:
+        if card.get("standardisation"):
+            set_standardisation(model, card["standardisation"][robot])
+        return
+    log(f"{robot} is not among the model's robots {card['robots']}: standardised by its signals")
+    model.standardise(torch.from_numpy(x))
 
 
 def teacher_states(
@@ -613,13 +693,10 @@ def teacher_states(
     first = dataset.window - 1 if first is None else first
     seen = dataset.windowed(card["window"], card["signals"])
     bounds = card_bounds(card, seen, log) if kind is ModelInput.PI_TILES else None
-    x = torch.from_numpy(model_inputs(kind, seen, bounds, first, stride, reset_steps, lead)[0])
-    if kind is ModelInput.RAW_WINDOWS and dataset.robot not in card["robots"]:
-        log(
-            f"{dataset.robot} is not among the teacher's robots {card['robots']}: standardised by its signals"
-        )
-        model.standardise(x)
+    x = model_inputs(kind, seen, bounds, first, stride, reset_steps, lead)[0]
+    if kind is ModelInput.RAW_WINDOWS:
+        robot_standardisation(model, card, dataset.robot, x, log)
     labelled = np.concatenate(
         [dataset.window_ends(e.steps, first, stride, reset_steps) < e.steps - lead for e in dataset.episodes]
     )
-    return predict_logits(model, x).argmax(1).numpy(), labelled
+    return predict_logits(model, torch.from_numpy(x)).argmax(1).numpy(), labelled
