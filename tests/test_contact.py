@@ -387,6 +387,8 @@ def test_windows_that_lead_their_labels_end_later_and_label_the_same_steps(data_
     windows, labels = one.raw_windows(first=9, stride=5, lead=3)
     steps = np.arange(9, len(x) - 3, 5)  # the steps lead 0 labels, but the last 3 of the episode
     assert np.array_equal(labels, contact[steps])
+    assert np.array_equal(one.labelled_steps(len(x), 9, 5, lead=3), steps)
+    assert list(one.labelled_steps(13, stride=10, reset_steps=2, lead=4)) == [0, 1]  # not 9: 9 + 4 > 12
     for window, t in zip(windows, steps, strict=True):  # each window ends 3 steps after its label's step
         assert np.array_equal(window, x[t - 6 : t + 4].astype(np.float32))
     with pytest.raises(ValueError, match="after its labelled step, >= 0; got -1"):

@@ -696,7 +696,9 @@ def teacher_states(
     x = model_inputs(kind, seen, bounds, first, stride, reset_steps, lead)[0]
     if kind is ModelInput.RAW_WINDOWS:
         robot_standardisation(model, card, dataset.robot, x, log)
-    labelled = np.concatenate(
-        [dataset.window_ends(e.steps, first, stride, reset_steps) < e.steps - lead for e in dataset.episodes]
-    )
+    labelled = np.concatenate([
+        np.isin(dataset.window_ends(e.steps, first, stride, reset_steps),
+                dataset.labelled_steps(e.steps, first, stride, reset_steps, lead))
+        for e in dataset.episodes
+    ])  # fmt: skip
     return predict_logits(model, torch.from_numpy(x)).argmax(1).numpy(), labelled

@@ -223,6 +223,21 @@ class RolloutDataset:
             )
         return np.union1d(np.arange(min(reset_steps, steps)), np.arange(first, steps, stride))
 
+    def labelled_steps(
+        self, steps: int, first: int | None = None, stride: int = 1, reset_steps: int = 0, lead: int = 0
+    ) -> NDArray[np.intp]:
+        """Steps of an episode of ``steps`` steps labelled by windows that end ``lead`` steps after them.
+
+        Those of :meth:`window_ends` (same arguments) that leave ``lead`` later steps in the episode.
+
+        Example:
+            >>> ds.labelled_steps(40, stride=10, reset_steps=3, lead=5)  # window 10  # doctest: +SKIP
+            array([ 0,  1,  2,  9, 19, 29])
+        """
+        if lead < 0:
+            raise ValueError(f"lead is the steps a window ends after its labelled step, >= 0; got {lead}")
+        return self.window_ends(max(steps - lead, 0), first, stride, reset_steps)
+
     def _at_window_ends(
         self,
         first: int | None,
@@ -234,16 +249,13 @@ class RolloutDataset:
         """The windows of :meth:`window_ends`, each episode's ``(n, D, w)`` transformed.
 
         Returns the transformed windows of all episodes, concatenated, and the contacts ``(N, 4)`` at the
-        labelled steps: their ends, or ``lead`` steps before them (the steps :meth:`window_ends` gives for an
-        episode ``lead`` steps shorter, each window ending ``lead`` steps after its labelled step).
+        labelled steps (:meth:`labelled_steps`): their ends, or ``lead`` steps before them.
         """
         if not self.episodes:
             raise ValueError("this dataset has no episode")
-        if lead < 0:
-            raise ValueError(f"lead is the steps a window ends after its labelled step, >= 0; got {lead}")
         xs, ys = [], []
         for episode in self.episodes:
-            labelled = self.window_ends(max(episode.steps - lead, 0), first, stride, reset_steps)
+            labelled = self.labelled_steps(episode.steps, first, stride, reset_steps, lead)
             if len(labelled):
                 x, contact = self._episode_arrays(episode)
                 xs.append(transform(stream_windows(x, self.window)[labelled + lead]))
