@@ -531,8 +531,8 @@ def test_a_head_standardised_per_robot_is_made_for_one_robot(per_robot, data_dir
     assert PIObservation(LocomotionEnv("go2"), contact_head=heads["go2"]).reset(seed=0)[0][
         "contact"
     ].shape == (4,)
-    with pytest.raises(ValueError, match="was made for 'go2', whose statistics it standardises with; this "
-                       "env is 'go1': make it with robot='go1'"):  # fmt: skip
+    with pytest.raises(ValueError, match=r"was made for 'go2' \(that robot's statistics and sample "
+                       r"rate\); this env is 'go1': make it with robot='go1'"):  # fmt: skip
         PIObservation(LocomotionEnv("go1"), contact_head=heads["go2"])
     # each robot's ONNX graph holds its standardisation
     x, _ = model_inputs(ModelInput.RAW_WINDOWS, RolloutDataset(data_dir, 10, DEFAULT_SIGNALS), None, None, 7)
@@ -548,3 +548,29 @@ def test_a_head_standardised_per_robot_is_made_for_one_robot(per_robot, data_dir
     ):
         with pytest.raises(ValueError, match=match):
             replace(config, **bad)
+
+
+def test_robots_sampled_at_different_rates_train_one_head_made_for_each_rate(
+    data_dir, unlabelled_dir, tmp_path
+):
+    slow = tmp_path / "go2-25hz"
+    collect(CollectConfig("go2", gaits=("trot",), frictions=(1.0,), samples=600, out=str(slow),
+                          episodes_per_shard=3, seconds=4.0, controller="reference", control_dt=0.04, seed=3),
+            progress=False)  # fmt: skip
+    with pytest.raises(ValueError, match=r"cannot join datasets sampled every 0.04 s and 0.02 s"):
+        RolloutDataset(slow, 10).join(RolloutDataset(unlabelled_dir, 10))
+    out = tmp_path / "mixed"
+    config = TrainConfig(data=(str(data_dir), str(slow)), model="mlp", stride=3, epochs=1, lr=1e-3)
+    card = train_contact(config, out, progress=False, log=lambda _: None)
+    assert card["control_dt"] == {"go1": 0.02, "go2": 0.04}
+    with pytest.raises(ValueError, match=r"at different sample periods \{'go1': 0.02, 'go2': 0.04\} s: say "
+                       r"which robot it reads, robot= one of \['go1', 'go2'\]"):  # fmt: skip
+        ContactHead.from_pretrained(out)
+    head = ContactHead.from_pretrained(out, backend="torch", robot="go2")
+    assert head.control_dt == 0.04 and ContactHead.from_pretrained(out, robot="go1").control_dt == 0.02
+    obs, _ = PIObservation(LocomotionEnv("go2", control_dt=0.04), contact_head=head).reset(seed=0)
+    assert obs["contact"].shape == (4,)
+    with pytest.raises(ValueError, match=r"sampled every 0.04 s"):
+        PIObservation(LocomotionEnv("go2"), contact_head=head)
+    with pytest.raises(ValueError, match=r"cannot join datasets sampled every 0.04 s and 0.02 s"):
+        train_contact(replace(config, data=(str(slow), str(unlabelled_dir))), tmp_path / "two-rates")

@@ -4,8 +4,8 @@ A saved model is a directory with ``model.safetensors`` (the weights; safetensor
 nothing is ever unpickled) and ``card.json``: the model kind and its constructor arguments, the robots,
 signals, window, legs, the bounds the PIs were encoded with (``null`` for a model of raw windows), for a
 raw-window model standardised per robot each robot's feature mean and std (``standardisation``), the
-encoding version, the sample rate
-(``control_dt``), the dataset command and the test metrics; optionally a softmax ``temperature`` and the
+encoding version, the sample rate (``control_dt``; by robot where the robots were sampled at different
+rates), the dataset command and the test metrics; optionally a softmax ``temperature`` and the
 calibration that chose it. ``pi_gym/contact/pretrained/<name>/`` holds the bundled heads
 (``docs/contact.md``).
 """
@@ -50,13 +50,29 @@ Backend = Literal["auto", "torch", "onnxruntime"]
 installed, the faster by ``benchmarks/contact_head.py``, else torch)."""
 
 
-def card_control_dt(card: dict[str, Any]) -> float:
-    """Seconds per step of the data a card's model learnt from.
+def card_control_dt(card: dict[str, Any], robot: str | None = None) -> float:
+    """Seconds per step of the data a card's model learnt from; ``robot``'s, if its robots' rates differ.
 
     A card that does not record it is :data:`~pi_gym.datasets.collect.DEFAULT_CONTROL_DT`'s: every dataset
-    ``pi-gym collect`` wrote before cards recorded their rate was collected at that default.
+    ``pi-gym collect`` wrote before cards recorded their rate was collected at that default. A card of
+    robots sampled at different rates records each robot's (``{"b2": 0.026, "go1": 0.02}``).
+
+    Raises:
+        ValueError: For a card of several rates, if ``robot`` is not one of its robots.
+
+    Example:
+        >>> card_control_dt({"name": "h", "control_dt": {"b2": 0.026, "go1": 0.02}}, "b2")
+        0.026
     """
-    return float(card.get("control_dt") or DEFAULT_CONTROL_DT)
+    rate = card.get("control_dt") or DEFAULT_CONTROL_DT
+    if not isinstance(rate, dict):
+        return float(rate)
+    if robot not in rate:
+        raise ValueError(
+            f"contact head {card['name']!r} learnt its robots at different sample periods {rate} s: say "
+            f"which robot it reads, robot= one of {list(rate)}"
+        )
+    return float(rate[robot])
 
 
 def resolve_backend(backend: Backend) -> Literal["torch", "onnxruntime"]:
@@ -163,7 +179,9 @@ class ContactHead:
             :meth:`export_onnx` with ``torch.get_num_threads()`` threads and matches torch within 1e-4.
         robot: The robot the head reads, one of the card's. Needed by a head of raw windows standardised
             per robot (a card with ``standardisation``, ``pi-gym train-contact --standardise per_robot``),
-            which reads each robot by its own statistics; :meth:`check_env` then refuses other robots.
+            which reads each robot by its own statistics, and by a head of robots sampled at different
+            rates (a ``control_dt`` by robot), which takes that robot's; :meth:`check_env` then refuses
+            another robot's env (a raw-window head) and another rate.
 
     Example:
         >>> import pi_gym
@@ -221,8 +239,9 @@ class ContactHead:
                 f"contact head {card['name']!r}: its model takes {takes} {what}, but its signals "
                 f"{list(self.signals)} on legs {self.legs} give {tiles}; the card does not describe the model"
             )
-        self.control_dt = card_control_dt(card)
-        """Seconds per step of the PIs this head was trained on (see :data:`DEFAULT_CONTROL_DT`)."""
+        self.control_dt = card_control_dt(card, robot)
+        """Seconds per step of the PIs this head was trained on (see :data:`DEFAULT_CONTROL_DT`); its
+        :attr:`robot`'s, for a head of robots sampled at different rates."""
         self.temperature = float(card.get("temperature", 1.0))
         """The logits are divided by it before the softmax (1 unless the card was calibrated)."""
         self.backend = resolve_backend(backend)
@@ -302,8 +321,8 @@ class ContactHead:
             )
         if robot is not None and self.robot is not None and robot != self.robot:
             raise ValueError(
-                f"contact head {self.card['name']!r} was made for {self.robot!r}, whose statistics it "
-                f"standardises with; this env is {robot!r}: make it with robot={robot!r}"
+                f"contact head {self.card['name']!r} was made for {self.robot!r} (that robot's statistics "
+                f"and sample rate); this env is {robot!r}: make it with robot={robot!r}"
             )
         dt = getattr(env.unwrapped, "dt", None)
         if dt is not None and not math.isclose(float(dt), self.control_dt, rel_tol=1e-6):

@@ -506,16 +506,15 @@ def dataset_summary(datasets: Sequence[RolloutDataset]) -> dict[str, list[str]]:
     }
 
 
-def _control_dt(datasets: Sequence[RolloutDataset]) -> float | None:
+def _control_dt(datasets: Sequence[RolloutDataset]) -> float | dict[str, float] | None:
     """Seconds per step of the training data (as their shards record it), None where unknown.
 
-    Raises:
-        ValueError: If the datasets were sampled at different rates.
+    One rate for all robots, or each robot's by its name (``datasets`` hold one robot each, as
+    :func:`join_by_robot` gives them) where the robots were sampled at different rates, e.g. each at its
+    Froude time.
     """
-    rates = {d.meta.dt for d in datasets if math.isfinite(d.meta.dt)}
-    if len(rates) > 1:
-        raise ValueError(f"the datasets have different sample periods {sorted(rates)} s: train on one rate")
-    return rates.pop() if rates else None
+    rates = {d.robot: float(d.meta.dt) for d in datasets if math.isfinite(d.meta.dt)}
+    return rates if len(set(rates.values())) > 1 else next(iter(rates.values()), None)
 
 
 def _dataset_command(dataset: RolloutDataset) -> str | None:

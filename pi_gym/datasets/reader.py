@@ -122,11 +122,17 @@ class RolloutDataset:
         """A dataset of the episodes of both (e.g. two directories of one robot), read the same way.
 
         Raises:
-            ValueError: If they hold other robots, signals or legs, or are read with another window.
+            ValueError: If they hold other robots, signals or legs, were sampled at other rates, or are read
+                with another window.
 
         Example:
             >>> both = RolloutDataset("data/b2-mpc").join(RolloutDataset("data/b2-mix"))  # doctest: +SKIP
         """
+        if not np.isclose(self.meta.dt, other.meta.dt, rtol=1e-9, atol=0.0, equal_nan=True):
+            raise ValueError(
+                f"cannot join datasets sampled every {self.meta.dt} s and {other.meta.dt} s: a dataset has "
+                "one sample rate (train robots at different rates, but each robot at one)"
+            )
         mine, theirs = (_layout_key(self.meta), self.window, self.signals, self.field), (
             _layout_key(other.meta), other.window, other.signals, other.field,
         )  # fmt: skip
