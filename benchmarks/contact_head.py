@@ -46,6 +46,7 @@ import torch  # noqa: E402
 import pi_gym  # noqa: E402
 from pi_gym.contact import ContactHead, LightCNN, contact_probabilities  # noqa: E402
 from pi_gym.contact.calibration import calibration_errors, fit_temperature  # noqa: E402
+from pi_gym.contact.head import load_model, made_per_robot  # noqa: E402
 from pi_gym.contact.metrics import steps_to_change  # noqa: E402
 from pi_gym.contact.train import predict_logits  # noqa: E402
 from pi_gym.registration import LOCOMOTION_IDS  # noqa: E402
@@ -74,9 +75,16 @@ def best_times(fns: dict[str, Callable[[], object]], repeats: int, rounds: int =
 
 
 def env_of(head: ContactHead) -> tuple[str, str]:
-    """The first robot of ``head`` and its env id."""
-    robot = head.card["robots"][0]
+    """The robot ``head`` was made for (else its first) and its env id."""
+    robot = head.robot or head.card["robots"][0]
     return robot, next(i for i, r in LOCOMOTION_IDS.items() if r == robot)
+
+
+def head_for(name: str, backend: str, robot: str | None) -> ContactHead:
+    """The head ``name`` for ``robot``; one made per robot for its card's first robot if none is given."""
+    model, card = load_model(name)
+    robot = robot or (card["robots"][0] if made_per_robot(card) else None)
+    return ContactHead(model, card, backend=backend, robot=robot)
 
 
 def speed(names: list[str]) -> dict[str, object]:
@@ -84,7 +92,7 @@ def speed(names: list[str]) -> dict[str, object]:
     heads = {}
     for name in names:
         for backend in BACKENDS:
-            head = ContactHead.from_pretrained(name, backend=backend)
+            head = head_for(name, backend, None)
             heads[f"{name} ({head.card['model']['kind']}) / {backend}"] = head
     robot, env_id = env_of(next(iter(heads.values())))
     # the PIs of the first PI head (a head of raw windows has no bounds of its own)
@@ -190,7 +198,7 @@ def agreement(
     from pi_gym.datasets import CollectConfig, RolloutDataset, collect
     from pi_gym.datasets.behaviours import BEHAVIOURS
 
-    heads = {name: ContactHead.from_pretrained(name, backend="torch", robot=robot) for name in names}
+    heads = {name: head_for(name, "torch", robot) for name in names}
     first = next(iter(heads.values()))
     robot = robot or env_of(first)[0]
     spans = {"step 0": (0, 1), "steps 1-4": (1, 5), "steps 5-9": (5, 10), "steps 10+": (10, None),
@@ -201,7 +209,8 @@ def agreement(
             config = CollectConfig(
                 robot, terrains=("flat", "uneven"), gaits=("trot", "crawl"), frictions=(1.0, 0.2),
                 behaviours=tuple(BEHAVIOURS), seconds=seconds, seed=seed, controller=controller,
-                samples=round(cycles * 8 * len(BEHAVIOURS) * seconds / 0.02), out=f"{out}/{controller}",
+                control_dt=first.control_dt, out=f"{out}/{controller}",
+                samples=round(cycles * 8 * len(BEHAVIOURS) * seconds / first.control_dt),
                 **({} if noise else {"noise": {}}),
             )  # fmt: skip
             collect(config, progress=False, log=lambda _: None)
@@ -258,12 +267,12 @@ def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[s
     """Per-foot ECE of the head on fresh data, before and after temperature scaling."""
     from pi_gym.datasets import CollectConfig, RolloutDataset, collect, contact_state
 
-    head = ContactHead.from_pretrained(name, backend="torch", robot=robot)
+    head = head_for(name, "torch", robot)
     robot = robot or env_of(head)[0]
     with tempfile.TemporaryDirectory() as out:
         config = CollectConfig(
             robot, terrains=("flat", "uneven", "stairs"), gaits=("trot", "crawl"), frictions=(1.0, 0.2),
-            samples=samples, seconds=10.0, seed=seed, out=out,
+            samples=samples, seconds=10.0, seed=seed, control_dt=head.control_dt, out=out,
         )  # fmt: skip
         collect(config, progress=False, log=lambda _: None)
         parts = RolloutDataset(out, head.window, head.signals).split((0.5, 0.5), seed=0)
@@ -303,7 +312,7 @@ def main() -> None:
     parser.add_argument(
         "--robot",
         default=None,
-        help="robot (default: the head's first; needed by a head standardised per robot)",
+        help="robot (default: the head's first, for which a head made per robot is made)",
     )
     parser.add_argument(
         "--agreement", action="store_true", help="measure agreement from step 0, by behaviour"

@@ -219,6 +219,10 @@ def main() -> None:
     if set(kinds) - set(HELD_OUT_BOUNDS):
         parser.error(f"--held-out-bounds takes some of {HELD_OUT_BOUNDS}, got {args.held_out_bounds}")
     raw = get_model(args.model).input_kind is not ModelInput.PI_TILES
+    if args.standardise == "per_robot" and not (raw or args.adapt):
+        parser.error(
+            "--standardise per_robot scales raw windows: a PI model has none (its teacher with --adapt has)"
+        )
     if raw:  # a model of raw windows encodes nothing: its standardisation instead
         kinds = ["own"] if args.standardise == "per_robot" else ["training", "own"]
     robots = args.robots.split(",")

@@ -72,8 +72,9 @@ def make_vec(
         >>> venv.observation_space["joint_pos"].shape
         (4, 3, 40, 40)
     """
-    head = load_head(contact_head)
-    probe, shared = shared_extraction(gym.make(env_id, **(env_kwargs or {})), head, **extraction)
+    probe = gym.make(env_id, **(env_kwargs or {}))
+    head = load_head(contact_head, probe)
+    probe, shared = shared_extraction(probe, head, **extraction)
     probe.close()
     venv = gym.make_vec(
         env_id, num_envs, vectorization_mode=vectorization_mode,

@@ -116,8 +116,9 @@ def make_sb3_vec_env(
         (3, 40, 40)
     """
     env_kwargs = env_kwargs or {}
-    head = load_head(contact_head)
-    probe, shared = shared_extraction(gym.make(env_id, **env_kwargs), head, **extraction)
+    probe = gym.make(env_id, **env_kwargs)
+    head = load_head(contact_head, probe)
+    probe, shared = shared_extraction(probe, head, **extraction)
     probe.close()
     factory: Callable[[], gym.Env] = partial(monitored_proprio_env, env_id, env_kwargs, shared)
     return PIVecEnv(

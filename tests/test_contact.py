@@ -542,6 +542,10 @@ def test_a_head_standardised_per_robot_is_made_for_one_robot(per_robot, data_dir
             session.run(None, {WINDOW_KEY: x})[0], head.predict({WINDOW_KEY: x}), atol=1e-4
         )
     assert np.abs(heads["go1"].predict({WINDOW_KEY: x}) - heads["go2"].predict({WINDOW_KEY: x})).max() > 0.01
+    meta = json.loads(session.get_modelmeta().custom_metadata_map["pi_gym_card"])  # the last, go2's
+    assert meta["robot"] == "go2" and list(meta["standardisation"]) == ["go2"]
+    with pytest.raises(ValueError, match=r"was made for 'go2', not 'go1': make one for 'go1'"):
+        heads["go2"].dataset_inputs(RolloutDataset(data_dir, 10, DEFAULT_SIGNALS), "go1")
     for bad, match in (
         ({"model": "light_cnn"}, r"'light_cnn' has none \(a PI model's bounds are per robot already\)"),
         ({"standardise": "robot"}, r"standardise must be one of \('pooled', 'per_robot'\), got 'robot'"),
@@ -557,7 +561,7 @@ def test_robots_sampled_at_different_rates_train_one_head_made_for_each_rate(
     collect(CollectConfig("go2", gaits=("trot",), frictions=(1.0,), samples=600, out=str(slow),
                           episodes_per_shard=3, seconds=4.0, controller="reference", control_dt=0.04, seed=3),
             progress=False)  # fmt: skip
-    with pytest.raises(ValueError, match=r"cannot join datasets sampled every 0.04 s and 0.02 s"):
+    with pytest.raises(ValueError, match=r"cannot join go2 datasets sampled every 0.04 s and every 0.02 s"):
         RolloutDataset(slow, 10).join(RolloutDataset(unlabelled_dir, 10))
     out = tmp_path / "mixed"
     config = TrainConfig(data=(str(data_dir), str(slow)), model="mlp", stride=3, epochs=1, lr=1e-3)
@@ -572,5 +576,8 @@ def test_robots_sampled_at_different_rates_train_one_head_made_for_each_rate(
     assert obs["contact"].shape == (4,)
     with pytest.raises(ValueError, match=r"sampled every 0.04 s"):
         PIObservation(LocomotionEnv("go2"), contact_head=head)
-    with pytest.raises(ValueError, match=r"cannot join datasets sampled every 0.04 s and 0.02 s"):
+    # a wrapper given the head's directory makes it for its env's robot
+    wrapped = PIObservation(LocomotionEnv("go2", control_dt=0.04), contact_head=str(out))
+    assert wrapped.contact_head.robot == "go2" and wrapped.contact_head.control_dt == 0.04
+    with pytest.raises(ValueError, match=r"cannot join go2 datasets sampled every 0.04 s and every 0.02 s"):
         train_contact(replace(config, data=(str(slow), str(unlabelled_dir))), tmp_path / "two-rates")

@@ -104,6 +104,22 @@ def test_head_refuses_an_env_at_another_sample_rate():
         make_vec("pi_gym/B2-v0", 2, contact_head=at_100_hz)
 
 
+def test_a_pi_head_of_robots_at_different_rates_is_made_for_one_and_refuses_the_others():
+    model, card = load_model("quadrupeds")
+    card = {**card, "control_dt": {**dict.fromkeys(card["robots"], 0.02), "b2": 0.026}}
+    with pytest.raises(ValueError, match=r"different sample periods .* say which robot it reads, robot= one"):
+        ContactHead(model, card)
+    b2 = ContactHead(model, card, robot="b2")
+    assert b2.control_dt == 0.026 and ContactHead(model, card, robot="go1").control_dt == 0.02
+    assert PIObservation(LocomotionEnv("b2", control_dt=0.026), contact_head=b2).reset(seed=0)[0][
+        "contact"
+    ].shape == (4,)
+    # go1 at b2's rate: the rate alone would pass, the robot does not
+    with pytest.raises(ValueError, match=r"was made for 'b2' \(that robot's statistics and sample rate\); "
+                       r"this env is 'go1'"):  # fmt: skip
+        PIObservation(LocomotionEnv("go1", control_dt=0.026), contact_head=b2)
+
+
 def test_expected_calibration_error_on_hand_made_cases():
     legs = ("L", "R")
     contact = np.array([[1, 0]] * 6 + [[0, 0]] * 4)

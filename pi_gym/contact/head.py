@@ -67,12 +67,35 @@ def card_control_dt(card: dict[str, Any], robot: str | None = None) -> float:
     rate = card.get("control_dt") or DEFAULT_CONTROL_DT
     if not isinstance(rate, dict):
         return float(rate)
-    if robot not in rate:
+    if robot is None:
         raise ValueError(
             f"contact head {card['name']!r} learnt its robots at different sample periods {rate} s: say "
             f"which robot it reads, robot= one of {list(rate)}"
         )
+    if robot not in rate:
+        raise ValueError(
+            f"contact head {card['name']!r} learnt its robots at the sample periods {rate} s, but no "
+            f"rate of {robot!r}'s was recorded (its data has none)"
+        )
     return float(rate[robot])
+
+
+def made_per_robot(card: dict[str, Any]) -> bool:
+    """Whether a head of ``card`` reads each robot its own way, so that it is made for one robot.
+
+    A raw-window card standardised per robot (``standardisation``) or a card of robots sampled at
+    different rates (``control_dt`` by robot) is.
+    """
+    return bool(card.get("standardisation")) or isinstance(card.get("control_dt"), dict)
+
+
+def check_robot(card: dict[str, Any], robot: str) -> None:
+    """Refuse a robot ``card``'s model was not trained on, naming its robots."""
+    if robot not in card["robots"]:
+        raise ValueError(
+            f"contact head {card['name']!r} was trained on robots {card['robots']}, not {robot!r}; train "
+            f"one on {robot} with `pi-gym train-contact`"
+        )
 
 
 def resolve_backend(backend: Backend) -> Literal["torch", "onnxruntime"]:
@@ -207,17 +230,15 @@ class ContactHead:
                 "(its card's training.lead): an offline labeller, e.g. a teacher for train-contact's "
                 "--unlabelled data; an env has no later samples, so it is no head"
             )
-        if robot is not None and robot not in card["robots"]:
-            raise ValueError(
-                f"contact head {card['name']!r} was trained on robots {card['robots']}, not {robot!r}; train "
-                f"one on {robot} with `pi-gym train-contact`"
-            )
+        if robot is not None:
+            check_robot(card, robot)
         scales = card.get("standardisation")
         if scales:
             if robot is None:
                 raise ValueError(
                     f"contact head {card['name']!r} standardises each robot's windows by that robot's own "
-                    f"statistics: say which robot it reads, robot= one of {card['robots']}"
+                    f"statistics: say which robot it reads, robot= one of {card['robots']} (a wrapper given "
+                    "the head's name makes it for its env's robot)"
                 )
             model = copy.deepcopy(model)  # the caller's model stays as it was
             set_standardisation(model, scales[robot])
@@ -305,20 +326,18 @@ class ContactHead:
         """Refuse an env this head was not trained on: another sample rate, or another robot.
 
         The rate is ``env.unwrapped.dt`` (envs that report none pass). The robot is checked here for a head
-        of raw windows, where pi-gym can tell it (:func:`~pi_gym.adapters.robot_name`); a PI head checks its
-        robots through their bounds (:meth:`bounds_for`, :meth:`check`).
+        of raw windows or one made for a robot (:attr:`robot`), where pi-gym can tell it
+        (:func:`~pi_gym.adapters.robot_name`); another PI head checks its robots through their bounds
+        (:meth:`bounds_for`, :meth:`check`).
 
         Raises:
             ValueError: Naming both rates, if ``env.unwrapped.dt`` differs from :attr:`control_dt`; naming
                 the robots, if a raw-window head gets another robot than its card's, or than the
                 :attr:`robot` it was made for.
         """
-        robot = None if self.uses_pis else robot_name(env)
-        if robot is not None and robot not in self.card["robots"]:
-            raise ValueError(
-                f"contact head {self.card['name']!r} was trained on robots {self.card['robots']}, not "
-                f"{robot!r}; train one on {robot} with `pi-gym train-contact`"
-            )
+        robot = None if self.uses_pis and self.robot is None else robot_name(env)
+        if robot is not None:
+            check_robot(self.card, robot)
         if robot is not None and self.robot is not None and robot != self.robot:
             raise ValueError(
                 f"contact head {self.card['name']!r} was made for {self.robot!r} (that robot's statistics "
@@ -412,6 +431,10 @@ class ContactHead:
         else:
             examples = {WINDOW_KEY: np.zeros((1, self.window, self.layout.size), np.float32)}
         card = {**self.card, "control_dt": self.control_dt}  # the rate a robot must sample at, resolved
+        if self.robot is not None:  # the robot the graph was made for, and only its statistics
+            card["robot"] = self.robot
+            if card.get("standardisation"):
+                card["standardisation"] = {self.robot: card["standardisation"][self.robot]}
         return graph_bytes(head_graph(self.model, self.layout, self.temperature), examples, card)
 
     def predict(self, observation: dict[str, NDArray]) -> NDArray[np.float32]:
@@ -442,7 +465,15 @@ class ContactHead:
 
         PI tiles encoded with the head's bounds for ``robot`` (:meth:`RolloutDataset.pi_windows`), or raw
         windows (:meth:`RolloutDataset.raw_windows`): what :meth:`probabilities` takes.
+
+        Raises:
+            ValueError: If the head was made for another robot than ``robot``.
         """
+        if self.robot is not None and robot != self.robot:
+            raise ValueError(
+                f"contact head {self.card['name']!r} was made for {self.robot!r}, not {robot!r}: make one "
+                f"for {robot!r} with robot={robot!r}"
+            )
         return model_windows(
             self.input_kind, dataset, self.bounds(robot) if self.uses_pis else None, first, stride
         )
@@ -460,11 +491,14 @@ class ContactHead:
         return contact_probabilities(logits, len(self.legs)).numpy().astype(np.float32)
 
 
-def load_contact_head(contact_head: str | Path | ContactHead) -> ContactHead:
+def load_contact_head(contact_head: str | Path | ContactHead, env: gym.Env | None = None) -> ContactHead:
     """A contact head from its bundled name or directory, or the head itself.
 
-    The wrappers import this module only when a head is asked for, so they run without torch.
+    A head that is made for one robot (:func:`made_per_robot`) is made for ``env``'s robot, where pi-gym
+    can tell it. The wrappers import this module only when a head is asked for, so they run without torch.
     """
-    return (
-        contact_head if isinstance(contact_head, ContactHead) else ContactHead.from_pretrained(contact_head)
-    )
+    if isinstance(contact_head, ContactHead):
+        return contact_head
+    model, card = load_model(contact_head)
+    robot = robot_name(env) if env is not None and made_per_robot(card) else None
+    return ContactHead(model, card, robot=robot)

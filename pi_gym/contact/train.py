@@ -513,7 +513,7 @@ def _control_dt(datasets: Sequence[RolloutDataset]) -> float | dict[str, float] 
     :func:`join_by_robot` gives them) where the robots were sampled at different rates, e.g. each at its
     Froude time.
     """
-    rates = {d.robot: float(d.meta.dt) for d in datasets if math.isfinite(d.meta.dt)}
+    rates = {d.robot: round(float(d.meta.dt), 9) for d in datasets if math.isfinite(d.meta.dt)}
     return rates if len(set(rates.values())) > 1 else next(iter(rates.values()), None)
 
 
@@ -563,6 +563,10 @@ def evaluate_model(
         bounds: The bounds a PI model encodes with (default: its card's for the dataset's robot; for a robot
             it was not trained on, percentile bounds of the evaluated signals themselves, a calibration
             without labels, which is logged).
+
+    A raw-window model reads the dataset's robot with its card's statistics for it: pooled, as it was
+    saved, or, standardised per robot, the robot's own; a robot a per-robot card does not know, with the
+    evaluated windows' own mean and std (logged).
     """
     return contact_metrics(*predict_split(name_or_dir, data, split, frictions, gaits, log, bounds)[:2])
 
@@ -650,7 +654,10 @@ def robot_standardisation(
 
     A robot of the card keeps the card's statistics (a per-robot card's for that robot, else the pooled
     ones the model was saved with); a robot the card does not know is standardised by ``x``'s own mean and
-    std, a calibration without labels (logged), as :func:`card_bounds` calibrates a PI model.
+    std, a calibration without labels (logged), as :func:`card_bounds` calibrates a PI model. For a
+    per-robot card that stands for the robot's statistics followed by the model's own scaling, which the
+    card does not keep apart; that scaling is about the identity (it was fitted on windows already
+    standardised robot by robot).
     """
     if robot in card["robots"]:
         if card.get("standardisation"):

@@ -129,9 +129,11 @@ class RolloutDataset:
             >>> both = RolloutDataset("data/b2-mpc").join(RolloutDataset("data/b2-mix"))  # doctest: +SKIP
         """
         if not np.isclose(self.meta.dt, other.meta.dt, rtol=1e-9, atol=0.0, equal_nan=True):
+            every = [f"every {dt} s" if np.isfinite(dt) else "at an unrecorded rate" for dt in (
+                self.meta.dt, other.meta.dt)]  # fmt: skip
             raise ValueError(
-                f"cannot join datasets sampled every {self.meta.dt} s and {other.meta.dt} s: a dataset has "
-                "one sample rate (train robots at different rates, but each robot at one)"
+                f"cannot join {self.robot} datasets sampled {every[0]} and {every[1]}: a dataset has one "
+                "sample rate (train robots at different rates, but each robot at one)"
             )
         mine, theirs = (_layout_key(self.meta), self.window, self.signals, self.field), (
             _layout_key(other.meta), other.window, other.signals, other.field,
@@ -235,6 +237,9 @@ class RolloutDataset:
         """Steps of an episode of ``steps`` steps labelled by windows that end ``lead`` steps after them.
 
         Those of :meth:`window_ends` (same arguments) that leave ``lead`` later steps in the episode.
+
+        Raises:
+            ValueError: If ``lead`` < 0, or as :meth:`window_ends`.
 
         Example:
             >>> ds.labelled_steps(40, stride=10, reset_steps=3, lead=5)  # window 10  # doctest: +SKIP

@@ -24,16 +24,20 @@ from ..sources import SAMPLE_KEY, WINDOW_KEY
 if TYPE_CHECKING:
     from pathlib import Path
 
+    import gymnasium as gym
+
     from ..contact.head import ContactHead
 
 
-def load_head(contact_head: str | Path | ContactHead | None) -> ContactHead | None:
-    """The contact head asked for, if any; torch is imported only then."""
+def load_head(
+    contact_head: str | Path | ContactHead | None, env: gym.Env | None = None
+) -> ContactHead | None:
+    """The contact head asked for, if any (one made per robot, for ``env``'s); torch is imported only then."""
     if contact_head is None:
         return None
     from ..contact.head import load_contact_head
 
-    return load_contact_head(contact_head)
+    return load_contact_head(contact_head, env)
 
 
 def check_window(window: int) -> int:

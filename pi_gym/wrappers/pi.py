@@ -94,7 +94,7 @@ class PIObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             bounds=bounds, source=source, passthrough=passthrough, nan_policy=nan_policy, alpha=alpha,
             margin=margin, calibration_steps=calibration_steps, contact_head=contact_head,
         )  # fmt: skip
-        self.contact_head = load_head(contact_head)
+        self.contact_head = load_head(contact_head, env)
         if not isinstance(env, ProprioObservation):
             if self.contact_head is not None and bounds is None:
                 bounds = self.contact_head.bounds_for(env)
