@@ -28,6 +28,9 @@ after the step it labels is trained on the four robots; it labels the held-out r
 episodes (standardised with their own statistics; their contacts are never read), and the model trains on
 them beside the four robots' (``pi-gym train-contact --unlabelled --teacher``). Both the model without and
 with adaptation are then scored on the held-out robot's test episodes, with the bounds of its train episodes.
+``--rounds`` > 1 repeats it: each round's teacher is trained beside the held-out robot's episodes labelled
+by the last round's teacher, so that it has read the new robot, and labels them again for that round's
+model. Every teacher and model is scored on the same test episodes.
 
     python benchmarks/cross_robot.py --data data/cross --out runs/cross --held-out go1
 """
@@ -210,6 +213,10 @@ def main() -> None:
     parser.add_argument("--teacher-lead", type=int, default=10, help="later samples the teacher sees")
     parser.add_argument("--unlabelled-stride", type=int, default=5, help="steps between the held-out windows")
     parser.add_argument(
+        "--rounds", type=int, default=1,
+        help="rounds of adaptation: each round's teacher is trained beside the last one's labels",
+    )  # fmt: skip
+    parser.add_argument(
         "--standardise", choices=STANDARDISATIONS, default="pooled",
         help="raw-window models (the MLP, the teacher): one mean and std of all robots, or each robot's own",
     )  # fmt: skip
@@ -223,6 +230,8 @@ def main() -> None:
         parser.error(
             "--standardise per_robot scales raw windows: a PI model has none (its teacher with --adapt has)"
         )
+    if args.rounds < 1 or (args.rounds > 1 and not args.adapt):
+        parser.error(f"--rounds counts the rounds of --adapt, >= 1; got {args.rounds} (--adapt {args.adapt})")
     if raw:  # a model of raw windows encodes nothing: its standardisation instead
         kinds = ["own"] if args.standardise == "per_robot" else ["training", "own"]
     robots = args.robots.split(",")
@@ -250,16 +259,25 @@ def main() -> None:
         )  # fmt: skip
         card = finished_or_trained(config, out)
         if args.adapt:
-            teacher = Path(args.out) / f"teacher-without-{held_out}"
             teaching = replace(config, model="mlp", window=args.teacher_window, lead=args.teacher_lead,
-                               standardise=args.standardise, name=teacher.name)  # fmt: skip
-            finished_or_trained(teaching, teacher)
-            adapted = Path(args.out) / f"adapted-to-{held_out}"
-            adapted_card = finished_or_trained(
-                replace(config, unlabelled=(str(dirs[held_out]),), teacher=str(teacher),
-                        unlabelled_stride=args.unlabelled_stride, name=adapted.name),
-                adapted,
-            )  # fmt: skip
+                               standardise=args.standardise)  # fmt: skip
+            beside = {"unlabelled": (str(dirs[held_out]),), "unlabelled_stride": args.unlabelled_stride}
+            teacher = Path(args.out) / f"teacher-without-{held_out}"
+            finished_or_trained(replace(teaching, name=teacher.name), teacher)
+            teachers = {"test split, teacher": own_standardised(teacher, dirs[held_out], "test")}
+            adapted_cards = []
+            for k in range(1, args.rounds + 1):
+                if k > 1:  # a teacher that has read the held-out robot, labelled by the last round's
+                    last, teacher = teacher, Path(args.out) / f"teacher-round-{k}-of-{held_out}"
+                    teacher_card = finished_or_trained(
+                        replace(teaching, **beside, teacher=str(last), name=teacher.name), teacher
+                    )
+                    teachers[f"test split, teacher, round {k}"] = teacher_card["metrics"]["test_unlabelled"]
+                adapted = Path(args.out) / (f"adapted-to-{held_out}" + (f"-round-{k}" if k > 1 else ""))
+                adapted_cards.append(finished_or_trained(
+                    replace(config, **beside, teacher=str(teacher), name=adapted.name), adapted
+                ))  # fmt: skip
+            adapted_card = adapted_cards[0]
             if raw:
                 before = own_standardised(out, dirs[held_out], "test")
             else:  # the bounds the adapted model has: its unlabelled train episodes'
@@ -267,7 +285,10 @@ def main() -> None:
                     adapted_card["bounds"][held_out]))  # fmt: skip
             held = {
                 "test split, own": before,
-                "test split, adapted": adapted_card["metrics"]["test_unlabelled"],
+                **{
+                    "test split, adapted" + (f", round {k}" if k > 1 else ""): c["metrics"]["test_unlabelled"]
+                    for k, c in enumerate(adapted_cards, 1)
+                },
             }
         elif raw:
             held = {k: own_standardised(out, dirs[held_out]) if k == "own" else evaluate_model(
@@ -280,22 +301,30 @@ def main() -> None:
         rows.append({"held_out": held_out, "train": train_robots, "held_out_metrics": held,
                      "seen_test_metrics": card["metrics"]["test"], "seconds": card["training"]["seconds"],
                      "train_windows": card["training"]["train_windows"]})  # fmt: skip
-        if args.adapt:  # the adapted model's own, on its row
-            rows[-1]["adapted"] = {k: adapted_card["training"][k] for k in ("seconds", "train_windows")}
-            rows[-1]["adapted"]["seen_test_metrics"] = adapted_card["metrics"]["test"]
+        if args.adapt:  # the adapted models' own, on their rows; the teachers' scores beside them
+            rows[-1]["teachers"] = teachers
+            for k, c in enumerate(adapted_cards, 1):
+                run = {key: c["training"][key] for key in ("seconds", "train_windows")}
+                rows[-1]["adapted" + (f", round {k}" if k > 1 else "")] = {
+                    **run,
+                    "seen_test_metrics": c["metrics"]["test"],
+                }
     (Path(args.out) / f"results-{'-'.join(held_outs)}.json").write_text(json.dumps(rows, indent=1))
     print("| held-out robot | trained on | held-out bounds | state acc. | leg avg acc. | foot F1 | "
           "seen robots: state acc. | foot F1 | train time |")  # fmt: skip
     print("|---|---|---|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         for kind, h in r["held_out_metrics"].items():
-            run = r["adapted"] if kind.endswith("adapted") else r
+            run = r["adapted" + kind.split("adapted", 1)[1]] if "adapted" in kind else r
             s = run["seen_test_metrics"]
             print(
                 f"| {r['held_out']} | {', '.join(r['train'])} | {kind} | {100 * h['state_accuracy']:.2f} | "
                 f"{100 * h['leg_avg_accuracy']:.2f} | {h['foot_f1_mean']:.4f} | "
                 f"{100 * s['state_accuracy']:.2f} | {s['foot_f1_mean']:.4f} | {run['seconds'] / 60:.1f} min |"
             )
+        for kind, h in r.get("teachers", {}).items():  # offline labellers: scored on the same episodes
+            print(f"| {r['held_out']} | {', '.join(r['train'])} | {kind} | {100 * h['state_accuracy']:.2f} | "
+                  f"{100 * h['leg_avg_accuracy']:.2f} | {h['foot_f1_mean']:.4f} | - | - | - |")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -421,6 +421,18 @@ def test_a_teacher_of_later_samples_labels_a_new_robot_without_reading_its_conta
     ends = [(new.window_ends(e.steps, None, 3), e.steps) for e in new.episodes]
     assert np.array_equal(labelled, np.concatenate([t < steps - 2 for t, steps in ends]))
     assert len(labelled) == len(x) and labelled.sum() == len(states) < len(x)
+    # for a student that sees as many later samples, every window is labelled, the same steps the same way
+    same, every = teacher_states(teacher, new, None, 3, log=lambda _: None, lead=2)
+    assert every.all() and len(every) == len(
+        model_inputs(ModelInput.RAW_WINDOWS, new, None, None, 3, lead=2)[0]
+    )
+    assert np.array_equal(same, states)
+    # and for one that sees more, the steps it labels, fewer
+    fewer, every = teacher_states(teacher, new, None, 3, log=lambda _: None, lead=5)
+    assert every.all() and len(fewer) == len(
+        model_inputs(ModelInput.RAW_WINDOWS, new, None, None, 3, lead=5)[0]
+    )
+    assert len(fewer) < len(states)
     # the same with every foot's contacts flipped in the files: the teacher reads no contact
     flipped = tmp_path / "flipped"
     shutil.copytree(unlabelled_dir, flipped)
@@ -448,9 +460,15 @@ def test_a_head_trained_beside_a_teachers_labels_knows_the_new_robot(data_dir, u
     assert set(card["metrics"]) == {"test", "test_unlabelled"} and card["training"]["teacher"] == str(teacher)
     env = PIObservation(LocomotionEnv("go2"), contact_head=ContactHead.from_pretrained(tmp_path / "head"))
     assert env.reset(seed=0)[0]["contact"].shape == (4,)
+    # a teacher trained beside its own teacher's labels, for the next round: its later samples line up
+    again = train_contact(replace(config, model="mlp", lead=2), tmp_path / "round-2", progress=False,
+                          log=lambda _: None)  # fmt: skip
+    lead_alone = train_contact(replace(config, model="mlp", lead=2, unlabelled=(), teacher=None),
+                               tmp_path / "lead-alone", progress=False, log=lambda _: None)  # fmt: skip
+    assert again["training"]["train_windows"] == lead_alone["training"]["train_windows"] + labelled
+    assert again["metrics"]["test_unlabelled"]["state_accuracy"] > 0.5
     for bad, match in (
         ({"unlabelled": (str(unlabelled_dir),), "teacher": None}, "needs a teacher"),
-        ({"lead": 1}, "lead must be 0"),
         ({"unlabelled": (str(data_dir),)}, r"robots \['go1'\] are in both data and unlabelled"),
     ):
         with pytest.raises(ValueError, match=match):

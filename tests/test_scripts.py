@@ -187,10 +187,25 @@ def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheeta
     assert not (out / "canonical-data" / "go1").exists()  # go1's axes are already canonical
     # adapted to mini_cheetah by a teacher of later samples: both models scored on its test episodes
     adapt = tmp_path / "adapt"
-    subprocess.run([*args[:-1], adapt, "--adapt", "--teacher-window", "6", "--teacher-lead", "2"], check=True,
-                   capture_output=True)  # fmt: skip
+    subprocess.run([*args[:-1], adapt, "--adapt", "--teacher-window", "6", "--teacher-lead", "2", "--rounds",
+                    "2"], check=True, capture_output=True)  # fmt: skip
     (row,) = json.loads((adapt / "results-mini_cheetah.json").read_text())
-    assert set(row["held_out_metrics"]) == {"test split, own", "test split, adapted"}
+    assert set(row["held_out_metrics"]) == {
+        "test split, own",
+        "test split, adapted",
+        "test split, adapted, round 2",
+    }
+    assert set(row["teachers"]) == {"test split, teacher", "test split, teacher, round 2"}
+    # the second round's teacher learnt beside the first's labels of mini_cheetah, and labels for the model
+    again = json.loads((adapt / "teacher-round-2-of-mini_cheetah" / "card.json").read_text())
+    assert again["training"]["lead"] == 2 and again["training"]["teacher"] == str(
+        adapt / "teacher-without-mini_cheetah"
+    )
+    assert again["robots"] == ["go1", "mini_cheetah"]
+    second = json.loads((adapt / "adapted-to-mini_cheetah-round-2" / "card.json").read_text())
+    assert second["training"]["teacher"] == str(adapt / "teacher-round-2-of-mini_cheetah")
+    no_adapt = subprocess.run([*args[:-1], tmp_path / "bad", "--rounds", "2"], capture_output=True, text=True)
+    assert no_adapt.returncode != 0 and "--rounds counts the rounds of --adapt" in no_adapt.stderr
     teacher = json.loads((adapt / "teacher-without-mini_cheetah" / "card.json").read_text())
     assert teacher["window"] == 6 and teacher["training"]["lead"] == 2 and teacher["model"]["kind"] == "mlp"
     adapted = json.loads((adapt / "adapted-to-mini_cheetah" / "card.json").read_text())
@@ -237,3 +252,4 @@ def test_the_hybrid_reads_both_the_pi_tiles_and_the_raw_window():
     assert not torch.allclose(model.eval()(x), model(changed))  # the raw window changes the output
     changed = Pair(255 - x.tiles, x.windows)
     assert not torch.allclose(model(x), model(changed))  # and so do the images
+

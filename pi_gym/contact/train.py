@@ -76,13 +76,16 @@ class TrainConfig:
         eval_stride: Steps between consecutive windows of the test set (default: ``stride``).
         lead: Windows end this many steps after the step whose contacts they are labelled with, so the model
             also sees that many later samples: an offline labeller (a ``teacher``), not a head, since an env
-            has no later samples (heads refuse it).
+            has no later samples (heads refuse it). With ``unlabelled``, a teacher's labels line up with
+            the steps it labels, the windows ending ``lead`` steps later.
         unlabelled: Dataset directories of robots whose contacts are not read, e.g. a new robot's logs.
             Their train and validation episodes join training with the states ``teacher`` predicts for
             them; the teacher reads them with their own PI bounds or, if it takes raw windows, their own
             mean and std. Their test episodes are scored with their true contacts for the card
             (``metrics.test_unlabelled``).
         teacher: A saved model that labels ``unlabelled``, typically one of ``lead`` > 0 trained on ``data``.
+            A model of ``lead`` > 0 trained beside a teacher's labels is a teacher again, one that has read
+            the new robot: it labels it for the next round (``benchmarks/cross_robot.py --rounds``).
         unlabelled_stride: Steps between consecutive windows of ``unlabelled`` (default: ``stride``).
         standardise: How a raw-window model with a mean and std (``mlp``) scales its features: ``pooled``,
             by the mean and std of all training windows, or ``per_robot``, each robot's windows by their
@@ -156,10 +159,6 @@ class TrainConfig:
             raise ValueError(
                 f"standardise='per_robot' scales the features of a raw-window model with a mean and std "
                 f"(mlp); {self.model!r} has none (a PI model's bounds are per robot already)"
-            )
-        if self.unlabelled and self.lead:
-            raise ValueError(
-                f"a model trained on a teacher's labels is a head: lead must be 0, got {self.lead}"
             )
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
             raise ValueError(
@@ -381,8 +380,10 @@ def train_contact(
     def teacher_labelled(dataset: RolloutDataset, clean: Sequence[bool]) -> tuple[NDArray, NDArray]:
         """Windows of unlabelled data and the teacher's states for them (read from the noisy signals)."""
         dataset, stride = keep_frictions(dataset, config.frictions), config.unlabelled_stride or config.stride
-        states, labelled = teacher_states(config.teacher, dataset, first, stride, config.reset_steps, log)
-        x, _ = windows([(dataset.reading(clean=c), stride) for c in clean])
+        states, labelled = teacher_states(
+            config.teacher, dataset, first, stride, config.reset_steps, log, config.lead
+        )
+        x, _ = windows([(dataset.reading(clean=c), stride) for c in clean], config.lead)
         return x[np.tile(labelled, len(clean))], np.tile(states, len(clean))
 
     start = time.perf_counter()
@@ -406,7 +407,7 @@ def train_contact(
     temperature = fit_temperature(predict_logits(model, val[0]), val[1])
     metrics = {"test": contact_metrics(test_logits.argmax(1).numpy(), test[1].numpy())}
     if unlabelled:  # scored with the true contacts, which training never read
-        x, y = windows([(d["test"], config.eval_stride or config.stride) for d in unlabelled])
+        x, y = windows([(d["test"], config.eval_stride or config.stride) for d in unlabelled], config.lead)
         predicted = predict_logits(model, torch.from_numpy(x)).argmax(1).numpy()
         metrics["test_unlabelled"] = contact_metrics(predicted, y)
     legs = [leg.name for leg in parts[0]["train"].layout.morphology.legs]
@@ -674,18 +675,19 @@ def teacher_states(
     stride: int = 1,
     reset_steps: int = 0,
     log: Callable[[str], None] = print,
+    lead: int = 0,
 ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
     """A saved model's contact states for the windows of ``dataset`` that :func:`model_inputs` takes.
 
-    The labelled steps are those of ``dataset``'s windows with ``first``, ``stride`` and ``reset_steps``,
-    whatever the teacher's own window; a teacher of ``lead`` > 0 (its card's) sees ``lead`` steps after each
-    and cannot label an episode's last ``lead`` steps. On a robot the teacher was not trained on it calibrates
-    on ``dataset``'s own signals: PIs encoded with their percentile bounds, raw windows standardised with
-    their own mean and std. No true contact is read.
+    The labelled steps are those of ``dataset``'s windows with ``first``, ``stride``, ``reset_steps`` and
+    ``lead`` (the student's), whatever the teacher's own window; a teacher of ``lead`` > 0 (its card's)
+    sees that many steps after each and cannot label an episode's last ones. On a robot the teacher was not
+    trained on it calibrates on ``dataset``'s own signals: PIs encoded with their percentile bounds, raw
+    windows standardised with their own mean and std. No true contact is read.
 
     Returns:
         The states of the labelled windows, and a mask over all of ``dataset``'s windows (those of
-        :func:`model_inputs` with lead 0) of the ones labelled.
+        :func:`model_inputs` with ``lead``) of the ones labelled.
 
     Example:
         >>> new = RolloutDataset("data/new")  # doctest: +SKIP
@@ -695,16 +697,15 @@ def teacher_states(
         True
     """
     model, card = load_model(teacher)
-    kind, lead = model.input_kind, int(card["training"].get("lead", 0))
+    kind, seeing = model.input_kind, int(card["training"].get("lead", 0))
     first = dataset.window - 1 if first is None else first
     seen = dataset.windowed(card["window"], card["signals"])
     bounds = card_bounds(card, seen, log) if kind is ModelInput.PI_TILES else None
-    x = model_inputs(kind, seen, bounds, first, stride, reset_steps, lead)[0]
+    x = model_inputs(kind, seen, bounds, first, stride, reset_steps, seeing)[0]
     if kind is ModelInput.RAW_WINDOWS:
         robot_standardisation(model, card, dataset.robot, x, log)
-    labelled = np.concatenate([
-        np.isin(dataset.window_ends(e.steps, first, stride, reset_steps),
-                dataset.labelled_steps(e.steps, first, stride, reset_steps, lead))
-        for e in dataset.episodes
-    ])  # fmt: skip
-    return predict_logits(model, torch.from_numpy(x)).argmax(1).numpy(), labelled
+    steps = [[dataset.labelled_steps(e.steps, first, stride, reset_steps, n) for n in (lead, seeing)]
+             for e in dataset.episodes]  # fmt: skip
+    labelled = np.concatenate([np.isin(mine, its) for mine, its in steps])
+    kept = np.concatenate([np.isin(its, mine) for mine, its in steps])
+    return predict_logits(model, torch.from_numpy(x[kept])).argmax(1).numpy(), labelled
