@@ -54,6 +54,8 @@ from pi_gym.sources import WINDOW_KEY  # noqa: E402
 
 torch.set_num_threads(1)
 BACKENDS = ("torch", "onnxruntime")
+ALL_DOWN = "all feet down"
+"""The constant guess the agreement is scored beside: every foot in contact."""
 
 
 def best_times(fns: dict[str, Callable[[], object]], repeats: int, rounds: int = 7) -> dict[str, float]:
@@ -193,7 +195,8 @@ def agreement(
     and 0.2, sensor noise on (or off with ``noise=False``, as pi-gym's envs are by default); every step of
     every episode is scored, its window padded as an env wrapper pads it after a reset
     (``ContactHead.dataset_inputs(first=0)``, tested equal to the wrapper's images and windows). Every head
-    of ``names`` (one robot, one window and signals) is scored on the same episodes.
+    of ``names`` (one robot, one window and signals) is scored on the same episodes, beside the constant
+    guess ``all feet down`` (what a head that detects no lift-off scores).
     """
     from pi_gym.datasets import CollectConfig, RolloutDataset, collect
     from pi_gym.datasets.behaviours import BEHAVIOURS
@@ -203,7 +206,8 @@ def agreement(
     robot = robot or env_of(first)[0]
     spans = {"step 0": (0, 1), "steps 1-4": (1, 5), "steps 5-9": (5, 10), "steps 10+": (10, None),
              "all steps": (0, None)}  # fmt: skip
-    agree: dict[str, dict[str, list[np.ndarray]]] = {name: {} for name in names}
+    shown = [*names, ALL_DOWN]
+    agree: dict[str, dict[str, list[np.ndarray]]] = {name: {} for name in shown}
     with tempfile.TemporaryDirectory() as out:
         for controller in ("mpc", "reference"):
             config = CollectConfig(
@@ -222,6 +226,7 @@ def agreement(
                     agrees = (head.probabilities(x) > 0.5) == contact
                     near_change = steps_to_change(contact) <= 1
                     agree[name].setdefault(label, []).append(np.stack([agrees, near_change]))
+                agree[ALL_DOWN].setdefault(label, []).append(np.stack([contact, near_change]))
     rows = {
         name: {
             label: {
@@ -246,7 +251,7 @@ def agreement(
         + "---:|" * len(spans)
     )
     for label in rows[names[0]]:
-        for name in names:
+        for name in shown:
             row = rows[name][label]
             print(
                 f"| {label} | {name} | {row['episodes']} | "

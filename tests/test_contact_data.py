@@ -70,6 +70,27 @@ def test_a_push_moves_the_base_along_its_force_for_its_duration():
     assert not env.data.xfrc_applied.any()  # the push ends
 
 
+def test_a_perturbed_pose_holds_each_joint_offset_20_ms_at_any_rate(monkeypatch, tmp_path):
+    perturb = get_behaviour("perturb")
+    assert [perturb.hold_steps(LocomotionEnv("go1", control_dt=dt)) for dt in (0.02, 0.01, 0.004, 0.026)] == [
+        1,
+        2,
+        5,
+        1,
+    ]
+    drawn, action = [], Behaviour.action
+
+    def counted(self, env, rng):
+        drawn.append(env.dt)
+        return action(self, env, rng)
+
+    monkeypatch.setattr(Behaviour, "action", counted)
+    for dt in (0.02, 0.01):  # one second of perturbed standing: 50 offsets at either rate
+        collect(CollectConfig("go1", controller="reference", behaviours=("perturb",), seconds=1.0, samples=1,
+                              control_dt=dt, out=str(tmp_path / str(dt))), progress=False)  # fmt: skip
+    assert drawn.count(0.02) == drawn.count(0.01) == 50
+
+
 def test_standing_holds_the_pose_under_both_action_types():
     for kwargs in ({}, MPCController.env_kwargs):
         env = LocomotionEnv("go1", command=(0.0, 0.0, 0.0), **kwargs)

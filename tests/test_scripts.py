@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from pi_gym import Bounds
 
@@ -253,3 +254,33 @@ def test_the_hybrid_reads_both_the_pi_tiles_and_the_raw_window():
     changed = Pair(255 - x.tiles, x.windows)
     assert not torch.allclose(model(x), model(changed))  # and so do the images
 
+
+def test_contact_aliasing_counts_the_hops_a_sample_period_hides():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("aliasing", ROOT / "benchmarks" / "contact_aliasing.py")
+    aliasing = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(aliasing)
+    # one foot at the physics rate, sampled every 2 steps (at steps 1, 3, 5, 7, 9): a hop of one step that an
+    # instant falls in, one of two steps, and one of one step between instants, which the samples miss
+    contact = np.array([[1], [0], [1], [1], [0], [0], [1], [1], [0], [1]], dtype=bool)
+    assert aliasing.airborne_spells(contact) == [(0, 1, 2), (0, 4, 6), (0, 8, 9)]
+    height = np.where(contact, -1e-4, np.arange(10.0)[:, None] * 1e-3)  # in the air: 1 mm more a step
+    stats = aliasing.aliasing([contact], [height], 2, 0.5)
+    assert stats["seconds"] == 5.0 and stats["airborne_share"] == 2 / 5
+    assert stats["lift_offs_per_foot_s"] == 3 / 5 and stats["sampled_lift_offs_per_foot_s"] == 2 / 5
+    assert (
+        stats["spells_shorter_than_a_sample"] == 2 / 3
+        and stats["airborne_samples_in_shorter_spells"] == 1 / 2
+    )
+    assert stats["shorter_spells_median_top_mm"] == pytest.approx(4.5)  # short spells' tops: 1 and 8 mm
+    # a real env: standing still lifts no foot; the perturbed pose makes them hop, more than the samples see
+    args = ["--robots", "go1", "--episodes", "1", "--seconds", "2", "--sample-dt", "0.02", "--json"]
+    script = ROOT / "benchmarks" / "contact_aliasing.py"
+    result = subprocess.run([sys.executable, script, *args], check=True, capture_output=True, text=True)
+    stand, perturb = json.loads(result.stdout)
+    assert (stand["behaviour"], perturb["behaviour"]) == ("stand", "perturb") and stand["physics_dt"] == 0.002
+    assert stand["sample_dt"] == 0.02
+    assert perturb["airborne_share"] > 0.05 > stand["airborne_share"]
+    assert perturb["lift_offs_per_foot_s"] > perturb["sampled_lift_offs_per_foot_s"] > 0
+    assert 0 < perturb["shorter_spells_median_top_mm"] < 10  # a hop: above the ground, below a centimetre

@@ -6,9 +6,10 @@ twitches and gets pushed. :data:`BEHAVIOURS` names what ``pi-gym collect --behav
 - ``walk``: the controller walks its gait at the episode's random command (the default, as before);
 - ``step``: the controller at a zero command, stepping in place;
 - ``stand``: no gait: every joint held at the standing pose (all feet down);
-- ``perturb``: the standing pose with small random joint motions (uniform offsets of up to 0.1 rad, new at
-  every step) and small pushes: a horizontal force of up to 30 % of the robot's weight on the base for
-  0.1 s, about once a second.
+- ``perturb``: the standing pose with small random joint motions (uniform offsets of up to 0.1 rad, new
+  every 20 ms: at every step at pi-gym's default 50 Hz, and held as many steps at a faster rate, so that the
+  robot moves alike at any sample rate) and small pushes: a horizontal force of up to 30 % of the robot's
+  weight on the base for 0.1 s, about once a second.
 
 The joint targets go through the env's own action (position targets, or the motor command's PD rows at the
 robot's gains), so they work under both controllers' env settings.
@@ -39,12 +40,23 @@ class Behaviour:
     command: tuple[float, float, float] | None
     """The env's fixed command (None: drawn at each reset)."""
     joint_noise: float = 0.0
-    """Largest random joint offset from the standing pose, rad (uniform, new at every step)."""
+    """Largest random joint offset from the standing pose, rad (uniform, new every joint_noise_seconds)."""
+    joint_noise_seconds: float = 0.02
+    """How long each joint offset is held, s (:meth:`hold_steps`)."""
     push: float = 0.0
     """Largest horizontal push on the base, as a fraction of the robot's weight."""
     push_seconds: float = 0.1
     push_rate: float = 1.0
     """Pushes per second, on average."""
+
+    def hold_steps(self, env: LocomotionEnv) -> int:
+        """Steps of ``env`` each joint offset is held: ``joint_noise_seconds`` at its rate, at least one.
+
+        Example:
+            >>> get_behaviour("perturb").hold_steps(LocomotionEnv("go1", control_dt=0.004))
+            5
+        """
+        return max(1, round(self.joint_noise_seconds / env.dt))
 
     def action(self, env: LocomotionEnv, rng: np.random.Generator) -> NDArray[np.float64]:
         """The standing pose with this behaviour's joint noise, in ``env``'s action type (not walking)."""

@@ -231,10 +231,13 @@ def rollout(config: CollectConfig, episode: int) -> dict[str, Any]:
     rng = np.random.default_rng([seed, 1])  # the behaviour's own draws; the env's stay as they were
     pusher = Pusher(env, behaviour, rng)
     record: dict[str, list] = {k: [] for k in STEP_FIELDS}
-    fell = False
-    for _ in range(config.episode_steps):
+    fell, hold = False, behaviour.hold_steps(env)
+    for step in range(config.episode_steps):
         pusher.step()
-        action = controller.action() if behaviour.walks else behaviour.action(env, rng)
+        if behaviour.walks:
+            action = controller.action()
+        elif step % hold == 0:  # a pose's joint offsets are held for the behaviour's time, at any rate
+            action = behaviour.action(env, rng)
         obs, _, terminated, truncated, info = env.step(action)
         record["signals"].append(obs["proprio"])
         record["clean_signals"].append(info["clean_proprio"])

@@ -1,0 +1,167 @@
+"""Foot contacts at the physics rate against the sample rate: how many lift-offs are shorter than a sample.
+
+A dataset labels each sample with the contacts at its instant (``info["contact"]`` after the env step's last
+physics step). Where a foot hops for less than a sample period, a label is a sample of a faster signal: the
+hop is in the labels when an instant falls inside it, at a time no sample of the signals marks. This script
+holds a standing robot as ``pi-gym collect --behaviour`` does (``stand``, ``perturb``: a new random joint
+offset every 20 ms and random pushes), but steps the env one physics step at a time, so it sees every
+contact change, and samples the contacts every ``--sample-dt`` as a dataset at that rate would. Per robot,
+env settings (each controller's), behaviour and sample period, it prints the share of foot samples in the
+air, lift-offs per foot and second at the physics rate and as the samples see them, the share of the
+airborne spells shorter than a sample period, the share of the airborne foot samples that lie in such a
+spell (labels a model at that rate would have to guess) and how high such a spell lifts the foot (the median
+of its highest point: the bottom of the foot's sphere above the flat ground).
+
+    python benchmarks/contact_aliasing.py --robots go1,b2 --episodes 4
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from pi_gym.datasets.behaviours import Pusher, get_behaviour
+from pi_gym.envs import ROBOTS, LocomotionEnv, controller_env_kwargs
+
+
+def airborne_spells(contact: NDArray[np.bool_]) -> list[tuple[int, int, int]]:
+    """``(leg, start, stop)`` of every spell in the air of ``contact`` ``(T, legs)``, stop exclusive.
+
+    Example:
+        >>> airborne_spells(np.array([[1], [0], [0], [1], [0]], dtype=bool))
+        [(0, 1, 3), (0, 4, 5)]
+    """
+    spells = []
+    for leg in range(contact.shape[1]):
+        change = np.diff(np.r_[1, contact[:, leg].astype(int), 1])
+        starts, stops = np.flatnonzero(change == -1), np.flatnonzero(change == 1)
+        spells += [(leg, int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
+    return spells
+
+
+def foot_spheres(env: LocomotionEnv) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
+    """The largest sphere geom of each foot of ``env`` (the one the ground touches) and its radius."""
+    m, geoms = env.model, []
+    for body in env.foot_bodies:
+        spheres = [g for g in range(m.body_geomadr[body], m.body_geomadr[body] + m.body_geomnum[body])
+                   if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE]  # fmt: skip
+        geoms.append(max(spheres, key=lambda g: m.geom_size[g, 0]))
+    return np.array(geoms), m.geom_size[geoms, 0]
+
+
+def contacts_at_physics_rate(
+    robot: str, controller: str, behaviour: str, episodes: int, seconds: float, seed: int
+) -> tuple[list[NDArray[np.bool_]], list[NDArray[np.float64]], float]:
+    """Per episode, at every physics step, the contacts ``(T, 4)`` and the feet's heights ``(T, 4)``.
+
+    A height is the bottom of the foot's sphere above the flat ground (m; below zero where it sinks in).
+    Also returns the physics step (s).
+    """
+    settings = controller_env_kwargs(controller)
+    probe = LocomotionEnv(robot, **settings)  # the robot's physics step, from its model
+    env = LocomotionEnv(robot, **{**settings, "control_dt": probe.model.opt.timestep})
+    probe.close()
+    how = get_behaviour(behaviour)
+    hold = how.hold_steps(env)  # each joint offset held its 20 ms, as a dataset's behaviour holds it
+    spheres, radii = foot_spheres(env)
+    runs, heights = [], []
+    for episode in range(episodes):
+        env.reset(seed=seed + episode)
+        rng = np.random.default_rng([seed + episode, 1])
+        pusher, contact, height = Pusher(env, how, rng), [], []
+        for step in range(round(seconds / env.dt)):
+            if step % hold == 0:
+                action = how.action(env, rng)
+            pusher.step()
+            _, _, terminated, truncated, info = env.step(action)
+            contact.append(info["contact"])
+            height.append(env.data.geom_xpos[spheres, 2] - radii)
+            if terminated or truncated:
+                break
+        runs.append(np.array(contact))
+        heights.append(np.array(height))
+    env.close()
+    return runs, heights, env.dt
+
+
+def aliasing(
+    runs: list[NDArray[np.bool_]], heights: list[NDArray[np.float64]], every: int, dt: float
+) -> dict[str, float]:
+    """The table's statistics of contacts and foot heights at the physics rate, sampled every ``every``."""
+    seconds = sum(len(c) for c in runs) * dt
+    fast = [airborne_spells(c) for c in runs]
+    sampled = [c[every - 1 :: every] for c in runs]  # each sample: the contacts after its last physics step
+    spells = sum(len(s) for s in fast)
+    short, in_short, tops = 0, 0, []
+    for c, h, episode in zip(runs, heights, fast, strict=True):
+        instants = np.zeros(c.shape, dtype=bool)
+        instants[every - 1 :: every] = True
+        for leg, a, b in episode:
+            if b - a < every:  # a spell shorter than a sample: the sampled instants in it, and its top
+                short += 1
+                in_short += int(instants[a:b, leg].sum())
+                tops.append(h[a:b, leg].max())
+    airborne = sum(int((~s).sum()) for s in sampled)
+    legs = runs[0].shape[1]
+    return {
+        "seconds": seconds,
+        "airborne_share": airborne / sum(s.size for s in sampled),
+        "lift_offs_per_foot_s": spells / legs / seconds,
+        "sampled_lift_offs_per_foot_s": sum(len(airborne_spells(s)) for s in sampled) / legs / seconds,
+        "spells_shorter_than_a_sample": short / max(1, spells),
+        "airborne_samples_in_shorter_spells": in_short / max(1, airborne),
+        "shorter_spells_median_top_mm": 1000 * float(np.median(tops)) if tops else float("nan"),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robots", default=",".join(ROBOTS))
+    parser.add_argument(
+        "--controllers", default="mpc", help="whose env settings (both hold a pose at the same gains)"
+    )
+    parser.add_argument("--behaviours", default="stand,perturb")
+    parser.add_argument("--episodes", type=int, default=4)
+    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument(
+        "--sample-dt", default="0.02,0.01,0.004", help="comma-separated sample periods of a dataset (s)"
+    )
+    parser.add_argument("--seed", type=int, default=2000)
+    parser.add_argument("--json", action="store_true", help="print the rows as one JSON line")
+    args = parser.parse_args()
+    rows = []
+    for robot in args.robots.split(","):
+        for controller in args.controllers.split(","):
+            for behaviour in args.behaviours.split(","):
+                runs, heights, dt = contacts_at_physics_rate(
+                    robot, controller, behaviour, args.episodes, args.seconds, args.seed
+                )
+                for period in map(float, args.sample_dt.split(",")):
+                    every = round(period / dt)
+                    rows.append({"robot": robot, "controller": controller, "behaviour": behaviour,
+                                 "physics_dt": dt, "sample_dt": every * dt,
+                                 **aliasing(runs, heights, every, dt)})  # fmt: skip
+    if args.json:
+        print(json.dumps(rows))
+        return
+    print("| robot | env of | behaviour | sample period | foot samples in the air | lift-offs per foot-s "
+          "(physics) | lift-offs per foot-s (samples) | spells in the air < 1 sample | airborne samples in "
+          "such a spell | the spell's top, median |")  # fmt: skip
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|")
+    for r in rows:
+        print(
+            f"| {r['robot']} | {r['controller']} | {r['behaviour']} | {1000 * r['sample_dt']:.0f} ms | "
+            f"{100 * r['airborne_share']:.1f} % | "
+            f"{r['lift_offs_per_foot_s']:.1f} | {r['sampled_lift_offs_per_foot_s']:.1f} | "
+            f"{100 * r['spells_shorter_than_a_sample']:.0f} % | "
+            f"{100 * r['airborne_samples_in_shorter_spells']:.0f} % | "
+            f"{r['shorter_spells_median_top_mm']:.2f} mm |"
+        )
+
+
+if __name__ == "__main__":
+    main()
