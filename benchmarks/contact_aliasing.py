@@ -10,7 +10,8 @@ env settings (each controller's), behaviour and sample period, it prints the sha
 air, lift-offs per foot and second at the physics rate and as the samples see them, the share of the
 airborne spells shorter than a sample period, the share of the airborne foot samples that lie in such a
 spell (labels a model at that rate would have to guess) and how high such a spell lifts the foot (the median
-of its highest point: the bottom of the foot's sphere above the flat ground).
+of its highest point: the bottom of the foot's sphere above the flat ground), and the share of foot samples
+in the air and higher than ``--clearance``: the labels of a contact that counts a foot below it as down.
 
     python benchmarks/contact_aliasing.py --robots go1,b2 --episodes 4
 """
@@ -89,9 +90,17 @@ def contacts_at_physics_rate(
 
 
 def aliasing(
-    runs: list[NDArray[np.bool_]], heights: list[NDArray[np.float64]], every: int, dt: float
+    runs: list[NDArray[np.bool_]],
+    heights: list[NDArray[np.float64]],
+    every: int,
+    dt: float,
+    clearance: float = 0.002,
 ) -> dict[str, float]:
-    """The table's statistics of contacts and foot heights at the physics rate, sampled every ``every``."""
+    """The table's statistics of contacts and foot heights at the physics rate, sampled every ``every``.
+
+    ``airborne_share_above_clearance`` counts a foot in the air only if it is more than ``clearance`` (m)
+    above the ground at the sample: the labels of a contact that tolerates hops below it.
+    """
     seconds = sum(len(c) for c in runs) * dt
     fast = [airborne_spells(c) for c in runs]
     sampled = [c[every - 1 :: every] for c in runs]  # each sample: the contacts after its last physics step
@@ -106,10 +115,14 @@ def aliasing(
                 in_short += int(instants[a:b, leg].sum())
                 tops.append(h[a:b, leg].max())
     airborne = sum(int((~s).sum()) for s in sampled)
+    above = sum(
+        int((~s & (h[every - 1 :: every] > clearance)).sum()) for s, h in zip(sampled, heights, strict=True)
+    )
     legs = runs[0].shape[1]
     return {
         "seconds": seconds,
         "airborne_share": airborne / sum(s.size for s in sampled),
+        "airborne_share_above_clearance": above / sum(s.size for s in sampled),
         "lift_offs_per_foot_s": spells / legs / seconds,
         "sampled_lift_offs_per_foot_s": sum(len(airborne_spells(s)) for s in sampled) / legs / seconds,
         "spells_shorter_than_a_sample": short / max(1, spells),
@@ -131,6 +144,9 @@ def main() -> None:
         "--sample-dt", default="0.02,0.01,0.004", help="comma-separated sample periods of a dataset (s)"
     )
     parser.add_argument("--seed", type=int, default=2000)
+    parser.add_argument(
+        "--clearance", type=float, default=0.002, help="height (m) under which a foot in the air counts down"
+    )
     parser.add_argument("--json", action="store_true", help="print the rows as one JSON line")
     args = parser.parse_args()
     rows = []
@@ -144,14 +160,14 @@ def main() -> None:
                     every = round(period / dt)
                     rows.append({"robot": robot, "controller": controller, "behaviour": behaviour,
                                  "physics_dt": dt, "sample_dt": every * dt,
-                                 **aliasing(runs, heights, every, dt)})  # fmt: skip
+                                 **aliasing(runs, heights, every, dt, args.clearance)})  # fmt: skip
     if args.json:
         print(json.dumps(rows))
         return
     print("| robot | env of | behaviour | sample period | foot samples in the air | lift-offs per foot-s "
           "(physics) | lift-offs per foot-s (samples) | spells in the air < 1 sample | airborne samples in "
-          "such a spell | the spell's top, median |")  # fmt: skip
-    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|")
+          f"such a spell | the spell's top | in the air, > {1000 * args.clearance:g} mm |")  # fmt: skip
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         print(
             f"| {r['robot']} | {r['controller']} | {r['behaviour']} | {1000 * r['sample_dt']:.0f} ms | "
@@ -159,7 +175,8 @@ def main() -> None:
             f"{r['lift_offs_per_foot_s']:.1f} | {r['sampled_lift_offs_per_foot_s']:.1f} | "
             f"{100 * r['spells_shorter_than_a_sample']:.0f} % | "
             f"{100 * r['airborne_samples_in_shorter_spells']:.0f} % | "
-            f"{r['shorter_spells_median_top_mm']:.2f} mm |"
+            f"{r['shorter_spells_median_top_mm']:.2f} mm | "
+            f"{100 * r['airborne_share_above_clearance']:.1f} % |"
         )
 
 

@@ -274,6 +274,8 @@ def test_contact_aliasing_counts_the_hops_a_sample_period_hides():
         and stats["airborne_samples_in_shorter_spells"] == 1 / 2
     )
     assert stats["shorter_spells_median_top_mm"] == pytest.approx(4.5)  # short spells' tops: 1 and 8 mm
+    # sampled in the air at steps 1 (1 mm up) and 5 (5 mm up): above a 2 mm clearance, one of five samples
+    assert stats["airborne_share_above_clearance"] == 1 / 5
     # a real env: standing still lifts no foot; the perturbed pose makes them hop, more than the samples see
     args = ["--robots", "go1", "--episodes", "1", "--seconds", "2", "--sample-dt", "0.02", "--json"]
     script = ROOT / "benchmarks" / "contact_aliasing.py"
