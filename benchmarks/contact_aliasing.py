@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
@@ -44,22 +43,13 @@ def airborne_spells(contact: NDArray[np.bool_]) -> list[tuple[int, int, int]]:
     return spells
 
 
-def foot_spheres(env: LocomotionEnv) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
-    """The largest sphere geom of each foot of ``env`` (the one the ground touches) and its radius."""
-    m, geoms = env.model, []
-    for body in env.foot_bodies:
-        spheres = [g for g in range(m.body_geomadr[body], m.body_geomadr[body] + m.body_geomnum[body])
-                   if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE]  # fmt: skip
-        geoms.append(max(spheres, key=lambda g: m.geom_size[g, 0]))
-    return np.array(geoms), m.geom_size[geoms, 0]
-
-
 def contacts_at_physics_rate(
     robot: str, controller: str, behaviour: str, episodes: int, seconds: float, seed: int
 ) -> tuple[list[NDArray[np.bool_]], list[NDArray[np.float64]], float]:
     """Per episode, at every physics step, the contacts ``(T, 4)`` and the feet's heights ``(T, 4)``.
 
-    A height is the bottom of the foot's sphere above the flat ground (m; below zero where it sinks in).
+    A height is the bottom of the foot's sphere above the flat ground (m; below zero where it sinks in),
+    measured as the env measures it (``LocomotionEnv.foot_radius`` under the foot body's origin).
     Also returns the physics step (s).
     """
     settings = controller_env_kwargs(controller)
@@ -68,7 +58,7 @@ def contacts_at_physics_rate(
     probe.close()
     how = get_behaviour(behaviour)
     hold = how.hold_steps(env)  # each joint offset held its 20 ms, as a dataset's behaviour holds it
-    spheres, radii = foot_spheres(env)
+    feet, radii = env.foot_bodies, np.asarray(env.foot_radius)
     runs, heights = [], []
     for episode in range(episodes):
         env.reset(seed=seed + episode)
@@ -80,7 +70,7 @@ def contacts_at_physics_rate(
             pusher.step()
             _, _, terminated, truncated, info = env.step(action)
             contact.append(info["contact"])
-            height.append(env.data.geom_xpos[spheres, 2] - radii)
+            height.append(env.data.xpos[feet, 2] - radii)
             if terminated or truncated:
                 break
         runs.append(np.array(contact))

@@ -135,6 +135,11 @@ def own_standardised(model_dir: Path, data: Path, split: str = "all") -> dict:
     return contact_metrics(predict_logits(model, x).argmax(1).numpy(), states)
 
 
+def in_round(name: str, k: int) -> str:
+    """``name`` of adaptation round ``k``: as before for round 1, ``", round k"`` after it."""
+    return name + (f", round {k}" if k > 1 else "")
+
+
 def finished_or_trained(config: TrainConfig, out: Path) -> dict:
     """The card of ``config``'s run in ``out``: trained now, or finished before with the same settings.
 
@@ -272,7 +277,7 @@ def main() -> None:
                     teacher_card = finished_or_trained(
                         replace(teaching, **beside, teacher=str(last), name=teacher.name), teacher
                     )
-                    teachers[f"test split, teacher, round {k}"] = teacher_card["metrics"]["test_unlabelled"]
+                    teachers[in_round("test split, teacher", k)] = teacher_card["metrics"]["test_unlabelled"]
                 adapted = Path(args.out) / (f"adapted-to-{held_out}" + (f"-round-{k}" if k > 1 else ""))
                 adapted_cards.append(finished_or_trained(
                     replace(config, **beside, teacher=str(teacher), name=adapted.name), adapted
@@ -286,7 +291,7 @@ def main() -> None:
             held = {
                 "test split, own": before,
                 **{
-                    "test split, adapted" + (f", round {k}" if k > 1 else ""): c["metrics"]["test_unlabelled"]
+                    in_round("test split, adapted", k): c["metrics"]["test_unlabelled"]
                     for k, c in enumerate(adapted_cards, 1)
                 },
             }
@@ -305,7 +310,7 @@ def main() -> None:
             rows[-1]["teachers"] = teachers
             for k, c in enumerate(adapted_cards, 1):
                 run = {key: c["training"][key] for key in ("seconds", "train_windows")}
-                rows[-1]["adapted" + (f", round {k}" if k > 1 else "")] = {
+                rows[-1][in_round("adapted", k)] = {
                     **run,
                     "seen_test_metrics": c["metrics"]["test"],
                 }
