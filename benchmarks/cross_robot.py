@@ -30,7 +30,10 @@ them beside the four robots' (``pi-gym train-contact --unlabelled --teacher``). 
 with adaptation are then scored on the held-out robot's test episodes, with the bounds of its train episodes.
 ``--rounds`` > 1 repeats it: each round's teacher is trained beside the held-out robot's episodes labelled
 by the last round's teacher, so that it has read the new robot, and labels them again for that round's
-model. Every teacher and model is scored on the same test episodes.
+model. ``--teachers`` > 1 labels by a vote instead: that many teachers, trained with seeds ``--seed``,
+``--seed`` + 100, ..., give each window the state of their mean probabilities. Every teacher and model is
+scored on the same test episodes. ``--ceiling`` also trains the model on every robot's labels, the held-out
+one's included, and scores it on each held-out robot's test episodes: what true labels would give.
 
     python benchmarks/cross_robot.py --data data/cross --out runs/cross --held-out go1
 """
@@ -50,14 +53,17 @@ import torch
 
 from pi_gym.bounds import Bounds, froude_scaled, leg_lengths
 from pi_gym.contact import ModelInput, contact_metrics, load_model
+from pi_gym.contact.inputs import model_inputs
 from pi_gym.contact.models import get_model
 from pi_gym.contact.train import (
     STANDARDISATIONS,
     TrainConfig,
     evaluate_model,
     load_dataset,
+    load_splits,
     predict_logits,
     split_inputs,
+    teacher_states,
     train_contact,
 )
 from pi_gym.datasets import RolloutDataset
@@ -133,6 +139,22 @@ def own_standardised(model_dir: Path, data: Path, split: str = "all") -> dict:
     x = torch.from_numpy(x)
     model.standardise(x)
     return contact_metrics(predict_logits(model, x).argmax(1).numpy(), states)
+
+
+def vote_metrics(teachers: list[Path], data: Path) -> dict:
+    """Metrics of the teachers' vote on the test split of ``data``, on the windows all of them label.
+
+    The windows are the first teacher's test windows (its card's split, first step and strides); the
+    labelled steps are those :func:`~pi_gym.contact.train.teacher_states` labels, so one teacher's score
+    here is the one :func:`own_standardised` gives it.
+    """
+    card = json.loads((teachers[0] / "card.json").read_text())
+    t = card["training"]
+    test = load_splits(data, card["window"], card["signals"], t["gaits"], t["split"], t["split_seed"])["test"]
+    windows = (t["first"], t.get("eval_stride") or t["stride"], t.get("reset_steps", 0))
+    states, labelled = teacher_states(teachers, test, *windows, log=lambda _: None)
+    truth = model_inputs(ModelInput.RAW_WINDOWS, test, None, *windows)[1]
+    return contact_metrics(states, truth[labelled])
 
 
 def in_round(name: str, k: int) -> str:
@@ -222,6 +244,14 @@ def main() -> None:
         help="rounds of adaptation: each round's teacher is trained beside the last one's labels",
     )  # fmt: skip
     parser.add_argument(
+        "--teachers", type=int, default=1,
+        help="teachers of --adapt (seeds --seed, --seed + 100, ...) whose mean probabilities label by vote",
+    )  # fmt: skip
+    parser.add_argument(
+        "--ceiling", action="store_true",
+        help="also score a model trained on every robot's labels on each held-out robot's test episodes",
+    )  # fmt: skip
+    parser.add_argument(
         "--standardise", choices=STANDARDISATIONS, default="pooled",
         help="raw-window models (the MLP, the teacher): one mean and std of all robots, or each robot's own",
     )  # fmt: skip
@@ -237,6 +267,11 @@ def main() -> None:
         )
     if args.rounds < 1 or (args.rounds > 1 and not args.adapt):
         parser.error(f"--rounds counts the rounds of --adapt, >= 1; got {args.rounds} (--adapt {args.adapt})")
+    if args.teachers < 1 or (args.teachers > 1 and (not args.adapt or args.rounds > 1)):
+        parser.error(
+            f"--teachers counts the teachers of one round of --adapt, >= 1; got {args.teachers} "
+            f"(--adapt {args.adapt}, --rounds {args.rounds})"
+        )
     if raw:  # a model of raw windows encodes nothing: its standardisation instead
         kinds = ["own"] if args.standardise == "per_robot" else ["training", "own"]
     robots = args.robots.split(",")
@@ -254,6 +289,7 @@ def main() -> None:
             print(describe(d, sizes[r]))
     rows = []
     held_outs = args.held_out.split(",") if args.held_out else robots
+    ceiling = Path(args.out) / "with-all"
     for held_out in held_outs:
         train_robots = [r for r in robots if r != held_out]
         out = Path(args.out) / f"without-{held_out}"
@@ -268,8 +304,14 @@ def main() -> None:
                                standardise=args.standardise)  # fmt: skip
             beside = {"unlabelled": (str(dirs[held_out]),), "unlabelled_stride": args.unlabelled_stride}
             teacher = Path(args.out) / f"teacher-without-{held_out}"
-            finished_or_trained(replace(teaching, name=teacher.name), teacher)
+            voters = [teacher] + [teacher.with_name(f"{teacher.name}-seed-{args.seed + 100 * i}")
+                                  for i in range(1, args.teachers)]  # fmt: skip
+            for i, voter in enumerate(voters):
+                finished_or_trained(replace(teaching, seed=args.seed + 100 * i, name=voter.name), voter)
             teachers = {"test split, teacher": own_standardised(teacher, dirs[held_out], "test")}
+            vote = f"-vote-{len(voters)}" if len(voters) > 1 else ""
+            if vote:
+                teachers[f"test split, vote of {len(voters)} teachers"] = vote_metrics(voters, dirs[held_out])
             adapted_cards = []
             for k in range(1, args.rounds + 1):
                 if k > 1:  # a teacher that has read the held-out robot, labelled by the last round's
@@ -278,9 +320,10 @@ def main() -> None:
                         replace(teaching, **beside, teacher=str(last), name=teacher.name), teacher
                     )
                     teachers[in_round("test split, teacher", k)] = teacher_card["metrics"]["test_unlabelled"]
-                adapted = Path(args.out) / (f"adapted-to-{held_out}" + (f"-round-{k}" if k > 1 else ""))
+                adapted = Path(args.out) / f"adapted-to-{held_out}{f'-round-{k}' if k > 1 else vote}"
+                labellers = tuple(map(str, voters)) if k == 1 else (str(teacher),)
                 adapted_cards.append(finished_or_trained(
-                    replace(config, **beside, teacher=str(teacher), name=adapted.name), adapted
+                    replace(config, **beside, teacher=labellers, name=adapted.name), adapted
                 ))  # fmt: skip
             adapted_card = adapted_cards[0]
             if raw:
@@ -306,6 +349,10 @@ def main() -> None:
         rows.append({"held_out": held_out, "train": train_robots, "held_out_metrics": held,
                      "seen_test_metrics": card["metrics"]["test"], "seconds": card["training"]["seconds"],
                      "train_windows": card["training"]["train_windows"]})  # fmt: skip
+        if args.ceiling:  # the same model knowing every robot's contacts, the held-out one's too
+            data = tuple(str(dirs[r]) for r in robots)
+            finished_or_trained(replace(config, data=data, name=ceiling.name), ceiling)
+            rows[-1]["ceiling"] = {"test split, all robots labelled": evaluate_model(ceiling, dirs[held_out])}
         if args.adapt:  # the adapted models' own, on their rows; the teachers' scores beside them
             rows[-1]["teachers"] = teachers
             for k, c in enumerate(adapted_cards, 1):
@@ -327,7 +374,7 @@ def main() -> None:
                 f"{100 * h['leg_avg_accuracy']:.2f} | {h['foot_f1_mean']:.4f} | "
                 f"{100 * s['state_accuracy']:.2f} | {s['foot_f1_mean']:.4f} | {run['seconds'] / 60:.1f} min |"
             )
-        for kind, h in r.get("teachers", {}).items():  # offline labellers: scored on the same episodes
+        for kind, h in {**r.get("teachers", {}), **r.get("ceiling", {})}.items():  # on the same episodes
             print(f"| {r['held_out']} | {', '.join(r['train'])} | {kind} | {100 * h['state_accuracy']:.2f} | "
                   f"{100 * h['leg_avg_accuracy']:.2f} | {h['foot_f1_mean']:.4f} | - | - | - |")  # fmt: skip
 

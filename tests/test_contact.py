@@ -33,7 +33,14 @@ from pi_gym.contact import (
     train_contact,
 )
 from pi_gym.contact.metrics import steps_to_change
-from pi_gym.contact.train import dataset_bounds, load_splits, predict_split, split_inputs, teacher_states
+from pi_gym.contact.train import (
+    dataset_bounds,
+    load_splits,
+    predict_split,
+    split_inputs,
+    teacher_probabilities,
+    teacher_states,
+)
 from pi_gym.datasets import CollectConfig, RolloutDataset, collect, pi_tiles, tile_names
 from pi_gym.encoding import PIEncoder
 from pi_gym.envs import LocomotionEnv
@@ -444,6 +451,31 @@ def test_a_teacher_of_later_samples_labels_a_new_robot_without_reading_its_conta
     assert np.array_equal(again, states)
 
 
+def test_teachers_vote_by_their_mean_probabilities_on_the_windows_all_of_them_label(
+    data_dir, unlabelled_dir, tmp_path
+):
+    config = TrainConfig(data=(str(data_dir),), model="mlp", lead=2, epochs=1, lr=1e-3)
+    one, other = tmp_path / "one", tmp_path / "other"
+    train_contact(config, one, progress=False, log=lambda _: None)
+    train_contact(replace(config, lead=8, seed=1), other, progress=False, log=lambda _: None)
+    new, quiet = RolloutDataset(unlabelled_dir, 10), {"log": lambda _: None}
+    vote, labelled = teacher_states([one, other], new, None, 3, **quiet)
+    masks = [teacher_states(t, new, None, 3, **quiet)[1] for t in (one, other)]
+    assert np.array_equal(labelled, masks[0] & masks[1]) and labelled.sum() == len(vote) < masks[0].sum()
+    # the state of the mean probabilities, each teacher's lined up on the steps it labels
+    (p1, m1), (p2, m2) = (teacher_probabilities(t, new, 9, 3, 0, quiet["log"], 0) for t in (one, other))
+    mean = (p1[labelled[m1]] + p2[labelled[m2]]) / 2
+    assert np.array_equal(vote, mean.argmax(1))
+    # a teacher at a very high temperature is all doubt: the other one decides
+    card = json.loads((other / "card.json").read_text())
+    (other / "card.json").write_text(json.dumps({**card, "temperature": 1e6}))
+    alone = teacher_states(one, new, None, 3, **quiet)[0][labelled[masks[0]]]
+    assert np.array_equal(teacher_states([one, other], new, None, 3, **quiet)[0], alone)
+    assert not np.array_equal(alone, teacher_states(other, new, None, 3, **quiet)[0][labelled[masks[1]]])
+    with pytest.raises(ValueError, match="at least one teacher"):
+        teacher_states([], new)
+
+
 def test_a_head_trained_beside_a_teachers_labels_knows_the_new_robot(data_dir, unlabelled_dir, tmp_path):
     teacher = tmp_path / "teacher"
     train_contact(TrainConfig(data=(str(data_dir),), model="mlp", lead=2, epochs=1, lr=1e-3), teacher,
@@ -451,19 +483,20 @@ def test_a_head_trained_beside_a_teachers_labels_knows_the_new_robot(data_dir, u
     config = TrainConfig(data=(str(data_dir),), epochs=1, lr=1e-3, unlabelled=(str(unlabelled_dir),),
                          teacher=str(teacher), unlabelled_stride=3)  # fmt: skip
     card = train_contact(config, tmp_path / "head", progress=False, log=lambda _: None)
-    alone = train_contact(replace(config, unlabelled=(), teacher=None), tmp_path / "alone", progress=False,
+    alone = train_contact(replace(config, unlabelled=(), teacher=()), tmp_path / "alone", progress=False,
                           log=lambda _: None)  # fmt: skip
     parts = load_splits(unlabelled_dir, 10, DEFAULT_SIGNALS, None, config.split, config.split_seed)
     labelled = teacher_states(teacher, parts["train"], None, 3, log=lambda _: None)[1].sum()
     assert card["training"]["train_windows"] == alone["training"]["train_windows"] + labelled
     assert card["robots"] == ["go1", "go2"] and set(card["bounds"]) == {"go1", "go2"}
-    assert set(card["metrics"]) == {"test", "test_unlabelled"} and card["training"]["teacher"] == str(teacher)
+    assert set(card["metrics"]) == {"test", "test_unlabelled"}
+    assert card["training"]["teacher"] == (str(teacher),)
     env = PIObservation(LocomotionEnv("go2"), contact_head=ContactHead.from_pretrained(tmp_path / "head"))
     assert env.reset(seed=0)[0]["contact"].shape == (4,)
     # a teacher trained beside its own teacher's labels, for the next round: its later samples line up
     again = train_contact(replace(config, model="mlp", lead=2), tmp_path / "round-2", progress=False,
                           log=lambda _: None)  # fmt: skip
-    lead_alone = train_contact(replace(config, model="mlp", lead=2, unlabelled=(), teacher=None),
+    lead_alone = train_contact(replace(config, model="mlp", lead=2, unlabelled=(), teacher=()),
                                tmp_path / "lead-alone", progress=False, log=lambda _: None)  # fmt: skip
     assert again["training"]["train_windows"] == lead_alone["training"]["train_windows"] + labelled
     assert again["metrics"]["test_unlabelled"]["state_accuracy"] > 0.5

@@ -199,12 +199,12 @@ def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheeta
     assert set(row["teachers"]) == {"test split, teacher", "test split, teacher, round 2"}
     # the second round's teacher learnt beside the first's labels of mini_cheetah, and labels for the model
     again = json.loads((adapt / "teacher-round-2-of-mini_cheetah" / "card.json").read_text())
-    assert again["training"]["lead"] == 2 and again["training"]["teacher"] == str(
-        adapt / "teacher-without-mini_cheetah"
-    )
+    assert again["training"]["lead"] == 2 and again["training"]["teacher"] == [
+        str(adapt / "teacher-without-mini_cheetah")
+    ]
     assert again["robots"] == ["go1", "mini_cheetah"]
     second = json.loads((adapt / "adapted-to-mini_cheetah-round-2" / "card.json").read_text())
-    assert second["training"]["teacher"] == str(adapt / "teacher-round-2-of-mini_cheetah")
+    assert second["training"]["teacher"] == [str(adapt / "teacher-round-2-of-mini_cheetah")]
     no_adapt = subprocess.run([*args[:-1], tmp_path / "bad", "--rounds", "2"], capture_output=True, text=True)
     assert no_adapt.returncode != 0 and "--rounds counts the rounds of --adapt" in no_adapt.stderr
     teacher = json.loads((adapt / "teacher-without-mini_cheetah" / "card.json").read_text())
@@ -212,6 +212,21 @@ def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheeta
     adapted = json.loads((adapt / "adapted-to-mini_cheetah" / "card.json").read_text())
     assert adapted["robots"] == ["go1", "mini_cheetah"]
     assert adapted["training"]["unlabelled"] == [str(adapt / "canonical-data" / "mini_cheetah")]
+    # a vote of two teachers (the first one reused, the second of seed 100) labels for a model of its own
+    # beside the model trained on both robots' labels, mini_cheetah's too: what true labels give
+    vote = ["--adapt", "--teacher-window", "6", "--teacher-lead", "2", "--teachers", "2", "--ceiling"]
+    subprocess.run([*args[:-1], adapt, *vote], check=True, capture_output=True)
+    (row,) = json.loads((adapt / "results-mini_cheetah.json").read_text())
+    assert set(row["teachers"]) == {"test split, teacher", "test split, vote of 2 teachers"}
+    assert json.loads((adapt / "with-all" / "card.json").read_text())["robots"] == ["go1", "mini_cheetah"]
+    assert 0 < row["ceiling"]["test split, all robots labelled"]["state_accuracy"] <= 1
+    voted = json.loads((adapt / "adapted-to-mini_cheetah-vote-2" / "card.json").read_text())
+    first, second = adapt / "teacher-without-mini_cheetah", adapt / "teacher-without-mini_cheetah-seed-100"
+    assert voted["training"]["teacher"] == [str(first), str(second)]
+    assert json.loads((second / "card.json").read_text())["training"]["seed"] == 100
+    both = subprocess.run([*args[:-1], tmp_path / "bad", "--adapt", "--teachers", "2", "--rounds", "2"],
+                          capture_output=True, text=True)  # fmt: skip
+    assert both.returncode != 0 and "--teachers counts the teachers of one round" in both.stderr
 
 
 def test_pi_window_benchmark_trains_the_hybrid_on_both_inputs(tmp_path):

@@ -15,6 +15,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, fields, replace
+from os import PathLike
 from pathlib import Path
 from typing import Any
 
@@ -83,9 +84,12 @@ class TrainConfig:
             them; the teacher reads them with their own PI bounds or, if it takes raw windows, their own
             mean and std. Their test episodes are scored with their true contacts for the card
             (``metrics.test_unlabelled``).
-        teacher: A saved model that labels ``unlabelled``, typically one of ``lead`` > 0 trained on ``data``.
-            A model of ``lead`` > 0 trained beside a teacher's labels is a teacher again, one that has read
-            the new robot: it labels it for the next round (``benchmarks/cross_robot.py --rounds``).
+        teacher: Saved models that label ``unlabelled``, typically of ``lead`` > 0 trained on ``data``;
+            several vote: each window gets the state of their mean probabilities (a vote of teachers
+            trained with other seeds, ``benchmarks/cross_robot.py --teachers``). A model of ``lead`` > 0
+            trained beside a teacher's labels is a teacher again, one that has read the new robot: it labels
+            it for the next round (``benchmarks/cross_robot.py --rounds``). One directory may be given as a
+            string.
         unlabelled_stride: Steps between consecutive windows of ``unlabelled`` (default: ``stride``).
         standardise: How a raw-window model with a mean and std (``mlp``) scales its features: ``pooled``,
             by the mean and std of all training windows, or ``per_robot``, each robot's windows by their
@@ -114,7 +118,7 @@ class TrainConfig:
     eval_stride: int | None = None
     lead: int = 0
     unlabelled: tuple[str, ...] = ()
-    teacher: str | None = None
+    teacher: tuple[str, ...] = ()
     unlabelled_stride: int | None = None
     standardise: str = "pooled"
     epochs: int = 40
@@ -127,6 +131,8 @@ class TrainConfig:
     name: str = "contact"
 
     def __post_init__(self) -> None:
+        if self.teacher is None or isinstance(self.teacher, (str, PathLike)):  # none, or one
+            object.__setattr__(self, "teacher", () if self.teacher is None else (str(self.teacher),))
         if not self.versions or set(self.versions) - set(SIGNAL_VERSIONS):
             raise ValueError(f"versions must be some of {SIGNAL_VERSIONS}, got {self.versions}")
         if self.model not in MODELS:
@@ -148,7 +154,7 @@ class TrainConfig:
             raise ValueError(
                 f"lead is the steps a window ends after its labelled step, >= 0; got {self.lead}"
             )
-        if bool(self.unlabelled) != (self.teacher is not None):
+        if bool(self.unlabelled) != bool(self.teacher):
             raise ValueError(
                 f"unlabelled data needs a teacher to label it and a teacher needs unlabelled data; got "
                 f"unlabelled={self.unlabelled}, teacher={self.teacher!r}"
@@ -669,7 +675,7 @@ def robot_standardisation(
 
 
 def teacher_states(
-    teacher: str | Path,
+    teacher: str | Path | Sequence[str | Path],
     dataset: RolloutDataset,
     first: int | None = None,
     stride: int = 1,
@@ -677,13 +683,14 @@ def teacher_states(
     log: Callable[[str], None] = print,
     lead: int = 0,
 ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
-    """A saved model's contact states for the windows of ``dataset`` that :func:`model_inputs` takes.
+    """Saved models' contact states for the windows of ``dataset`` that :func:`model_inputs` takes.
 
     The labelled steps are those of ``dataset``'s windows with ``first``, ``stride``, ``reset_steps`` and
     ``lead`` (the student's), whatever the teacher's own window; a teacher of ``lead`` > 0 (its card's)
     sees that many steps after each and cannot label an episode's last ones. On a robot the teacher was not
     trained on it calibrates on ``dataset``'s own signals: PIs encoded with their percentile bounds, raw
-    windows standardised with their own mean and std. No true contact is read.
+    windows standardised with their own mean and std. No true contact is read. Several teachers vote: a
+    window's state is the most probable one of their mean probabilities, over the windows all of them label.
 
     Returns:
         The states of the labelled windows, and a mask over all of ``dataset``'s windows (those of
@@ -695,10 +702,35 @@ def teacher_states(
         >>> x, _ = model_inputs(ModelInput.RAW_WINDOWS, new, None, None, 1)  # doctest: +SKIP
         >>> len(x[labelled]) == len(states)  # doctest: +SKIP
         True
+        >>> vote, _ = teacher_states(["runs/teacher", "runs/teacher-seed-1"], new)  # doctest: +SKIP
     """
+    teachers = [teacher] if isinstance(teacher, (str, PathLike)) else list(teacher)
+    if not teachers:
+        raise ValueError("teacher_states needs at least one teacher, got none")
+    first = dataset.window - 1 if first is None else first
+    votes = []
+    for one in teachers:
+        probabilities, labelled = teacher_probabilities(one, dataset, first, stride, reset_steps, log, lead)
+        every = np.full((len(labelled), probabilities.shape[1]), np.nan)
+        every[labelled] = probabilities
+        votes.append(every)
+    mean = np.mean(votes, axis=0)
+    labelled = ~np.isnan(mean[:, 0])
+    return mean[labelled].argmax(1), labelled
+
+
+def teacher_probabilities(
+    teacher: str | Path,
+    dataset: RolloutDataset,
+    first: int,
+    stride: int,
+    reset_steps: int,
+    log: Callable[[str], None],
+    lead: int,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """One teacher's state probabilities ``(labelled, states)`` at its card's temperature, and its mask."""
     model, card = load_model(teacher)
     kind, seeing = model.input_kind, int(card["training"].get("lead", 0))
-    first = dataset.window - 1 if first is None else first
     seen = dataset.windowed(card["window"], card["signals"])
     bounds = card_bounds(card, seen, log) if kind is ModelInput.PI_TILES else None
     x = model_inputs(kind, seen, bounds, first, stride, reset_steps, seeing)[0]
@@ -708,4 +740,5 @@ def teacher_states(
              for e in dataset.episodes]  # fmt: skip
     labelled = np.concatenate([np.isin(mine, its) for mine, its in steps])
     kept = np.concatenate([np.isin(its, mine) for mine, its in steps])
-    return predict_logits(model, torch.from_numpy(x[kept])).argmax(1).numpy(), labelled
+    logits = predict_logits(model, torch.from_numpy(x[kept])) / card.get("temperature", 1.0)
+    return torch.softmax(logits, 1).double().numpy(), labelled
