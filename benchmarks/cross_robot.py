@@ -32,7 +32,8 @@ with adaptation are then scored on the held-out robot's test episodes, with the 
 by the last round's teacher, so that it has read the new robot, and labels them again for that round's
 model. ``--teachers`` > 1 labels by a vote instead: that many teachers, trained with seeds ``--seed``,
 ``--seed`` + 100, ..., give each window the state of their mean probabilities. Every teacher and model is
-scored on the same test episodes. ``--ceiling`` also trains the model on every robot's labels, the held-out
+scored on the same test episodes. ``--teacher-confidence`` keeps only the held-out windows whose label has a
+mean probability of at least it. ``--ceiling`` also trains the model on every robot's labels, the held-out
 one's included, and scores it on each held-out robot's test episodes: what true labels would give.
 
     python benchmarks/cross_robot.py --data data/cross --out runs/cross --held-out go1
@@ -248,6 +249,10 @@ def main() -> None:
         help="teachers of --adapt (seeds --seed, --seed + 100, ...) whose mean probabilities label by vote",
     )  # fmt: skip
     parser.add_argument(
+        "--teacher-confidence", type=float, default=0.0,
+        help="keep the held-out windows whose label the teachers give at least this mean probability",
+    )  # fmt: skip
+    parser.add_argument(
         "--ceiling", action="store_true",
         help="also score a model trained on every robot's labels on each held-out robot's test episodes",
     )  # fmt: skip
@@ -302,25 +307,28 @@ def main() -> None:
         if args.adapt:
             teaching = replace(config, model="mlp", window=args.teacher_window, lead=args.teacher_lead,
                                standardise=args.standardise)  # fmt: skip
-            beside = {"unlabelled": (str(dirs[held_out]),), "unlabelled_stride": args.unlabelled_stride}
+            beside = {"unlabelled": (str(dirs[held_out]),), "unlabelled_stride": args.unlabelled_stride,
+                      "teacher_confidence": args.teacher_confidence}  # fmt: skip
             teacher = Path(args.out) / f"teacher-without-{held_out}"
             voters = [teacher] + [teacher.with_name(f"{teacher.name}-seed-{args.seed + 100 * i}")
                                   for i in range(1, args.teachers)]  # fmt: skip
             for i, voter in enumerate(voters):
                 finished_or_trained(replace(teaching, seed=args.seed + 100 * i, name=voter.name), voter)
             teachers = {"test split, teacher": own_standardised(teacher, dirs[held_out], "test")}
-            vote = f"-vote-{len(voters)}" if len(voters) > 1 else ""
-            if vote:
+            suffix = (f"-vote-{len(voters)}" if len(voters) > 1 else "") + (  # the labels' settings
+                f"-confident-{args.teacher_confidence:g}" if args.teacher_confidence else ""
+            )
+            if len(voters) > 1:
                 teachers[f"test split, vote of {len(voters)} teachers"] = vote_metrics(voters, dirs[held_out])
             adapted_cards = []
             for k in range(1, args.rounds + 1):
                 if k > 1:  # a teacher that has read the held-out robot, labelled by the last round's
-                    last, teacher = teacher, Path(args.out) / f"teacher-round-{k}-of-{held_out}"
+                    last, teacher = teacher, Path(args.out) / f"teacher-round-{k}-of-{held_out}{suffix}"
                     teacher_card = finished_or_trained(
                         replace(teaching, **beside, teacher=str(last), name=teacher.name), teacher
                     )
                     teachers[in_round("test split, teacher", k)] = teacher_card["metrics"]["test_unlabelled"]
-                adapted = Path(args.out) / f"adapted-to-{held_out}{f'-round-{k}' if k > 1 else vote}"
+                adapted = Path(args.out) / f"adapted-to-{held_out}{f'-round-{k}' if k > 1 else ''}{suffix}"
                 labellers = tuple(map(str, voters)) if k == 1 else (str(teacher),)
                 adapted_cards.append(finished_or_trained(
                     replace(config, **beside, teacher=labellers, name=adapted.name), adapted

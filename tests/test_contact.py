@@ -466,6 +466,11 @@ def test_teachers_vote_by_their_mean_probabilities_on_the_windows_all_of_them_la
     (p1, m1), (p2, m2) = (teacher_probabilities(t, new, 9, 3, 0, quiet["log"], 0) for t in (one, other))
     mean = (p1[labelled[m1]] + p2[labelled[m2]]) / 2
     assert np.array_equal(vote, mean.argmax(1))
+    # with a confidence, only the windows whose state has that mean probability, labelled the same
+    sure, kept = teacher_states([one, other], new, None, 3, **quiet, confidence=0.9)
+    confident = mean.max(1) >= 0.9
+    assert 0 < confident.sum() < len(confident) and np.array_equal(kept[labelled], confident)
+    assert not kept[~labelled].any() and np.array_equal(sure, vote[confident])
     # a teacher at a very high temperature is all doubt: the other one decides
     card = json.loads((other / "card.json").read_text())
     (other / "card.json").write_text(json.dumps({**card, "temperature": 1e6}))
@@ -474,6 +479,8 @@ def test_teachers_vote_by_their_mean_probabilities_on_the_windows_all_of_them_la
     assert not np.array_equal(alone, teacher_states(other, new, None, 3, **quiet)[0][labelled[masks[1]]])
     with pytest.raises(ValueError, match="at least one teacher"):
         teacher_states([], new)
+    with pytest.raises(ValueError, match=r"teacher_confidence is a probability .* in \[0, 1\); got 1"):
+        replace(config, unlabelled=(str(unlabelled_dir),), teacher=str(one), teacher_confidence=1)
 
 
 def test_a_head_trained_beside_a_teachers_labels_knows_the_new_robot(data_dir, unlabelled_dir, tmp_path):

@@ -213,14 +213,17 @@ def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheeta
     assert adapted["robots"] == ["go1", "mini_cheetah"]
     assert adapted["training"]["unlabelled"] == [str(adapt / "canonical-data" / "mini_cheetah")]
     # a vote of two teachers (the first one reused, the second of seed 100) labels for a model of its own
-    # beside the model trained on both robots' labels, mini_cheetah's too: what true labels give
-    vote = ["--adapt", "--teacher-window", "6", "--teacher-lead", "2", "--teachers", "2", "--ceiling"]
+    # beside the model trained on both robots' labels, mini_cheetah's too: what true labels give; only the
+    # windows the vote is sure of
+    vote = ["--adapt", "--teacher-window", "6", "--teacher-lead", "2", "--teachers", "2", "--ceiling",
+            "--teacher-confidence", "0.5"]  # fmt: skip
     subprocess.run([*args[:-1], adapt, *vote], check=True, capture_output=True)
     (row,) = json.loads((adapt / "results-mini_cheetah.json").read_text())
     assert set(row["teachers"]) == {"test split, teacher", "test split, vote of 2 teachers"}
     assert json.loads((adapt / "with-all" / "card.json").read_text())["robots"] == ["go1", "mini_cheetah"]
     assert 0 < row["ceiling"]["test split, all robots labelled"]["state_accuracy"] <= 1
-    voted = json.loads((adapt / "adapted-to-mini_cheetah-vote-2" / "card.json").read_text())
+    voted = json.loads((adapt / "adapted-to-mini_cheetah-vote-2-confident-0.5" / "card.json").read_text())
+    assert voted["training"]["teacher_confidence"] == 0.5
     first, second = adapt / "teacher-without-mini_cheetah", adapt / "teacher-without-mini_cheetah-seed-100"
     assert voted["training"]["teacher"] == [str(first), str(second)]
     assert json.loads((second / "card.json").read_text())["training"]["seed"] == 100

@@ -91,6 +91,8 @@ class TrainConfig:
             it for the next round (``benchmarks/cross_robot.py --rounds``). One directory may be given as a
             string.
         unlabelled_stride: Steps between consecutive windows of ``unlabelled`` (default: ``stride``).
+        teacher_confidence: Keep only the windows of ``unlabelled`` whose state the teachers give a mean
+            probability of at least this (default 0: every window they label).
         standardise: How a raw-window model with a mean and std (``mlp``) scales its features: ``pooled``,
             by the mean and std of all training windows, or ``per_robot``, each robot's windows by their
             own (of its train episodes, ``unlabelled`` robots' included), as a PI model's bounds are per
@@ -120,6 +122,7 @@ class TrainConfig:
     unlabelled: tuple[str, ...] = ()
     teacher: tuple[str, ...] = ()
     unlabelled_stride: int | None = None
+    teacher_confidence: float = 0.0
     standardise: str = "pooled"
     epochs: int = 40
     batch_size: int = 64
@@ -158,6 +161,11 @@ class TrainConfig:
             raise ValueError(
                 f"unlabelled data needs a teacher to label it and a teacher needs unlabelled data; got "
                 f"unlabelled={self.unlabelled}, teacher={self.teacher!r}"
+            )
+        if not 0 <= self.teacher_confidence < 1:
+            raise ValueError(
+                f"teacher_confidence is a probability the teachers' state must reach, in [0, 1); got "
+                f"{self.teacher_confidence}"
             )
         if self.standardise not in STANDARDISATIONS:
             raise ValueError(f"standardise must be one of {STANDARDISATIONS}, got {self.standardise!r}")
@@ -387,7 +395,14 @@ def train_contact(
         """Windows of unlabelled data and the teacher's states for them (read from the noisy signals)."""
         dataset, stride = keep_frictions(dataset, config.frictions), config.unlabelled_stride or config.stride
         states, labelled = teacher_states(
-            config.teacher, dataset, first, stride, config.reset_steps, log, config.lead
+            config.teacher,
+            dataset,
+            first,
+            stride,
+            config.reset_steps,
+            log,
+            config.lead,
+            config.teacher_confidence,
         )
         x, _ = windows([(dataset.reading(clean=c), stride) for c in clean], config.lead)
         return x[np.tile(labelled, len(clean))], np.tile(states, len(clean))
@@ -682,6 +697,7 @@ def teacher_states(
     reset_steps: int = 0,
     log: Callable[[str], None] = print,
     lead: int = 0,
+    confidence: float = 0.0,
 ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
     """Saved models' contact states for the windows of ``dataset`` that :func:`model_inputs` takes.
 
@@ -716,6 +732,7 @@ def teacher_states(
         votes.append(every)
     mean = np.mean(votes, axis=0)
     labelled = ~np.isnan(mean[:, 0])
+    labelled[labelled] = mean[labelled].max(1) >= confidence
     return mean[labelled].argmax(1), labelled
 
 
