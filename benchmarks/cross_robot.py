@@ -142,20 +142,26 @@ def own_standardised(model_dir: Path, data: Path, split: str = "all") -> dict:
     return contact_metrics(predict_logits(model, x).argmax(1).numpy(), states)
 
 
-def vote_metrics(teachers: list[Path], data: Path) -> dict:
-    """Metrics of the teachers' vote on the test split of ``data``, on the windows all of them label.
+def vote_metrics(teachers: list[Path], data: Path, split: str = "test", confidence: float = 0.0) -> dict:
+    """Metrics of the teachers' vote on ``split`` of ``data``, on the windows it labels, and their share.
 
-    The windows are the first teacher's test windows (its card's split, first step and strides); the
-    labelled steps are those :func:`~pi_gym.contact.train.teacher_states` labels, so one teacher's score
-    here is the one :func:`own_standardised` gives it.
+    The windows are the first teacher's (its card's split, first step and strides) that all the teachers
+    label, with ``confidence`` those whose state has at least that mean probability
+    (:func:`~pi_gym.contact.train.teacher_states`); ``kept`` is their share of the windows all label. One
+    teacher's score here is the one :func:`own_standardised` gives it.
     """
     card = json.loads((teachers[0] / "card.json").read_text())
     t = card["training"]
-    test = load_splits(data, card["window"], card["signals"], t["gaits"], t["split"], t["split_seed"])["test"]
+    part = load_splits(data, card["window"], card["signals"], t["gaits"], t["split"], t["split_seed"])[split]
     windows = (t["first"], t.get("eval_stride") or t["stride"], t.get("reset_steps", 0))
-    states, labelled = teacher_states(teachers, test, *windows, log=lambda _: None)
-    truth = model_inputs(ModelInput.RAW_WINDOWS, test, None, *windows)[1]
-    return contact_metrics(states, truth[labelled])
+    every = teacher_states(teachers, part, *windows, log=lambda _: None)[1]
+    states, labelled = teacher_states(teachers, part, *windows, log=lambda _: None, confidence=confidence)
+    if not labelled.any():
+        raise SystemExit(
+            f"the teachers give no window of {data} ({split} split) a state of p >= {confidence}"
+        )
+    truth = model_inputs(ModelInput.RAW_WINDOWS, part, None, *windows)[1]
+    return contact_metrics(states, truth[labelled]) | {"kept": float(labelled.sum() / every.sum())}
 
 
 def in_round(name: str, k: int) -> str:
@@ -320,6 +326,12 @@ def main() -> None:
             )
             if len(voters) > 1:
                 teachers[f"test split, vote of {len(voters)} teachers"] = vote_metrics(voters, dirs[held_out])
+            if (
+                args.teacher_confidence
+            ):  # how many of the labels the student trains on are kept, how many right
+                teachers[f"train split, labels kept at {args.teacher_confidence:g}"] = vote_metrics(
+                    voters, dirs[held_out], "train", args.teacher_confidence
+                )
             adapted_cards = []
             for k in range(1, args.rounds + 1):
                 if k > 1:  # a teacher that has read the held-out robot, labelled by the last round's

@@ -216,14 +216,20 @@ def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheeta
     # beside the model trained on both robots' labels, mini_cheetah's too: what true labels give; only the
     # windows the vote is sure of
     vote = ["--adapt", "--teacher-window", "6", "--teacher-lead", "2", "--teachers", "2", "--ceiling",
-            "--teacher-confidence", "0.5"]  # fmt: skip
+            "--teacher-confidence", "0.2"]  # fmt: skip
     subprocess.run([*args[:-1], adapt, *vote], check=True, capture_output=True)
     (row,) = json.loads((adapt / "results-mini_cheetah.json").read_text())
-    assert set(row["teachers"]) == {"test split, teacher", "test split, vote of 2 teachers"}
+    assert set(row["teachers"]) == {
+        "test split, teacher",
+        "test split, vote of 2 teachers",
+        "train split, labels kept at 0.2",
+    }
     assert json.loads((adapt / "with-all" / "card.json").read_text())["robots"] == ["go1", "mini_cheetah"]
     assert 0 < row["ceiling"]["test split, all robots labelled"]["state_accuracy"] <= 1
-    voted = json.loads((adapt / "adapted-to-mini_cheetah-vote-2-confident-0.5" / "card.json").read_text())
-    assert voted["training"]["teacher_confidence"] == 0.5
+    voted = json.loads((adapt / "adapted-to-mini_cheetah-vote-2-confident-0.2" / "card.json").read_text())
+    assert voted["training"]["teacher_confidence"] == 0.2
+    kept = row["teachers"]["train split, labels kept at 0.2"]
+    assert 0 < kept["kept"] <= 1 and 0 < kept["state_accuracy"] <= 1
     first, second = adapt / "teacher-without-mini_cheetah", adapt / "teacher-without-mini_cheetah-seed-100"
     assert voted["training"]["teacher"] == [str(first), str(second)]
     assert json.loads((second / "card.json").read_text())["training"]["seed"] == 100
