@@ -173,14 +173,16 @@ def finished_or_trained(config: TrainConfig, out: Path) -> dict:
     """The card of ``config``'s run in ``out``: trained now, or finished before with the same settings.
 
     Raises:
-        SystemExit: If ``out`` holds a finished run of another model, signals, seeds, window or lead.
+        SystemExit: If ``out`` holds a finished run of another model, signals, seeds, window, lead,
+            standardisation or recipe (epochs, lr).
     """
     if not (out / "card.json").is_file():
         train_contact(config, out, progress=False)
     card = json.loads((out / "card.json").read_text())
     training = card["training"]
     trained = (card["model"]["kind"], card["signals"], training["seed"], training["split_seed"],
-               card["window"], training.get("lead", 0), training.get("standardise", "pooled"))  # fmt: skip
+               card["window"], training.get("lead", 0), training.get("standardise", "pooled"),
+               training["epochs"], training["lr"])  # fmt: skip
     asked = (
         config.model,
         list(config.signals),
@@ -189,11 +191,13 @@ def finished_or_trained(config: TrainConfig, out: Path) -> dict:
         config.window_length,
         config.lead,
         config.standardise,
+        config.epochs,
+        config.lr,
     )
     if trained != asked:
         raise SystemExit(
-            f"{out} holds a finished run of (model, signals, seed, split seed, window, lead, standardise) "
-            f"{trained}, not the {asked} asked: pass another --out"
+            f"{out} holds a finished run of (model, signals, seed, split seed, window, lead, standardise, "
+            f"epochs, lr) {trained}, not the {asked} asked: pass another --out"
         )
     return card
 
@@ -326,9 +330,8 @@ def main() -> None:
             )
             if len(voters) > 1:
                 teachers[f"test split, vote of {len(voters)} teachers"] = vote_metrics(voters, dirs[held_out])
-            if (
-                args.teacher_confidence
-            ):  # how many of the labels the student trains on are kept, how many right
+            # with a confidence: how many of the labels the student trains on are kept, how many are right
+            if args.teacher_confidence:
                 teachers[f"train split, labels kept at {args.teacher_confidence:g}"] = vote_metrics(
                     voters, dirs[held_out], "train", args.teacher_confidence
                 )

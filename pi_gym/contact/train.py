@@ -706,7 +706,9 @@ def teacher_states(
     sees that many steps after each and cannot label an episode's last ones. On a robot the teacher was not
     trained on it calibrates on ``dataset``'s own signals: PIs encoded with their percentile bounds, raw
     windows standardised with their own mean and std. No true contact is read. Several teachers vote: a
-    window's state is the most probable one of their mean probabilities, over the windows all of them label.
+    window's state is the most probable one of their mean probabilities (each at its card's temperature),
+    over the windows all of them label; with ``confidence``, only over those whose state has at least that
+    mean probability.
 
     Returns:
         The states of the labelled windows, and a mask over all of ``dataset``'s windows (those of
