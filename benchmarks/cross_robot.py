@@ -174,7 +174,7 @@ def finished_or_trained(config: TrainConfig, out: Path) -> dict:
 
     Raises:
         SystemExit: If ``out`` holds a finished run of another model, signals, seeds, window, lead,
-            standardisation or recipe (epochs, lr).
+            standardisation or recipe (epochs, lr, average_last).
     """
     if not (out / "card.json").is_file():
         train_contact(config, out, progress=False)
@@ -182,7 +182,7 @@ def finished_or_trained(config: TrainConfig, out: Path) -> dict:
     training = card["training"]
     trained = (card["model"]["kind"], card["signals"], training["seed"], training["split_seed"],
                card["window"], training.get("lead", 0), training.get("standardise", "pooled"),
-               training["epochs"], training["lr"])  # fmt: skip
+               training["epochs"], training["lr"], training.get("average_last", 0))  # fmt: skip
     asked = (
         config.model,
         list(config.signals),
@@ -193,11 +193,12 @@ def finished_or_trained(config: TrainConfig, out: Path) -> dict:
         config.standardise,
         config.epochs,
         config.lr,
+        config.average_last,
     )
     if trained != asked:
         raise SystemExit(
             f"{out} holds a finished run of (model, signals, seed, split seed, window, lead, standardise, "
-            f"epochs, lr) {trained}, not the {asked} asked: pass another --out"
+            f"epochs, lr, average_last) {trained}, not the {asked} asked: pass another --out"
         )
     return card
 
@@ -263,6 +264,10 @@ def main() -> None:
         help="keep the held-out windows whose label the teachers give at least this mean probability",
     )  # fmt: skip
     parser.add_argument(
+        "--average-last", type=int, default=0,
+        help="every model keeps the mean of its last this many epochs' weights (0: its best epoch's)",
+    )  # fmt: skip
+    parser.add_argument(
         "--ceiling", action="store_true",
         help="also score a model trained on every robot's labels on each held-out robot's test episodes",
     )  # fmt: skip
@@ -312,6 +317,7 @@ def main() -> None:
             data=tuple(str(dirs[r]) for r in train_robots), model=args.model, stride=args.stride,
             epochs=args.epochs, lr=args.lr, signals=tuple(args.signals.split(",")), seed=args.seed,
             split_seed=args.split_seed, standardise=args.standardise if raw else "pooled", name=out.name,
+            average_last=args.average_last,
         )  # fmt: skip
         card = finished_or_trained(config, out)
         if args.adapt:

@@ -639,3 +639,26 @@ def test_robots_sampled_at_different_rates_train_one_head_made_for_each_rate(
     assert wrapped.contact_head.robot == "go2" and wrapped.contact_head.control_dt == 0.04
     with pytest.raises(ValueError, match=r"cannot join go2 datasets sampled every 0.04 s and every 0.02 s"):
         train_contact(replace(config, data=(str(slow), str(unlabelled_dir))), tmp_path / "two-rates")
+
+
+def test_average_last_keeps_the_mean_of_the_last_epochs_weights(data_dir, tmp_path):
+    from safetensors.torch import load_file
+
+    config = TrainConfig(data=(str(data_dir),), model="mlp", epochs=3, lr=1e-3, stride=5)
+    quiet = {"progress": False, "log": lambda _: None}
+
+    def weights(run: TrainConfig, name: str) -> dict[str, torch.Tensor]:
+        train_contact(run, tmp_path / name, **quiet)
+        return load_file(str(tmp_path / name / "model.safetensors"))
+
+    # the first two epochs of a three-epoch run are a two-epoch run's, so its last one is epoch 2's weights
+    second, third = (
+        weights(replace(config, epochs=2, average_last=1), "2"),
+        weights(replace(config, average_last=1), "3"),
+    )
+    mean = weights(replace(config, average_last=2), "mean")
+    assert not torch.equal(second["net.1.weight"], third["net.1.weight"])
+    for name, value in mean.items():
+        torch.testing.assert_close(value, (second[name] + third[name]) / 2)
+    with pytest.raises(ValueError, match=r"average_last counts the last epochs .* 0 to epochs \(3\); got 4"):
+        replace(config, average_last=4)

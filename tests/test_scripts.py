@@ -172,6 +172,8 @@ def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheeta
     # a finished run of other signals is not taken for the one asked
     other = subprocess.run([*args, "--signals", "foot_vel", "--seed", "3"], capture_output=True, text=True)
     assert other.returncode != 0 and "holds a finished run of" in other.stderr
+    averaged = subprocess.run([*args, *asked, "--average-last", "1"], capture_output=True, text=True)
+    assert averaged.returncode != 0 and "average_last" in averaged.stderr  # nor one of another recipe
     card = json.loads((out / "without-mini_cheetah" / "card.json").read_text())
     assert card["signals"] == ["foot_vel", "base_lin_acc"] and card["training"]["seed"] == 3
     (row,) = json.loads((out / "results-mini_cheetah.json").read_text())

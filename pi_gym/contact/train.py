@@ -98,6 +98,10 @@ class TrainConfig:
             own (of its train episodes, ``unlabelled`` robots' included), as a PI model's bounds are per
             robot. The card keeps a per-robot model's statistics by robot (``standardisation``); a head of
             it is made for one of them (:class:`~pi_gym.contact.ContactHead`'s ``robot``).
+        average_last: Keep the mean of the last this many epochs' weights (stochastic weight averaging)
+            instead of the weights of the best validation loss (default 0: the best). On a robot known only
+            by a teacher's labels a student's accuracy can swing by points from one epoch to the next
+            where its validation loss does not (docs/results.md); the mean smooths the swing.
         epochs, batch_size, lr, weight_decay, patience, factor: The optimisation recipe.
         seed: Seed of initialisation, shuffling and dropout.
         name: Name recorded in the model card.
@@ -124,6 +128,7 @@ class TrainConfig:
     unlabelled_stride: int | None = None
     teacher_confidence: float = 0.0
     standardise: str = "pooled"
+    average_last: int = 0
     epochs: int = 40
     batch_size: int = 64
     lr: float = 1e-4
@@ -173,6 +178,11 @@ class TrainConfig:
             raise ValueError(
                 f"standardise='per_robot' scales the features of a raw-window model with a mean and std "
                 f"(mlp); {self.model!r} has none (a PI model's bounds are per robot already)"
+            )
+        if not 0 <= self.average_last <= self.epochs:
+            raise ValueError(
+                f"average_last counts the last epochs whose weights are averaged, 0 to epochs "
+                f"({self.epochs}); got {self.average_last}"
             )
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
             raise ValueError(
@@ -259,6 +269,8 @@ def fit(
 ) -> list[dict[str, float]]:
     """Train ``model`` in place with the paper's recipe; keep the weights of the best validation loss.
 
+    With ``config.average_last``, keep the mean of the last epochs' weights instead.
+
     Writes ``metrics.csv`` (one row per epoch) and TensorBoard logs under ``out`` when given.
     Returns the per-epoch history.
     """
@@ -271,6 +283,7 @@ def fit(
     writer = _summary_writer(out)
     history: list[dict[str, float]] = []
     best, best_state = float("inf"), copy.deepcopy(model.state_dict())
+    summed: dict[str, torch.Tensor] | None = None
     x, y = train
     for epoch in range(1, config.epochs + 1):
         start = time.perf_counter()
@@ -299,6 +312,9 @@ def fit(
         history.append(row)
         if val_loss < best:
             best, best_state = val_loss, copy.deepcopy(model.state_dict())
+        if epoch > config.epochs - config.average_last:  # the last epochs' weights, summed
+            last = {k: v.detach().clone() for k, v in model.state_dict().items()}
+            summed = last if summed is None else {k: summed[k] + v for k, v in last.items()}
         if writer is not None:
             for key, value in row.items():
                 if key != "epoch":
@@ -312,6 +328,10 @@ def fit(
             )
     if writer is not None:
         writer.close()
+    if summed is not None:  # their mean; integer buffers (counters) as the last epoch left them
+        best_state = {
+            k: v / config.average_last if v.is_floating_point() else last[k] for k, v in summed.items()
+        }
     model.load_state_dict(best_state)
     return history
 
