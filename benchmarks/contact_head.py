@@ -45,9 +45,9 @@ import torch  # noqa: E402
 
 import pi_gym  # noqa: E402
 from pi_gym.contact import ContactHead, LightCNN, contact_probabilities  # noqa: E402
-from pi_gym.contact.calibration import calibration_errors, fit_temperature  # noqa: E402
+from pi_gym.contact.calibration import fit_temperature  # noqa: E402
 from pi_gym.contact.head import load_model, made_per_robot  # noqa: E402
-from pi_gym.contact.metrics import steps_to_change  # noqa: E402
+from pi_gym.contact.metrics import expected_calibration_error, steps_to_change  # noqa: E402
 from pi_gym.contact.train import predict_logits  # noqa: E402
 from pi_gym.registration import LOCOMOTION_IDS  # noqa: E402
 from pi_gym.sources import WINDOW_KEY  # noqa: E402
@@ -284,13 +284,21 @@ def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[s
         (fit_x, fit_contact), (x, contact) = (head.dataset_inputs(p, robot, None, 5) for p in parts)
     fit_logits, logits = (predict_logits(head.model, torch.from_numpy(a)) for a in (fit_x, x))
     temperature = fit_temperature(fit_logits, torch.as_tensor(contact_state(fit_contact)))
-    errors = calibration_errors(logits, torch.as_tensor(contact_state(contact)), temperature, head.legs)
     legs = head.legs
+    # the logits as they are, at the card's temperature (the head's probabilities) where it has one, and at
+    # the one fitted on the other half of the fresh episodes
+    temperatures = (
+        {"T = 1": 1.0}
+        | ({f"the card's T = {head.temperature}": head.temperature} if head.temperature != 1.0 else {})
+        | {f"fitted here, T = {temperature}": temperature}
+    )
     rows = {}
-    for (label, t), ece in zip((("as bundled (T = 1)", 1.0), (f"temperature {temperature}", temperature)),
-                               errors.values(), strict=True):  # fmt: skip
+    for label, t in temperatures.items():
         p = contact_probabilities(logits / t, len(legs)).numpy()
-        rows[label] = {**ece, "accuracy": float(((p > 0.5) == contact).mean())}
+        rows[label] = {
+            **expected_calibration_error(p, contact, legs),
+            "accuracy": float(((p > 0.5) == contact).mean()),
+        }
     print(f"\nhead {name!r}: per-foot ECE on {len(contact)} fresh windows of {robot} (seed {seed}); "
           f"temperature fitted on {len(fit_contact)} windows of other episodes")  # fmt: skip
     print(

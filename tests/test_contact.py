@@ -328,20 +328,24 @@ def test_corrupt_truncated_or_mismatched_files_give_clear_errors(trained, tmp_pa
 
 @pytest.mark.parametrize("name", pretrained_names())
 def test_bundled_heads_load_and_match_their_robots(name):
-    head = ContactHead.from_pretrained(name)
-    for robot in head.card["robots"]:
-        env = PIObservation(LocomotionEnv(robot), contact_head=head)
+    for robot in load_model(name)[1]["robots"]:
+        # by its name, so that a head standardised per robot (quadrupeds-mlp) is made for the env's robot
+        env = PIObservation(LocomotionEnv(robot), contact_head=name)
         obs, _ = env.reset(seed=0)
         assert env.observation_space.contains(obs)
         env.close()
 
 
-@pytest.mark.parametrize("name", ["b2", "b2-mlp"])
-def test_bundled_b2_heads_find_the_feet_of_a_trotting_b2(name):
+# the PI and raw-window B2 heads, and the all-robot raw-window head on a small and a mid-sized robot
+ROBOT_HEADS = [("b2", "b2"), ("b2-mlp", "b2"), ("quadrupeds-mlp", "go1"), ("quadrupeds-mlp", "mini_cheetah")]
+
+
+@pytest.mark.parametrize(("name", "robot"), ROBOT_HEADS)
+def test_bundled_heads_find_the_feet_of_a_trotting_robot(name, robot):
     from pi_gym.datasets import DEFAULT_NOISE
     from pi_gym.envs.gaits import GaitController
 
-    base = LocomotionEnv("b2", command=(0.5, 0.0, 0.0), noise=DEFAULT_NOISE, action_scale=1.0)
+    base = LocomotionEnv(robot, command=(0.5, 0.0, 0.0), noise=DEFAULT_NOISE, action_scale=1.0)
     env = PIObservation(base, contact_head=name)
     env.reset(seed=0)
     controller = GaitController(base, "trot")
@@ -356,11 +360,11 @@ def test_bundled_b2_heads_find_the_feet_of_a_trotting_b2(name):
     env.close()
 
 
-@pytest.mark.parametrize("name", ["b2", "b2-mlp"])
-def test_bundled_b2_heads_are_right_from_the_first_steps_of_a_standing_b2(name):
+@pytest.mark.parametrize(("name", "robot"), ROBOT_HEADS)
+def test_bundled_heads_are_right_from_the_first_steps_of_a_standing_robot(name, robot):
     # right after a reset the history is one repeated sample: the heads were trained on such windows, and on
     # clean signals as well as noisy ones (this env has no sensor noise)
-    env = PIObservation(LocomotionEnv("b2"), contact_head=name)
+    env = PIObservation(LocomotionEnv(robot), contact_head=name)
     obs, info = env.reset(seed=3)
     estimate, truth = [obs["contact"]], [info["contact"]]
     for _ in range(30):

@@ -14,7 +14,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 
 from pi_gym import PIObservation
 from pi_gym.cli import main
-from pi_gym.contact import ContactHead, pretrained_names
+from pi_gym.contact import load_model, pretrained_names
 from pi_gym.datasets import pi_tiles, tile_names
 from pi_gym.policies import ENCODERS, PIExtractor, PIPolicy, PISACPolicy
 from pi_gym.policies.train import (
@@ -145,15 +145,15 @@ def test_subprocess_workers_extract_and_the_main_process_encodes():
 
 @pytest.mark.parametrize("name", pretrained_names())
 def test_extractor_starts_from_a_pretrained_head(name):
-    head = ContactHead.from_pretrained(name)
+    model, card = load_model(name)
     env = PIObservation(gym.make("Ant-v5"))
-    kind = head.card["model"]["kind"]
-    if kind != "concat_cnn":  # LightCNN heads (b2, quadrupeds, ...) and b2-mlp: no such encoder
+    kind = card["model"]["kind"]
+    if kind != "concat_cnn":  # LightCNN heads (b2, quadrupeds, ...) and the MLPs: no such encoder
         with pytest.raises(ValueError, match=f"from a ConcatCNN contact head; '{name}' is a {kind}"):
             PIExtractor(env.observation_space, contact_head=name)
         return
     extractor = PIExtractor(env.observation_space, contact_head=name)
-    for a, b in zip(extractor.tiles.encoder.parameters(), head.model.encoder.parameters(), strict=True):
+    for a, b in zip(extractor.tiles.encoder.parameters(), model.encoder.parameters(), strict=True):
         assert torch.equal(a, b)
     env.close()
 
