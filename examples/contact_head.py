@@ -1,9 +1,10 @@
 """Add the pretrained contact head to an environment and compare its estimate with the simulator's truth.
 
-Run ``python examples/contact_head.py`` (B2 trotting on uneven ground under the MPC controller) or
-``--gait crawl --friction 0.2``, ``--controller reference``.
-Writes ``b2_contact_head.png`` into ``--out`` (``runs/examples``; ``--out docs/images`` for the docs): per
-foot, the true contacts (grey) and the head's P(contact).
+Run ``python examples/contact_head.py`` (B2 trotting on uneven ground under the MPC controller, the bundled
+``b2`` head) or ``--gait crawl --friction 0.2``, ``--controller reference``, another robot and head
+(``--robot mini_cheetah --head quadrupeds-mlp``). Writes ``<robot>_contact_head.png`` into ``--out``
+(``runs/examples``; ``--out docs/images`` for the docs): per foot, the true contacts (grey) and the head's
+P(contact).
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ from pi_gym.datasets import DEFAULT_NOISE
 from pi_gym.envs import CONTROLLERS, LocomotionEnv, controller_env_kwargs, make_controller
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+parser.add_argument("--robot", default="b2", help="a robot of pi_gym.envs.LocomotionEnv")
+parser.add_argument("--head", default="b2", help="a bundled head of that robot, or a train-contact directory")
 parser.add_argument("--controller", default="mpc", choices=list(CONTROLLERS))
 parser.add_argument("--gait", default="trot")
 parser.add_argument("--terrain", default="uneven")
@@ -32,11 +35,12 @@ parser.add_argument("--out", type=Path, default=Path("runs/examples"), help="out
 args = parser.parse_args()
 args.out.mkdir(parents=True, exist_ok=True)
 
-# 1. The B2 environment, with sensor noise as in the dataset, wrapped so that observations are PIs plus the
-#    bundled head's per-foot contact probabilities ("contact"). The head brings its own bounds.
-base = LocomotionEnv("b2", terrain=args.terrain, friction=args.friction, command=(0.5, 0.0, 0.0),
+# 1. The robot's environment, with sensor noise as in the dataset, wrapped so that observations are PIs plus
+#    the head's per-foot contact probabilities ("contact"). A PI head brings its own bounds; a head
+#    standardised per robot (quadrupeds-mlp) is made for the env's robot.
+base = LocomotionEnv(args.robot, terrain=args.terrain, friction=args.friction, command=(0.5, 0.0, 0.0),
                      noise=DEFAULT_NOISE, **controller_env_kwargs(args.controller))  # fmt: skip
-env = pi_gym.PIObservation(base, contact_head="b2")
+env = pi_gym.PIObservation(base, contact_head=args.head)
 obs, info = env.reset(seed=args.seed)
 controller = make_controller(args.controller, base, args.gait)
 
@@ -62,11 +66,12 @@ for i, (ax, leg) in enumerate(zip(axes, env.contact_head.legs, strict=True)):
     ax.set_ylabel(f"{leg}\n{accuracy[i]:.0%}", rotation=0, labelpad=18, va="center")
     ax.set_yticks([])
 axes[0].set_title(
-    f"b2 {args.gait} ({args.controller}), {args.terrain} ground, friction {args.friction}: bundled head"
+    f"{args.robot} {args.gait} ({args.controller}), {args.terrain} ground, friction {args.friction}: "
+    f"head {args.head!r}"
 )
 axes[0].legend(loc="upper right", ncol=2, fontsize=7)
 axes[-1].set_xlabel("time [s]")
 fig.tight_layout()
-plot = args.out / "b2_contact_head.png"
+plot = args.out / f"{args.robot}_contact_head.png"
 fig.savefig(plot, dpi=110)
 print(f"wrote {plot}")

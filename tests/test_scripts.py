@@ -63,14 +63,16 @@ def test_trot_example_writes_its_pictures(tmp_path):
     ).stat().st_size > 10_000  # the GIF needs OpenGL, the plot does not
 
 
-def test_contact_head_example_plots_the_estimate(tmp_path):
+@pytest.mark.parametrize(("robot", "head"), [(None, None), ("mini_cheetah", "quadrupeds-mlp")])
+def test_contact_head_example_plots_the_estimate(tmp_path, robot, head):
     script = ROOT / "examples" / "contact_head.py"
+    other = ["--robot", robot, "--head", head] if robot else []  # default: b2 and its head
     result = subprocess.run(
-        [sys.executable, script, "--seconds", "0.6", "--out", tmp_path], check=True, capture_output=True,
-        text=True,
+        [sys.executable, script, "--seconds", "0.6", "--out", tmp_path, *other], check=True,
+        capture_output=True, text=True,
     )  # fmt: skip
     assert "per-foot accuracy" in result.stdout
-    assert (tmp_path / "b2_contact_head.png").stat().st_size > 10_000
+    assert (tmp_path / f"{robot or 'b2'}_contact_head.png").stat().st_size > 10_000
 
 
 def test_train_ppo_example_trains_saves_and_evaluates(tmp_path):
