@@ -195,8 +195,8 @@ def agreement(
     and 0.2, sensor noise on (or off with ``noise=False``, as pi-gym's envs are by default); every step of
     every episode is scored, its window padded as an env wrapper pads it after a reset
     (``ContactHead.dataset_inputs(first=0)``, tested equal to the wrapper's images and windows). Every head
-    of ``names`` (one robot, one window and signals) is scored on the same episodes, beside the constant
-    guess ``all feet down`` (what a head that detects no lift-off scores).
+    of ``names`` (one robot and sample rate, each with its own window and signals) is scored on the same
+    episodes, beside the constant guess ``all feet down`` (what a head that detects no lift-off scores).
     """
     from pi_gym.datasets import CollectConfig, RolloutDataset, collect
     from pi_gym.datasets.behaviours import BEHAVIOURS
@@ -204,6 +204,9 @@ def agreement(
     heads = {name: head_for(name, "torch", robot) for name in names}
     first = next(iter(heads.values()))
     robot = robot or env_of(first)[0]
+    rates = {name: head.control_dt for name, head in heads.items()}
+    if len(set(rates.values())) > 1:
+        raise ValueError(f"heads scored on the same episodes need one sample rate, got control_dt {rates}")
     spans = {"step 0": (0, 1), "steps 1-4": (1, 5), "steps 5-9": (5, 10), "steps 10+": (10, None),
              "all steps": (0, None)}  # fmt: skip
     shown = [*names, ALL_DOWN]
@@ -218,11 +221,11 @@ def agreement(
                 **({} if noise else {"noise": {}}),
             )  # fmt: skip
             collect(config, progress=False, log=lambda _: None)
-            dataset = RolloutDataset(config.out, first.window, first.signals)
-            for i, episode in enumerate(dataset.episodes):
+            datasets = {name: RolloutDataset(config.out, h.window, h.signals) for name, h in heads.items()}
+            for i, episode in enumerate(datasets[names[0]].episodes):
                 label = f"{controller} / {episode.attrs['behaviour']}"
                 for name, head in heads.items():
-                    x, contact = head.dataset_inputs(dataset.subset([i]), robot, first=0)
+                    x, contact = head.dataset_inputs(datasets[name].subset([i]), robot, first=0)
                     agrees = (head.probabilities(x) > 0.5) == contact
                     near_change = steps_to_change(contact) <= 1
                     agree[name].setdefault(label, []).append(np.stack([agrees, near_change]))

@@ -608,6 +608,9 @@ def test_a_head_standardised_per_robot_is_made_for_one_robot(per_robot, data_dir
     assert meta["robot"] == "go2" and list(meta["standardisation"]) == ["go2"]
     with pytest.raises(ValueError, match=r"was made for 'go2', not 'go1': make one for 'go1'"):
         heads["go2"].dataset_inputs(RolloutDataset(data_dir, 10, DEFAULT_SIGNALS), "go1")
+    opened = r"reads windows of 10 steps of \['joint_pos', .*, the dataset was opened with 12 steps of "
+    with pytest.raises(ValueError, match=opened + r"\['joint_pos'\]: open it as RolloutDataset\(path, "):
+        heads["go2"].dataset_inputs(RolloutDataset(data_dir, 12, ("joint_pos",)), "go2")
     for bad, match in (
         ({"model": "light_cnn"}, r"'light_cnn' has none \(a PI model's bounds are per robot already\)"),
         ({"standardise": "robot"}, r"standardise must be one of \('pooled', 'per_robot'\), got 'robot'"),

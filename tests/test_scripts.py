@@ -75,6 +75,28 @@ def test_contact_head_example_plots_the_estimate(tmp_path, robot, head):
     assert (tmp_path / f"{robot or 'b2'}_contact_head.png").stat().st_size > 10_000
 
 
+def test_contact_errors_benchmark_places_every_wrong_foot(tmp_path):
+    from pi_gym.datasets import CollectConfig, collect
+
+    data = tmp_path / "go1"
+    collect(CollectConfig("go1", gaits=("trot",), frictions=(0.2,), samples=2000, seconds=4.0,
+                          controller="reference", out=str(data)), progress=False)  # fmt: skip
+    result = subprocess.run(
+        [sys.executable, ROOT / "benchmarks" / "contact_errors.py", "--models", "quadrupeds,quadrupeds-mlp",
+         "--data", data, "--stride", "3"],
+        check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    feet = 4 * summary["samples"]
+    assert summary["samples"] > 0 and sum(summary["feet"].values()) == feet
+    for model in summary["models"].values():  # a PI head and a raw-window head, on the same steps
+        wrong = sum(model["wrong_feet"].values())
+        assert model["foot_accuracy"] == pytest.approx(1 - wrong / feet)
+        assert model["foot_accuracy_within_1_step"] >= model["foot_accuracy"] >= model["state_accuracy"]
+        assert all(model["wrong_feet"][p] <= summary["feet"][p] for p in summary["feet"])
+    assert summary["feet"]["in stance, sliding"] > 0  # trotting on friction 0.2
+
+
 def test_train_ppo_example_trains_saves_and_evaluates(tmp_path):
     script = ROOT / "examples" / "train_ppo_pi.py"
     command = [sys.executable, script, "--timesteps", "64", "--n-steps", "16", "--eval-episodes", "1",

@@ -467,8 +467,15 @@ class ContactHead:
         windows (:meth:`RolloutDataset.raw_windows`): what :meth:`probabilities` takes.
 
         Raises:
-            ValueError: If the head was made for another robot than ``robot``.
+            ValueError: If the head was made for another robot than ``robot``, or the dataset was opened with
+                another window or other signals than the head's.
         """
+        if (dataset.window, tuple(dataset.signals)) != (self.window, self.signals):
+            raise ValueError(
+                f"contact head {self.card['name']!r} reads windows of {self.window} steps of "
+                f"{list(self.signals)}, the dataset was opened with {dataset.window} steps of "
+                f"{list(dataset.signals)}: open it as RolloutDataset(path, head.window, head.signals)"
+            )
         if self.robot is not None and robot != self.robot:
             raise ValueError(
                 f"contact head {self.card['name']!r} was made for {self.robot!r}, not {robot!r}: make one "
