@@ -12,7 +12,7 @@ episode's last ``L`` steps). A foot's prediction is its bit of the model's most 
 - where each model's wrong feet lie: at a sample next to that foot's contact change (a touchdown or a
   lift-off one step away), two steps from one, or further from any change: in stance with the foot sliding
   (faster than ``--slip`` m/s at its contact point, the datasets' slip statistic), in stance, or in the air;
-- the first model's per-foot accuracy by terrain, gait and friction.
+- the first model's per-foot accuracy by behaviour, and by terrain, gait and friction.
 
 The models must share their test split (split fractions, seed and gait filter), so that they read the same
 episodes.
@@ -88,6 +88,7 @@ def score(args: argparse.Namespace) -> dict[str, Any]:
     tolerant = dict.fromkeys(names, 0)
     states_right = dict.fromkeys(names, 0)
     by_condition: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    by_behaviour: dict[str, list[int]] = defaultdict(lambda: [0, 0])
     samples = 0
     for data in args.data.split(","):
         split, seed, gaits = splits[names[0]]
@@ -119,9 +120,12 @@ def score(args: argparse.Namespace) -> dict[str, Any]:
                 states_right[name] += int(np.sum(~wrong.any(axis=1)))
                 if name == names[0]:
                     attrs = episode.attrs
-                    key = f"{attrs['terrain']} / {attrs['gait']} / μ {attrs['friction']}"
-                    by_condition[key][0] += int(np.sum(~wrong))
-                    by_condition[key][1] += wrong.size
+                    for table, key in (
+                        (by_behaviour, attrs.get("behaviour", "walk")),
+                        (by_condition, f"{attrs['terrain']} / {attrs['gait']} / μ {attrs['friction']}"),
+                    ):
+                        table[key][0] += int(np.sum(~wrong))
+                        table[key][1] += wrong.size
     feet = {name: int(counts[name][1].sum()) for name in names}
     return {
         "models": {
@@ -134,6 +138,7 @@ def score(args: argparse.Namespace) -> dict[str, Any]:
             for name in names
         },
         "feet": dict(zip(PLACES, counts[names[0]][1].tolist(), strict=True)),
+        "by_behaviour": {k: right / total for k, (right, total) in sorted(by_behaviour.items())},
         "by_condition": {k: right / total for k, (right, total) in sorted(by_condition.items())},
         "samples": samples,
         "first": first,
@@ -172,10 +177,11 @@ def main() -> None:
             for p in PLACES
         )
         print(f"| {name} | " + " | ".join(cells) + " |")
-    print(f"\nper-foot accuracy of {next(iter(models))} by terrain / gait / friction")
-    print("| condition | per-foot acc. |\n|---|---:|")
-    for key, accuracy in result["by_condition"].items():
-        print(f"| {key} | {100 * accuracy:.2f} % |")
+    for table, title in (("by_behaviour", "behaviour"), ("by_condition", "terrain / gait / friction")):
+        print(f"\nper-foot accuracy of {next(iter(models))} by {title}")
+        print(f"| {title} | per-foot acc. |\n|---|---:|")
+        for key, accuracy in result[table].items():
+            print(f"| {key} | {100 * accuracy:.2f} % |")
     machine = {"machine": f"{platform.machine()}, {os.cpu_count()} cores", "load_average": os.getloadavg()[0]}
     print(json.dumps({**machine, "data": args.data.split(","), **result}))
 

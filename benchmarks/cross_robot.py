@@ -152,7 +152,9 @@ def vote_metrics(teachers: list[Path], data: Path, split: str = "test", confiden
     """
     card = json.loads((teachers[0] / "card.json").read_text())
     t = card["training"]
-    part = load_splits(data, card["window"], card["signals"], t["gaits"], t["split"], t["split_seed"])[split]
+    part = load_splits(
+        data, card["window"], card["signals"], t["gaits"], t["split"], t["split_seed"], t.get("jitter")
+    )[split]
     windows = (t["first"], t.get("eval_stride") or t["stride"], t.get("reset_steps", 0))
     every = teacher_states(teachers, part, *windows, log=lambda _: None)[1]
     states, labelled = teacher_states(teachers, part, *windows, log=lambda _: None, confidence=confidence)

@@ -180,6 +180,45 @@ def test_windows_of_every_model_share_labels(data_dir):
         raw.raw_windows(first=-1)
 
 
+def test_jittered_windows_see_every_phase_of_a_gait_whose_period_divides_the_stride(data_dir):
+    ds = RolloutDataset(data_dir, 10)
+    regular, ends = ds.window_ends(1000, 9, 20), ds.jittered(0).window_ends(1000, 9, 20)
+    assert set(regular % 20) == {9}  # a 20-step gait cycle: every regular window at one phase
+    assert np.array_equal((ends - 9) // 20, np.arange(len(ends))) and len(ends) in (49, 50)
+    assert len(set(ends % 20)) > 10  # one window per stride, at phases all over the cycle
+    # the same seed places the same windows, and an episode cut shorter keeps the first of them
+    assert np.array_equal(ds.jittered(0).window_ends(1000, 9, 20), ends)
+    assert np.array_equal(ds.jittered(0).window_ends(150, 9, 20), ends[ends < 150])
+    assert not np.array_equal(ds.jittered(1).window_ends(1000, 9, 20), ends)
+    assert np.array_equal(ds.jittered(None).window_ends(1000, 9, 20), regular)
+    assert list(ds.jittered(0).window_ends(1000, 9, 20, reset_steps=3)[:4]) == [0, 1, 2, ends[0]]
+    assert np.array_equal(ds.jittered(0).window_ends(50, 9, 1), np.arange(9, 50))  # stride 1: every step
+    # every view of a jittered dataset is jittered alike
+    jittered = ds.jittered(0)
+    views = (
+        jittered.subset([0]),
+        jittered.split((0.5, 0.5))[0],
+        jittered.reading(clean=True),
+        jittered.windowed(12),
+    )
+    assert all(v.jitter == 0 for v in views)
+    with pytest.raises(ValueError, match=r"jitter is a seed >= 0 \(or None: no jitter\), got -1"):
+        ds.jittered(-1)
+
+
+def test_a_model_trained_on_jittered_windows_is_scored_on_them_again(data_dir, tmp_path):
+    config = TrainConfig(data=(str(data_dir),), model="mlp", stride=5, jitter=3, epochs=1, lr=1e-3, name="j")
+    card = train_contact(config, tmp_path / "j", progress=False, log=lambda _: None)
+    assert card["training"]["jitter"] == 3
+    predicted, states, test = predict_split(tmp_path / "j", data_dir, "test")
+    assert contact_metrics(predicted, states) == card["metrics"]["test"]
+    assert test.jitter == 3 and len(states) == sum(
+        len(test.window_ends(e.steps, 9, 5)) for e in test.episodes
+    )
+    with pytest.raises(ValueError, match=r"jitter is a seed >= 0"):
+        TrainConfig(data=(str(data_dir),), jitter=-2)
+
+
 def test_windows_from_the_first_step_are_the_pictures_a_wrapper_shows_after_a_reset(data_dir):
     ds = RolloutDataset(data_dir, 10, DEFAULT_SIGNALS)
     bounds = dataset_bounds(ds)

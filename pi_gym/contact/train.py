@@ -75,6 +75,9 @@ class TrainConfig:
             (the shards' noise-free signals) or both, each window once per version, so that a head also
             holds on envs without noise (pi-gym's envs have none unless asked); the test split stays noisy.
         eval_stride: Steps between consecutive windows of the test set (default: ``stride``).
+        jitter: Seed of random window offsets within each stride, in all three splits
+            (:meth:`~pi_gym.datasets.RolloutDataset.jittered`), so that strided windows see every phase of a
+            periodic gait whose period divides the stride; None: windows exactly every stride steps.
         lead: Windows end this many steps after the step whose contacts they are labelled with, so the model
             also sees that many later samples: an offline labeller (a ``teacher``), not a head, since an env
             has no later samples (heads refuse it). With ``unlabelled``, a teacher's labels line up with
@@ -122,6 +125,7 @@ class TrainConfig:
     reset_steps: int = 0
     versions: tuple[str, ...] = ("noisy",)
     eval_stride: int | None = None
+    jitter: int | None = None
     lead: int = 0
     unlabelled: tuple[str, ...] = ()
     teacher: tuple[str, ...] = ()
@@ -141,6 +145,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.teacher is None or isinstance(self.teacher, (str, PathLike)):  # none, or one
             object.__setattr__(self, "teacher", () if self.teacher is None else (str(self.teacher),))
+        if self.jitter is not None and self.jitter < 0:
+            raise ValueError(f"jitter is a seed >= 0 (or None: no jitter), got {self.jitter}")
         if not self.versions or set(self.versions) - set(SIGNAL_VERSIONS):
             raise ValueError(f"versions must be some of {SIGNAL_VERSIONS}, got {self.versions}")
         if self.model not in MODELS:
@@ -197,10 +203,14 @@ class TrainConfig:
 
 
 def load_dataset(
-    path: str | Path, window: int, signals: Sequence[str], gaits: Sequence[str] | None = None
+    path: str | Path,
+    window: int,
+    signals: Sequence[str],
+    gaits: Sequence[str] | None = None,
+    jitter: int | None = None,
 ) -> RolloutDataset:
-    """The episodes of one dataset directory, of ``gaits`` only if given."""
-    dataset = RolloutDataset(path, window, signals)
+    """The episodes of one dataset directory, of ``gaits`` only if given, windows ``jitter``-ed if given."""
+    dataset = RolloutDataset(path, window, signals).jittered(jitter)
     if not gaits:
         return dataset
     try:
@@ -216,9 +226,10 @@ def load_splits(
     gaits: Sequence[str] | None,
     split: Sequence[float],
     split_seed: int,
+    jitter: int | None = None,
 ) -> dict[str, RolloutDataset]:
-    """``{"train", "val", "test"}`` parts of one dataset directory, split by episode."""
-    parts = load_dataset(path, window, signals, gaits).split(split, seed=split_seed)
+    """``{"train", "val", "test"}`` parts of one directory, split by episode; as :func:`load_dataset`."""
+    parts = load_dataset(path, window, signals, gaits, jitter).split(split, seed=split_seed)
     return dict(zip(("train", "val", "test"), parts, strict=True))
 
 
@@ -362,9 +373,9 @@ def train_contact(
     out.mkdir(parents=True, exist_ok=True)
     w, model_class = config.window_length, get_model(config.model)
     uses_pis = model_class.input_kind is ModelInput.PI_TILES
+    splitting = (config.signals, config.gaits, config.split, config.split_seed, config.jitter)
     dirs, unlabelled = (
-        [load_splits(p, w, config.signals, config.gaits, config.split, config.split_seed) for p in paths]
-        for paths in (config.data, config.unlabelled)
+        [load_splits(p, w, *splitting) for p in paths] for paths in (config.data, config.unlabelled)
     )
     parts, new_parts = join_by_robot(dirs), join_by_robot(unlabelled)
     robots, new_robots = ([p["train"].robot for p in ps] for ps in (parts, new_parts))
@@ -655,11 +666,12 @@ def split_inputs(
     if split not in ("all", "train", "val", "test"):
         raise ValueError(f"split must be all, train, val or test, got {split!r}")
     gaits = gaits or training["gaits"]
+    jitter = training.get("jitter")
     if split == "all":
-        dataset = load_dataset(data, card["window"], card["signals"], gaits)
+        dataset = load_dataset(data, card["window"], card["signals"], gaits, jitter)
     else:
         dataset = load_splits(
-            data, card["window"], card["signals"], gaits, training["split"], training["split_seed"]
+            data, card["window"], card["signals"], gaits, training["split"], training["split_seed"], jitter
         )[split]
     try:
         dataset = keep_frictions(dataset, frictions)

@@ -77,6 +77,7 @@ class RolloutDataset:
         self.robot = meta.robot
         self.file_layout = meta.layout
         self.file_signals = meta.layout.signals
+        self.jitter: int | None = None
         self._read(window, signals)
 
     def _read(self, window: int, signals: Sequence[str] | None) -> None:
@@ -116,6 +117,31 @@ class RolloutDataset:
         """
         other = self.subset(range(len(self.episodes)))
         other._read(window, signals)
+        return other
+
+    def jittered(self, seed: int | None) -> RolloutDataset:
+        """The same episodes, each strided window end moved by a random offset within its stride.
+
+        With a stride of ``s``, the ``k``-th window of an episode then ends at a step drawn uniformly from
+        ``[first + k s, first + (k + 1) s)`` instead of at ``first + k s``: as many windows, but at every
+        phase of a periodic gait. A gait whose period divides the stride shows every regular window the
+        same phase (go1 trotting at 2.5 Hz repeats every 20 steps at 50 Hz: windows every 20 steps see it
+        9 to 17 steps after a front-left touchdown, never at one). The offsets come from ``seed`` alone, so
+        every call, split and reading (noisy or clean) of the same episode lengths places the same windows,
+        and an episode cut shorter (``lead``) keeps the first of them; ``None`` places windows every stride
+        exactly. Windows of the first ``reset_steps`` steps are not moved.
+
+        Raises:
+            ValueError: If ``seed`` is negative.
+
+        Example:
+            >>> ds.jittered(0).window_ends(60, first=9, stride=20)  # doctest: +SKIP
+            array([21, 34, 49])
+        """
+        if seed is not None and seed < 0:
+            raise ValueError(f"jitter is a seed >= 0 (or None: no jitter), got {seed}")
+        other = self.subset(range(len(self.episodes)))
+        other.jitter = seed
         return other
 
     def join(self, other: RolloutDataset) -> RolloutDataset:
@@ -215,7 +241,8 @@ class RolloutDataset:
         Args:
             steps: Steps of the episode.
             first: Step at which the first window ends (default ``w - 1``, the first window of real history).
-            stride: Steps between the ends of consecutive windows.
+            stride: Steps between the ends of consecutive windows (each moved within its stride if the
+                dataset is :meth:`jittered`).
             reset_steps: Also end a window at each of the first ``reset_steps`` steps (the padded windows
                 right after a reset), whatever ``first`` and ``stride``.
 
@@ -229,7 +256,11 @@ class RolloutDataset:
                 f"windows end at first >= 0 every stride >= 1 steps, plus the first reset_steps >= 0 steps; "
                 f"got first={first}, stride={stride}, reset_steps={reset_steps}"
             )
-        return np.union1d(np.arange(min(reset_steps, steps)), np.arange(first, steps, stride))
+        ends = np.arange(first, steps, stride)
+        if self.jitter is not None:  # the k-th offset is the k-th draw whatever the episode's length
+            ends += (np.random.default_rng(self.jitter).random(len(ends)) * stride).astype(np.intp)
+            ends = ends[ends < steps]
+        return np.union1d(np.arange(min(reset_steps, steps)), ends)
 
     def labelled_steps(
         self, steps: int, first: int | None = None, stride: int = 1, reset_steps: int = 0, lead: int = 0
