@@ -1,11 +1,12 @@
-r"""Where contact heads' wrong feet lie, on the same steps of the same test episodes.
+r"""Where contact heads' wrong feet lie, on the same steps of the same test (or validation) episodes.
 
 Every model of ``--models`` (bundled heads' names or ``pi-gym train-contact`` directories, each with its
-own window, signals and ``lead``) is scored on the same labelled steps of the test episodes of each
-``--data`` directory: from step ``--first``, every ``--stride`` steps, up to the last step that every model
-labels (a model of lead ``L``, an offline labeller that also sees ``L`` later samples, labels none of an
-episode's last ``L`` steps). A foot's prediction is its bit of the model's most probable contact state, as
-``pi-gym eval-contact`` scores it. The tables:
+own window, signals and ``lead``) is scored on the same labelled steps of the test episodes (or the
+``--split`` given) of each ``--data`` directory: from step ``--first``, every ``--stride`` steps (default
+every step: a stride that a gait's period divides would score one phase of it), up to the last step that
+every model labels (a model of lead ``L``, an offline labeller that also sees ``L`` later samples, labels
+none of an episode's last ``L`` steps). A foot's prediction is its bit of the model's most probable
+contact state, as ``pi-gym eval-contact`` scores it. The tables:
 
 - per model: state accuracy, per-foot accuracy, and per-foot accuracy where a foot whose contact changes at
   the step before or after counts as right either way (timing within one step);
@@ -93,7 +94,7 @@ def score(args: argparse.Namespace) -> dict[str, Any]:
     for data in args.data.split(","):
         split, seed, gaits = splits[names[0]]
         tests = {
-            name: load_splits(data, c["window"], c["signals"], gaits, split, seed)["test"]
+            name: load_splits(data, c["window"], c["signals"], gaits, split, seed)[args.split]
             for name, (_, c) in loaded.items()
         }
         predictions = {
@@ -151,15 +152,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", required=True, help="bundled heads or train-contact directories")
     parser.add_argument("--data", required=True, help="dataset directories, comma-separated")
+    parser.add_argument("--split", choices=("train", "val", "test"), default="test", help="episodes scored")
     parser.add_argument("--first", type=int, default=None, help="first labelled step (default: window - 1)")
-    parser.add_argument("--stride", type=int, default=5, help="steps between labelled steps")
+    parser.add_argument("--stride", type=int, default=1, help="steps between labelled steps (1: every step)")
     parser.add_argument("--slip", type=float, default=0.1, help="a stance foot faster than this (m/s) slides")
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     result = score(args)
     models, feet = result["models"], result["feet"]
-    print(f"{result['samples']} labelled steps (from step {result['first']}, every {result['stride']})")
+    print(
+        f"{result['samples']} labelled steps of the {args.split} episodes (from step {result['first']}, "
+        f"every {result['stride']})"
+    )
     print("| model | state acc. | per-foot acc. | per-foot acc., ±1 step |\n|---|---:|---:|---:|")
     for name, m in models.items():
         print(

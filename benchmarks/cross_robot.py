@@ -176,7 +176,7 @@ def finished_or_trained(config: TrainConfig, out: Path) -> dict:
 
     Raises:
         SystemExit: If ``out`` holds a finished run of another model, signals, seeds, window, lead,
-            standardisation or recipe (epochs, lr, average_last).
+            standardisation, recipe (epochs, lr, average_last) or windows (eval_stride, jitter).
     """
     if not (out / "card.json").is_file():
         train_contact(config, out, progress=False)
@@ -184,7 +184,8 @@ def finished_or_trained(config: TrainConfig, out: Path) -> dict:
     training = card["training"]
     trained = (card["model"]["kind"], card["signals"], training["seed"], training["split_seed"],
                card["window"], training.get("lead", 0), training.get("standardise", "pooled"),
-               training["epochs"], training["lr"], training.get("average_last", 0))  # fmt: skip
+               training["epochs"], training["lr"], training.get("average_last", 0),
+               training.get("eval_stride"), training.get("jitter"))  # fmt: skip
     asked = (
         config.model,
         list(config.signals),
@@ -196,11 +197,14 @@ def finished_or_trained(config: TrainConfig, out: Path) -> dict:
         config.epochs,
         config.lr,
         config.average_last,
+        config.eval_stride,
+        config.jitter,
     )
     if trained != asked:
         raise SystemExit(
             f"{out} holds a finished run of (model, signals, seed, split seed, window, lead, standardise, "
-            f"epochs, lr, average_last) {trained}, not the {asked} asked: pass another --out"
+            f"epochs, lr, average_last, eval_stride, jitter) {trained}, not the {asked} asked: pass another "
+            "--out"
         )
     return card
 
@@ -230,6 +234,12 @@ def main() -> None:
     parser.add_argument("--held-out", default=None, help="comma-separated robots to hold out (default: each)")
     parser.add_argument("--held-out-bounds", default=",".join(HELD_OUT_BOUNDS), help="own and/or froude")
     parser.add_argument("--stride", type=int, default=10)
+    parser.add_argument(
+        "--eval-stride", type=int, default=None, help="steps between test windows (default: --stride)"
+    )
+    parser.add_argument(
+        "--jitter", type=int, default=None, help="seed of window offsets within strides (TrainConfig.jitter)"
+    )
     parser.add_argument("--epochs", type=int, default=8)
     parser.add_argument("--lr", type=float, default=1e-3)
     parser.add_argument("--threads", type=int, default=1)
@@ -319,7 +329,7 @@ def main() -> None:
             data=tuple(str(dirs[r]) for r in train_robots), model=args.model, stride=args.stride,
             epochs=args.epochs, lr=args.lr, signals=tuple(args.signals.split(",")), seed=args.seed,
             split_seed=args.split_seed, standardise=args.standardise if raw else "pooled", name=out.name,
-            average_last=args.average_last,
+            average_last=args.average_last, eval_stride=args.eval_stride, jitter=args.jitter,
         )  # fmt: skip
         card = finished_or_trained(config, out)
         if args.adapt:

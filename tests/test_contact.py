@@ -215,8 +215,23 @@ def test_a_model_trained_on_jittered_windows_is_scored_on_them_again(data_dir, t
     assert test.jitter == 3 and len(states) == sum(
         len(test.window_ends(e.steps, 9, 5)) for e in test.episodes
     )
-    with pytest.raises(ValueError, match=r"jitter is a seed >= 0"):
-        TrainConfig(data=(str(data_dir),), jitter=-2)
+    # reset windows taken three times in training and validation, once in the test split
+    weighted = replace(config, reset_steps=2, reset_weight=3)
+    again = train_contact(weighted, tmp_path / "w", progress=False, log=lambda _: None)
+    train = load_splits(data_dir, 10, DEFAULT_SIGNALS, None, config.split, 0, 3)["train"]
+    once = sum(len(train.window_ends(e.steps, 9, 5, 2)) for e in train.episodes)
+    assert again["training"]["train_windows"] == once + 2 * 2 * len(train.episodes)
+    assert again["metrics"]["test"]["samples"] == len(states) + 2 * len(test.episodes)
+    for bad, match in (
+        ({"jitter": -2}, r"jitter is a seed >= 0"),
+        ({"reset_weight": 2}, r"> 1 only with reset_steps; got reset_weight=2, reset_steps=0"),
+        (
+            {"reset_weight": 0, "reset_steps": 3},
+            r"reset_weight takes each reset window that many times, >= 1",
+        ),
+    ):
+        with pytest.raises(ValueError, match=match):
+            replace(config, **bad)
 
 
 def test_windows_from_the_first_step_are_the_pictures_a_wrapper_shows_after_a_reset(data_dir):

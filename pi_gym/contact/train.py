@@ -71,6 +71,9 @@ class TrainConfig:
             episode (all three splits), whatever ``first`` and ``stride``: the windows right after a reset,
             padded with the first sample as an env wrapper pads them, so that a head is right from an
             episode's first step (``window`` covers every padded one).
+        reset_weight: Take each of those reset windows this many times in the training and validation sets
+            of ``data`` (the test set once), to keep their share where a small stride takes many more
+            strided windows of every episode.
         versions: Which signals train and validate: ``noisy`` (as collected, with sensor noise), ``clean``
             (the shards' noise-free signals) or both, each window once per version, so that a head also
             holds on envs without noise (pi-gym's envs have none unless asked); the test split stays noisy.
@@ -123,6 +126,7 @@ class TrainConfig:
     stride: int = 1
     data_strides: tuple[int, ...] | None = None
     reset_steps: int = 0
+    reset_weight: int = 1
     versions: tuple[str, ...] = ("noisy",)
     eval_stride: int | None = None
     jitter: int | None = None
@@ -145,6 +149,11 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.teacher is None or isinstance(self.teacher, (str, PathLike)):  # none, or one
             object.__setattr__(self, "teacher", () if self.teacher is None else (str(self.teacher),))
+        if self.reset_weight < 1 or (self.reset_weight > 1 and not self.reset_steps):
+            raise ValueError(
+                f"reset_weight takes each reset window that many times, >= 1, and > 1 only with reset_steps; "
+                f"got reset_weight={self.reset_weight}, reset_steps={self.reset_steps}"
+            )
         if self.jitter is not None and self.jitter < 0:
             raise ValueError(f"jitter is a seed >= 0 (or None: no jitter), got {self.jitter}")
         if not self.versions or set(self.versions) - set(SIGNAL_VERSIONS):
@@ -394,16 +403,24 @@ def train_contact(
     }
     torch.manual_seed(config.seed)
 
-    def windows(datasets: Sequence[tuple[RolloutDataset, int]], lead: int = 0) -> tuple[NDArray, NDArray]:
-        """Model inputs and true contact states of ``(dataset, stride)`` pairs, concatenated."""
-        xs, ys = zip(
-            *(
-                model_inputs(kind, d, bounds.get(d.robot), first, stride, config.reset_steps, lead)
-                for d, stride in datasets
-            ),
-            strict=True,
-        )
-        xs = [standardised(x, scales.get(d.robot)) for x, (d, _) in zip(xs, datasets, strict=True)]
+    def windows(
+        datasets: Sequence[tuple[RolloutDataset, int]], lead: int = 0, reset_weight: int = 1
+    ) -> tuple[NDArray, NDArray]:
+        """Model inputs and true contact states of ``(dataset, stride)`` pairs, concatenated.
+
+        ``reset_weight - 1`` more copies of each dataset's reset windows follow its windows.
+        """
+        xs, ys = [], []
+        for d, stride in datasets:
+            x, y = model_inputs(kind, d, bounds.get(d.robot), first, stride, config.reset_steps, lead)
+            if reset_weight > 1:  # the reset windows alone: the strided ones would start past every episode
+                x0, y0 = model_inputs(kind, d, bounds.get(d.robot), 2**62, 1, config.reset_steps, lead)
+                x, y = (
+                    np.concatenate([x, *[x0] * (reset_weight - 1)]),
+                    np.concatenate([y, *[y0] * (reset_weight - 1)]),
+                )
+            xs.append(standardised(x, scales.get(d.robot)))
+            ys.append(y)
         return np.concatenate(xs), np.concatenate(ys)
 
     def inputs(
@@ -416,7 +433,7 @@ def train_contact(
             if d[part].robot == robot
             for c in clean
         ]
-        x, y = windows(pairs, config.lead)
+        x, y = windows(pairs, config.lead, config.reset_weight if part != "test" else 1)
         if part != "test" and unlabelled:
             x2, y2 = zip(*(teacher_labelled(d[part], clean) for d in unlabelled), strict=True)
             x, y = np.concatenate([x, *x2]), np.concatenate([y, *y2])
