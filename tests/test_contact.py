@@ -201,7 +201,9 @@ def test_jittered_windows_see_every_phase_of_a_gait_whose_period_divides_the_str
         jittered.reading(clean=True),
         jittered.windowed(12),
     )
-    assert all(v.jitter == 0 for v in views)
+    assert all(v.jitter == 0 for v in views) and jittered.join(jittered).jitter == 0
+    with pytest.raises(ValueError, match=r"field, jitter .* read the same way"):
+        jittered.join(ds)  # windows placed two ways
     with pytest.raises(ValueError, match=r"jitter is a seed >= 0 \(or None: no jitter\), got -1"):
         ds.jittered(-1)
 

@@ -161,13 +161,13 @@ class RolloutDataset:
                 f"cannot join {self.robot} datasets sampled {every[0]} and {every[1]}: a dataset has one "
                 "sample rate (train robots at different rates, but each robot at one)"
             )
-        mine, theirs = (_layout_key(self.meta), self.window, self.signals, self.field), (
-            _layout_key(other.meta), other.window, other.signals, other.field,
+        mine, theirs = (_layout_key(self.meta), self.window, self.signals, self.field, self.jitter), (
+            _layout_key(other.meta), other.window, other.signals, other.field, other.jitter,
         )  # fmt: skip
         if mine != theirs:
             raise ValueError(
-                f"cannot join datasets of (robot, signals, legs), window, signals read, field {mine} and "
-                f"{theirs}: one robot and one layout, read the same way"
+                f"cannot join datasets of (robot, signals, legs), window, signals read, field, jitter {mine} "
+                f"and {theirs}: one robot and one layout, read the same way"
             )
         joined = self.subset(range(len(self.episodes)))
         joined.episodes += other.episodes
