@@ -85,7 +85,8 @@ def score(args: argparse.Namespace) -> dict[str, Any]:
     if len(set(map(json.dumps, splits.values()))) > 1:
         raise ValueError(f"the models must share their test split (fractions, seed, gaits), got {splits}")
     first = args.first if args.first is not None else max(card["window"] - 1 for _, card in loaded.values())
-    counts = {name: np.zeros((2, len(PLACES)), dtype=np.int64) for name in names}  # wrong, all feet
+    wrong_at = {name: np.zeros(len(PLACES), dtype=np.int64) for name in names}
+    feet_at = np.zeros(len(PLACES), dtype=np.int64)  # every foot sample scored, where it lies
     tolerant = dict.fromkeys(names, 0)
     states_right = dict.fromkeys(names, 0)
     by_condition: dict[str, list[int]] = defaultdict(lambda: [0, 0])
@@ -93,30 +94,27 @@ def score(args: argparse.Namespace) -> dict[str, Any]:
     samples = 0
     for data in args.data.split(","):
         split, seed, gaits = splits[names[0]]
-        tests = {
-            name: load_splits(data, c["window"], c["signals"], gaits, split, seed)[args.split]
-            for name, (_, c) in loaded.items()
-        }
+        test = load_splits(data, 10, None, gaits, split, seed)[args.split]  # each model reads it its way
         predictions = {
-            name: model_predictions(name, *loaded[name], tests[name], first, args.stride) for name in names
-        }
-        test = tests[names[0]]
-        keys = {name: [e.key for e in t.episodes] for name, t in tests.items()}
-        assert all(k == keys[names[0]] for k in keys.values()), "models read different test episodes"
+            name: model_predictions(name, model, card, test.windowed(card["window"], card["signals"]),
+                                    first, args.stride)
+            for name, (model, card) in loaded.items()
+        }  # fmt: skip
         for i, episode in enumerate(test.episodes):
             n = min(len(predictions[name][i][0]) for name in names)
             steps = predictions[names[0]][i][0][:n]
             arrays = test.read(i, ("contact", "foot_speed"))
             contact = arrays["contact"].astype(bool)
-            where = places(contact, steps_to_change(contact), arrays["foot_speed"], args.slip)[steps]
-            truth, near = contact[steps], steps_to_change(contact)[steps] <= 0.5
+            distance = steps_to_change(contact)
+            where = places(contact, distance, arrays["foot_speed"], args.slip)[steps]
+            truth, near = contact[steps], distance[steps] <= 0.5
             samples += n
+            np.add.at(feet_at, where.ravel(), 1)
             for name in names:
                 episode_steps, predicted = predictions[name][i]
                 assert np.array_equal(episode_steps[:n], steps), "models label different steps"
                 wrong = predicted[:n] != truth
-                np.add.at(counts[name][0], where[wrong], 1)
-                np.add.at(counts[name][1], where.ravel(), 1)
+                np.add.at(wrong_at[name], where[wrong], 1)
                 tolerant[name] += int(np.sum(~wrong | near))
                 states_right[name] += int(np.sum(~wrong.any(axis=1)))
                 if name == names[0]:
@@ -127,18 +125,18 @@ def score(args: argparse.Namespace) -> dict[str, Any]:
                     ):
                         table[key][0] += int(np.sum(~wrong))
                         table[key][1] += wrong.size
-    feet = {name: int(counts[name][1].sum()) for name in names}
+    feet = int(feet_at.sum())
     return {
         "models": {
             name: {
                 "state_accuracy": states_right[name] / samples,
-                "foot_accuracy": 1 - counts[name][0].sum() / feet[name],
-                "foot_accuracy_within_1_step": tolerant[name] / feet[name],
-                "wrong_feet": dict(zip(PLACES, counts[name][0].tolist(), strict=True)),
+                "foot_accuracy": 1 - wrong_at[name].sum() / feet,
+                "foot_accuracy_within_1_step": tolerant[name] / feet,
+                "wrong_feet": dict(zip(PLACES, wrong_at[name].tolist(), strict=True)),
             }
             for name in names
         },
-        "feet": dict(zip(PLACES, counts[names[0]][1].tolist(), strict=True)),
+        "feet": dict(zip(PLACES, feet_at.tolist(), strict=True)),
         "by_behaviour": {k: right / total for k, (right, total) in sorted(by_behaviour.items())},
         "by_condition": {k: right / total for k, (right, total) in sorted(by_condition.items())},
         "samples": samples,
