@@ -193,10 +193,14 @@ def train_cmd(args: argparse.Namespace) -> None:
     """Train an SB3 agent on raw, stacked or PI observations."""
     from .policies.train import RunConfig, train
 
-    record = train(_config(RunConfig, args), args.out, progress=not args.no_progress, resume=args.resume)
+    record = train(
+        _config(RunConfig, args), args.out, progress=not args.no_progress, resume=args.resume,
+        allow_new_commit=args.allow_new_commit,
+    )  # fmt: skip
+    final = record["final"]
     print(
         f"{args.out}: {record['trained_steps']} steps, {record['steps_per_second']:.0f} steps/s, return "
-        f"{record['final']['mean_return']:.1f} +- {record['final']['std_return']:.1f}"
+        f"{final['return']:.1f} over {final['episodes']} episodes (fall rate {final['fell']:.2f})"
     )
 
 
@@ -204,7 +208,7 @@ def evaluate_cmd(args: argparse.Namespace) -> None:
     """Evaluate a saved run; the last line is the result as JSON."""
     from .policies.train import evaluate
 
-    print(json.dumps(evaluate(args.run_dir, args.episodes, not args.stochastic, not args.no_progress)))
+    print(json.dumps(evaluate(args.run_dir, args.episodes, not args.no_progress)))
 
 
 def field_docs(cls: type) -> dict[str, str]:
@@ -437,13 +441,19 @@ def _train_arguments(p: argparse.ArgumentParser) -> None:
         "--resume", action="store_true",
         help="Go on from the last resume point in --out (PPO; saved every --checkpoint-freq steps).",
     )  # fmt: skip
+    p.add_argument(
+        "--allow-new-commit", action="store_true",
+        help="Resume a run that other code (another commit, or changes) trained; the record lists both.",
+    )  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="No progress bar.")
 
 
 def _evaluate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run_dir", metavar="RUN", help="Run directory written by pi-gym train.")
-    p.add_argument("--episodes", type=_positive_int, default=10, help="Episodes to average over.")
-    p.add_argument("--stochastic", action="store_true", help="Sample actions instead of the mean.")
+    p.add_argument(
+        "--episodes", type=_positive_int, default=10,
+        help="Episodes to average over: the first of the run's fixed evaluation set, deterministic actions.",
+    )  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="No progress bar.")
 
 

@@ -178,6 +178,12 @@ def test_reward_pays_the_reference_gait_on_every_robot(robot):
         (lambda: LocomotionEnv("go1", action_type="residual", gait="hop"), r"unknown gait 'hop'"),
         (lambda: LocomotionEnv("go1", gait="trot"), "give action_type='residual'"),
         (lambda: LocomotionEnv("go1", action_type="velocity"), r"action_type must be one of"),
+        (lambda: LocomotionEnv("go1", payload=(0.0, 9.0)), r"payload must lie in \[0, 6\.\d\] kg"),
+        (lambda: LocomotionEnv("go1", payload=-1.0), r"payload must lie in"),
+        (lambda: LocomotionEnv("go1", motor_strength=(0.0, 1.0)), "motor_strength must be > 0"),
+        (lambda: LocomotionEnv("go1", kd_scale=-1.0), "kd_scale must be > 0"),
+        (lambda: LocomotionEnv("go1", latency=0.03), r"latency must be multiples of the 0.002 s .* 0.02 s"),
+        (lambda: LocomotionEnv("go1", latency=(0.0, 0.003)), r"latency must be multiples"),
     ],
 )
 def test_bad_input(make, match):
@@ -269,3 +275,96 @@ def test_motor_feedforward_torques_clamp_at_the_limits():
         env.step(np.zeros(12))
     with pytest.raises(ValueError, match="kp and kd must be >= 0"):
         env.step(np.stack([zeros, zeros, -np.ones(12), zeros, zeros]))
+
+
+RANDOMISED = {"friction": (0.2, 1.0), "payload": (0.0, 20.0), "motor_strength": (0.9, 1.1),
+              "kp_scale": (0.8, 1.2), "kd_scale": (0.8, 1.2), "latency": (0.0, 0.02)}  # fmt: skip
+
+
+def test_dynamics_are_drawn_per_reset_within_their_ranges_and_reported():
+    env = LocomotionEnv("b2", **RANDOMISED)
+    draws = [env.reset(seed=seed)[1]["dynamics"] for seed in range(8)]
+    for name, (lo, hi) in RANDOMISED.items():
+        values = [d[name] for d in draws]
+        assert all(lo <= v <= hi for v in values), name
+        assert len(set(values)) > 3, name  # drawn anew, not fixed
+    latency_steps = [d["latency"] / env.model.opt.timestep for d in draws]
+    np.testing.assert_allclose(latency_steps, np.round(latency_steps))  # whole physics steps
+    _, _, _, _, info = env.step(np.zeros(12))
+    assert info["dynamics"] == draws[-1]  # the episode's values, every step
+    assert "dynamics" not in env.observation_space.spaces  # for evaluation only
+
+
+def test_fixed_dynamics_replay_the_default_episodes():
+    default = LocomotionEnv("go1", terrain=("flat", "uneven"), friction=(0.2, 1.0))
+    fixed = LocomotionEnv("go1", terrain=("flat", "uneven"), friction=(0.2, 1.0), payload=1.0, latency=0.004)
+    for seed in range(3):  # a fixed value draws nothing: the same terrain, friction, command and pose
+        _, a = default.reset(seed=seed)
+        _, b = fixed.reset(seed=seed)
+        assert (a["terrain"], a["friction"]) == (b["terrain"], b["friction"])
+        np.testing.assert_array_equal(a["command"], b["command"])
+        np.testing.assert_array_equal(default.data.qpos, fixed.data.qpos)
+    assert b["dynamics"]["payload"] == 1.0 and b["dynamics"]["latency"] == pytest.approx(0.004)
+
+
+def test_payload_is_carried_by_the_feet():
+    env = LocomotionEnv("go1", payload=4.0)
+    mass = float(np.sum(env.model.body_mass))  # the robot alone: the payload is added at reset
+    env.reset(seed=0)
+    assert np.sum(env.model.body_mass) == pytest.approx(mass + 4.0)
+    for _ in range(100):  # settle standing
+        _, _, _, _, info = env.step(np.zeros(12))
+    support = np.sum(info["contact_force"][:, 2])  # base frame, the base level on flat ground
+    assert support == pytest.approx((mass + 4.0) * 9.81, rel=0.03)
+
+
+def test_motor_strength_and_gains_scale_the_force_the_motors_apply():
+    env = LocomotionEnv("go1", motor_strength=1.1, kp_scale=0.8, kd_scale=1.2)
+    env.reset(seed=0)
+    env.step(np.full(12, 0.5))
+    m, d = env.model, env.data
+    mujoco.mj_forward(m, d)
+    q, qd = d.qpos[7:], d.qvel[6:]
+    pd = 1.1 * (0.8 * env.robot.kp * (d.ctrl - q) - 1.2 * env.robot.kd * qd)
+    limit = 1.1 * env.torque_limits
+    np.testing.assert_allclose(d.actuator_force, np.clip(pd, -limit, limit), rtol=1e-9, atol=1e-9)
+    torque = LocomotionEnv("go1", action_type="torque", motor_strength=0.9)
+    torque.reset(seed=0)
+    torque.step(np.ones(12))
+    mujoco.mj_forward(torque.model, torque.data)
+    np.testing.assert_allclose(torque.data.actuator_force, 0.9 * torque.torque_limits)
+
+
+def test_latency_delays_the_action_by_whole_physics_steps():
+    def run(latency, actions):
+        env = LocomotionEnv("go1", action_type="torque", latency=latency)
+        env.reset(seed=0)
+        return [env.step(a)[0]["proprio"] for a in actions]
+
+    push = [np.full(12, 0.3), np.zeros(12)]
+    late, idle = run(0.02, push), run(0.0, [np.zeros(12)] * 2)
+    np.testing.assert_array_equal(late[0], idle[0])  # a whole step late: the first step is not pushed
+    assert not np.allclose(late[1], idle[1])  # it arrives at the next one
+    env = LocomotionEnv("go1", action_type="torque", latency=0.006)
+    env.reset(seed=0)
+    m, d = env.model, env.data
+    manual = mujoco.MjData(m)
+    mujoco.mj_copyData(manual, m, d)
+    env.step(push[0])
+    mujoco.mj_step(m, manual, nstep=3)  # three physics steps of the previous (zero) torque, then the new one
+    manual.ctrl[:] = push[0].astype(np.float32) * env.torque_limits  # the env takes float32 actions
+    mujoco.mj_step(m, manual, nstep=env.decimation - 3)
+    np.testing.assert_array_equal(manual.qpos, d.qpos)
+
+
+def test_info_has_the_true_base_velocity():
+    env = LocomotionEnv("go1", command=(0.5, 0.0, 0.0), action_type="residual", gait="trot")
+    env.reset(seed=0)
+    for _ in range(50):
+        _, _, _, _, info = env.step(np.zeros(12))
+    m, d = env.model, env.data
+    before, rot = d.qpos[:3].copy(), d.xmat[env.base_body].reshape(3, 3).copy()
+    mujoco.mj_step(m, d)
+    finite = rot.T @ (d.qpos[:3] - before) / m.opt.timestep  # one 2 ms step: the velocity barely changes
+    np.testing.assert_allclose(info["base_lin_vel"], finite, atol=0.02)
+    assert info["base_ang_vel"].shape == (3,)

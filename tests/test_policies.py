@@ -165,17 +165,18 @@ def test_train_command_writes_a_run_that_evaluate_reloads_with_progress(tmp_path
         "--env-kwargs", json.dumps(SHORT), "--eval-freq", "32", "--eval-episodes", "1",
         "--algo-kwargs", json.dumps({"n_steps": 32, "batch_size": 32, "n_epochs": 1}),
     ])  # fmt: skip
-    assert {"run.json", "model.zip", "best_model.zip", "evaluations.npz", "tensorboard"} <= {
-        p.name for p in out.iterdir()
-    }
+    assert {"run.json", "model.zip", "evaluations.json", "tensorboard"} <= {p.name for p in out.iterdir()}
     record = json.loads((out / "run.json").read_text())
-    assert record["trained_steps"] == 64
-    assert "update 2/2" in capsys.readouterr().err  # the bar moves during the gradient updates
+    assert record["trained_steps"] == 64 and record["final"]["episodes"] == 50
+    assert record["segments"][0]["commit"] is not None and record["parameters"] > 0
+    err = capsys.readouterr().err
+    assert "update 2/2" in err  # the bar moves during the gradient updates
+    assert "final evaluation (50 episodes)" in err  # and says what it waits for at the end
     main(["evaluate", str(out), "--episodes", "2"])
     captured = capsys.readouterr()
     result = json.loads(captured.out.strip().splitlines()[-1])
-    assert result["episodes"] == 2 and np.isfinite(result["mean_return"])
-    assert "2/2" in captured.err
+    assert result["episodes"] == 2 and np.isfinite(result["return"])
+    assert "evaluate (2 episodes)" in captured.err
 
 
 def test_ppo_rollouts_are_fitted_to_a_small_budget_or_rounded_up_with_a_note():
@@ -189,12 +190,16 @@ def test_ppo_rollouts_are_fitted_to_a_small_budget_or_rounded_up_with_a_note():
     )
     assert fitted_kwargs(RunConfig("Ant-v5", timesteps=100, n_envs=1, algo="sac"))[1] == 100
     with pytest.raises(
-        ValueError, match=r"obs must be one of raw, proprio, proprio-stack, pi, pi[+]contact; got 'rgb'"
+        ValueError, match=r"obs must be one of raw, proprio, proprio-stack, tcn, .*; got 'rgb'"
     ):
         RunConfig("Ant-v5", obs="rgb")
     with pytest.raises(ValueError, match=r"algo_kwargs of ppo: unexpected keyword argument 'bogus'"):
         RunConfig("Ant-v5", algo_kwargs={"bogus": 1})
-    assert set(OBS_MODES) == {"raw", "proprio", "proprio-stack", "pi", "pi+contact"}
+    with pytest.raises(ValueError, match=r"obs 'lstm' trains sb3-contrib's RecurrentPPO: give algo 'ppo'"):
+        RunConfig("Ant-v5", obs="lstm", algo="sac")
+    assert set(OBS_MODES) == {
+        "raw", "proprio", "proprio-stack", "tcn", "lstm", "pi", "pi+proprio", "pi+contact", "pi-shuffled"
+    }  # fmt: skip
 
 
 @pytest.mark.parametrize(("obs", "size"), [("raw", 105), ("proprio", 54), ("proprio-stack", 540)])
@@ -210,7 +215,7 @@ def test_vector_runs_use_sb3_mlp_policies_on_normalised_observations(obs, size, 
     saved = json.loads((tmp_path / "normalization.json").read_text())["obs_rms"]
     norm = _vec_normalize(env)
     assert not norm.training and np.allclose(norm.obs_rms.mean, saved["mean"]) and norm.obs_rms.count > 1
-    assert np.isfinite(evaluate(tmp_path, episodes=1, progress=False)["mean_return"])
+    assert np.isfinite(evaluate(tmp_path, episodes=1, progress=False)["return"])
     env.close()
 
 
@@ -246,16 +251,28 @@ def test_a_stopped_ppo_run_resumes_from_its_last_resume_point(tmp_path):
     state = json.loads((tmp_path / "resume" / "state.json").read_text())
     assert state["num_timesteps"] == 256 and not (tmp_path / "run.json").exists()
     _Crash.stop_at = None
+    saved = json.loads((tmp_path / "resume" / "state.json").read_text())
+    trained_by = saved["segments"][0]
+    (tmp_path / "resume" / "state.json").write_text(
+        json.dumps({**saved, "segments": [{**trained_by, "commit": "0" * 40}]})
+    )
+    with pytest.raises(
+        ValueError, match=f"trained by commit {'0' * 40} .* this code is {trained_by['commit']}"
+    ):
+        train(config, tmp_path, progress=False, resume=True)
+    (tmp_path / "resume" / "state.json").write_text(json.dumps(saved))
     logged: list[str] = []
     record = train(config, tmp_path, progress=False, log=logged.append, resume=True)
-    assert record["resumed_at"] == 256 and record["trained_steps"] == 1024
+    assert [s["from_step"] for s in record["segments"]] == [0, 256] and record["trained_steps"] == 1024
     assert logged == [f"resuming {tmp_path} at step 256 of 1024"]
     assert record["seconds"] > state["seconds"] > 0
     # the normalization statistics went on from the saved ones: the resumed envs' 4 first observations and
     # 768 more steps
     count = json.loads((tmp_path / "normalization.json").read_text())["obs_rms"]["count"]
     assert count == pytest.approx(state["normalization"]["obs_rms"]["count"] + 4 + 768)
-    with pytest.raises(ValueError, match="resume point of another run"):
+    with pytest.raises(
+        ValueError, match=r"resume point of a run of another config \(seed: 0 there, 1 here\)"
+    ):
         train(RunConfig(**{**config.__dict__, "seed": 1}), tmp_path, progress=False, resume=True)
     with pytest.raises(ValueError, match="resume needs algo='ppo'"):
         train(RunConfig("Ant-v5", algo="sac", obs="raw"), tmp_path, progress=False, resume=True)

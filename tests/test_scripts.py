@@ -115,18 +115,20 @@ def test_ci_runs_the_readme_quickstart_as_written():
     assert block.startswith("pip install torch==") and block.endswith("\npytest\n")  # CPU torch pinned first
 
 
-def test_rl_benchmark_reports_the_committed_runs(tmp_path):
+@pytest.mark.parametrize("name", ["ant", "b2-history"])
+def test_rl_benchmark_reports_the_committed_runs(tmp_path, name):
     plot = tmp_path / "curves.png"
     result = subprocess.run(
-        [sys.executable, ROOT / "benchmarks" / "rl.py", "--report", "--plot", plot],
+        [sys.executable, ROOT / "benchmarks" / "rl.py", "report", "--set", name, "--plot", plot],
         check=True, capture_output=True, text=True,
     )  # fmt: skip
-    results = ROOT / "benchmarks" / "results" / "rl"
-    modes = {(p.parents[1].name, p.parent.name.rsplit("-", 1)[0]) for p in results.glob("*/*/run.json")}
-    returns = result.stdout.split("\n\n")[0].splitlines()
-    assert len(returns) == 2 + len(modes)  # header, rule, one row per finished mode
-    if (results / "b2" / "reference-0.json").exists():
-        assert "| pi_gym/B2-v0 | reference gait alone |" in result.stdout
+    folder = ROOT / "benchmarks" / "results" / "rl" / name
+    modes = {p.parent.name.rsplit("-", 1)[0] for p in folder.glob("*/run.json")}
+    baselines = {p.stem for p in folder.glob("baselines/*.json")}
+    rows = result.stdout.split("\n\n")[0].splitlines()
+    assert len(rows) == 2 + len(modes) + len(baselines)  # header, rule, one row per mode and baseline
+    assert all(f"| `{mode}` |" in result.stdout for mode in modes)
+    assert all(f"| {b} (baseline) |" in result.stdout for b in baselines)
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -9,6 +9,7 @@ not an estimator).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -116,6 +117,45 @@ class LegIK:
         return np.array([a1, a2, a3]) * self.signs
 
 
+class LegsIK:
+    """The inverse kinematics of several legs at once: :meth:`LegIK.inverse` of each, batched in NumPy.
+
+    Example:
+        >>> from pi_gym.envs import LocomotionEnv
+        >>> legs, nominal, _ = leg_kinematics(LocomotionEnv("go1"))
+        >>> batched = LegsIK(legs)
+        >>> bool(np.allclose(batched.inverse(nominal), [leg.inverse(p) for leg, p in zip(legs, nominal)]))
+        True
+    """
+
+    def __init__(self, legs: Sequence[LegIK]) -> None:
+        self.signs = np.array([leg.signs for leg in legs])
+        self.hip, self.t = np.array([leg.hip for leg in legs]), np.array([leg.t for leg in legs])
+        self.c, self.f = np.array([leg.c for leg in legs]), np.array([leg.f for leg in legs])
+        self.lateral = np.array([leg.offset_y for leg in legs])
+        self.knee_sign = np.array([leg.knee_sign for leg in legs])
+        c, f = self.c, self.f
+        self.k0 = (np.sum(c * c, axis=1) + np.sum(f * f, axis=1)) / 2
+        a, b = np.sum(c * f, axis=1), c[:, 0] * f[:, 1] - c[:, 1] * f[:, 0]
+        self.norm, self.knee_offset = np.hypot(a, b), np.arctan2(b, a)
+
+    def inverse(self, points: NDArray) -> NDArray:
+        """Joint angles ``(legs, 3)`` that put each foot at its point ``(legs, 3)`` (base frame)."""
+        rel = points - self.hip
+        y, z = rel[:, 1], rel[:, 2]
+        down = -np.sqrt(np.maximum(y * y + z * z - self.lateral**2, 1e-9))
+        a1 = np.arctan2(z, y) - np.arctan2(down, self.lateral)
+        c1, s1 = np.cos(a1), np.sin(a1)
+        w0, w1 = rel[:, 0] - self.t[:, 0], -s1 * y + c1 * z - self.t[:, 2]
+        ratio = np.clip((w0 * w0 + w1 * w1 - 2 * self.k0) / 2 / self.norm, -1.0, 1.0)
+        a3 = self.knee_offset + self.knee_sign * np.arccos(ratio)
+        c3, s3 = np.cos(a3), np.sin(a3)
+        f, c = self.f, self.c
+        g0, g1 = c[:, 0] + c3 * f[:, 0] + s3 * f[:, 1], c[:, 1] - s3 * f[:, 0] + c3 * f[:, 1]
+        a2 = np.arctan2(g1, g0) - np.arctan2(w1, w0)
+        return np.stack([a1, a2, a3], axis=1) * self.signs
+
+
 def com_offset(env: LocomotionEnv) -> NDArray[np.float64]:
     """The robot's centre of mass relative to the base origin in the standing pose, base frame."""
     data = mujoco.MjData(env.model)
@@ -186,6 +226,7 @@ class GaitController:
         """The controller's arguments, JSON-ready (for the records of the data it generates)."""
         self.env, self.gait = env, get_gait(gait)
         self.legs, self.nominal, self.length = leg_kinematics(env)
+        self.batched = LegsIK(self.legs)
         length = self.length
         self.frequency = self.gait.frequency * np.sqrt(0.43 / length)
         self.max_stride = np.array([0.6, 0.25]) * length  # forward and lateral stride limits
@@ -209,24 +250,23 @@ class GaitController:
         frequency = stride_frequency(gait, self.frequency, command, self.nominal, self.max_stride)
         stance_time = gait.duty / frequency
         self.phase = (self.phase + env.dt * frequency) % 1.0
-        targets = self.nominal.copy()
-        for i, offset in enumerate(gait.offsets):
-            phase = (self.phase + offset) % 1.0
-            home = self.nominal[i]
-            yaw_shift = (
-                np.array([-home[1], home[0]]) * command[2]
-            )  # velocity of the foot point under a yaw rate
-            shift = (command[:2] + yaw_shift) * stance_time
-            if phase < gait.duty:  # stance: slide back under the body
-                s = phase / gait.duty
-                targets[i, :2] = home[:2] + (0.5 - s) * shift
-            else:  # swing: lift and fly to the Raibert touchdown point
-                s = (phase - gait.duty) / (1 - gait.duty)
-                start = home[:2] - 0.5 * shift
-                land = home[:2] + 0.5 * shift + self.raibert_gain * (velocity - command[:2])
-                blend = s - np.sin(2 * np.pi * s) / (2 * np.pi)
-                targets[i, :2] = start + blend * (land - start)
-                targets[i, 2] = home[2] + self.step_height * np.sin(np.pi * s)
+        home = self.nominal
+        phase = (self.phase + np.asarray(gait.offsets)) % 1.0
+        yaw_shift = (
+            home[:, 1::-1] * np.array([-1.0, 1.0]) * command[2]
+        )  # velocity of the foot point under a yaw rate
+        shift = (command[:2] + yaw_shift) * stance_time
+        stance = (phase < gait.duty)[:, None]
+        s = np.where(stance[:, 0], phase / gait.duty, (phase - gait.duty) / (1 - gait.duty))
+        # stance: slide back under the body; swing: lift and fly to the Raibert touchdown point
+        start = home[:, :2] - 0.5 * shift
+        land = home[:, :2] + 0.5 * shift + self.raibert_gain * (velocity - command[:2])
+        blend = (s - np.sin(2 * np.pi * s) / (2 * np.pi))[:, None]
+        targets = home.copy()
+        targets[:, :2] = np.where(
+            stance, home[:, :2] + (0.5 - s)[:, None] * shift, start + blend * (land - start)
+        )
+        targets[:, 2] += np.where(stance[:, 0], 0.0, self.step_height * np.sin(np.pi * s))
         targets[:, :2] += self._sway()
         return targets
 
@@ -252,7 +292,7 @@ class GaitController:
     def joint_targets(self) -> NDArray[np.float64]:
         """Joint angle targets (actuator order, radians) for this control step; advances the phase."""
         targets = self.foot_targets()
-        return np.concatenate([ik.inverse(p) for ik, p in zip(self.legs, targets, strict=True)])
+        return self.batched.inverse(targets).ravel()
 
     def action(self) -> NDArray[np.float32]:
         """The env action (normalised joint targets) for this control step."""

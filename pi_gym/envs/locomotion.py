@@ -52,6 +52,17 @@ REWARD_WEIGHTS = {
 """Weights of the velocity-tracking reward terms (each term's definition in the comment)."""
 
 
+MAX_PAYLOAD_FRACTION = 0.5
+"""The largest payload an env accepts, as a fraction of the robot's mass (RMA draws up to half of A1's)."""
+
+DYNAMICS = ("friction", "payload", "motor_strength", "kp_scale", "kd_scale", "latency")
+"""The dynamics drawn at every reset (``info["dynamics"]``): ground friction; payload (kg on the base);
+motor strength (a factor on every motor's torque, its limit included); ``kp_scale`` and ``kd_scale`` (factors
+on the joint stiffness and damping the motors apply); action latency (s after a step starts at which its
+action reaches the motors; the previous action acts until then). The domain randomisation of RMA (Kumar et
+al. 2021), which one proprioceptive sample cannot reveal."""
+
+
 def _range(value: float | Sequence[float], name: str) -> tuple[float, float]:
     lo, hi = (value, value) if np.isscalar(value) else tuple(value)
     if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
@@ -102,6 +113,18 @@ class LocomotionEnv(gym.Env):
         gait: The reference gait of residual mode (``"trot"``, ``"crawl"``); only for residual actions.
         residual_scale: Radians per unit action in residual mode: the bound of the policy's offset.
         friction_cone: The contact friction model, one of :data:`FRICTION_CONES`.
+        payload: Mass (kg) added to the base, or a (low, high) range drawn from at each reset; from 0 to
+            :data:`MAX_PAYLOAD_FRACTION` of the robot's mass.
+        motor_strength: Factor on every motor's torque and torque limit, or a range; > 0.
+        kp_scale: Factor on the joint stiffness the motors apply (position and residual actions: the
+            robot's ``kp``; motor commands: their ``kp``), or a range; > 0.
+        kd_scale: The same for the joint damping.
+        latency: Seconds from a step's start until its action reaches the motors, or a range; a multiple of
+            the 2 ms physics step from 0 to ``control_dt``. Each draw is a whole number of physics steps.
+
+    ``info["dynamics"]`` holds the values drawn for the episode (:data:`DYNAMICS`), for evaluation only: no
+    observation contains them. ``info["base_lin_vel"]`` and ``info["base_ang_vel"]`` are the base's true
+    velocities (m/s, rad/s, base frame), which a blind robot does not sense either.
 
     Attributes:
         standing_qpos: The standing pose (``qpos``: base position, quaternion, joints) on flat ground.
@@ -130,6 +153,11 @@ class LocomotionEnv(gym.Env):
         gait: str | None = None,
         residual_scale: float = 0.2,
         friction_cone: str = "model",
+        payload: float | Sequence[float] = 0.0,
+        motor_strength: float | Sequence[float] = 1.0,
+        kp_scale: float | Sequence[float] = 1.0,
+        kd_scale: float | Sequence[float] = 1.0,
+        latency: float | Sequence[float] = 0.0,
         render_mode: str | None = None,
     ) -> None:
         self.robot = get_robot(robot)
@@ -185,6 +213,7 @@ class LocomotionEnv(gym.Env):
                 f"control_dt must be a multiple of {self.model.opt.timestep} s, got {control_dt}"
             )
         self.dt = self.decimation * self.model.opt.timestep
+        self._check_dynamics(payload, motor_strength, kp_scale, kd_scale, latency)
         self.layout = Layout(tuple(SIGNALS), Morphology.from_mujoco(self.model))
         self.source = MujocoSource(self.model, self.layout)
         self._noise_std = np.concatenate(
@@ -227,8 +256,74 @@ class LocomotionEnv(gym.Env):
         self._friction = self.friction_range[0]
         self._last_action = np.zeros(nu, dtype=np.float32)
         self._renderer: mujoco.Renderer | None = None
+        self._nominal = {
+            "body_mass": self.model.body_mass[self.base_body],
+            "body_inertia": self.model.body_inertia[self.base_body].copy(),
+            "gainprm": self.model.actuator_gainprm[:, 0].copy(),
+            "biasprm": self.model.actuator_biasprm[:, 1:3].copy(),
+            "forcerange": self.model.actuator_forcerange.copy(),
+        }
+        self.dynamics = {"friction": self._friction, "payload": 0.0, "motor_strength": 1.0, "kp_scale": 1.0,
+                         "kd_scale": 1.0, "latency": 0.0}  # fmt: skip
+        """The dynamics of the current episode (:data:`DYNAMICS`): what ``info["dynamics"]`` reports."""
+        self._gain_scale = np.ones(2)
+        self._latency_steps = 0
         self.reference = None if gait is None else GaitController(self, gait)
         """The reference gait of residual actions (None in the other modes)."""
+
+    def _check_dynamics(self, payload: Any, strength: Any, kp: Any, kd: Any, latency: Any) -> None:
+        """Validate and keep the ranges of the dynamics drawn at each reset (:data:`DYNAMICS`)."""
+        mass = float(np.sum(self.model.body_mass))
+        self.payload_range = _range(payload, "payload")
+        if self.payload_range[0] < 0 or self.payload_range[1] > MAX_PAYLOAD_FRACTION * mass:
+            raise ValueError(
+                f"payload must lie in [0, {MAX_PAYLOAD_FRACTION * mass:.1f}] kg ({MAX_PAYLOAD_FRACTION:.0%} "
+                f"of {self.robot.name}'s {mass:.1f} kg), got {payload!r}"
+            )
+        self.factor_ranges = {}
+        for name, value in (("motor_strength", strength), ("kp_scale", kp), ("kd_scale", kd)):
+            self.factor_ranges[name] = _range(value, name)
+            if self.factor_ranges[name][0] <= 0:
+                raise ValueError(f"{name} must be > 0, got {value!r}")
+        step = self.model.opt.timestep
+        lo, hi = _range(latency, "latency")
+        steps = (lo / step, hi / step)
+        if lo < 0 or hi > self.dt + 1e-9 or any(abs(k - round(k)) > 1e-6 for k in steps):
+            raise ValueError(
+                f"latency must be multiples of the {step} s physics step from 0 to control_dt = {self.dt} s, "
+                f"got {latency!r}"
+            )
+        self.latency_range = (round(steps[0]), round(steps[1]))
+
+    def _draw_dynamics(self, rng: np.random.Generator) -> None:
+        """Draw the episode's payload, motor strength, gains and latency, and write them into the model.
+
+        A fixed value is not drawn, so envs without a range replay the episodes they always did.
+        """
+        m, nominal = self.model, self._nominal
+
+        def draw(lo: float, hi: float) -> float:
+            return float(rng.uniform(lo, hi)) if hi > lo else lo
+
+        payload = draw(*self.payload_range)
+        factors = {name: draw(*r) for name, r in self.factor_ranges.items()}
+        lo, hi = self.latency_range
+        self._latency_steps = int(rng.integers(lo, hi + 1)) if hi > lo else lo
+        base = self.base_body
+        m.body_mass[base] = nominal["body_mass"] + payload
+        m.body_inertia[base] = nominal["body_inertia"] * m.body_mass[base] / nominal["body_mass"]
+        strength = factors["motor_strength"]
+        self._gain_scale = np.array([factors["kp_scale"], factors["kd_scale"]]) * strength
+        m.actuator_gainprm[:, 0] = nominal["gainprm"] * (strength if self.action_type in ("torque", "motor")
+                                                        else strength * factors["kp_scale"])  # fmt: skip
+        m.actuator_biasprm[:, 1:3] = nominal["biasprm"] * self._gain_scale
+        m.actuator_forcerange[:] = nominal["forcerange"] * strength
+        if self.payload_range[1] > 0:  # the mass changed: the constants MuJoCo derives from it follow
+            mujoco.mj_setConst(m, self.data)
+        self.dynamics = {
+            "friction": self._friction, "payload": payload, **factors,
+            "latency": self._latency_steps * m.opt.timestep,
+        }  # fmt: skip
 
     @property
     def command(self) -> NDArray[np.float64]:
@@ -357,6 +452,7 @@ class LocomotionEnv(gym.Env):
             if self.fixed_command is not None
             else np.array([rng.uniform(lo, hi) for lo, hi in self.command_range])
         )
+        self._draw_dynamics(rng)
         mujoco.mj_resetData(m, d)
         d.qpos[:] = self.standing_qpos
         d.qpos[2] += terrains.height_at(self._heights, 0.0, 0.0)
@@ -371,22 +467,27 @@ class LocomotionEnv(gym.Env):
         return self._observe()
 
     def step(self, action: NDArray[np.floating]):
-        """Apply the action for ``control_dt`` seconds of physics."""
+        """Apply the action for ``control_dt`` seconds of physics (after the episode's latency)."""
         m, d = self.model, self.data
-        if self.action_type == "motor":
-            self._motor_command(action)
-        else:
+        if self.action_type != "motor":
             action = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
             if action.shape != (m.nu,):
                 raise ValueError(f"expected an action of shape ({m.nu},), got {action.shape}")
-            if self.action_type == "position":
-                d.ctrl[:] = np.clip(self.standing_q + self.action_scale * action, *self.joint_range.T)
-            elif self.reference is not None:
-                target = self.reference.joint_targets() + self.residual_scale * action.astype(np.float64)
-                d.ctrl[:] = np.clip(target, *self.joint_range.T)
-            else:
-                d.ctrl[:] = action * self.torque_limits
-        mujoco.mj_step(m, d, nstep=self.decimation)
+        else:
+            action = self._check_motor_command(action)
+        if self._latency_steps:  # the previous action acts until this one reaches the motors
+            mujoco.mj_step(m, d, nstep=self._latency_steps)
+        if self.action_type == "motor":
+            self._motor_command(action)
+        elif self.action_type == "position":
+            d.ctrl[:] = np.clip(self.standing_q + self.action_scale * action, *self.joint_range.T)
+        elif self.reference is not None:
+            target = self.reference.joint_targets() + self.residual_scale * action.astype(np.float64)
+            d.ctrl[:] = np.clip(target, *self.joint_range.T)
+        else:
+            d.ctrl[:] = action * self.torque_limits
+        if self.decimation > self._latency_steps:
+            mujoco.mj_step(m, d, nstep=self.decimation - self._latency_steps)
         diverged = not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
         previous = self._last_action.copy()
         motor = self.action_type == "motor"
@@ -400,23 +501,31 @@ class LocomotionEnv(gym.Env):
         info["left_terrain"] = left
         return obs, (0.0 if diverged else self._reward(previous)), terminated, left and not terminated, info
 
-    def _motor_command(self, command: NDArray[np.floating]) -> None:
-        """Write a motor command (rows :data:`MOTOR_FIELDS`) into the actuators' gains and controls."""
-        m = self.model
+    def _check_motor_command(self, command: NDArray[np.floating]) -> NDArray[np.float64]:
+        """A motor command as a float array, refused unless it is ``(5, nu)``, finite, with gains >= 0."""
+        nu = self.model.nu
         command = np.asarray(command, dtype=np.float64)
-        if command.shape != (len(MOTOR_FIELDS), m.nu):
+        if command.shape != (len(MOTOR_FIELDS), nu):
             raise ValueError(
-                f"a motor command is an array ({len(MOTOR_FIELDS)}, {m.nu}) with rows {MOTOR_FIELDS}, "
+                f"a motor command is an array ({len(MOTOR_FIELDS)}, {nu}) with rows {MOTOR_FIELDS}, "
                 f"got shape {command.shape}"
             )
         if not np.all(np.isfinite(command)):
             raise ValueError("a motor command must be finite, got NaN or infinity")
-        q, qd, kp, kd, tau = command
+        kp, kd = command[2], command[3]
         if np.any(kp < 0) or np.any(kd < 0):
             raise ValueError(f"motor gains kp and kd must be >= 0, got kp={kp}, kd={kd}")
-        m.actuator_biasprm[:, 1] = -kp
-        m.actuator_biasprm[:, 2] = -kd
-        self.data.ctrl[:] = np.clip(tau, -self.torque_limits, self.torque_limits) + kp * q + kd * qd
+        return command
+
+    def _motor_command(self, command: NDArray[np.float64]) -> None:
+        """Write a motor command (rows :data:`MOTOR_FIELDS`) into the actuators' gains and controls."""
+        m = self.model
+        q, qd, kp, kd, tau = command
+        m.actuator_biasprm[:, 1] = -kp * self._gain_scale[0]
+        m.actuator_biasprm[:, 2] = -kd * self._gain_scale[1]
+        kp_q = kp * q * self._gain_scale[0] / self.dynamics["motor_strength"]
+        kd_qd = kd * qd * self._gain_scale[1] / self.dynamics["motor_strength"]
+        self.data.ctrl[:] = np.clip(tau, -self.torque_limits, self.torque_limits) + kp_q + kd_qd
 
     def _observe(self) -> tuple[dict[str, NDArray], dict[str, Any]]:
         d = self.data
@@ -433,6 +542,7 @@ class LocomotionEnv(gym.Env):
             w, v = self._velocity[:3], self._velocity[3:]
             self._foot_speed[i] = np.hypot(v[0] - radius * w[1], v[1] + radius * w[0])
         obs = {"proprio": noisy, "command": self._command.copy(), "last_action": self._last_action.copy()}
+        rot = d.xmat[self.base_body].reshape(3, 3)
         info = {
             "contact": touching,
             "contact_force": forces,
@@ -441,6 +551,9 @@ class LocomotionEnv(gym.Env):
             "command": self._command.copy(),
             "terrain": self._terrain_name,
             "friction": self._friction,
+            "dynamics": dict(self.dynamics),
+            "base_lin_vel": rot.T @ d.qvel[:3],
+            "base_ang_vel": d.qvel[3:6].copy(),
         }
         return obs, info
 

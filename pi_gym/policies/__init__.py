@@ -12,11 +12,11 @@ from __future__ import annotations
 from typing import Any
 
 from stable_baselines3 import A2C, PPO, SAC
-from stable_baselines3.common.policies import MultiInputActorCriticPolicy
+from stable_baselines3.common.policies import ActorCriticPolicy, MultiInputActorCriticPolicy
 from stable_baselines3.sac.policies import MultiInputPolicy as SACMultiInputPolicy
 
 from .buffers import PIReplayBuffer, transition_bytes
-from .extractors import ENCODERS, PatchEncoder, PIExtractor
+from .extractors import ENCODERS, PatchEncoder, PIExtractor, TemporalCNN
 
 
 def _pi_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -66,10 +66,29 @@ class PISACPolicy(SACMultiInputPolicy):
         super().__init__(*args, **_pi_kwargs(kwargs))
 
 
+class TemporalCNNPolicy(ActorCriticPolicy):
+    """Actor-critic policy (PPO, A2C) on a window of stacked vectors: :class:`TemporalCNN` features.
+
+    Works on a ``Box`` or a ``Dict`` of ``Box``es (SB3's ``ActorCriticPolicy`` and ``MultiInputPolicy`` differ
+    only in their default extractor). ``features_extractor_kwargs`` must name the ``window``.
+
+    Example:
+        >>> from stable_baselines3 import PPO
+        >>> from stable_baselines3.common.env_util import make_vec_env
+        >>> from stable_baselines3.common.vec_env import VecFrameStack
+        >>> env = VecFrameStack(make_vec_env("Pendulum-v1", 2), 10)
+        >>> kwargs = {"features_extractor_kwargs": {"window": 10}}
+        >>> model = PPO(TemporalCNNPolicy, env, n_steps=64, policy_kwargs=kwargs)
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **{"features_extractor_class": TemporalCNN, **kwargs})
+
+
 for _algo, _policy in ((PPO, PIPolicy), (A2C, PIPolicy), (SAC, PISACPolicy)):
     _algo.policy_aliases = {**_algo.policy_aliases, "PIPolicy": _policy}
 
 __all__ = [
-    "ENCODERS", "PIExtractor", "PIPolicy", "PIReplayBuffer", "PISACPolicy", "PatchEncoder",
-    "transition_bytes",
+    "ENCODERS", "PIExtractor", "PIPolicy", "PIReplayBuffer", "PISACPolicy", "PatchEncoder", "TemporalCNN",
+    "TemporalCNNPolicy", "transition_bytes",
 ]  # fmt: skip

@@ -228,3 +228,59 @@ class PIExtractor(BaseFeaturesExtractor):
             return features
         vectors = torch.cat([observations[k].flatten(1).float() for k in self.vector_keys], dim=1)
         return torch.cat([features, self.vector(vectors)], dim=1)
+
+
+class TemporalCNN(BaseFeaturesExtractor):
+    """Features of a window of stacked vector observations: a temporal 1-D CNN (RMA's adaptation module).
+
+    The observation is what SB3's ``VecFrameStack`` makes of a vector (or ``Dict`` of vectors) observation:
+    each key holds its last ``window`` frames, oldest first, concatenated. Every step's frame (all keys side
+    by side) is embedded by a linear layer with ReLU, then two 1-D convolutions over time (kernel 3, no
+    padding, ReLU) and a linear layer with ReLU map the window to ``features_dim`` features: the shape of
+    RMA's adaptation module (Kumar et al. 2021) for a window of 10 rather than 50 steps.
+
+    Args:
+        observation_space: The stacked observation space (a ``Box`` or a ``Dict`` of 1-D ``Box``es).
+        window: Frames per key, as stacked (at least 5, for the two kernels of 3).
+        embed: Width of each step's embedding, and the convolutions' channels.
+        features_dim: Width of the output.
+
+    Example:
+        >>> space = spaces.Box(-1.0, 1.0, (10 * 6,))
+        >>> extractor = TemporalCNN(space, window=10)
+        >>> extractor(torch.zeros(2, 60)).shape
+        torch.Size([2, 64])
+    """
+
+    def __init__(
+        self, observation_space: gym.Space, window: int, embed: int = 32, features_dim: int = 64
+    ) -> None:
+        super().__init__(observation_space, features_dim)
+        boxes = (
+            dict(observation_space.spaces)
+            if isinstance(observation_space, spaces.Dict)
+            else {None: observation_space}
+        )
+        if window < 5:
+            raise ValueError(
+                f"TemporalCNN needs a window of at least 5 steps (two kernels of 3), got {window}"
+            )
+        for key, box in boxes.items():
+            if len(box.shape) != 1 or box.shape[0] % window:
+                raise ValueError(
+                    f"TemporalCNN takes frames stacked by VecFrameStack: {key or 'the observation'} has "
+                    f"shape {box.shape}, not a multiple of the window {window}"
+                )
+        self.keys, self.window = list(boxes), window
+        width = sum(box.shape[0] // window for box in boxes.values())
+        self.embed = nn.Sequential(nn.Linear(width, embed), nn.ReLU())
+        self.convolutions = nn.Sequential(
+            nn.Conv1d(embed, embed, 3), nn.ReLU(), nn.Conv1d(embed, embed, 3), nn.ReLU(), nn.Flatten()
+        )
+        self.head = nn.Sequential(nn.Linear(embed * (window - 4), features_dim), nn.ReLU())
+
+    def forward(self, observations: torch.Tensor | dict[str, torch.Tensor]) -> torch.Tensor:
+        """Features ``(B, features_dim)`` of a batch of stacked observations."""
+        parts = [observations] if self.keys == [None] else [observations[k] for k in self.keys]
+        frames = torch.cat([x.reshape(x.shape[0], self.window, -1) for x in parts], dim=2)  # (B, T, width)
+        return self.head(self.convolutions(self.embed(frames).transpose(1, 2)))

@@ -1,10 +1,13 @@
 """Train and evaluate SB3 agents on raw, proprioceptive or PI observations (`pi-gym train`, `evaluate`).
 
-A run directory holds ``run.json`` (what was trained, how long it took), ``model.zip`` (the final agent),
-``normalization.json`` (the ``VecNormalize`` statistics), ``best_model.zip`` and ``evaluations.npz`` (SB3's
-``EvalCallback``), ``checkpoints/``, ``tensorboard/`` and, for PPO, ``resume/``: the last resume point
-(weights and optimizer state, normalization, evaluations so far, times), from which ``train(...,
-resume=True)`` (``pi-gym train --resume``) goes on after a stop. Loading a run never unpickles: every
+A run directory holds ``run.json`` (what was trained, by which code, how long it took, the final
+evaluation), ``model.zip`` (the final agent), ``normalization.json`` (the ``VecNormalize`` statistics),
+``evaluations.json`` (every evaluation's episodes: the learning curve, and the final evaluation),
+``checkpoints/``, ``tensorboard/`` and, for PPO, ``resume/``: the last resume point (weights and optimizer
+state, normalization, evaluations so far, times, code version), from which ``train(..., resume=True)``
+(``pi-gym train --resume``) goes on after a stop. Evaluations run the deterministic policy on a fixed set of
+seeded episodes (:mod:`pi_gym.policies.evaluation`): the first ``eval_episodes`` every ``eval_freq`` steps,
+``final_episodes`` of them at the end, the same for every run of an env. Loading a run never unpickles: every
 pickled entry of SB3's archive is replaced by a value rebuilt from ``run.json`` (see :func:`load_agent`),
 and the normalization statistics are JSON.
 """
@@ -27,9 +30,8 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import (
     DummyVecEnv,
@@ -41,19 +43,27 @@ from stable_baselines3.common.vec_env import (
 from tqdm.auto import tqdm
 
 from ..arguments import check_keywords
+from ..provenance import provenance
 from ..sb3 import make_sb3_vec_env, monitored_proprio_env
 from ..wrappers.proprio import shared_extraction
-from . import PIPolicy, PIReplayBuffer, PISACPolicy
+from . import PIPolicy, PIReplayBuffer, PISACPolicy, TemporalCNNPolicy
+from .ablations import ShuffledTiles
+from .evaluation import EVAL_SEED, run_episodes, summary
 
 ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
 OBS_MODES: dict[str, str] = {
     "raw": "the env's own observation (MLP)",
     "proprio": "the signals the PIs encode, current step (pi_gym.ProprioObservation; MLP)",
     "proprio-stack": "the signals the PIs encode over the last `window` steps (VecFrameStack; MLP)",
+    "tcn": "the same window as proprio-stack, through a temporal 1-D CNN (TemporalCNNPolicy)",
+    "lstm": "the current step's signals, through an LSTM (sb3-contrib's RecurrentPPO; algo ppo only)",
     "pi": "the PIs of those signals over the last `window` steps (PIPolicy)",
+    "pi+proprio": "the PIs and the current step's signals (PIPolicy)",
     "pi+contact": "the PIs and the contact head's per-foot contact probabilities (PIPolicy)",
+    "pi-shuffled": "the PIs with their tiles shuffled anew in every sample: a control (PIPolicy)",
 }
-"""``--obs`` modes and what each observation holds. Every non-image vector is normalised by ``VecNormalize``
+"""``--obs`` modes and what each observation holds. Every mode also gets the env's other observation entries
+(pi-gym's envs: ``command``, ``last_action``). Every non-image vector is normalised by ``VecNormalize``
 (running mean and variance, clipped at 10, as rl-zoo does for MuJoCo); rewards are normalised too."""
 PI_SAC_BUFFER = 300_000
 """SAC's default replay buffer size on PI observations (SB3's is 1 M): 6.5 GB of a quadruped's PIs in a
@@ -75,9 +85,11 @@ class RunConfig:
         env_kwargs: Keyword arguments of ``gym.make``.
         contact_head: The bundled head (or saved model directory) for ``pi+contact``.
         eval_freq: Environment steps between evaluations.
-        eval_episodes: Episodes per evaluation.
+        eval_episodes: Episodes of each evaluation during training (the first of the fixed set).
         checkpoint_freq: Environment steps between checkpoints.
         algo_kwargs: Keyword arguments of the SB3 algorithm (JSON values: learning rate, n_steps, ...).
+        final_episodes: Episodes of the final evaluation.
+        eval_seed: Seed of the first episode of the fixed evaluation set (episode ``i``: ``eval_seed + i``).
     """
 
     env_id: str
@@ -93,28 +105,62 @@ class RunConfig:
     eval_episodes: int = 5
     checkpoint_freq: int = 100_000
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
+    final_episodes: int = 50
+    eval_seed: int = EVAL_SEED
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
             raise ValueError(f"algo must be one of {list(ALGOS)}, got {self.algo!r}")
         if self.obs not in OBS_MODES:
             raise ValueError(f"obs must be one of {', '.join(OBS_MODES)}; got {self.obs!r}")
-        if self.timesteps < 1 or self.n_envs < 1:
-            raise ValueError(f"timesteps and n_envs must be >= 1, got {self.timesteps} and {self.n_envs}")
-        check_keywords(ALGOS[self.algo], self.algo_kwargs, what=f"algo_kwargs of {self.algo}", positional=2)
+        if self.obs == "lstm" and self.algo != "ppo":
+            raise ValueError(
+                f"obs 'lstm' trains sb3-contrib's RecurrentPPO: give algo 'ppo', got {self.algo!r}"
+            )
+        if min(self.timesteps, self.n_envs, self.eval_episodes, self.final_episodes) < 1:
+            raise ValueError(
+                f"timesteps, n_envs, eval_episodes and final_episodes must be >= 1, got {self.timesteps}, "
+                f"{self.n_envs}, {self.eval_episodes} and {self.final_episodes}"
+            )
+        check_keywords(algorithm(self), self.algo_kwargs, what=f"algo_kwargs of {self.algo}", positional=2)
 
 
-class _TimedEval(EvalCallback):
-    """SB3's ``EvalCallback``, also counting the wall and CPU seconds of evaluations (not in the rates)."""
+def algorithm(config: RunConfig) -> type[BaseAlgorithm]:
+    """The SB3 algorithm class of a run: ``ALGOS[config.algo]``, sb3-contrib's ``RecurrentPPO`` for ``lstm``.
 
-    seconds = cpu_seconds = 0.0
+    Raises:
+        ImportError: For ``lstm`` without sb3-contrib, naming the extra that installs it.
+    """
+    if config.obs != "lstm":
+        return ALGOS[config.algo]
+    try:
+        from sb3_contrib import RecurrentPPO
+    except ImportError as err:
+        raise ImportError("obs 'lstm' needs sb3-contrib: pip install 'pi-gym[recurrent]'") from err
+    return RecurrentPPO
+
+
+class _Evaluations(BaseCallback):
+    """Every ``every`` steps, the agent on the first episodes of the fixed evaluation set (the curve).
+
+    Counts the wall and CPU seconds it spends, which the training rates leave out.
+    """
+
+    def __init__(self, env: VecEnv, every: int, first_seed: int) -> None:
+        super().__init__()
+        self.env, self.every, self.first_seed = env, every, first_seed
+        self.curve: list[dict[str, Any]] = []
+        self.seconds = self.cpu_seconds = 0.0
 
     def _on_step(self) -> bool:
-        start, cpu = time.perf_counter(), time.process_time()
-        result = super()._on_step()
-        self.seconds += time.perf_counter() - start
-        self.cpu_seconds += time.process_time() - cpu
-        return result
+        if self.num_timesteps // self.every > len(self.curve):
+            start, cpu = time.perf_counter(), time.process_time()
+            sync_envs_normalization(self.training_env, self.env)
+            episodes = run_episodes(self.env, self.model, self.first_seed)
+            self.curve.append({"timesteps": int(self.num_timesteps), "episodes": episodes})
+            self.seconds += time.perf_counter() - start
+            self.cpu_seconds += time.process_time() - cpu
+        return True
 
 
 class TrainingProgress(BaseCallback):
@@ -163,7 +209,7 @@ def _normalized(config: RunConfig, venv: VecEnv, training: bool) -> VecNormalize
     if isinstance(space, gym.spaces.Dict):
         keys = [k for k, sub in space.spaces.items() if sub.dtype != np.uint8]
     norm_obs = keys is None or bool(keys)
-    default_gamma = inspect.signature(ALGOS[config.algo]).parameters["gamma"].default
+    default_gamma = inspect.signature(algorithm(config)).parameters["gamma"].default
     return VecNormalize(
         venv, training=training, norm_obs=norm_obs, norm_reward=training,
         norm_obs_keys=keys if norm_obs else None, gamma=config.algo_kwargs.get("gamma", default_gamma),
@@ -177,7 +223,7 @@ def make_env(config: RunConfig, n_envs: int, seed: int, training: bool = True) -
     """
     if config.obs == "raw":
         venv: VecEnv = make_vec_env(config.env_id, n_envs, seed=seed, env_kwargs=config.env_kwargs)
-    elif config.obs.startswith("proprio"):
+    elif config.obs in ("proprio", "proprio-stack", "tcn", "lstm"):
         probe, shared = shared_extraction(gym.make(config.env_id, **config.env_kwargs))
         probe.close()
         venv = DummyVecEnv(
@@ -187,18 +233,41 @@ def make_env(config: RunConfig, n_envs: int, seed: int, training: bool = True) -
     else:
         venv = make_sb3_vec_env(
             config.env_id, n_envs, env_kwargs=config.env_kwargs, window=config.window,
+            include_proprio=config.obs == "pi+proprio",
             contact_head=config.contact_head if config.obs == "pi+contact" else None,
         )  # fmt: skip
         venv.seed(seed)
+        if config.obs == "pi-shuffled":
+            venv = ShuffledTiles(venv, seed)
     venv = _normalized(config, venv, training)
-    return VecFrameStack(venv, config.window) if config.obs == "proprio-stack" else venv
+    return VecFrameStack(venv, config.window) if config.obs in ("proprio-stack", "tcn") else venv
 
 
 def policy_for(config: RunConfig, env: VecEnv) -> Any:
-    """The policy of a run: :class:`PIPolicy` on PIs, SB3's MLP (multi-input for a ``Dict``) otherwise."""
+    """The policy of a run.
+
+    :class:`PIPolicy` on PIs, :class:`TemporalCNNPolicy` for ``tcn``, an LSTM policy for ``lstm``, SB3's MLP
+    (multi-input for a ``Dict``) otherwise.
+    """
+    multi = isinstance(env.observation_space, gym.spaces.Dict)
     if config.obs.startswith("pi"):
         return PIPolicy if config.algo == "ppo" else PISACPolicy
-    return "MultiInputPolicy" if isinstance(env.observation_space, gym.spaces.Dict) else "MlpPolicy"
+    if config.obs == "tcn":
+        return TemporalCNNPolicy
+    if config.obs == "lstm":
+        return "MultiInputLstmPolicy" if multi else "MlpLstmPolicy"
+    return "MultiInputPolicy" if multi else "MlpPolicy"
+
+
+def _policy_kwargs(config: RunConfig) -> dict[str, Any]:
+    """``algo_kwargs["policy_kwargs"]``, with the window a ``tcn`` extractor needs."""
+    kwargs = dict(config.algo_kwargs.get("policy_kwargs", {}))
+    if config.obs == "tcn":
+        kwargs["features_extractor_kwargs"] = {
+            "window": config.window,
+            **kwargs.get("features_extractor_kwargs", {}),
+        }
+    return kwargs
 
 
 def fitted_kwargs(config: RunConfig) -> tuple[dict[str, Any], int, str | None]:
@@ -219,6 +288,8 @@ def fitted_kwargs(config: RunConfig) -> tuple[dict[str, Any], int, str | None]:
         kwargs.setdefault("buffer_size", PI_SAC_BUFFER)
     if config.algo != "ppo":
         return kwargs, config.timesteps, None
+    if "policy_kwargs" in kwargs or config.obs == "tcn":
+        kwargs["policy_kwargs"] = _policy_kwargs(config)
     defaults = inspect.signature(PPO).parameters
     n_steps = kwargs.get("n_steps", defaults["n_steps"].default)
     if "n_steps" not in kwargs and config.timesteps < n_steps * config.n_envs:
@@ -244,9 +315,12 @@ class _ResumePoint(BaseCallback):
     so a stop while saving leaves the previous point (or the new one, complete) behind.
     """
 
-    def __init__(self, config: RunConfig, folder: Path, evaluation: _TimedEval, clock: _Clock) -> None:
+    def __init__(
+        self, config: RunConfig, folder: Path, evaluation: _Evaluations, clock: _Clock, segments: list[dict]
+    ) -> None:
         super().__init__()
         self.config, self.folder, self.evaluation, self.clock = config, folder, evaluation, clock
+        self.segments = segments
         self.saved = 0
 
     def _on_training_start(self) -> None:
@@ -264,18 +338,13 @@ class _ResumePoint(BaseCallback):
         shutil.rmtree(new, ignore_errors=True)
         new.mkdir(parents=True)
         self.model.save(new / "model.zip")
-        ev = self.evaluation
         state = {
             "config": asdict(self.config),
             "num_timesteps": int(self.model.num_timesteps),
-            **self.clock.totals(ev),
+            **self.clock.totals(self.evaluation),
             "normalization": _normalization_state(self.model.get_env()),
-            "evaluations": {
-                "timesteps": [int(t) for t in ev.evaluations_timesteps],
-                "results": np.asarray(ev.evaluations_results, dtype=float).tolist(),
-                "ep_lengths": np.asarray(ev.evaluations_length, dtype=int).tolist(),
-                "best_mean_reward": float(ev.best_mean_reward),
-            },
+            "curve": self.evaluation.curve,
+            "segments": self.segments,
         }
         (new / "state.json").write_text(json.dumps(state))
         shutil.rmtree(self.folder, ignore_errors=True)
@@ -297,7 +366,7 @@ class _Clock:
         "seconds", "cpu_seconds", "evaluation_seconds", "evaluation_cpu_seconds"
     )  # fmt: skip
 
-    def totals(self, evaluation: _TimedEval) -> dict[str, float]:
+    def totals(self, evaluation: _Evaluations) -> dict[str, float]:
         return {
             "seconds": self.seconds + time.perf_counter() - self.start,
             "cpu_seconds": self.cpu_seconds + time.process_time() - self.cpu,
@@ -317,11 +386,28 @@ def same_config(config: RunConfig, recorded: dict[str, Any]) -> bool:
     return recorded == json.loads(json.dumps(asdict(config)))
 
 
-def _resume_state(config: RunConfig, folder: Path) -> dict[str, Any] | None:
+def config_difference(config: RunConfig, recorded: dict[str, Any]) -> str:
+    """The fields in which ``recorded`` (a config read from JSON) differs from ``config``, as one line.
+
+    Example:
+        >>> config_difference(RunConfig("Ant-v5", seed=1), asdict(RunConfig("Ant-v5")))
+        'seed: 0 there, 1 here'
+    """
+    mine = json.loads(json.dumps(asdict(config)))
+    keys = sorted(set(mine) | set(recorded))
+    return "; ".join(
+        f"{k}: {recorded.get(k, '(none)')} there, {mine.get(k, '(none)')} here"
+        for k in keys
+        if recorded.get(k) != mine.get(k)
+    )
+
+
+def _resume_state(config: RunConfig, folder: Path, allow_new_commit: bool) -> dict[str, Any] | None:
     """The resume point saved in ``folder`` (or its ``.new`` twin, complete), ``None`` where there is none.
 
     Raises:
-        ValueError: If the point was saved by a run of another config, or the algorithm is not PPO.
+        ValueError: If the point was saved by a run of another config, or by other code (another commit, or
+            a tree with changes) unless ``allow_new_commit``, or the algorithm is not PPO.
     """
     if config.algo != "ppo":
         raise ValueError(
@@ -332,8 +418,16 @@ def _resume_state(config: RunConfig, folder: Path) -> dict[str, Any] | None:
             state = json.loads((candidate / "state.json").read_text())
             if not same_config(config, state["config"]):
                 raise ValueError(
-                    f"{candidate} is the resume point of another run: its config is {state['config']}, "
-                    f"this one is {asdict(config)}; remove it or train into another directory"
+                    f"{candidate} is the resume point of a run of another config "
+                    f"({config_difference(config, state['config'])}); remove it or train into another "
+                    "directory"
+                )
+            last, now = state["segments"][-1], provenance()
+            if (last["commit"], last["dirty"]) != (now["commit"], now["dirty"]) and not allow_new_commit:
+                raise ValueError(
+                    f"{candidate} was trained by commit {last['commit']} (dirty: {last['dirty']}), this code "
+                    f"is {now['commit']} (dirty: {now['dirty']}); check out that commit, or allow the change "
+                    "(--allow-new-commit), which the record then lists"
                 )
             state["model"] = candidate / "model.zip"
             return state
@@ -346,19 +440,24 @@ def train(
     progress: bool = True,
     log: Callable[[str], Any] = print,
     resume: bool = False,
+    allow_new_commit: bool = False,
 ) -> dict[str, Any]:
     """Train one agent with evaluation and checkpoint callbacks; save it and ``run.json`` in ``out``.
 
-    Returns the run record: the config, the steps trained, wall time (and how much of it went to
-    evaluations), training steps per second (steps trained over the time left after evaluations), the same
-    over the process's CPU time (which other processes on a shared machine disturb far less) and the final
-    evaluation. ``log`` gets the note of :func:`fitted_kwargs` where the steps differ from asked.
+    Returns the run record: the config, the code and packages that trained it (``segments``: one per
+    stretch of training, with its first step and :func:`~pi_gym.provenance.provenance`), the steps trained,
+    wall time (and how much of it went to evaluations), training steps per second (steps trained over the
+    time left after evaluations), the same over the process's CPU time (which other processes on a shared
+    machine disturb far less), the policy's parameter count and the final evaluation
+    (``config.final_episodes`` seeded episodes, deterministic actions; each episode in
+    ``evaluations.json``). ``log`` gets the note of :func:`fitted_kwargs` where the steps differ from asked.
 
     PPO runs save a resume point in ``out/resume`` every ``config.checkpoint_freq`` steps (at a rollout
     start). ``resume=True`` goes on from it where there is one: the weights, optimizer state, normalization
     statistics, evaluations so far and times are restored, the envs start new episodes, and the run trains
     the steps it has left; its record sums the times of every segment. A resumed run is not bit-identical to
-    an uninterrupted one (the envs and random streams restart).
+    an uninterrupted one (the envs and random streams restart), but evaluates on the same episodes. A resume
+    point of another config is refused; one of other code unless ``allow_new_commit``.
 
     Example:
         >>> record = train(RunConfig("Ant-v5", obs="raw", timesteps=64, eval_episodes=1), "/tmp/doc_run",
@@ -369,70 +468,71 @@ def train(
     kwargs, trained, note = fitted_kwargs(config)
     if note is not None:
         log(note)
-    state = _resume_state(config, out / "resume") if resume else None
+    state = _resume_state(config, out / "resume", allow_new_commit) if resume else None
     env = make_env(config, config.n_envs, config.seed)
-    eval_env = make_env(config, 1, config.seed + 10_000, training=False)
-    agent = ALGOS[config.algo](
+    curve_env = make_env(config, config.eval_episodes, config.eval_seed, training=False)
+    agent = algorithm(config)(
         policy_for(config, env), env, seed=config.seed, tensorboard_log=str(out / "tensorboard"), **kwargs
     )
-    evaluation = _TimedEval(
-        eval_env, n_eval_episodes=config.eval_episodes, log_path=str(out), best_model_save_path=str(out),
-        eval_freq=max(config.eval_freq // config.n_envs, 1), verbose=0,
-    )  # fmt: skip
+    evaluation = _Evaluations(curve_env, config.eval_freq, config.eval_seed)
     callbacks: list[BaseCallback] = [
         evaluation,
         CheckpointCallback(max(config.checkpoint_freq // config.n_envs, 1), str(out / "checkpoints")),
     ]
     clock = _Clock()
+    segments = [] if state is None else state["segments"]
+    segments.append({"from_step": 0 if state is None else state["num_timesteps"], **provenance()})
     if state is not None:
         agent.set_parameters(str(state["model"]), exact_match=True)
         agent.num_timesteps = state["num_timesteps"]
         _load_normalization(env, state["normalization"])
-        saved = state["evaluations"]
-        evaluation.evaluations_timesteps = list(saved["timesteps"])
-        evaluation.evaluations_results = [list(r) for r in saved["results"]]
-        evaluation.evaluations_length = [list(n) for n in saved["ep_lengths"]]
-        evaluation.best_mean_reward = saved["best_mean_reward"]
-        for callback in callbacks:  # evaluations and checkpoints stay on the uninterrupted run's grid
+        evaluation.curve = state["curve"]
+        for callback in callbacks[1:]:  # checkpoints stay on the uninterrupted run's grid
             callback.n_calls = state["num_timesteps"] // config.n_envs
-        clock = _Clock(
-            *(state[k] for k in ("seconds", "cpu_seconds", "evaluation_seconds", "evaluation_cpu_seconds"))
-        )
+        clock = _Clock(*(state[k] for k in _Clock.TOTALS))
         log(f"resuming {out} at step {agent.num_timesteps} of {trained}")
     if config.algo == "ppo":
-        callbacks.append(_ResumePoint(config, out / "resume", evaluation, clock))
+        callbacks.append(_ResumePoint(config, out / "resume", evaluation, clock, segments))
     if progress:
         callbacks.append(TrainingProgress())
     agent.learn(trained - agent.num_timesteps, callback=callbacks, reset_num_timesteps=state is None)
     totals = clock.totals(evaluation)
+    curve_env.close()
     agent.save(out / "model.zip")
     (out / "normalization.json").write_text(json.dumps(_normalization_state(env)))
-    sync_envs_normalization(env, eval_env)
-    returns, lengths = evaluate_policy(
-        agent, eval_env, n_eval_episodes=config.eval_episodes, return_episode_rewards=True
-    )
+    final_env = make_env(config, config.final_episodes, config.eval_seed, training=False)
+    sync_envs_normalization(env, final_env)
+    final = _final_evaluation(agent, final_env, config, progress)
+    (out / "evaluations.json").write_text(json.dumps({"curve": evaluation.curve, "final": final}))
     record = {
         "config": asdict(config),
+        "segments": segments,
         "trained_steps": int(agent.num_timesteps),
+        "parameters": sum(p.numel() for p in agent.policy.parameters()),
         "seconds": totals["seconds"],
         "evaluation_seconds": totals["evaluation_seconds"],
         "steps_per_second": agent.num_timesteps / (totals["seconds"] - totals["evaluation_seconds"]),
         "cpu_seconds": totals["cpu_seconds"],
         "steps_per_cpu_second": agent.num_timesteps
         / (totals["cpu_seconds"] - totals["evaluation_cpu_seconds"]),
-        "final": _summary(returns, lengths),
+        "final": summary(final),
     }
-    if state is not None:
-        record["resumed_at"] = state["num_timesteps"]
     (out / "run.json").write_text(json.dumps(record, indent=1))
     env.close()
-    eval_env.close()
+    final_env.close()
     return record
 
 
-def _summary(returns: Any, lengths: Any) -> dict[str, float]:
-    return {"mean_return": float(np.mean(returns)), "std_return": float(np.std(returns)),
-            "mean_length": float(np.mean(lengths)), "episodes": len(returns)}  # fmt: skip
+def _final_evaluation(
+    agent: BaseAlgorithm, env: VecEnv, config: RunConfig, progress: bool
+) -> list[dict[str, Any]]:
+    """The agent on ``config.final_episodes`` episodes of the fixed set, with a bar while it runs."""
+    with tqdm(
+        total=1, desc=f"final evaluation ({config.final_episodes} episodes)", disable=not progress
+    ) as bar:
+        episodes = run_episodes(env, agent, config.eval_seed)
+        bar.update(1)
+    return episodes
 
 
 def _vec_normalize(env: VecEnv) -> VecNormalize:
@@ -472,13 +572,14 @@ def _load_normalization(env: VecEnv, state: dict[str, Any]) -> None:
     _set_rms(norm.ret_rms, state["ret_rms"])
 
 
-def load_agent(run: str | Path, env: VecEnv | None = None) -> tuple[BaseAlgorithm, RunConfig, VecEnv]:
-    """The final agent of a run directory, and its config and (evaluation) env.
+def load_agent(run: str | Path, n_envs: int = 1) -> tuple[BaseAlgorithm, RunConfig, VecEnv]:
+    """The final agent of a run directory, its config, and an evaluation env of ``n_envs`` sub-envs.
 
     SB3 archives store some entries (spaces, schedules, policy keyword arguments, the last observation) with
     cloudpickle; every such entry is replaced by a value rebuilt from ``run.json`` or by ``None``, so loading
-    executes no pickled code. The weights are read by ``torch.load(weights_only=True)``. The env made here is
-    an evaluation env with the run's observation normalisation (``normalization.json``).
+    executes no pickled code. The weights are read by ``torch.load(weights_only=True)``. The env runs the
+    first ``n_envs`` episodes of the run's fixed evaluation set (:func:`run_episodes`) with the run's
+    observation normalisation (``normalization.json``).
 
     Raises:
         ValueError: If ``run`` has no ``run.json`` or ``model.zip``.
@@ -491,22 +592,22 @@ def load_agent(run: str | Path, env: VecEnv | None = None) -> tuple[BaseAlgorith
     except (OSError, KeyError, json.JSONDecodeError, zipfile.BadZipFile) as err:
         raise ValueError(f"{run} is not a pi-gym training run (run.json and model.zip): {err}") from None
     config = RunConfig(**record["config"])
-    if env is None:
-        env = make_env(config, 1, config.seed + 20_000, training=False)
-        normalization = run / "normalization.json"
-        if normalization.is_file():
-            _load_normalization(env, json.loads(normalization.read_text()))
+    env = make_env(config, n_envs, config.eval_seed, training=False)
+    normalization = run / "normalization.json"
+    if normalization.is_file():
+        _load_normalization(env, json.loads(normalization.read_text()))
     custom: dict[str, Any] = {k: None for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v}
     custom.update(
         observation_space=env.observation_space, action_space=env.action_space,
-        policy_class=policy_for(config, env), policy_kwargs=config.algo_kwargs.get("policy_kwargs", {}),
+        policy_class=policy_for(config, env), policy_kwargs=_policy_kwargs(config),
         lr_schedule=_constant, learning_rate=0.0, clip_range=_constant, clip_range_vf=None,
     )  # fmt: skip
     if "buffer_size" in data:  # an off-policy agent: no replay buffer of the training run's size to evaluate
         custom["buffer_size"] = 1
+    cls = algorithm(config)
     if isinstance(custom["policy_class"], str):
-        custom["policy_class"] = ALGOS[config.algo].policy_aliases[custom["policy_class"]]
-    agent = ALGOS[config.algo].load(run / "model.zip", env=env, custom_objects=custom)
+        custom["policy_class"] = cls.policy_aliases[custom["policy_class"]]
+    agent = cls.load(run / "model.zip", env=env, custom_objects=custom)
     return agent, config, env
 
 
@@ -514,23 +615,15 @@ def _constant(_: float) -> float:
     return 0.0
 
 
-def evaluate(
-    run: str | Path, episodes: int = 10, deterministic: bool = True, progress: bool = True
-) -> dict[str, float]:
-    """Mean and std of the returns of a run's final agent over ``episodes`` fresh episodes.
+def evaluate(run: str | Path, episodes: int = 10, progress: bool = True) -> dict[str, float | None]:
+    """A run's final agent on the first ``episodes`` episodes of its fixed evaluation set (deterministic).
 
-    ``progress`` shows a bar over the episodes.
+    Returns the means of :data:`~pi_gym.policies.evaluation.METRICS` (return, length, fall rate, tracking
+    errors) and the episode count; ``progress`` shows a bar while the episodes run side by side.
     """
-    agent, _, env = load_agent(run)
-    with tqdm(total=episodes, unit="episode", desc="evaluate", disable=not progress) as bar:
-
-        def count(local: dict[str, Any], _: Any) -> None:
-            bar.update(int(np.sum(local["episode_counts"])) - bar.n)
-
-        returns, lengths = evaluate_policy(
-            agent, env, n_eval_episodes=episodes, deterministic=deterministic, return_episode_rewards=True,
-            callback=count,
-        )  # fmt: skip
-        bar.update(episodes - bar.n)
+    agent, config, env = load_agent(run, episodes)
+    with tqdm(total=1, desc=f"evaluate ({episodes} episodes)", disable=not progress) as bar:
+        episodes_run = run_episodes(env, agent, config.eval_seed)
+        bar.update(1)
     env.close()
-    return _summary(returns, lengths)
+    return summary(episodes_run)
