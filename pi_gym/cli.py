@@ -170,20 +170,39 @@ def train_contact_cmd(args: argparse.Namespace) -> None:
     print(json.dumps(card["metrics"]["test"]))
 
 
+def heads_cmd(args: argparse.Namespace) -> None:
+    """Print the bundled contact heads, one line each, with their cards' headline numbers."""
+    from .contact.head import bundled_heads
+
+    print(f"{'head':<18} {'model':<11} {'window':>6} {'test acc.':>9} {'MPC walk':>8}  robots")
+    for h in bundled_heads():
+        acc, walk = h["state_accuracy"], h["walking_agreement"]
+        print(
+            f"{h['name']:<18} {h['kind']:<11} {h['window']:>6} {f'{acc:.1%}' if acc else '-':>9} "
+            f"{f'{walk:.1%}' if walk else '-':>8}  {', '.join(h['robots'])}"
+        )
+    print(
+        "test acc.: state accuracy (all four feet right) on the head's test split "
+        "(docs/contact.md: how each was split); MPC walk: the lowest over its robots of the "
+        "per-foot agreement with the simulator at every step of fresh MPC walking"
+    )
+
+
 def eval_contact_cmd(args: argparse.Namespace) -> None:
     """Evaluate a saved contact model; the last line is the metrics as JSON with --json."""
     from .contact.train import evaluate_model
 
     metrics = evaluate_model(
-        args.model, args.data, args.split, args.friction, args.gait, log=lambda m: print(m, file=sys.stderr)
-    )
+        args.model, args.data, args.split, args.friction, args.gait, log=lambda m: print(m, file=sys.stderr),
+        stride=args.stride,
+    )  # fmt: skip
     if args.json:
         print(json.dumps(metrics))
         return
     legs = " ".join(f"{leg} {v:.4f}" for leg, v in metrics["leg_accuracy"].items())
     f1 = " ".join(f"{leg} {v:.4f}" for leg, v in metrics["foot_f1"].items())
     print(
-        f"{metrics['samples']} windows: state accuracy {metrics['state_accuracy']:.4f}, state macro F1 "
+        f"{metrics['samples']} samples: state accuracy {metrics['state_accuracy']:.4f}, state macro F1 "
         f"{metrics['state_macro_f1']:.4f}\nleg accuracy {legs} (mean {metrics['leg_avg_accuracy']:.4f})\n"
         f"foot F1 {f1} (mean {metrics['foot_f1_mean']:.4f})"
     )
@@ -427,6 +446,11 @@ def _eval_contact_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--friction", type=_floats, default=None, help="Keep only these frictions (default: every friction)."
     )
+    p.add_argument(
+        "--stride", type=_positive_int, default=1,
+        help="Score every N-th step of each episode (default 1: every step; strided windows can fall at one "
+        "phase of a gait and overstate accuracy).",
+    )  # fmt: skip
     p.add_argument("--json", action="store_true", help="Print the metrics as one JSON line.")
 
 
@@ -477,6 +501,7 @@ COMMANDS = {
     "train-contact": _Command(
         "train a contact classifier (the paper's recipe)", _train_contact_arguments, train_contact_cmd
     ),
+    "heads": _Command("list the bundled contact heads and their headline numbers", lambda p: None, heads_cmd),
     "eval-contact": _Command(
         "contact metrics of a saved model on a dataset", _eval_contact_arguments, eval_contact_cmd
     ),

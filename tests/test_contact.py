@@ -297,10 +297,37 @@ def test_evaluation_reproduces_the_test_metrics_of_training(trained, data_dir):
     assert len(predicted) == len(states) == windows
 
 
-def test_eval_contact_prints_json_on_its_last_line(trained, data_dir, capsys):
+def test_eval_contact_scores_every_step_and_says_how_many_samples(trained, data_dir, capsys):
     out, card = trained
     main(["eval-contact", "--model", str(out), "--data", str(data_dir), "--json"])
-    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == card["metrics"]["test"]
+    said = capsys.readouterr()
+    metrics = json.loads(said.out.strip().splitlines()[-1])
+    _, states, test = predict_split(out, data_dir, "test", log=lambda _: None, stride=1)
+    first = card["training"]["first"]
+    assert (
+        metrics["samples"]
+        == len(states)
+        == sum(len(test.window_ends(e.steps, first, 1)) for e in test.episodes)
+    )
+    assert f"scored {len(states)} samples of {len(test.episodes)} test episodes" in said.err
+    main(["eval-contact", "--model", str(out), "--data", str(data_dir), "--json", "--stride", "3"])
+    strided = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert strided["samples"] == sum(len(test.window_ends(e.steps, first, 3)) for e in test.episodes)
+
+
+def test_eval_contact_on_an_empty_split_names_it_and_the_way_out(trained, tmp_path, capsys):
+    out, _ = trained
+    small = tmp_path / "small"
+    collect(
+        CollectConfig("go1", samples=100, seconds=1.0, out=str(small), controller="reference"), progress=False
+    )
+    with pytest.raises(SystemExit) as exit_:
+        main(["eval-contact", "--model", str(out), "--data", str(small)])
+    assert exit_.value.code == 2
+    assert re.search(r"the test split \(.*\) holds none of its \d episodes; score them all with --split all",
+                     capsys.readouterr().err)  # fmt: skip
+    main(["eval-contact", "--model", str(out), "--data", str(small), "--split", "all", "--json"])
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["samples"] > 0
 
 
 def test_eval_contact_on_a_friction_the_data_lacks_names_the_filter_and_the_values(trained, data_dir, capsys):

@@ -116,6 +116,40 @@ def pretrained_names() -> list[str]:
     return sorted(p.name for p in root.iterdir() if p.is_dir() and (p / CARD).is_file())
 
 
+def _walking_agreement(metrics: dict[str, Any]) -> float | None:
+    """The lowest per-foot agreement over all steps of MPC walking in a card's agreement metrics."""
+    tables = [
+        v
+        for k, v in metrics.get("agreement", {}).items()
+        if k.startswith("per_foot_agreement") and not k.endswith("_no_noise")
+    ]
+    values = [t["mpc / walk"]["all steps"] for t in tables if "mpc / walk" in t]
+    return min(values) if values else None
+
+
+def bundled_heads() -> list[dict[str, Any]]:
+    """One summary per bundled head: its name, model kind, robots, window and headline numbers.
+
+    ``state_accuracy`` is the card's test split's and ``walking_agreement`` the
+    lowest over the head's robots of the per-foot agreement with the simulator over every step of fresh MPC
+    walking episodes (``None`` where the card has none).
+
+    Example:
+        >>> [h["name"] for h in bundled_heads()][:2]
+        ['b2', 'b2-mlp']
+    """
+    rows = []
+    for name in pretrained_names():
+        card = json.loads((_resolve(name) / CARD).read_text())
+        metrics = card.get("metrics", {})
+        rows.append({
+            "name": name, "kind": card["model"]["kind"], "robots": card["robots"], "window": card["window"],
+            "state_accuracy": metrics.get("test", {}).get("state_accuracy"),
+            "walking_agreement": _walking_agreement(metrics),
+        })  # fmt: skip
+    return rows
+
+
 def _resolve(name_or_dir: str | Path) -> Path:
     path = Path(name_or_dir)
     if path.is_dir():

@@ -619,6 +619,7 @@ def evaluate_model(
     gaits: Sequence[str] | None = None,
     log: Callable[[str], None] = print,
     bounds: Bounds | None = None,
+    stride: int | None = None,
 ) -> dict[str, Any]:
     """Metrics of a saved model on a dataset directory.
 
@@ -633,12 +634,18 @@ def evaluate_model(
         bounds: The bounds a PI model encodes with (default: its card's for the dataset's robot; for a robot
             it was not trained on, percentile bounds of the evaluated signals themselves, a calibration
             without labels, which is logged).
+        stride: Score every ``stride``-th step of each episode (1: every step); by default the card's
+            evaluation stride, as the model was scored when it was trained.
 
     A raw-window model reads the dataset's robot with its card's statistics for it: pooled, as it was
     saved, or, standardised per robot, the robot's own; a robot a per-robot card does not know, with the
     evaluated windows' own mean and std (logged).
     """
-    return contact_metrics(*predict_split(name_or_dir, data, split, frictions, gaits, log, bounds)[:2])
+    predicted, states, dataset = predict_split(
+        name_or_dir, data, split, frictions, gaits, log, bounds, stride
+    )
+    log(f"scored {len(states)} samples of {len(dataset.episodes)} {split} episodes")
+    return contact_metrics(predicted, states)
 
 
 def predict_split(
@@ -649,18 +656,19 @@ def predict_split(
     gaits: Sequence[str] | None = None,
     log: Callable[[str], None] = print,
     bounds: Bounds | None = None,
+    stride: int | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], RolloutDataset]:
     """What :func:`evaluate_model` scores: the predicted and true contact states of the windows it takes.
 
     Arguments as :func:`evaluate_model`'s. The windows end at the card's ``first`` step of each episode of the
-    returned dataset (in its order), every ``eval_stride`` steps.
+    returned dataset (in its order), every ``stride`` steps (by default the card's ``eval_stride``).
 
     Example:
         >>> predicted, states, test = predict_split("runs/b2", "data/b2")  # doctest: +SKIP
         >>> (predicted != states).mean()  # doctest: +SKIP
     """
     model, card = load_model(name_or_dir)
-    x, states, dataset = split_inputs(model, card, data, split, frictions, gaits, log, bounds)
+    x, states, dataset = split_inputs(model, card, data, split, frictions, gaits, log, bounds, stride)
     return predict_logits(model, torch.from_numpy(x)).argmax(1).numpy(), states, dataset
 
 
@@ -673,6 +681,7 @@ def split_inputs(
     gaits: Sequence[str] | None = None,
     log: Callable[[str], None] = print,
     bounds: Bounds | None = None,
+    stride: int | None = None,
 ) -> tuple[NDArray, NDArray[np.int64], RolloutDataset]:
     """The inputs and true states of the windows :func:`predict_split` scores, for a loaded model and card.
 
@@ -682,14 +691,23 @@ def split_inputs(
     kind, training = model.input_kind, card["training"]
     if split not in ("all", "train", "val", "test"):
         raise ValueError(f"split must be all, train, val or test, got {split!r}")
+    if stride is not None and stride < 1:
+        raise ValueError(f"stride must be >= 1 (1: every step), got {stride}")
     gaits = gaits or training["gaits"]
     jitter = training.get("jitter")
     if split == "all":
         dataset = load_dataset(data, card["window"], card["signals"], gaits, jitter)
     else:
-        dataset = load_splits(
+        parts = load_splits(
             data, card["window"], card["signals"], gaits, training["split"], training["split_seed"], jitter
-        )[split]
+        )
+        dataset = parts[split]
+        if not dataset.episodes:
+            total = sum(len(p.episodes) for p in parts.values())
+            raise ValueError(
+                f"{data}: the {split} split ({training['split']} of its episodes by episode) holds none of "
+                f"its {total} episodes; score them all with --split all"
+            )
     try:
         dataset = keep_frictions(dataset, frictions)
     except ValueError as err:
@@ -701,7 +719,7 @@ def split_inputs(
         dataset,
         bounds,
         training["first"],
-        training.get("eval_stride") or training["stride"],
+        stride or training.get("eval_stride") or training["stride"],
         training.get("reset_steps", 0),
         training.get("lead", 0),
     )

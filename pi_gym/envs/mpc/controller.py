@@ -34,7 +34,7 @@ touch the ground at 1.5 of its motors' damping (0.5 + 1.0), which stops a landin
 lower (0.05 m, 12 % of its leg, instead of 15 %), so its feet come down slower. Mini cheetah, for which
 the project's 3-7 cm stair steps are up to 18 % of the leg, swings higher (0.08 m, 21 %, above the highest
 step) and damps its touching stance legs like go2: its blind crawl on stairs fell in 28 % of 50 episodes,
-now 8 %. docs/environments.md has the diagnosis and the measurements."""
+now 8 %. docs/environments.md has the measurements."""
 
 _DEFAULTS = {"mu": 0.5, "swing_gain": 1.0, "contact_damping": 0.0, "step_height": None}
 
