@@ -13,10 +13,11 @@ import torch
 
 from pi_gym import PIObservation
 from pi_gym.contact import ContactHead, LightCNN, contact_probabilities, expected_calibration_error
-from pi_gym.contact.head import DEFAULT_CONTROL_DT, load_model, resolve_backend
+from pi_gym.contact.head import load_model, resolve_backend
 from pi_gym.datasets.tiles import pi_tiles
 from pi_gym.envs import LocomotionEnv
 from pi_gym.sources import WINDOW_KEY
+from pi_gym.timing import DEFAULT_CONTROL_DT
 
 
 def _observations(robot: str, head: ContactHead, steps: int = 12) -> dict[str, np.ndarray]:

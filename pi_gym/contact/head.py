@@ -30,12 +30,12 @@ from torch import nn
 
 from ..adapters import robot_name
 from ..bounds import Bounds
-from ..datasets.collect import DEFAULT_CONTROL_DT
 from ..datasets.tiles import pi_tiles, tile_names
 from ..encoding import ENCODING_VERSION
 from ..morphology import Morphology
 from ..signals import Layout
 from ..sources import WINDOW_KEY
+from ..timing import DEFAULT_CONTROL_DT
 from .inputs import ModelInput, model_windows
 from .models import batched_logits, build_model, contact_probabilities
 
@@ -53,7 +53,7 @@ installed, the faster by ``benchmarks/contact_head.py``, else torch)."""
 def card_control_dt(card: dict[str, Any], robot: str | None = None) -> float:
     """Seconds per step of the data a card's model learnt from; ``robot``'s, if its robots' rates differ.
 
-    A card that does not record it is :data:`~pi_gym.datasets.collect.DEFAULT_CONTROL_DT`'s: every dataset
+    A card that does not record it is :data:`~pi_gym.timing.DEFAULT_CONTROL_DT`'s: every dataset
     ``pi-gym collect`` wrote before cards recorded their rate was collected at that default. A card of
     robots sampled at different rates records each robot's (``{"b2": 0.026, "go1": 0.02}``).
 

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from ..morphology import Morphology
 from ..signals import SIGNALS, Layout
 from ..sources import MujocoSource
+from ..timing import DEFAULT_CONTROL_DT
 from . import terrain as terrains
 from .gaits import GaitController, get_gait
 from .robots import get_robot
@@ -109,7 +110,8 @@ class LocomotionEnv(gym.Env):
             slower than the joint loop, as on the robots). ``last_action`` then holds the applied torques
             over their limits.
         action_scale: Radians per unit action in position mode.
-        control_dt: Seconds per env step (a multiple of the model's 2 ms physics step).
+        control_dt: Seconds per env step (a multiple of the model's 2 ms physics step; default
+            :data:`~pi_gym.timing.DEFAULT_CONTROL_DT`).
         gait: The reference gait of residual mode (``"trot"``, ``"crawl"``); only for residual actions.
         residual_scale: Radians per unit action in residual mode: the bound of the policy's offset.
         friction_cone: The contact friction model, one of :data:`FRICTION_CONES`.
@@ -137,7 +139,10 @@ class LocomotionEnv(gym.Env):
         joint_range: Each actuated joint's (low, high) angle limits (rad), ``(12, 2)``; infinite if unlimited.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 50}
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["rgb_array"],
+        "render_fps": round(1 / DEFAULT_CONTROL_DT),
+    }
 
     def __init__(
         self,
@@ -149,7 +154,7 @@ class LocomotionEnv(gym.Env):
         noise: Mapping[str, float] | None = None,
         action_type: str = "position",
         action_scale: float = 0.5,
-        control_dt: float = 0.02,
+        control_dt: float = DEFAULT_CONTROL_DT,
         gait: str | None = None,
         residual_scale: float = 0.2,
         friction_cone: str = "model",
