@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from .bounds import Bounds
+from .calibration import calibrate
 from .encoding import ENCODING_VERSION, PIEncoder, SignalGroup
 from .morphology import Leg, Morphology
 from .registration import make, make_vec, register_envs
 from .signals import DEFAULT_SIGNALS, SIGNALS
-from .wrappers import PIObservation, PIVectorObservation, ProprioObservation, calibrate
+from .wrappers import PIObservation, PIVectorObservation, ProprioObservation
 
 __version__ = "0.1.0"
 
