@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.env_util import make_vec_env
 
+from ..extras import require
 from ..provenance import provenance
 from .evaluation import EVAL_SEED, mean_ci, run_episodes, summary
 from .train import OBS_MODES, RunConfig, config_difference, same_config, train
@@ -326,10 +327,8 @@ def plot_curves(bset: BenchmarkSet, results: Path, path: Path) -> None:
     Each mode: the mean over seeds, a band from the lowest to the highest seed; each baseline: a level line
     on the same axes.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    require("matplotlib", "viz", "drawing learning curves").use("Agg")
+    plt = require("matplotlib.pyplot", "viz", "drawing learning curves")
 
     runs, baselines = load_runs(bset, results), run_baselines_if_done(bset, results)
     fig, axes = plt.subplots(1, len(bset.metrics), figsize=(5 * len(bset.metrics), 3.6), squeeze=False)

@@ -43,6 +43,7 @@ from stable_baselines3.common.vec_env import (
 from tqdm.auto import tqdm
 
 from ..arguments import check_keywords
+from ..extras import require
 from ..provenance import provenance
 from ..sb3 import make_sb3_vec_env, monitored_proprio_env
 from ..wrappers.proprio import shared_extraction
@@ -129,15 +130,11 @@ def algorithm(config: RunConfig) -> type[BaseAlgorithm]:
     """The SB3 algorithm class of a run: ``ALGOS[config.algo]``, sb3-contrib's ``RecurrentPPO`` for ``lstm``.
 
     Raises:
-        ImportError: For ``lstm`` without sb3-contrib, naming the extra that installs it.
+        MissingExtraError: For ``lstm`` without sb3-contrib, naming the extra that installs it.
     """
     if config.obs != "lstm":
         return ALGOS[config.algo]
-    try:
-        from sb3_contrib import RecurrentPPO
-    except ImportError as err:
-        raise ImportError("obs 'lstm' needs sb3-contrib: pip install 'pi-gym[recurrent]'") from err
-    return RecurrentPPO
+    return require("sb3_contrib", "recurrent", "obs 'lstm' (RecurrentPPO)").RecurrentPPO
 
 
 class _Evaluations(BaseCallback):
