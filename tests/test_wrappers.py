@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import ast
 import subprocess
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import mujoco
@@ -408,3 +410,95 @@ def test_the_wrappers_run_without_importing_torch():
         "assert 'torch' not in sys.modules, 'torch was imported'\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
+
+
+def test_loading_a_contact_head_imports_no_env_and_no_mpc():
+    code = (
+        "import sys\n"
+        "from pi_gym.contact.head import ContactHead\n"
+        "ContactHead.from_pretrained('b2')\n"
+        "loaded = sorted(m for m in ('pi_gym.envs', 'pi_gym.envs.mpc') if m in sys.modules)\n"
+        "assert not loaded, f'loading a head imported {loaded}'\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+
+
+def _module_name(path: Path, root: Path) -> str:
+    parts = path.relative_to(root.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _imported(
+    node: ast.ImportFrom | ast.Import, module: str, is_package: bool, modules: set[str]
+) -> set[str]:
+    """The pi_gym modules an import statement names (``from .x import y`` names ``x.y`` if y is a module)."""
+    if isinstance(node, ast.Import):
+        names = [alias.name for alias in node.names]
+    else:
+        package = module.split(".") if is_package else module.split(".")[:-1]
+        base = ".".join(package[: len(package) - node.level + 1] if node.level else [])
+        target = ".".join(p for p in (base, node.module or "") if p)
+        names = [
+            f"{target}.{alias.name}" if f"{target}.{alias.name}" in modules else target
+            for alias in node.names
+        ]
+    found = set()
+    for name in names:
+        while name and name not in modules:
+            name = name.rpartition(".")[0]
+        if name and name != module:
+            found.add(name)
+    return found
+
+
+def package_imports() -> dict[str, set[str]]:
+    """pi_gym's own imports, module -> modules: at module level, in functions and under TYPE_CHECKING.
+
+    A module's ``__getattr__`` (PEP 562) is left out: it lends a name that moved to old imports, so the
+    importer, not the module, depends on it. Importing a module runs its packages' ``__init__``; those
+    implicit edges are left out too.
+    """
+    root = Path(pi_gym.__file__).parent
+    paths = {_module_name(p, root): p for p in root.rglob("*.py")}
+    graph = {}
+    for module, path in paths.items():
+        tree = ast.parse(path.read_text(), str(path))
+        lent = [top for top in tree.body if isinstance(top, ast.FunctionDef) and top.name == "__getattr__"]
+        skip = {id(node) for top in lent for node in ast.walk(top)}
+        graph[module] = {
+            target
+            for node in ast.walk(tree)
+            if isinstance(node, (ast.Import, ast.ImportFrom)) and id(node) not in skip
+            for target in _imported(node, module, path.name == "__init__.py", set(paths))
+        }
+    return graph
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One cycle of ``graph`` (its modules in import order, the first repeated at the end), or None."""
+    done, path = set(), []
+
+    def visit(module: str) -> list[str] | None:
+        if module in path:
+            return [*path[path.index(module) :], module]
+        if module in done:
+            return None
+        path.append(module)
+        cycle = next(filter(None, map(visit, sorted(graph[module]))), None)
+        path.pop()
+        done.add(module)
+        return cycle
+
+    return next(filter(None, map(visit, sorted(graph))), None)
+
+
+def test_the_package_imports_have_no_cycle():
+    graph = package_imports()
+    assert {"pi_gym.sources", "pi_gym.bounds"} <= graph["pi_gym.calibration"]  # module level,
+    assert "pi_gym.envs.controllers" in graph["pi_gym.datasets.collect"]  # in functions,
+    assert "pi_gym.bounds" in graph["pi_gym.sources"]  # under TYPE_CHECKING,
+    assert "pi_gym.envs.terrain" in graph["pi_gym.envs.locomotion"]  # and "from . import module"
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    cycle = find_cycle(graph)
+    assert cycle is None, "import cycle: " + " -> ".join(cycle)
