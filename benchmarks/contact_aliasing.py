@@ -24,23 +24,9 @@ import json
 import numpy as np
 from numpy.typing import NDArray
 
+from pi_gym.datasets.aliasing import aliasing
 from pi_gym.datasets.behaviours import Pusher, get_behaviour
 from pi_gym.envs import ROBOTS, LocomotionEnv, controller_env_kwargs
-
-
-def airborne_spells(contact: NDArray[np.bool_]) -> list[tuple[int, int, int]]:
-    """``(leg, start, stop)`` of every spell in the air of ``contact`` ``(T, legs)``, stop exclusive.
-
-    Example:
-        >>> airborne_spells(np.array([[1], [0], [0], [1], [0]], dtype=bool))
-        [(0, 1, 3), (0, 4, 5)]
-    """
-    spells = []
-    for leg in range(contact.shape[1]):
-        change = np.diff(np.r_[1, contact[:, leg].astype(int), 1])
-        starts, stops = np.flatnonzero(change == -1), np.flatnonzero(change == 1)
-        spells += [(leg, int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
-    return spells
 
 
 def contacts_at_physics_rate(
@@ -77,48 +63,6 @@ def contacts_at_physics_rate(
         heights.append(np.array(height))
     env.close()
     return runs, heights, env.dt
-
-
-def aliasing(
-    runs: list[NDArray[np.bool_]],
-    heights: list[NDArray[np.float64]],
-    every: int,
-    dt: float,
-    clearance: float = 0.002,
-) -> dict[str, float]:
-    """The table's statistics of contacts and foot heights at the physics rate, sampled every ``every``.
-
-    ``airborne_share_above_clearance`` counts a foot in the air only if it is more than ``clearance`` (m)
-    above the ground at the sample: the labels of a contact that tolerates hops below it.
-    """
-    seconds = sum(len(c) for c in runs) * dt
-    fast = [airborne_spells(c) for c in runs]
-    sampled = [c[every - 1 :: every] for c in runs]  # each sample: the contacts after its last physics step
-    spells = sum(len(s) for s in fast)
-    short, in_short, tops = 0, 0, []
-    for c, h, episode in zip(runs, heights, fast, strict=True):
-        instants = np.zeros(c.shape, dtype=bool)
-        instants[every - 1 :: every] = True
-        for leg, a, b in episode:
-            if b - a < every:  # a spell shorter than a sample: the sampled instants in it, and its top
-                short += 1
-                in_short += int(instants[a:b, leg].sum())
-                tops.append(h[a:b, leg].max())
-    airborne = sum(int((~s).sum()) for s in sampled)
-    above = sum(
-        int((~s & (h[every - 1 :: every] > clearance)).sum()) for s, h in zip(sampled, heights, strict=True)
-    )
-    legs = runs[0].shape[1]
-    return {
-        "seconds": seconds,
-        "airborne_share": airborne / sum(s.size for s in sampled),
-        "airborne_share_above_clearance": above / sum(s.size for s in sampled),
-        "lift_offs_per_foot_s": spells / legs / seconds,
-        "sampled_lift_offs_per_foot_s": sum(len(airborne_spells(s)) for s in sampled) / legs / seconds,
-        "spells_shorter_than_a_sample": short / max(1, spells),
-        "airborne_samples_in_shorter_spells": in_short / max(1, airborne),
-        "shorter_spells_median_top_mm": 1000 * float(np.median(tops)) if tops else float("nan"),
-    }
 
 
 def main() -> None:

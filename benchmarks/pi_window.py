@@ -19,46 +19,15 @@ import time
 
 import numpy as np
 import torch
-from torch import nn
 
 from pi_gym.bounds import Bounds
+from pi_gym.contact.hybrid import MODELS, Pair, build
 from pi_gym.contact.inputs import ModelInput, model_inputs
 from pi_gym.contact.metrics import contact_metrics
-from pi_gym.contact.models import LightCNN, WindowMLP, classifier, fused_maps
 from pi_gym.contact.train import TrainConfig, dataset_bounds, fit, keep_frictions, load_splits, predict_logits
 
-MODELS = ("mlp", "light_cnn", "hybrid")
 STABLE = (1.0,)
 """The frictions of the training and validation windows (Table II's stable ground)."""
-
-
-class Pair:
-    """PI tiles and raw windows of the same windows, indexed together (what :func:`fit` slices)."""
-
-    def __init__(self, tiles: torch.Tensor, windows: torch.Tensor) -> None:
-        self.tiles, self.windows = tiles, windows
-
-    def __len__(self) -> int:
-        return len(self.tiles)
-
-    def __getitem__(self, index: torch.Tensor | slice) -> Pair:
-        return Pair(self.tiles[index], self.windows[index])
-
-
-class Hybrid(nn.Module):
-    """A LightCNN's fused maps and a WindowMLP's last hidden layer, concatenated, into one classifier."""
-
-    def __init__(self, light: LightCNN, mlp: WindowMLP, hidden: int = 128, dropout: float = 0.3) -> None:
-        super().__init__()
-        self.light, self.mlp = light, mlp
-        features = light.head[1].in_features + mlp.net[-1].in_features  # what each one's own classifier reads
-        self.head = classifier(features, hidden, dropout, light.config["n_classes"])
-
-    def forward(self, x: Pair) -> torch.Tensor:
-        """Logits ``(B, n_classes)`` of the tiles and windows of ``B`` windows."""
-        maps = fused_maps(x.tiles, self.light.encoder, self.light.fusion).flatten(1)
-        hidden = self.mlp.net[:-1]((x.windows - self.mlp.mean) / self.mlp.std)
-        return self.head(torch.cat([maps, hidden], 1))
 
 
 def split_inputs(
@@ -71,15 +40,6 @@ def split_inputs(
     if not np.array_equal(states, same):
         raise RuntimeError("the PI tiles and the raw windows were read at different steps")
     return Pair(torch.from_numpy(tiles), torch.from_numpy(windows)), torch.from_numpy(states)
-
-
-def build(name: str, x: Pair) -> tuple[nn.Module, str]:
-    """A fresh model of ``name`` and which input it reads (``tiles``, ``windows`` or ``both``)."""
-    if name == "mlp":
-        return WindowMLP.for_inputs(x.windows, 10), "windows"
-    if name == "light_cnn":
-        return LightCNN.for_inputs(x.tiles, 10), "tiles"
-    return Hybrid(LightCNN.for_inputs(x.tiles, 10), WindowMLP.for_inputs(x.windows, 10)), "both"
 
 
 def main() -> None:

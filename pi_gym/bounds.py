@@ -368,23 +368,3 @@ def percentile_bounds(
     }
     meta = {"percentiles": list(percentiles), "margin": margin, "steps": len(samples)}
     return Bounds(values, dict.fromkeys(values, "calibrated"), meta)
-
-
-def __getattr__(name: str) -> Any:
-    """:func:`~pi_gym.calibration.calibrate`, which moved to :mod:`pi_gym.calibration`, for old imports.
-
-    Imported when asked for, so that this module imports no calibration (which imports it).
-
-    Raises:
-        AttributeError: For any other name.
-
-    Example:
-        >>> from pi_gym.bounds import calibrate
-        >>> calibrate.__module__
-        'pi_gym.calibration'
-    """
-    if name == "calibrate":
-        from .calibration import calibrate
-
-        return calibrate
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

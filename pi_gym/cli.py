@@ -83,7 +83,7 @@ def view(args: argparse.Namespace) -> None:
 
 def calibrate_cmd(args: argparse.Namespace) -> None:
     """Calibrate global bounds on a random-action rollout and save them as JSON."""
-    from .bounds import calibrate
+    from .calibration import calibrate
 
     env = gym.make(args.env_id)
     bounds = calibrate(env, args.steps, args.signals, seed=args.seed)

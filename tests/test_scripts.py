@@ -286,14 +286,10 @@ def test_pi_window_benchmark_trains_the_hybrid_on_both_inputs(tmp_path):
 
 
 def test_the_hybrid_reads_both_the_pi_tiles_and_the_raw_window():
-    import importlib.util
-
     import torch
 
-    spec = importlib.util.spec_from_file_location("pi_window", ROOT / "benchmarks" / "pi_window.py")
-    pi_window = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(pi_window)
-    Pair, build = pi_window.Pair, pi_window.build
+    from pi_gym.contact.hybrid import Pair, build
+
     torch.manual_seed(0)
     x = Pair(torch.randint(0, 256, (4, 18, 3, 20, 20), dtype=torch.uint8), torch.randn(4, 10, 54))
     model, reads = build("hybrid", x)
@@ -308,11 +304,8 @@ def test_the_hybrid_reads_both_the_pi_tiles_and_the_raw_window():
 
 
 def test_contact_aliasing_counts_the_hops_a_sample_period_hides():
-    import importlib.util
+    from pi_gym.datasets import aliasing
 
-    spec = importlib.util.spec_from_file_location("aliasing", ROOT / "benchmarks" / "contact_aliasing.py")
-    aliasing = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(aliasing)
     # one foot at the physics rate, sampled every 2 steps (at steps 1, 3, 5, 7, 9): a hop of one step that an
     # instant falls in, one of two steps, and one of one step between instants, which the samples miss
     contact = np.array([[1], [0], [1], [1], [0], [0], [1], [1], [0], [1]], dtype=bool)

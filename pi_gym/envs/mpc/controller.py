@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from ...timing import DEFAULT_CONTROL_DT
 from ..gaits import com_offset, get_gait, leg_kinematics, stride_frequency
 from ..locomotion import LocomotionEnv
 from .centroidal import WEIGHTS, CentroidalMPC, rigid_body
@@ -109,7 +110,7 @@ class MPCController:
 
     env_kwargs: ClassVar[dict[str, Any]] = {
         "action_type": "motor",
-        "control_dt": 0.02,
+        "control_dt": DEFAULT_CONTROL_DT,
         "friction_cone": "elliptic",
     }
     """The env arguments the controller needs: ``gym.make("pi_gym/B2-v0", **MPCController.env_kwargs)``."""
