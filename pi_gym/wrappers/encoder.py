@@ -2,7 +2,7 @@
 
 It owns the histories, their restarts after an episode ends (next-step or same-step autoreset) and the
 final observations, once, so that :class:`~pi_gym.PIObservation`, :class:`~pi_gym.PIVectorObservation` and
-the SB3 :class:`~pi_gym.sb3.PIVecEnv` are thin (as SB3's ``StackedObservations`` is behind
+the SB3 :class:`~pi_gym.wrappers.sb3.PIVecEnv` are thin (as SB3's ``StackedObservations`` is behind
 ``VecFrameStack``).
 """
 
@@ -17,9 +17,10 @@ from gymnasium.vector import AutoresetMode
 from numpy.typing import NDArray
 
 from ..bounds import Bounds
-from ..encoding import NanPolicy, PIEncoder
+from ..encoding import PIEncoder
 from ..signals import Layout
 from ..sources import SAMPLE_KEY, WINDOW_KEY
+from .config import EncodingConfig
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -40,13 +41,6 @@ def load_head(
     return load_contact_head(contact_head, env)
 
 
-def check_window(window: int) -> int:
-    """``window`` as an int, if it is one ``>= 3``."""
-    if not isinstance(window, int | np.integer) or window < 3:
-        raise ValueError(f"window must be an integer >= 3 (the jerk needs two differences), got {window!r}")
-    return int(window)
-
-
 def extracts(call: Callable[..., Sequence[Any]]) -> bool:
     """Whether every sub-environment yields proprioception, asked through the vector env's ``call``.
 
@@ -56,29 +50,38 @@ def extracts(call: Callable[..., Sequence[Any]]) -> bool:
     return all(call("has_wrapper_attr", "layout"))
 
 
-def sub_env_layout(
-    call: Callable[..., Sequence[Any]], get_attr: Callable[[str], Sequence[Any]], what: str
-) -> tuple[Layout, Bounds]:
-    """The one layout and bounds every sub-environment of a vector env reports; a clear error otherwise.
+def sub_env_config(
+    call: Callable[..., Sequence[Any]],
+    get_attr: Callable[[str], Sequence[Any]],
+    config: EncodingConfig,
+    what: str,
+) -> tuple[Layout, EncodingConfig]:
+    """The one layout every sub-environment of a vector env reports, and ``config`` with their extraction.
 
     Args:
         call: The vector env's ``call`` (Gymnasium) or ``env_method`` (SB3).
         get_attr: Its ``get_attr``.
-        what: What the vector env is, for the error message.
+        config: The settings given to the wrapper around it (see :meth:`EncodingConfig.adopt`).
+        what: What the vector env is, for the error messages.
+
+    Raises:
+        ValueError: If the sub-environments do not extract, or do not share their layout and bounds, or
+            ``config`` sets extraction fields that differ from theirs.
     """
     if not extracts(call):
         raise ValueError(
             f"the sub-environments of this {what} do not yield proprioception: wrap each in "
             "pi_gym.ProprioObservation (pi_gym.make_vec does this)"
         )
-    layouts, bounds = list(get_attr("layout")), list(get_attr("bounds"))
+    layouts, resolved = list(get_attr("layout")), list(get_attr("config"))
     if any(lay != layouts[0] for lay in layouts[1:]):
         raise ValueError(
             "sub-environments observe different signals or morphologies; a batch needs one layout"
         )
-    if any(b != bounds[0] for b in bounds[1:]):
+    if any(c.bounds != resolved[0].bounds for c in resolved[1:]):
         raise ValueError("sub-environments use different bounds; pass bounds=... so all share one set")
-    return layouts[0], bounds[0]
+    given = get_attr("given_config")[0]
+    return layouts[0], config.adopt(given, resolved[0], f"each sub-environment of this {what}")
 
 
 class BatchEncoder:
@@ -99,16 +102,18 @@ class BatchEncoder:
         layout: Signals and morphology of the samples.
         bounds: Their global bounds.
         num_envs: Number of streams.
-        window, include_proprio, nan_policy, alpha, margin: As for :class:`~pi_gym.PIObservation`.
-        contact_head: A loaded contact head (trained on these PIs, or on raw windows of these signals, which
-            it is given from the histories) or None.
+        config: The settings (:class:`~pi_gym.EncodingConfig`); this uses ``window``, ``include_proprio``,
+            ``nan_policy``, ``alpha``, ``margin`` and ``contact_head`` (a head trained on these PIs, or on
+            raw windows of these signals, which it is given from the histories); the layout and bounds
+            given stand for its extraction fields.
         autoreset_mode: How the streams restart after an episode ends.
+        **settings: The fields of :class:`~pi_gym.EncodingConfig` as keywords, instead of ``config``.
 
     Example:
         >>> import gymnasium as gym, pi_gym
         >>> env = pi_gym.ProprioObservation(gym.make("Ant-v5"))
-        >>> pi = BatchEncoder(env.observation_space, env.layout, env.bounds, 1, window=10)
-        >>> pi.reset(env.reset(seed=0)[0][None])["joint_pos"].shape
+        >>> encoder = BatchEncoder(env.observation_space, env.layout, env.bounds, 1, window=10)
+        >>> encoder.reset(env.reset(seed=0)[0][None])["joint_pos"].shape
         (1, 3, 40, 40)
     """
 
@@ -118,35 +123,42 @@ class BatchEncoder:
         layout: Layout,
         bounds: Bounds,
         num_envs: int,
+        /,
         *,
-        window: int = 10,
-        include_proprio: bool = False,
-        nan_policy: NanPolicy = "raise",
-        alpha: float = 1.0,
-        margin: float = 0.05,
-        contact_head: ContactHead | None = None,
+        config: EncodingConfig | None = None,
         autoreset_mode: AutoresetMode = AutoresetMode.DISABLED,
+        **settings: Any,
     ) -> None:
-        window = check_window(window)
-        self.layout, self.bounds, self.contact_head = layout, bounds, contact_head
-        self.include_proprio, self.autoreset_mode = include_proprio, AutoresetMode(autoreset_mode)
+        config = EncodingConfig.build(config, **settings)
+        self.contact_head = load_head(config.contact_head)
+        self.config = config.replace(
+            signals=layout.signals,
+            morphology=layout.morphology,
+            bounds=bounds,
+            contact_head=self.contact_head,
+        )
+        """The settings, with the signals, morphology and bounds encoded here and the contact head loaded."""
+        self.layout, self.autoreset_mode = layout, AutoresetMode(autoreset_mode)
         extra = dict(proprio_space.spaces) if isinstance(proprio_space, spaces.Dict) else {}
         extra.pop(SAMPLE_KEY, None)
         self.passthrough = tuple(extra)
-        self.encoder = PIEncoder(
-            bounds.groups(layout), window, num_envs, alpha=alpha, margin=margin, nan_policy=nan_policy
-        )
+        window = config.window
+        self.pi_encoder = PIEncoder(
+            bounds.groups(layout), window, num_envs, alpha=config.alpha, margin=config.margin,
+            nan_policy=config.nan_policy,
+        )  # fmt: skip
+        """The streaming encoder of the images, which holds the histories."""
         entries: dict[str, spaces.Space] = {
             s: spaces.Box(
                 0, 255, (3, 2 * window * layout.shape(s)[0], 2 * window * layout.shape(s)[1]), np.uint8
             )
             for s in layout.signals
         }
-        if include_proprio:
+        if config.include_proprio:
             entries[SAMPLE_KEY] = spaces.Box(-np.inf, np.inf, (layout.size,), np.float64)
-        if contact_head is not None:
-            contact_head.check(layout, bounds, window)
-            entries["contact"] = spaces.Box(0.0, 1.0, (len(contact_head.legs),), np.float32)
+        if self.contact_head is not None:
+            self.contact_head.check(layout, bounds, window)
+            entries["contact"] = spaces.Box(0.0, 1.0, (len(self.contact_head.legs),), np.float32)
         self.single_observation_space = spaces.Dict({**entries, **extra})
         """One stream's PI observation space."""
         self._restart = np.zeros(num_envs, dtype=bool)
@@ -161,10 +173,10 @@ class BatchEncoder:
         self, images: dict[str, NDArray[np.uint8]], samples: NDArray, extras: dict[str, NDArray]
     ) -> dict[str, NDArray]:
         obs: dict[str, NDArray] = dict(images)
-        if self.include_proprio:
+        if self.config.include_proprio:
             obs[SAMPLE_KEY] = samples
         if self.contact_head is not None:
-            head_inputs = images if self.contact_head.uses_pis else {WINDOW_KEY: self.encoder.windows()}
+            head_inputs = images if self.contact_head.uses_pis else {WINDOW_KEY: self.pi_encoder.windows()}
             obs["contact"] = self.contact_head.predict(head_inputs)
         obs.update(extras)
         return obs
@@ -173,7 +185,7 @@ class BatchEncoder:
         """Restart the histories (those in ``mask`` only, if given) from the batch of observations ``obs``."""
         samples, extras = self._split(obs)
         mask = None if mask is None else np.asarray(mask, dtype=bool)
-        images = self.encoder.reset(samples, mask)
+        images = self.pi_encoder.reset(samples, mask)
         self._restart[slice(None) if mask is None else mask] = False
         return self._observation(images, samples, extras)
 
@@ -195,7 +207,7 @@ class BatchEncoder:
         done = np.asarray(done, dtype=bool)
         finals: dict[int, dict[str, NDArray]] = {}
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            images = self.encoder.push(samples, reset_mask=self._restart.copy())
+            images = self.pi_encoder.push(samples, reset_mask=self._restart.copy())
             self._restart[:] = done
         elif self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             if final_obs is None:
@@ -205,9 +217,9 @@ class BatchEncoder:
                 last[i], extra = self._split(final_obs[i])
                 for k, v in extra.items():
                     last_extras[k][i] = v
-            final = self._observation(self.encoder.push(last), last, last_extras)
+            final = self._observation(self.pi_encoder.push(last), last, last_extras)
             finals = {int(i): {k: v[i].copy() for k, v in final.items()} for i in np.flatnonzero(done)}
-            images = self.encoder.reset(samples, mask=done)
+            images = self.pi_encoder.reset(samples, mask=done)
         else:
-            images = self.encoder.push(samples)
+            images = self.pi_encoder.push(samples)
         return self._observation(images, samples, extras), finals

@@ -5,8 +5,8 @@ It can run anywhere, e.g. inside vector-env workers, and knows nothing about ima
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, SupportsFloat
+from collections.abc import Mapping
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -14,13 +14,11 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from ..adapters import mujoco_state, reset_pair, robot_name
-from ..bounds import Bounds, BoundsLike, calibrate, resolve
-from ..morphology import Morphology
-from ..signals import DEFAULT_SIGNALS
-from ..sources import SAMPLE_KEY, ObservationSpec, SampleReader, build_source, passthrough_keys
-
-if TYPE_CHECKING:
-    from ..contact.head import ContactHead
+from ..bounds import Bounds, resolve
+from ..calibration import calibrate
+from ..sources import SAMPLE_KEY, SampleReader, build_source, passthrough_keys
+from .config import EXTRACTION_FIELDS, EncodingConfig
+from .encoder import load_head
 
 
 class ProprioObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
@@ -34,14 +32,9 @@ class ProprioObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     Args:
         env: The environment.
-        signals: Signal names (see :data:`pi_gym.signals.SIGNALS`), in sample order.
-        morphology: Legs and grid; discovered from the MuJoCo model when omitted.
-        bounds: Global bounds per signal (datasheet values), as a mapping or :class:`~pi_gym.bounds.Bounds`.
-        source: Read signals from the observation instead: ``{signal: (key, indices)}``.
-        passthrough: Entries of the env's ``Dict`` observation to carry on unchanged, e.g.
-            ``("command", "last_action")``; ``None`` (default) carries those of pi-gym's own envs that are
-            not proprioception, ``()`` none (see :func:`pi_gym.sources.passthrough_keys`).
-        calibration_steps: Length of the calibration rollout for signals no other source bounds.
+        config: The settings (:class:`~pi_gym.EncodingConfig`); this uses the extraction ones,
+            ``signals``, ``morphology``, ``bounds``, ``source``, ``passthrough`` and ``calibration_steps``.
+        **settings: Those extraction settings as keywords, instead of ``config``.
 
     Example:
         >>> import gymnasium as gym
@@ -51,35 +44,39 @@ class ProprioObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         ((54,), 'joint_pos/LF/HAA')
     """
 
-    def __init__(
-        self,
-        env: gym.Env,
-        *,
-        signals: Sequence[str] = DEFAULT_SIGNALS,
-        morphology: Morphology | None = None,
-        bounds: BoundsLike | Bounds | None = None,
-        source: ObservationSpec | None = None,
-        passthrough: Sequence[str] | None = None,
-        calibration_steps: int = 2000,
-    ) -> None:
-        gym.utils.RecordConstructorArgs.__init__(
-            self, signals=signals, morphology=morphology, bounds=bounds, source=source,
-            passthrough=passthrough, calibration_steps=calibration_steps,
-        )  # fmt: skip
+    def __init__(self, env: gym.Env, *, config: EncodingConfig | None = None, **settings: Any) -> None:
+        config = EncodingConfig.build(config, **settings)
+        encoding = sorted(settings.keys() - set(EXTRACTION_FIELDS))
+        if encoding:
+            raise TypeError(
+                f"ProprioObservation takes the settings {list(EXTRACTION_FIELDS)}, not {encoding}"
+            )
+        gym.utils.RecordConstructorArgs.__init__(self, config=config)
         gym.Wrapper.__init__(self, env)
-        self.layout, source_ = build_source(env, signals, morphology, source)
-        self.passthrough = passthrough_keys(env, passthrough)
+        self.given_config = config
+        """The settings as given."""
+        self.layout, source = build_source(env, config.signals, config.morphology, config.source)
+        self.passthrough = passthrough_keys(env, config.passthrough)
         state = mujoco_state(env)
 
         def calibrated(missing: list[str]) -> Bounds:
             return calibrate(
-                env, calibration_steps, missing, morphology=self.layout.morphology, source=source
+                env,
+                config.calibration_steps,
+                missing,
+                morphology=self.layout.morphology,
+                source=config.source,
             )
 
         self.bounds: Bounds = resolve(
-            self.layout, bounds, state[0] if state else None, robot_name(env), calibrated
+            self.layout, config.bounds, state[0] if state else None, robot_name(env), calibrated
         )
-        self._read = SampleReader(env, self.layout, source_, self.bounds)
+        self.config = config.replace(
+            morphology=self.layout.morphology, bounds=self.bounds, passthrough=self.passthrough
+        )
+        """The settings, with the morphology, bounds and pass-through entries found on ``env``: what gives a
+        copy of ``env`` the same layout with nothing left to resolve."""
+        self._read = SampleReader(env, self.layout, source, self.bounds)
         sample = spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float64)
         self.observation_space = (
             spaces.Dict({SAMPLE_KEY: sample, **{k: env.observation_space[k] for k in self.passthrough}})
@@ -111,24 +108,56 @@ class ProprioObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return self._observation(obs), reward, terminated, truncated, info
 
 
-def shared_extraction(
-    env: gym.Env, head: ContactHead | None = None, **extraction: Any
-) -> tuple[ProprioObservation, dict[str, Any]]:
-    """``env`` wrapped in :class:`ProprioObservation`, and the arguments that give every copy its layout.
+def prepare_extraction(env: gym.Env, config: EncodingConfig) -> tuple[ProprioObservation, EncodingConfig]:
+    """``env`` extracting proprioception, and ``config`` resolved on it, for every copy of ``env`` to share.
 
-    Morphology, bounds and pass-through keys are resolved once, on ``env`` (calibrating at most once), and
-    then given, so all sub-environments of a batch share them; with a contact head and no ``bounds``, the
-    head's bounds for the robot are used.
+    Loads the contact head (one made per robot is made for ``env``'s) and checks ``env`` against it; with a
+    head of PIs and no ``bounds``, its bounds for the robot are used. An env that is not yet a
+    :class:`ProprioObservation` is wrapped in one, which resolves morphology, bounds and pass-through entries
+    (calibrating at most once); one that is must agree with ``config`` (see :meth:`EncodingConfig.adopt`).
+    The config returned holds them, and the loaded head: ``ProprioObservation(copy, **config.extraction)``
+    gives each copy the same layout without resolving anything again.
+
+    Example:
+        >>> probe, config = prepare_extraction(gym.make("Ant-v5"), EncodingConfig(window=5))
+        >>> config.bounds == probe.bounds, config.morphology.grid, config.window
+        (True, (2, 2), 5)
     """
+    head = load_head(config.contact_head, env)
     if head is not None:
         head.check_env(env)
-    if head is not None and extraction.get("bounds") is None:
-        extraction = {**extraction, "bounds": head.bounds_for(env)}
-    probe = ProprioObservation(env, **extraction)
-    shared = {
-        **extraction,
-        "bounds": probe.bounds,
-        "morphology": probe.layout.morphology,
-        "passthrough": probe.passthrough,
-    }
-    return probe, shared
+    config = config.replace(contact_head=head)
+    if isinstance(env, ProprioObservation):
+        return env, config.adopt(env.given_config, env.config, "the env")
+    if head is not None and config.bounds is None:
+        config = config.replace(bounds=head.bounds_for(env))
+    proprio = ProprioObservation(env, **config.extraction)
+    return proprio, config.replace(**proprio.config.extraction)
+
+
+def probe_extraction(
+    env_id: str, config: EncodingConfig, env_kwargs: Mapping[str, Any] | None = None
+) -> EncodingConfig:
+    """:func:`prepare_extraction` on a probe ``gym.make(env_id, **env_kwargs)``, closed after: the makers'.
+
+    Example:
+        >>> probe_extraction("Ant-v5", EncodingConfig()).bounds.sources["joint_vel"]
+        'preset:ant'
+    """
+    probe, config = prepare_extraction(gym.make(env_id, **(env_kwargs or {})), config)
+    probe.close()
+    return config
+
+
+def shared_extraction(env: gym.Env, **extraction: Any) -> tuple[ProprioObservation, dict[str, Any]]:
+    """``env`` wrapped in :class:`ProprioObservation`, and the keywords that give every copy its layout.
+
+    The keywords form of :func:`prepare_extraction`, for callers that pass extraction keywords around.
+
+    Example:
+        >>> probe, shared = shared_extraction(gym.make("Ant-v5"))
+        >>> shared["bounds"] == probe.bounds
+        True
+    """
+    probe, config = prepare_extraction(env, EncodingConfig.build(**extraction))
+    return probe, config.extraction

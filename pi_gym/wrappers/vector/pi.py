@@ -2,55 +2,38 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv, VectorWrapper
 from numpy.typing import NDArray
 
-from ...bounds import Bounds, BoundsLike
-from ...encoding import NanPolicy
-from ...morphology import Morphology
-from ...signals import DEFAULT_SIGNALS
-from ...sources import ObservationSpec
-from ..encoder import BatchEncoder, extracts, load_head, sub_env_layout
-from ..proprio import ProprioObservation, shared_extraction
-
-if TYPE_CHECKING:
-    from ...contact.head import ContactHead
+from ..config import EncodingConfig
+from ..encoder import BatchEncoder, extracts, sub_env_config
+from ..proprio import ProprioObservation, prepare_extraction
 
 
-def _extracting(env: VectorEnv, head: ContactHead | None, extraction: dict[str, Any]) -> VectorEnv:
-    """``env`` if its sub-environments yield proprioception, else a SyncVectorEnv that extracts.
+def _extracting(env: VectorEnv, config: EncodingConfig) -> tuple[VectorEnv, EncodingConfig]:
+    """``env`` if its sub-environments yield proprioception, else a SyncVectorEnv of them that extracts.
 
-    The sub-environments of a plain ``SyncVectorEnv`` are reached and wrapped, all sharing one layout and
-    bounds resolved on the first.
+    The sub-environments of a plain ``SyncVectorEnv`` are reached and wrapped, all sharing the extraction
+    resolved on the first (and the contact head, made for its robot), which ``config`` is returned with.
     """
     if extracts(env.call):
-        layouts = env.get_attr("layout")
-        given = [k for k in ("morphology", "bounds", "source", "passthrough") if extraction[k] is not None]
-        if tuple(extraction["signals"]) not in (DEFAULT_SIGNALS, layouts[0].signals):
-            given.append("signals")
-        if given:
-            raise ValueError(
-                f"the sub-environments already extract proprioception, so {given} belong to their "
-                "pi_gym.ProprioObservation, not to PIVectorObservation"
-            )
-        return env
+        return env, config
     if not isinstance(env, SyncVectorEnv):
         raise ValueError(
             f"the sub-environments of {env!r} do not yield proprioception, and only a plain SyncVectorEnv's "
             "can be reached from this process: use pi_gym.make_vec(env_id, num_envs, "
             "vectorization_mode='async'), which extracts inside each worker"
         )
-    first, shared = shared_extraction(env.envs[0], head, **extraction)
-    wrapped = [first, *(ProprioObservation(e, **shared) for e in env.envs[1:])]
-    return SyncVectorEnv(
+    first, config = prepare_extraction(env.envs[0], config)
+    wrapped = [first, *(ProprioObservation(e, **config.extraction) for e in env.envs[1:])]
+    extracting = SyncVectorEnv(
         [lambda e=e: e for e in wrapped], copy=env.copy, autoreset_mode=env.metadata["autoreset_mode"]
     )
+    return extracting, config
 
 
 class PIVectorObservation(VectorWrapper):
@@ -59,8 +42,8 @@ class PIVectorObservation(VectorWrapper):
     ``env`` is either a vector env whose sub-environments yield raw samples (each wrapped in
     :class:`ProprioObservation`, as :func:`pi_gym.make_vec` does, so that extraction runs in the workers
     and only encoding in this process), or a plain ``SyncVectorEnv`` such as ``gym.make_vec("Ant-v5", 2)``,
-    whose sub-environments this wrapper reaches and wraps itself (taking ``signals``, ``morphology``,
-    ``bounds``, ``source``, ``passthrough`` and ``calibration_steps``; resolved once and shared by all).
+    whose sub-environments this wrapper reaches and wraps itself (with the extraction settings of
+    ``config``, resolved once and shared by all).
     An async vector env of unwrapped envs is refused: use :func:`pi_gym.make_vec`.
 
     Autoreset (see :class:`~pi_gym.wrappers.encoder.BatchEncoder`): in Gymnasium's default next-step mode a
@@ -70,10 +53,10 @@ class PIVectorObservation(VectorWrapper):
 
     Args:
         env: The vector env.
-        window, signals, include_proprio, morphology, bounds, source, passthrough, nan_policy, alpha,
-            margin, calibration_steps: As for :class:`~pi_gym.PIObservation`.
-        contact_head: Add per-foot contact probabilities, all sub-environments in one batched call (see
-            :class:`~pi_gym.PIObservation`; sub-environments that already extract must use its bounds).
+        config: The settings (:class:`~pi_gym.EncodingConfig`, as for :class:`~pi_gym.PIObservation`); with
+            sub-environments that already extract, its extraction fields are theirs: unset or the same. A
+            contact head adds per-foot contact probabilities, all sub-environments in one batched call.
+        **settings: The fields of :class:`~pi_gym.EncodingConfig` as keywords, instead of ``config``.
 
     Example:
         >>> import gymnasium as gym
@@ -82,38 +65,18 @@ class PIVectorObservation(VectorWrapper):
         (2, 3, 40, 40)
     """
 
-    def __init__(
-        self,
-        env: VectorEnv,
-        *,
-        window: int = 10,
-        signals: Sequence[str] = DEFAULT_SIGNALS,
-        include_proprio: bool = False,
-        morphology: Morphology | None = None,
-        bounds: BoundsLike | Bounds | None = None,
-        source: ObservationSpec | None = None,
-        passthrough: Sequence[str] | None = None,
-        nan_policy: NanPolicy = "raise",
-        alpha: float = 1.0,
-        margin: float = 0.05,
-        calibration_steps: int = 2000,
-        contact_head: str | Path | ContactHead | None = None,
-    ) -> None:
-        head = load_head(contact_head)
-        extraction = dict(
-            signals=signals, morphology=morphology, bounds=bounds, source=source, passthrough=passthrough,
-            calibration_steps=calibration_steps,
-        )  # fmt: skip
-        super().__init__(_extracting(env, head, extraction))
-        self.layout, self.bounds = sub_env_layout(self.env.call, self.env.get_attr, "vector env")
-        self.pi = BatchEncoder(
-            self.env.single_observation_space, self.layout, self.bounds, self.num_envs, window=window,
-            include_proprio=include_proprio, nan_policy=nan_policy, alpha=alpha, margin=margin,
-            contact_head=head,
+    def __init__(self, env: VectorEnv, *, config: EncodingConfig | None = None, **settings: Any) -> None:
+        env, config = _extracting(env, EncodingConfig.build(config, **settings))
+        super().__init__(env)
+        self.layout, config = sub_env_config(self.env.call, self.env.get_attr, config, "vector env")
+        self.bounds = config.bounds
+        self.encoder = BatchEncoder(
+            self.env.single_observation_space, self.layout, self.bounds, self.num_envs, config=config,
             autoreset_mode=self.env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP),
         )  # fmt: skip
-        self.encoder, self.contact_head = self.pi.encoder, head
-        self.single_observation_space = self.pi.single_observation_space
+        """The encoding stage: histories and images (:class:`~pi_gym.wrappers.encoder.BatchEncoder`)."""
+        self.config, self.contact_head = self.encoder.config, self.encoder.contact_head
+        self.single_observation_space = self.encoder.single_observation_space
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
 
     def reset(
@@ -122,12 +85,12 @@ class PIVectorObservation(VectorWrapper):
         """Reset the sub-environments (only those in ``options["reset_mask"]`` if given)."""
         mask = None if options is None else options.get("reset_mask")  # read first: the env pops it
         obs, info = self.env.reset(seed=seed, options=options)
-        return self.pi.reset(obs, mask), info
+        return self.encoder.reset(obs, mask), info
 
     def step(self, actions: Any) -> tuple[dict[str, NDArray], NDArray, NDArray, NDArray, dict[str, Any]]:
         """Step every sub-environment and encode all of them in one call."""
         obs, rewards, terminated, truncated, info = self.env.step(actions)
-        pi, finals = self.pi.step(obs, np.logical_or(terminated, truncated), info.get("final_obs"))
+        pi, finals = self.encoder.step(obs, np.logical_or(terminated, truncated), info.get("final_obs"))
         if finals:
             info["final_obs"] = np.array([finals.get(i) for i in range(self.num_envs)], dtype=object)
         return pi, rewards, terminated, truncated, info
