@@ -9,6 +9,7 @@ from .morphology import Leg, Morphology
 from .registration import make, make_vec, register_envs
 from .signals import DEFAULT_SIGNALS, SIGNALS
 from .wrappers import PIObservation, PIVectorObservation, ProprioObservation
+from .wrappers.config import EncodingConfig
 
 __version__ = "0.1.0"
 
@@ -19,6 +20,7 @@ __all__ = [
     "ENCODING_VERSION",
     "SIGNALS",
     "Bounds",
+    "EncodingConfig",
     "Leg",
     "Morphology",
     "PIEncoder",
