@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import io
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -13,7 +14,7 @@ import pytest
 
 from pi_gym import Bounds
 from pi_gym.cli import _config, build_parser, field_docs, main
-from pi_gym.contact.train import TrainConfig
+from pi_gym.contact.recipe import AdaptationConfig, TrainConfig
 from pi_gym.datasets import CollectConfig
 from pi_gym.policies.train import RunConfig
 
@@ -81,6 +82,21 @@ def test_user_errors_are_one_line_with_status_2_and_leave_no_run_directory(tmp_p
     assert sorted(p.name for p in tmp_path.iterdir()) == ["kept"]
 
 
+def test_an_unreachable_ray_address_fails_at_once_and_leaves_no_folder(tmp_path, capsys):
+    with socket.socket() as free:  # a port nothing listens on
+        free.bind(("127.0.0.1", 0))
+        port = free.getsockname()[1]
+    out = tmp_path / "data"
+    with pytest.raises(SystemExit) as exit_:
+        main(["collect", "--robot", "go1", "--samples", "50", "--ray-address", f"127.0.0.1:{port}", "--out",
+              str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and err.strip().splitlines()[-1].startswith(
+        f"pi-gym: error: no Ray cluster answers at --ray-address 127.0.0.1:{port} within 10 s"
+    )
+    assert not out.exists()
+
+
 def test_debug_shows_the_traceback(tmp_path):
     result = subprocess.run(
         [PI_GYM, "view", "Antt-v5", "--out", "a.gif", "--debug"], cwd=tmp_path, capture_output=True, text=True
@@ -112,6 +128,7 @@ def test_help_shows_defaults_and_choices():
     [
         ("collect", CollectConfig, ["--robot", "b2", "--samples", "10", "--out", "d"]),
         ("train-contact", TrainConfig, ["--data", "d", "--out", "m", "--name", "contact"]),
+        ("train-contact", AdaptationConfig, ["--data", "d", "--out", "m"]),
         ("train", RunConfig, ["--env", "Ant-v5", "--out", "r"]),
     ],
 )
