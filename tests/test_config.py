@@ -151,6 +151,9 @@ def test_values_are_normalized_so_configs_compare_by_value():
     )  # fmt: skip
     assert a == b and pickle.loads(pickle.dumps(a)) == a
     assert a.signals == ("joint_pos",) and a.passthrough == ("command",)
+    numpy = EncodingConfig(window=np.int64(5), include_proprio=np.True_, alpha=np.float32(2), margin=0)
+    assert numpy == EncodingConfig(window=5, include_proprio=True, alpha=2.0, margin=0.0)
+    assert type(numpy.window) is int and type(numpy.margin) is float
     with pytest.raises(dataclasses.FrozenInstanceError):
         a.window = 5  # type: ignore[misc]
 

@@ -55,7 +55,7 @@ def _is_pair(value: Any) -> bool:
 _CHECKS: dict[str, tuple[Callable[[Any], bool], str]] = {
     "window": (lambda v: _is_int(v, 3), "an integer >= 3 (the jerk needs two differences)"),
     "signals": (lambda v: isinstance(v, Sequence) and not isinstance(v, str), "a sequence of signal names"),
-    "include_proprio": (lambda v: isinstance(v, bool), "True or False"),
+    "include_proprio": (lambda v: isinstance(v, bool | np.bool_), "True or False"),
     "morphology": (lambda v: v is None or isinstance(v, Morphology), "None or a pi_gym.Morphology"),
     "bounds": (
         lambda v: (
@@ -91,7 +91,8 @@ class EncodingConfig:
     is a ``ValueError``. The extraction fields (:data:`EXTRACTION_FIELDS`) are what each sub-environment's
     :class:`~pi_gym.ProprioObservation` takes; a wrapper's :attr:`config` holds them as resolved on its env
     (bounds, morphology and pass-through entries found), so that it rebuilds the same observations. Values
-    are checked here; sequences become tuples and arrays nested tuples, so configs compare by value.
+    are checked here; numbers become Python numbers, sequences tuples and arrays nested tuples, so configs
+    compare by value.
 
     Example:
         >>> import gymnasium as gym, pi_gym
@@ -137,7 +138,14 @@ class EncodingConfig:
         for name, (accepts, accepted) in _CHECKS.items():
             if not accepts(value := getattr(self, name)):
                 raise ValueError(f"{name} must be {accepted}, got {value!r}")
-        normalized = {"signals": check_signals(self.signals)}
+        normalized = {
+            "window": int(self.window),
+            "signals": check_signals(self.signals),
+            "include_proprio": bool(self.include_proprio),
+            "alpha": float(self.alpha),
+            "margin": float(self.margin),
+            "calibration_steps": int(self.calibration_steps),
+        }
         if self.passthrough is not None:
             passthrough = self.passthrough
             normalized["passthrough"] = (passthrough,) if isinstance(passthrough, str) else tuple(passthrough)
