@@ -63,6 +63,15 @@ def report(name: str, results: Path, plot: Path) -> None:
         print("| " + " | ".join(cells) + " |")
     plot_curves(bset, results, plot)
     print(f"\nmean [95 % bootstrap interval] over seeds (baselines: over episodes); curves: {plot}")
+    reference = next((r for r in rows if r["mode"] == bset.reference and r["seeds"]), None)
+    if bset.anchor is not None and reference is not None:
+        what, mean, spread = bset.anchor
+        got = reference[metrics[0]][0]
+        inside = "within" if abs(got - mean) <= spread else "OUTSIDE"
+        print(
+            f"anchor: {what} {mean:,.0f} +- {spread:,.0f}; `{bset.reference}` {got:,.0f} over "
+            f"{reference['seeds']} seeds is {inside} its spread"
+        )
 
 
 def throughput(name: str, modes: list[str], steps: int) -> None:

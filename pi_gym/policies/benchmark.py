@@ -55,6 +55,8 @@ class BenchmarkSet:
         final_episodes: Episodes of the final evaluation.
         contact_head: The contact head of ``pi+contact``.
         window: History window of the stacked and PI modes.
+        anchor: A published result the reference mode should reproduce, ``(what, mean, spread)`` of its
+            first metric (drawn on the curves, checked by the report).
     """
 
     name: str
@@ -74,6 +76,7 @@ class BenchmarkSet:
     final_episodes: int = 50
     contact_head: str = "b2"
     window: int = 10
+    anchor: tuple[str, float, float] | None = None
 
     def __post_init__(self) -> None:
         unknown = [m for m in self.modes if m not in OBS_MODES]
@@ -341,6 +344,10 @@ def plot_curves(bset: BenchmarkSet, results: Path, path: Path) -> None:
             ax.fill_between(curves[0][0][:n], values.min(axis=0), values.max(axis=0), alpha=0.15)
         for i, (name, record) in enumerate(baselines.items()):
             ax.axhline(record["final"][metric], color=f"C{7 + i}", linestyle="--", label=name)
+        if bset.anchor is not None and metric == bset.metrics[0]:
+            what, mean, spread = bset.anchor
+            ax.axhspan(mean - spread, mean + spread, color="0.5", alpha=0.12)
+            ax.axhline(mean, color="0.3", linestyle=":", label=what)
         ax.set_title(f"{bset.env_id}: {metric}")
         ax.set_xlabel("environment steps")
         ax.grid(alpha=0.3)
