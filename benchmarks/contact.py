@@ -22,9 +22,13 @@ from pathlib import Path
 import torch
 
 from pi_gym.contact.baselines import GRFThreshold
+from pi_gym.contact.card import ModelCard
+from pi_gym.contact.evaluate import evaluate_model
+from pi_gym.contact.fit import train_contact
 from pi_gym.contact.inputs import model_inputs
 from pi_gym.contact.metrics import contact_metrics
-from pi_gym.contact.train import TrainConfig, evaluate_model, keep_frictions, load_splits, train_contact
+from pi_gym.contact.recipe import TrainConfig
+from pi_gym.contact.windows import keep_frictions, load_splits
 
 STABLE, SLIPPERY = 1.0, 0.2
 TRAIN_SETS = {"stable": (STABLE,), "fused": None}
@@ -70,13 +74,12 @@ def learned_rows(args: argparse.Namespace, gait: str, kind: str) -> list[dict]:
                 name=out.name,
             )  # fmt: skip
             train_contact(config, out, progress=args.progress)
-        card = json.loads((out / "card.json").read_text())
+        run = ModelCard.from_json(out / "card.json").training
         for test_set in TEST_SETS[train_set]:
             metrics = evaluate_model(out, args.data, "test", FRICTIONS[test_set])
             rows.append(
-                {"gait": gait, "model": kind, "train": train_set, "test": test_set,
-                 "seconds": card["training"]["seconds"], "train_windows": card["training"]["train_windows"],
-                 "epochs": card["training"]["epochs_run"], **metrics}
+                {"gait": gait, "model": kind, "train": train_set, "test": test_set, "seconds": run.seconds,
+                 "train_windows": run.train_windows, "epochs": run.epochs_run, **metrics}
             )  # fmt: skip
     return rows
 

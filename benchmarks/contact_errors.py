@@ -35,9 +35,12 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
+from pi_gym.contact.card import ModelCard
+from pi_gym.contact.head import load_model
 from pi_gym.contact.inputs import ModelInput, model_inputs
 from pi_gym.contact.metrics import steps_to_change
-from pi_gym.contact.train import card_bounds, load_model, load_splits, predict_logits, robot_standardisation
+from pi_gym.contact.models import predict_logits
+from pi_gym.contact.windows import card_bounds, load_splits, robot_standardisation
 from pi_gym.datasets import RolloutDataset, state_contacts
 
 PLACES = ("next to a change", "two steps from one", "in stance, sliding", "in stance", "in the air")
@@ -58,15 +61,15 @@ def places(contact: NDArray[np.bool_], distance: NDArray, speed: NDArray, slip: 
 
 
 def model_predictions(
-    name: str, model: torch.nn.Module, card: dict[str, Any], test: RolloutDataset, first: int, stride: int
+    name: str, model: torch.nn.Module, card: ModelCard, test: RolloutDataset, first: int, stride: int
 ) -> list[tuple[NDArray[np.intp], NDArray[np.bool_]]]:
     """Per episode of ``test``: the steps a model labels and its per-foot contacts there ``(n, n_legs)``."""
-    lead = card["training"].get("lead", 0)
+    lead = card.training.config.adaptation.lead
     bounds = card_bounds(card, test) if model.input_kind is ModelInput.PI_TILES else None
     xs = [model_inputs(model.input_kind, test.subset([i]), bounds, first, stride, 0, lead)[0]
           for i in range(len(test.episodes))]  # fmt: skip
     x = np.concatenate(xs)
-    if card.get("standardisation"):  # each robot by its own statistics, as pi-gym eval-contact reads it
+    if card.standardisation:  # each robot by its own statistics, as pi-gym eval-contact reads it
         robot_standardisation(model, card, test.robot, x, lambda m: print(f"{name}: {m}"))
     contacts = state_contacts(predict_logits(model, torch.from_numpy(x)).argmax(1).numpy())
     ends = np.cumsum([len(e) for e in xs])[:-1]
@@ -79,12 +82,12 @@ def score(args: argparse.Namespace) -> dict[str, Any]:
     names = args.models.split(",")
     loaded = {name: load_model(name) for name in names}
     splits = {
-        name: (card["training"]["split"], card["training"]["split_seed"], card["training"]["gaits"])
+        name: (card.training.config.split, card.training.config.split_seed, card.training.config.gaits)
         for name, (_, card) in loaded.items()
     }
     if len(set(map(json.dumps, splits.values()))) > 1:
         raise ValueError(f"the models must share their test split (fractions, seed, gaits), got {splits}")
-    first = args.first if args.first is not None else max(card["window"] - 1 for _, card in loaded.values())
+    first = args.first if args.first is not None else max(card.window - 1 for _, card in loaded.values())
     wrong_at = {name: np.zeros(len(PLACES), dtype=np.int64) for name in names}
     feet_at = np.zeros(len(PLACES), dtype=np.int64)  # every foot sample scored, where it lies
     tolerant = dict.fromkeys(names, 0)
@@ -96,7 +99,7 @@ def score(args: argparse.Namespace) -> dict[str, Any]:
         split, seed, gaits = splits[names[0]]
         test = load_splits(data, 10, None, gaits, split, seed)[args.split]  # each model reads it its way
         predictions = {
-            name: model_predictions(name, model, card, test.windowed(card["window"], card["signals"]),
+            name: model_predictions(name, model, card, test.windowed(card.window, card.signals),
                                     first, args.stride)
             for name, (model, card) in loaded.items()
         }  # fmt: skip

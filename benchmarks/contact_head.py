@@ -46,9 +46,9 @@ import torch  # noqa: E402
 import pi_gym  # noqa: E402
 from pi_gym.contact import ContactHead, LightCNN, contact_probabilities  # noqa: E402
 from pi_gym.contact.calibration import fit_temperature  # noqa: E402
-from pi_gym.contact.head import load_model, made_per_robot  # noqa: E402
+from pi_gym.contact.head import load_model  # noqa: E402
 from pi_gym.contact.metrics import expected_calibration_error, steps_to_change  # noqa: E402
-from pi_gym.contact.train import predict_logits  # noqa: E402
+from pi_gym.contact.models import predict_logits  # noqa: E402
 from pi_gym.registration import LOCOMOTION_IDS  # noqa: E402
 from pi_gym.sources import WINDOW_KEY  # noqa: E402
 
@@ -78,14 +78,14 @@ def best_times(fns: dict[str, Callable[[], object]], repeats: int, rounds: int =
 
 def env_of(head: ContactHead) -> tuple[str, str]:
     """The robot ``head`` was made for (else its first) and its env id."""
-    robot = head.robot or head.card["robots"][0]
+    robot = head.robot or head.card.robots[0]
     return robot, next(i for i, r in LOCOMOTION_IDS.items() if r == robot)
 
 
 def head_for(name: str, backend: str, robot: str | None) -> ContactHead:
     """The head ``name`` for ``robot``; one made per robot for its card's first robot if none is given."""
     model, card = load_model(name)
-    robot = robot or (card["robots"][0] if made_per_robot(card) else None)
+    robot = robot or (card.robots[0] if card.made_per_robot else None)
     return ContactHead(model, card, backend=backend, robot=robot)
 
 
@@ -95,7 +95,7 @@ def speed(names: list[str]) -> dict[str, object]:
     for name in names:
         for backend in BACKENDS:
             head = head_for(name, backend, None)
-            heads[f"{name} ({head.card['model']['kind']}) / {backend}"] = head
+            heads[f"{name} ({head.card.model.kind}) / {backend}"] = head
     robot, env_id = env_of(next(iter(heads.values())))
     # the PIs of the first PI head (a head of raw windows has no bounds of its own)
     bounds = next((h.bounds(robot) for h in heads.values() if h.uses_pis), None)

@@ -53,20 +53,14 @@ import numpy as np
 import torch
 
 from pi_gym.bounds import Bounds, froude_scaled, leg_lengths
-from pi_gym.contact import ModelInput, contact_metrics, load_model
+from pi_gym.contact import ModelCard, ModelInput, contact_metrics, load_model
+from pi_gym.contact.adaptation import teacher_states
+from pi_gym.contact.evaluate import evaluate_model
+from pi_gym.contact.fit import train_contact
 from pi_gym.contact.inputs import model_inputs
-from pi_gym.contact.models import get_model
-from pi_gym.contact.train import (
-    STANDARDISATIONS,
-    TrainConfig,
-    evaluate_model,
-    load_dataset,
-    load_splits,
-    predict_logits,
-    split_inputs,
-    teacher_states,
-    train_contact,
-)
+from pi_gym.contact.models import get_model, predict_logits
+from pi_gym.contact.recipe import STANDARDISATIONS, TrainConfig
+from pi_gym.contact.windows import load_dataset, load_splits, split_inputs
 from pi_gym.datasets import RolloutDataset
 from pi_gym.envs.robots import get_robot
 from pi_gym.signals import DEFAULT_SIGNALS
@@ -117,17 +111,15 @@ def canonical_copy(src: Path, dst: Path) -> Path:
     return dst
 
 
-def froude_bounds(card: dict, dataset: RolloutDataset, sizes: dict[str, tuple[float, float]]) -> Bounds:
+def froude_bounds(card: ModelCard, dataset: RolloutDataset, sizes: dict[str, tuple[float, float]]) -> Bounds:
     """The mean of the card's robots' bounds, each carried to the size of ``dataset``'s robot."""
     length, mass = sizes[dataset.robot]
-    scaled = [
-        froude_scaled(Bounds.from_dict(card["bounds"][r]), length / sizes[r][0], mass / sizes[r][1])
-        for r in card["robots"]
-    ]
+    scaled = [froude_scaled(card.bounds[r], length / sizes[r][0], mass / sizes[r][1]) for r in card.robots]
     values = {
         s: tuple(np.mean([b.values[s][k] for b in scaled], axis=0) for k in (0, 1)) for s in scaled[0].values
     }
-    return Bounds(values, dict.fromkeys(values, "froude"), {"robot": dataset.robot, "from": card["robots"]})
+    meta = {"robot": dataset.robot, "from": list(card.robots)}
+    return Bounds(values, dict.fromkeys(values, "froude"), meta)
 
 
 def own_standardised(model_dir: Path, data: Path, split: str = "all") -> dict:
@@ -150,12 +142,11 @@ def vote_metrics(teachers: list[Path], data: Path, split: str = "test", confiden
     (:func:`~pi_gym.contact.train.teacher_states`); ``kept`` is their share of the windows all label. One
     teacher's score here is the one :func:`own_standardised` gives it.
     """
-    card = json.loads((teachers[0] / "card.json").read_text())
-    t = card["training"]
-    part = load_splits(
-        data, card["window"], card["signals"], t["gaits"], t["split"], t["split_seed"], t.get("jitter")
-    )[split]
-    windows = (t["first"], t.get("eval_stride") or t["stride"], t.get("reset_steps", 0))
+    card = ModelCard.from_json(teachers[0] / "card.json")
+    t = card.training.config
+    splitting = (t.gaits, t.split, t.split_seed, t.adaptation.jitter)
+    part = load_splits(data, card.window, card.signals, *splitting)[split]
+    windows = (t.first, t.eval_stride or t.stride, t.reset_steps)
     every = teacher_states(teachers, part, *windows, log=lambda _: None)[1]
     states, labelled = teacher_states(teachers, part, *windows, log=lambda _: None, confidence=confidence)
     if not labelled.any():
@@ -171,35 +162,28 @@ def in_round(name: str, k: int) -> str:
     return name + (f", round {k}" if k > 1 else "")
 
 
-def finished_or_trained(config: TrainConfig, out: Path) -> dict:
+def checked_settings(config: TrainConfig) -> tuple:
+    """The settings :func:`finished_or_trained` compares, in the order its message names them.
+
+    The model, signals, seeds, window, lead, standardisation, recipe (epochs, lr, average_last) and windows
+    (eval_stride, jitter).
+    """
+    knobs = config.adaptation
+    return (config.model, config.signals, config.seed, config.split_seed, config.window_length, knobs.lead,
+            config.standardise, config.epochs, config.lr, knobs.average_last, config.eval_stride,
+            knobs.jitter)  # fmt: skip
+
+
+def finished_or_trained(config: TrainConfig, out: Path) -> ModelCard:
     """The card of ``config``'s run in ``out``: trained now, or finished before with the same settings.
 
     Raises:
-        SystemExit: If ``out`` holds a finished run of another model, signals, seeds, window, lead,
-            standardisation, recipe (epochs, lr, average_last) or windows (eval_stride, jitter).
+        SystemExit: If ``out`` holds a finished run of other :func:`checked_settings`.
     """
     if not (out / "card.json").is_file():
         train_contact(config, out, progress=False)
-    card = json.loads((out / "card.json").read_text())
-    training = card["training"]
-    trained = (card["model"]["kind"], card["signals"], training["seed"], training["split_seed"],
-               card["window"], training.get("lead", 0), training.get("standardise", "pooled"),
-               training["epochs"], training["lr"], training.get("average_last", 0),
-               training.get("eval_stride"), training.get("jitter"))  # fmt: skip
-    asked = (
-        config.model,
-        list(config.signals),
-        config.seed,
-        config.split_seed,
-        config.window_length,
-        config.lead,
-        config.standardise,
-        config.epochs,
-        config.lr,
-        config.average_last,
-        config.eval_stride,
-        config.jitter,
-    )
+    card = ModelCard.from_json(out / "card.json")
+    trained, asked = checked_settings(card.training.config), checked_settings(config)
     if trained != asked:
         raise SystemExit(
             f"{out} holds a finished run of (model, signals, seed, split seed, window, lead, standardise, "
@@ -329,12 +313,12 @@ def main() -> None:
             data=tuple(str(dirs[r]) for r in train_robots), model=args.model, stride=args.stride,
             epochs=args.epochs, lr=args.lr, signals=tuple(args.signals.split(",")), seed=args.seed,
             split_seed=args.split_seed, standardise=args.standardise if raw else "pooled", name=out.name,
-            average_last=args.average_last, eval_stride=args.eval_stride, jitter=args.jitter,
-        )  # fmt: skip
+            eval_stride=args.eval_stride,
+        ).adapted(average_last=args.average_last, jitter=args.jitter)  # fmt: skip
         card = finished_or_trained(config, out)
         if args.adapt:
-            teaching = replace(config, model="mlp", window=args.teacher_window, lead=args.teacher_lead,
-                               standardise=args.standardise)  # fmt: skip
+            teaching = replace(config, model="mlp", window=args.teacher_window,
+                               standardise=args.standardise).adapted(lead=args.teacher_lead)  # fmt: skip
             beside = {"unlabelled": (str(dirs[held_out]),), "unlabelled_stride": args.unlabelled_stride,
                       "teacher_confidence": args.teacher_confidence}  # fmt: skip
             teacher = Path(args.out) / f"teacher-without-{held_out}"
@@ -358,24 +342,23 @@ def main() -> None:
                 if k > 1:  # a teacher that has read the held-out robot, labelled by the last round's
                     last, teacher = teacher, Path(args.out) / f"teacher-round-{k}-of-{held_out}{suffix}"
                     teacher_card = finished_or_trained(
-                        replace(teaching, **beside, teacher=str(last), name=teacher.name), teacher
+                        replace(teaching, name=teacher.name).adapted(**beside, teacher=str(last)), teacher
                     )
-                    teachers[in_round("test split, teacher", k)] = teacher_card["metrics"]["test_unlabelled"]
+                    teachers[in_round("test split, teacher", k)] = teacher_card.metrics["test_unlabelled"]
                 adapted = Path(args.out) / f"adapted-to-{held_out}{f'-round-{k}' if k > 1 else ''}{suffix}"
                 labellers = tuple(map(str, voters)) if k == 1 else (str(teacher),)
                 adapted_cards.append(finished_or_trained(
-                    replace(config, **beside, teacher=labellers, name=adapted.name), adapted
+                    replace(config, name=adapted.name).adapted(**beside, teacher=labellers), adapted
                 ))  # fmt: skip
             adapted_card = adapted_cards[0]
             if raw:
                 before = own_standardised(out, dirs[held_out], "test")
             else:  # the bounds the adapted model has: its unlabelled train episodes'
-                before = evaluate_model(out, dirs[held_out], "test", bounds=Bounds.from_dict(
-                    adapted_card["bounds"][held_out]))  # fmt: skip
+                before = evaluate_model(out, dirs[held_out], "test", bounds=adapted_card.bounds[held_out])
             held = {
                 "test split, own": before,
                 **{
-                    in_round("test split, adapted", k): c["metrics"]["test_unlabelled"]
+                    in_round("test split, adapted", k): c.metrics["test_unlabelled"]
                     for k, c in enumerate(adapted_cards, 1)
                 },
             }
@@ -388,8 +371,8 @@ def main() -> None:
             }
             held = {k: evaluate_model(out, dirs[held_out], "all", bounds=b) for k, b in bounds.items()}
         rows.append({"held_out": held_out, "train": train_robots, "held_out_metrics": held,
-                     "seen_test_metrics": card["metrics"]["test"], "seconds": card["training"]["seconds"],
-                     "train_windows": card["training"]["train_windows"]})  # fmt: skip
+                     "seen_test_metrics": card.metrics["test"], "seconds": card.training.seconds,
+                     "train_windows": card.training.train_windows})  # fmt: skip
         if args.ceiling:  # the same model knowing every robot's contacts, the held-out one's too
             data = tuple(str(dirs[r]) for r in robots)
             finished_or_trained(replace(config, data=data, name=ceiling.name), ceiling)
@@ -397,10 +380,10 @@ def main() -> None:
         if args.adapt:  # the adapted models' own, on their rows; the teachers' scores beside them
             rows[-1]["teachers"] = teachers
             for k, c in enumerate(adapted_cards, 1):
-                run = {key: c["training"][key] for key in ("seconds", "train_windows")}
                 rows[-1][in_round("adapted", k)] = {
-                    **run,
-                    "seen_test_metrics": c["metrics"]["test"],
+                    "seconds": c.training.seconds,
+                    "train_windows": c.training.train_windows,
+                    "seen_test_metrics": c.metrics["test"],
                 }
     (Path(args.out) / f"results-{'-'.join(held_outs)}.json").write_text(json.dumps(rows, indent=1))
     print("| held-out robot | trained on | held-out bounds | state acc. | leg avg acc. | foot F1 | "

@@ -21,10 +21,13 @@ import numpy as np
 import torch
 
 from pi_gym.bounds import Bounds
+from pi_gym.contact.fit import fit
 from pi_gym.contact.hybrid import MODELS, Pair, build
 from pi_gym.contact.inputs import ModelInput, model_inputs
 from pi_gym.contact.metrics import contact_metrics
-from pi_gym.contact.train import TrainConfig, dataset_bounds, fit, keep_frictions, load_splits, predict_logits
+from pi_gym.contact.models import predict_logits
+from pi_gym.contact.recipe import TrainConfig
+from pi_gym.contact.windows import dataset_bounds, keep_frictions, load_splits
 
 STABLE = (1.0,)
 """The frictions of the training and validation windows (Table II's stable ground)."""

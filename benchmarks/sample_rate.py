@@ -26,8 +26,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from pi_gym.contact.card import ModelCard
+from pi_gym.contact.evaluate import predict_split
+from pi_gym.contact.fit import train_contact
 from pi_gym.contact.metrics import contact_metrics, steps_to_change
-from pi_gym.contact.train import TrainConfig, predict_split, train_contact
+from pi_gym.contact.recipe import TrainConfig
 from pi_gym.datasets import RolloutDataset, decimate, state_contacts
 from pi_gym.datasets.format import read_episode
 
@@ -53,14 +56,14 @@ def run(args: argparse.Namespace, data: str, window: int, every: int, kind: str)
         )  # fmt: skip
         train_contact(config, out, progress=args.progress)
     predicted, states, test = predict_split(out, data)
-    card = json.loads((out / "card.json").read_text())
+    run = ModelCard.from_json(out / "card.json").training
     wrong = state_contacts(predicted) != state_contacts(states)
     distance = transition_distance(test, first, stride)
     period = every * test.meta.dt  # the slow rate's sample period
     return {
         "rate_hz": round(1 / test.meta.dt), "window": window, "span_ms": round(1000 * window * test.meta.dt),
-        "model": kind, "train_windows": card["training"]["train_windows"],
-        "seconds": card["training"]["seconds"], "test_samples": len(states),
+        "model": kind, "train_windows": run.train_windows, "seconds": run.seconds,
+        "test_samples": len(states),
         "near": [float(np.mean(distance[wrong] <= k * period)) for k in (1, 2)],
         "feet_near": float(np.mean(distance <= period)),
         # a foot whose contact changes within one slow period of the instant is right either way

@@ -163,13 +163,15 @@ def train_contact_cmd(args: argparse.Namespace) -> None:
     """Train a contact classifier on rollout datasets."""
     import torch
 
-    from .contact.train import TrainConfig, train_contact
+    from .contact.fit import train_contact
+    from .contact.recipe import AdaptationConfig, TrainConfig
 
     if args.threads:
         torch.set_num_threads(args.threads)
-    config = _config(TrainConfig, args, name=args.name or Path(args.out).name)
+    adaptation = _config(AdaptationConfig, args)
+    config = _config(TrainConfig, args, name=args.name or Path(args.out).name, adaptation=adaptation)
     card = train_contact(config, args.out, progress=not args.no_progress)
-    print(json.dumps(card["metrics"]["test"]))
+    print(json.dumps(card.metrics["test"]))
 
 
 def heads_cmd(args: argparse.Namespace) -> None:
@@ -192,7 +194,7 @@ def heads_cmd(args: argparse.Namespace) -> None:
 
 def eval_contact_cmd(args: argparse.Namespace) -> None:
     """Evaluate a saved contact model; the last line is the metrics as JSON with --json."""
-    from .contact.train import evaluate_model
+    from .contact.evaluate import evaluate_model
 
     metrics = evaluate_model(
         args.model, args.data, args.split, args.friction, args.gait, log=lambda m: print(m, file=sys.stderr),
@@ -420,14 +422,15 @@ def _stats_arguments(p: argparse.ArgumentParser) -> None:
 
 def _train_contact_arguments(p: argparse.ArgumentParser) -> None:
     from .contact.models import MODELS
-    from .contact.train import SIGNAL_VERSIONS, STANDARDISATIONS, TrainConfig
+    from .contact.recipe import SIGNAL_VERSIONS, STANDARDISATIONS, AdaptationConfig, TrainConfig
 
     add_config_arguments(
         p, TrainConfig, flags={"gaits": "--gait", "frictions": "--friction"},
         choices={"model": tuple(MODELS), "versions": SIGNAL_VERSIONS, "standardise": STANDARDISATIONS},
         parsers={"signals": _signals},
-        skip=("name",),
+        skip=("name", "adaptation"),
     )  # fmt: skip
+    add_config_arguments(p, AdaptationConfig)
     p.add_argument("--out", required=True, help="Output directory: weights, card, metrics.csv, tensorboard/.")
     name_help = f"{field_docs(TrainConfig)['name']} (default: the --out folder's name)"
     p.add_argument("--name", default=None, help=name_help)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 
-from pi_gym import DEFAULT_SIGNALS, Bounds, PIObservation, make_vec
+from pi_gym import DEFAULT_SIGNALS, PIObservation, make_vec
 from pi_gym.bounds import froude_scaled
 from pi_gym.cli import main
 from pi_gym.contact import (
@@ -32,15 +32,11 @@ from pi_gym.contact import (
     pretrained_names,
     train_contact,
 )
+from pi_gym.contact.adaptation import teacher_probabilities, teacher_states
+from pi_gym.contact.card import ModelCard, ModelSpec
+from pi_gym.contact.evaluate import predict_split
 from pi_gym.contact.metrics import steps_to_change
-from pi_gym.contact.train import (
-    dataset_bounds,
-    load_splits,
-    predict_split,
-    split_inputs,
-    teacher_probabilities,
-    teacher_states,
-)
+from pi_gym.contact.windows import dataset_bounds, load_splits, split_inputs
 from pi_gym.datasets import CollectConfig, RolloutDataset, collect, pi_tiles, tile_names
 from pi_gym.encoding import PIEncoder
 from pi_gym.envs import LocomotionEnv
@@ -116,7 +112,7 @@ def test_every_model_says_what_it_takes_and_builds_itself_for_its_inputs():
         mlp.mean, windows.reshape(-1, 6).mean(0), atol=1e-5
     )
     with pytest.raises(ValueError, match=r"a contact head takes PIs or raw windows: .* got 'grf'"):
-        ContactHead(GRFThreshold(), {"model": {"kind": "grf"}})
+        ContactHead(GRFThreshold(), replace(load_model("b2")[1], model=ModelSpec("grf", {})))
 
 
 def test_baselines_shapes():
@@ -209,31 +205,30 @@ def test_jittered_windows_see_every_phase_of_a_gait_whose_period_divides_the_str
 
 
 def test_a_model_trained_on_jittered_windows_is_scored_on_them_again(data_dir, tmp_path):
-    config = TrainConfig(data=(str(data_dir),), model="mlp", stride=5, jitter=3, epochs=1, lr=1e-3, name="j")
+    config = TrainConfig(data=(str(data_dir),), model="mlp", stride=5, epochs=1, lr=1e-3, name="j").adapted(
+        jitter=3
+    )
     card = train_contact(config, tmp_path / "j", progress=False, log=lambda _: None)
-    assert card["training"]["jitter"] == 3
+    assert card.training.config.adaptation.jitter == 3
     predicted, states, test = predict_split(tmp_path / "j", data_dir, "test")
-    assert contact_metrics(predicted, states) == card["metrics"]["test"]
+    assert contact_metrics(predicted, states) == card.metrics["test"]
     assert test.jitter == 3 and len(states) == sum(
         len(test.window_ends(e.steps, 9, 5)) for e in test.episodes
     )
     # reset windows taken three times in training and validation, once in the test split
-    weighted = replace(config, reset_steps=2, reset_weight=3)
+    weighted = replace(config, reset_steps=2).adapted(reset_weight=3)
     again = train_contact(weighted, tmp_path / "w", progress=False, log=lambda _: None)
     train = load_splits(data_dir, 10, DEFAULT_SIGNALS, None, config.split, 0, 3)["train"]
     once = sum(len(train.window_ends(e.steps, 9, 5, 2)) for e in train.episodes)
-    assert again["training"]["train_windows"] == once + 2 * 2 * len(train.episodes)
-    assert again["metrics"]["test"]["samples"] == len(states) + 2 * len(test.episodes)
+    assert again.training.train_windows == once + 2 * 2 * len(train.episodes)
+    assert again.metrics["test"]["samples"] == len(states) + 2 * len(test.episodes)
     for bad, match in (
         ({"jitter": -2}, r"jitter is a seed >= 0"),
-        ({"reset_weight": 2}, r"> 1 only with reset_steps; got reset_weight=2, reset_steps=0"),
-        (
-            {"reset_weight": 0, "reset_steps": 3},
-            r"reset_weight takes each reset window that many times, >= 1",
-        ),
+        ({"reset_weight": 2}, r"reset_weight > 1 .* needs reset_steps; got reset_weight=2, reset_steps=0"),
+        ({"reset_weight": 0}, r"reset_weight takes each reset window that many times, >= 1"),
     ):
         with pytest.raises(ValueError, match=match):
-            replace(config, **bad)
+            replace(config, reset_steps=0).adapted(**bad)
 
 
 def test_windows_from_the_first_step_are_the_pictures_a_wrapper_shows_after_a_reset(data_dir):
@@ -264,36 +259,39 @@ def test_training_writes_weights_card_logs_and_test_metrics(trained):
     assert {"model.safetensors", "card.json", "metrics.csv", "tensorboard"} <= {p.name for p in out.iterdir()}
     rows = (out / "metrics.csv").read_text().splitlines()
     assert rows[0].startswith("epoch,train_loss,val_loss") and len(rows) == 3
-    test = card["metrics"]["test"]
+    test = card.metrics["test"]
     assert set(test) == {
         "state_accuracy", "state_macro_f1", "leg_accuracy", "leg_avg_accuracy", "foot_f1", "foot_f1_mean",
         "samples",
     }  # fmt: skip
     # two epochs on a tiny dataset: better than always predicting "no foot down"
     assert test["leg_avg_accuracy"] > 0.6
-    assert card["robots"] == ["go1"] and card["window"] == 10 and "go1" in card["bounds"]
-    assert card["control_dt"] == 0.02 and 0.5 <= card["temperature"] <= 3.0
-    assert set(card["calibration"]["ece_at_temperature"]) == {"LF", "RF", "LH", "RH", "mean"}
+    assert card.robots == ("go1",) and card.window == 10 and "go1" in card.bounds
+    assert card.control_dt == 0.02 and 0.5 <= card.temperature <= 3.0
+    assert set(card.calibration["ece_at_temperature"]) == {"LF", "RF", "LH", "RH", "mean"}
+    # the card saved is the card returned, and its file is every entry of the schema
+    assert ModelCard.from_json(out / "card.json") == card
+    assert json.loads((out / "card.json").read_text()) == card.to_dict()
 
 
 def test_training_is_repeatable_with_a_seed(data_dir, trained, tmp_path):
     _, card = trained
     config = TrainConfig(data=(str(data_dir),), epochs=2, batch_size=64, lr=1e-3, name="go1-test")
     again = train_contact(config, tmp_path / "again", progress=False, log=lambda _: None)
-    assert again["metrics"] == card["metrics"]
+    assert again.metrics == card.metrics
 
 
 def test_evaluation_reproduces_the_test_metrics_of_training(trained, data_dir):
     out, card = trained
-    assert evaluate_model(out, data_dir, "test") == card["metrics"]["test"]
-    own = Bounds.from_dict(card["bounds"]["go1"])
-    assert evaluate_model(out, data_dir, "test", bounds=own) == card["metrics"]["test"]
+    assert evaluate_model(out, data_dir, "test") == card.metrics["test"]
+    own = card.bounds["go1"]
+    assert evaluate_model(out, data_dir, "test", bounds=own) == card.metrics["test"]
     # bounds given are the ones encoded: a go1 carried to twice its size sees other images
-    assert evaluate_model(out, data_dir, "test", bounds=froude_scaled(own, 2.0)) != card["metrics"]["test"]
+    assert evaluate_model(out, data_dir, "test", bounds=froude_scaled(own, 2.0)) != card.metrics["test"]
     predicted, states, test = predict_split(out, data_dir, "test")  # what it scores, one state per window
-    assert contact_metrics(predicted, states) == card["metrics"]["test"]
-    windows = sum(len(test.window_ends(e.steps, card["training"]["first"], card["training"]["stride"]))
-                  for e in test.episodes)  # fmt: skip
+    assert contact_metrics(predicted, states) == card.metrics["test"]
+    run = card.training.config
+    windows = sum(len(test.window_ends(e.steps, run.first, run.stride)) for e in test.episodes)
     assert len(predicted) == len(states) == windows
 
 
@@ -303,7 +301,7 @@ def test_eval_contact_scores_every_step_and_says_how_many_samples(trained, data_
     said = capsys.readouterr()
     metrics = json.loads(said.out.strip().splitlines()[-1])
     _, states, test = predict_split(out, data_dir, "test", log=lambda _: None, stride=1)
-    first = card["training"]["first"]
+    first = card.training.config.first
     assert (
         metrics["samples"]
         == len(states)
@@ -411,7 +409,7 @@ def test_corrupt_truncated_or_mismatched_files_give_clear_errors(trained, tmp_pa
 
 @pytest.mark.parametrize("name", pretrained_names())
 def test_bundled_heads_load_and_match_their_robots(name):
-    for robot in load_model(name)[1]["robots"]:
+    for robot in load_model(name)[1].robots:
         # by its name, so that a head standardised per robot (quadrupeds-mlp) is made for the env's robot
         env = PIObservation(LocomotionEnv(robot), contact_head=name)
         obs, _ = env.reset(seed=0)
@@ -468,9 +466,9 @@ def test_train_contact_command_trains_a_baseline_and_prints_its_metrics(data_dir
     main(["train-contact", "--data", str(data_dir), "--model", "mlp", "--epochs", "1", "--out", str(out),
           "--gait", "trot", "--no-progress"])  # fmt: skip
     metrics = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    card = json.loads((out / "card.json").read_text())
-    assert card["model"]["kind"] == "mlp" and card["training"]["gaits"] == ["trot"]
-    assert metrics == card["metrics"]["test"] and metrics["samples"] > 0
+    card = ModelCard.from_json(out / "card.json")
+    assert card.model.kind == "mlp" and card.training.config.gaits == ("trot",)
+    assert metrics == card.metrics["test"] and metrics["samples"] > 0
     with pytest.raises(SystemExit):
         main(["train-contact", "--data", str(data_dir), "--model", "transformer", "--out", str(out)])
 
@@ -504,8 +502,9 @@ def test_a_teacher_of_later_samples_labels_a_new_robot_without_reading_its_conta
     data_dir, unlabelled_dir, tmp_path
 ):
     teacher = tmp_path / "teacher"
-    config = TrainConfig(data=(str(data_dir),), model="mlp", window=12, lead=2, epochs=1, lr=1e-3)
-    assert train_contact(config, teacher, progress=False, log=lambda _: None)["training"]["lead"] == 2
+    config = TrainConfig(data=(str(data_dir),), model="mlp", window=12, epochs=1, lr=1e-3).adapted(lead=2)
+    card = train_contact(config, teacher, progress=False, log=lambda _: None)
+    assert card.training.config.adaptation.lead == 2
     with pytest.raises(ValueError, match="offline labeller"):
         ContactHead.from_pretrained(teacher)
     new = RolloutDataset(unlabelled_dir, 10)
@@ -541,10 +540,10 @@ def test_a_teacher_of_later_samples_labels_a_new_robot_without_reading_its_conta
 def test_teachers_vote_by_their_mean_probabilities_on_the_windows_all_of_them_label(
     data_dir, unlabelled_dir, tmp_path
 ):
-    config = TrainConfig(data=(str(data_dir),), model="mlp", lead=2, epochs=1, lr=1e-3)
+    config = TrainConfig(data=(str(data_dir),), model="mlp", epochs=1, lr=1e-3).adapted(lead=2)
     one, other = tmp_path / "one", tmp_path / "other"
     train_contact(config, one, progress=False, log=lambda _: None)
-    train_contact(replace(config, lead=8, seed=1), other, progress=False, log=lambda _: None)
+    train_contact(replace(config, seed=1).adapted(lead=8), other, progress=False, log=lambda _: None)
     new, quiet = RolloutDataset(unlabelled_dir, 10), {"log": lambda _: None}
     vote, labelled = teacher_states([one, other], new, None, 3, **quiet)
     masks = [teacher_states(t, new, None, 3, **quiet)[1] for t in (one, other)]
@@ -559,47 +558,48 @@ def test_teachers_vote_by_their_mean_probabilities_on_the_windows_all_of_them_la
     assert 0 < confident.sum() < len(confident) and np.array_equal(kept[labelled], confident)
     assert not kept[~labelled].any() and np.array_equal(sure, vote[confident])
     # a teacher at a very high temperature is all doubt: the other one decides
-    card = json.loads((other / "card.json").read_text())
-    (other / "card.json").write_text(json.dumps({**card, "temperature": 1e6}))
+    replace(ModelCard.from_json(other / "card.json"), temperature=1e6).to_json(other / "card.json")
     alone = teacher_states(one, new, None, 3, **quiet)[0][labelled[masks[0]]]
     assert np.array_equal(teacher_states([one, other], new, None, 3, **quiet)[0], alone)
     assert not np.array_equal(alone, teacher_states(other, new, None, 3, **quiet)[0][labelled[masks[1]]])
     with pytest.raises(ValueError, match="at least one teacher"):
         teacher_states([], new)
     with pytest.raises(ValueError, match=r"teacher_confidence is a probability .* in \[0, 1\); got 1"):
-        replace(config, unlabelled=(str(unlabelled_dir),), teacher=str(one), teacher_confidence=1)
+        config.adapted(unlabelled=(str(unlabelled_dir),), teacher=str(one), teacher_confidence=1)
 
 
 def test_a_head_trained_beside_a_teachers_labels_knows_the_new_robot(data_dir, unlabelled_dir, tmp_path):
     teacher = tmp_path / "teacher"
-    train_contact(TrainConfig(data=(str(data_dir),), model="mlp", lead=2, epochs=1, lr=1e-3), teacher,
+    train_contact(TrainConfig(data=(str(data_dir),), model="mlp", epochs=1, lr=1e-3).adapted(lead=2), teacher,
                   progress=False, log=lambda _: None)  # fmt: skip
-    config = TrainConfig(data=(str(data_dir),), epochs=1, lr=1e-3, unlabelled=(str(unlabelled_dir),),
-                         teacher=str(teacher), unlabelled_stride=3)  # fmt: skip
+    config = TrainConfig(data=(str(data_dir),), epochs=1, lr=1e-3).adapted(
+        unlabelled=(str(unlabelled_dir),), teacher=str(teacher), unlabelled_stride=3
+    )
     card = train_contact(config, tmp_path / "head", progress=False, log=lambda _: None)
-    alone = train_contact(replace(config, unlabelled=(), teacher=()), tmp_path / "alone", progress=False,
+    alone = train_contact(config.adapted(unlabelled=(), teacher=()), tmp_path / "alone", progress=False,
                           log=lambda _: None)  # fmt: skip
     parts = load_splits(unlabelled_dir, 10, DEFAULT_SIGNALS, None, config.split, config.split_seed)
     labelled = teacher_states(teacher, parts["train"], None, 3, log=lambda _: None)[1].sum()
-    assert card["training"]["train_windows"] == alone["training"]["train_windows"] + labelled
-    assert card["robots"] == ["go1", "go2"] and set(card["bounds"]) == {"go1", "go2"}
-    assert set(card["metrics"]) == {"test", "test_unlabelled"}
-    assert card["training"]["teacher"] == (str(teacher),)
+    assert card.training.train_windows == alone.training.train_windows + labelled
+    assert card.robots == ("go1", "go2") and set(card.bounds) == {"go1", "go2"}
+    assert set(card.metrics) == {"test", "test_unlabelled"}
+    assert card.training.config.adaptation.teacher == (str(teacher),)
+    assert ModelCard.from_json(tmp_path / "head" / "card.json") == card
     env = PIObservation(LocomotionEnv("go2"), contact_head=ContactHead.from_pretrained(tmp_path / "head"))
     assert env.reset(seed=0)[0]["contact"].shape == (4,)
     # a teacher trained beside its own teacher's labels, for the next round: its later samples line up
-    again = train_contact(replace(config, model="mlp", lead=2), tmp_path / "round-2", progress=False,
+    again = train_contact(replace(config, model="mlp").adapted(lead=2), tmp_path / "round-2", progress=False,
                           log=lambda _: None)  # fmt: skip
-    lead_alone = train_contact(replace(config, model="mlp", lead=2, unlabelled=(), teacher=()),
+    lead_alone = train_contact(replace(config, model="mlp").adapted(lead=2, unlabelled=(), teacher=()),
                                tmp_path / "lead-alone", progress=False, log=lambda _: None)  # fmt: skip
-    assert again["training"]["train_windows"] == lead_alone["training"]["train_windows"] + labelled
-    assert again["metrics"]["test_unlabelled"]["state_accuracy"] > 0.5
+    assert again.training.train_windows == lead_alone.training.train_windows + labelled
+    assert again.metrics["test_unlabelled"]["state_accuracy"] > 0.5
     for bad, match in (
         ({"unlabelled": (str(unlabelled_dir),), "teacher": None}, "needs a teacher"),
         ({"unlabelled": (str(data_dir),)}, r"robots \['go1'\] are in both data and unlabelled"),
     ):
         with pytest.raises(ValueError, match=match):
-            train_contact(replace(config, **bad), tmp_path / "bad", progress=False, log=lambda _: None)
+            train_contact(config.adapted(**bad), tmp_path / "bad", progress=False, log=lambda _: None)
 
 
 @pytest.fixture(scope="module")
@@ -622,13 +622,13 @@ def test_per_robot_standardisation_reads_each_robot_whatever_its_units(per_robot
                     episode[field][...] = episode[field][...] * 2 + 1
     other = train_contact(replace(config, data=(config.data[0], str(rescaled))), tmp_path / "rescaled",
                           progress=False, log=lambda _: None)  # fmt: skip
-    go2, again = card["standardisation"]["go2"], other["standardisation"]["go2"]
+    go2, again = card.standardisation["go2"], other.standardisation["go2"]
     np.testing.assert_allclose(again["mean"], 2 * np.asarray(go2["mean"]) + 1, rtol=1e-4, atol=1e-4)
     np.testing.assert_allclose(again["std"], 2 * np.asarray(go2["std"]), rtol=1e-4)
     np.testing.assert_allclose(
-        other["standardisation"]["go1"]["std"], card["standardisation"]["go1"]["std"], rtol=1e-5
+        other.standardisation["go1"]["std"], card.standardisation["go1"]["std"], rtol=1e-5
     )
-    assert other["metrics"]["test"]["state_accuracy"] == card["metrics"]["test"]["state_accuracy"]
+    assert other.metrics["test"]["state_accuracy"] == card.metrics["test"]["state_accuracy"]
     x, _ = model_inputs(
         ModelInput.RAW_WINDOWS, RolloutDataset(unlabelled_dir, 10, DEFAULT_SIGNALS), None, None, 5
     )
@@ -639,7 +639,7 @@ def test_per_robot_standardisation_reads_each_robot_whatever_its_units(per_robot
     # pooled, go2's units move the one mean and std every robot is read with
     pooled = train_contact(replace(config, standardise="pooled"), tmp_path / "pooled", progress=False,
                            log=lambda _: None)  # fmt: skip
-    assert pooled["standardisation"] is None
+    assert pooled.standardisation is None
 
 
 def test_evaluation_reads_each_robot_with_its_own_statistics(per_robot, data_dir, unlabelled_dir):
@@ -649,14 +649,14 @@ def test_evaluation_reads_each_robot_with_its_own_statistics(per_robot, data_dir
         head = ContactHead.from_pretrained(out, backend="torch", robot=robot)
         x, _ = model_inputs(ModelInput.RAW_WINDOWS, test, None, None, 3)
         assert np.array_equal(head.model(torch.from_numpy(x)).argmax(1).numpy(), predicted)
-        scale = card["standardisation"][robot]
+        scale = card.standardisation[robot]
         np.testing.assert_allclose(head.model.std.numpy(), scale["std"], rtol=1e-6)
     # a robot the card does not know: its own statistics, and the log says so
     said = []
     predict_split(out, data_dir, log=said.append)
     assert said == []
     model, saved = load_model(out)
-    renamed = {**saved, "robots": ["go2"], "standardisation": {"go2": saved["standardisation"]["go2"]}}
+    renamed = replace(saved, robots=("go2",), standardisation={"go2": saved.standardisation["go2"]})
     x, _, _ = split_inputs(model, renamed, data_dir, log=said.append)
     assert said == ["go1 is not among the model's robots ['go2']: standardised by its signals"]
     flat = torch.from_numpy(x).reshape(-1, x.shape[-1]).double()
@@ -714,7 +714,7 @@ def test_robots_sampled_at_different_rates_train_one_head_made_for_each_rate(
     out = tmp_path / "mixed"
     config = TrainConfig(data=(str(data_dir), str(slow)), model="mlp", stride=3, epochs=1, lr=1e-3)
     card = train_contact(config, out, progress=False, log=lambda _: None)
-    assert card["control_dt"] == {"go1": 0.02, "go2": 0.04}
+    assert card.control_dt == {"go1": 0.02, "go2": 0.04}
     with pytest.raises(ValueError, match=r"at different sample periods \{'go1': 0.02, 'go2': 0.04\} s: say "
                        r"which robot it reads, robot= one of \['go1', 'go2'\]"):  # fmt: skip
         ContactHead.from_pretrained(out)
@@ -743,12 +743,12 @@ def test_average_last_keeps_the_mean_of_the_last_epochs_weights(data_dir, tmp_pa
 
     # the first two epochs of a three-epoch run are a two-epoch run's, so its last one is epoch 2's weights
     second, third = (
-        weights(replace(config, epochs=2, average_last=1), "2"),
-        weights(replace(config, average_last=1), "3"),
+        weights(replace(config, epochs=2).adapted(average_last=1), "2"),
+        weights(config.adapted(average_last=1), "3"),
     )
-    mean = weights(replace(config, average_last=2), "mean")
+    mean = weights(config.adapted(average_last=2), "mean")
     assert not torch.equal(second["net.1.weight"], third["net.1.weight"])
     for name, value in mean.items():
         torch.testing.assert_close(value, (second[name] + third[name]) / 2)
     with pytest.raises(ValueError, match=r"average_last counts the last epochs .* 0 to epochs \(3\); got 4"):
-        replace(config, average_last=4)
+        config.adapted(average_last=4)

@@ -8,7 +8,7 @@ import pytest
 from pi_gym import DEFAULT_SIGNALS
 from pi_gym.cli import main
 from pi_gym.contact import TrainConfig, train_contact
-from pi_gym.contact.train import load_splits
+from pi_gym.contact.windows import load_splits
 from pi_gym.datasets import CollectConfig, RolloutDataset, collect
 from pi_gym.datasets.behaviours import BEHAVIOURS, Behaviour, Pusher, get_behaviour
 from pi_gym.envs import LocomotionEnv
@@ -145,13 +145,13 @@ def test_training_joins_directories_of_one_robot_and_takes_the_reset_windows(mix
         epochs=1, lr=1e-3, split=(0.5, 0.25, 0.25), versions=("noisy", "clean"), model_config={"channels": 8},
     )  # fmt: skip
     card = train_contact(config, tmp_path / "head", progress=False, log=lambda _: None)
-    assert card["robots"] == ["go1"] and len(card["dataset"]["commands"]) == 2
-    assert "--behaviour walk,step,stand,perturb" in card["dataset"]["commands"][1]
-    assert card["dataset"]["controllers"] == ["reference"]
-    assert card["dataset"]["behaviours"] == ["perturb", "stand", "step", "walk"]
-    assert card["training"]["reset_steps"] == 10 and card["model"]["config"]["channels"] == 8
+    assert card.robots == ("go1",) and len(card.dataset.commands) == 2
+    assert "--behaviour walk,step,stand,perturb" in card.dataset.commands[1]
+    assert card.dataset.controllers == ("reference",)
+    assert card.dataset.behaviours == ("perturb", "stand", "step", "walk")
+    assert card.training.config.reset_steps == 10 and card.model.config["channels"] == 8
     # the card holds the one command that reruns the training
-    command = card["training"]["command"]
+    command = card.training.command
     assert command.startswith(f"pi-gym train-contact --data {walk},{mix_dir} --model light_cnn ")
     assert "--data-strides 20,7 --reset-steps 10 --versions noisy,clean --epochs 1" in command
     assert """--model-config '{"channels": 8}'""" in command and command.endswith(
@@ -166,7 +166,7 @@ def test_training_joins_directories_of_one_robot_and_takes_the_reset_windows(mix
         for d, stride in zip(train, config.data_strides, strict=True)
         for e in d.episodes
     )  # every directory at its own stride
-    assert card["training"]["train_windows"] == 2 * windows >= 2 * 8 * 10  # each window noisy and clean
+    assert card.training.train_windows == 2 * windows >= 2 * 8 * 10  # each window noisy and clean
     with pytest.raises(ValueError, match=r"one stride >= 1 per data directory \(2\), got \(20,\)"):
         TrainConfig(data=config.data, data_strides=(20,))
     with pytest.raises(ValueError, match="model_config of light_cnn: unexpected keyword argument 'width'"):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import json
+from dataclasses import replace
 
 import numpy as np
 import onnxruntime
@@ -13,6 +14,7 @@ import torch
 
 from pi_gym import PIObservation
 from pi_gym.contact import ContactHead, LightCNN, contact_probabilities, expected_calibration_error
+from pi_gym.contact.card import ModelSpec
 from pi_gym.contact.head import load_model, resolve_backend
 from pi_gym.datasets.tiles import pi_tiles
 from pi_gym.envs import LocomotionEnv
@@ -38,7 +40,7 @@ def test_exported_graph_matches_predict_on_real_observations(name, robot, tmp_pa
     assert [(i.name, i.type) for i in session.get_inputs()] == [(s, "tensor(uint8)") for s in head.signals]
     assert session.get_inputs()[0].shape == ["batch", 3, 40, 40]
     card = json.loads(session.get_modelmeta().custom_metadata_map["pi_gym_card"])
-    assert card == json.loads(json.dumps({**head.card, "control_dt": 0.02}))
+    assert card == {**head.card.to_dict(), "control_dt": 0.02}
     expected = head.predict(obs)
     assert not head.model.training  # exporting leaves the head's own model as it was: dropout off
     for batch in (1, len(expected)):  # the batch size is free
@@ -68,7 +70,7 @@ def test_missing_images_are_refused_by_predict_and_by_the_graph(tmp_path):
 def test_a_card_that_does_not_fit_its_model_is_refused_before_export():
     model, card = load_model("b2")
     with pytest.raises(ValueError, match=r"takes 18 PI tiles, but its signals .* give 14"):
-        ContactHead(model, {**card, "signals": card["signals"][1:]})
+        ContactHead(model, replace(card, signals=card.signals[1:]))
 
 
 def test_torch_backend_is_the_model_itself_and_temperature_divides_the_logits(tmp_path):
@@ -78,7 +80,7 @@ def test_torch_backend_is_the_model_itself_and_temperature_divides_the_logits(tm
         logits = model(torch.from_numpy(pi_tiles(obs, ContactHead(model, card).layout)))
     torch_head = ContactHead(model, card, backend="torch")
     assert np.array_equal(torch_head.predict(obs), contact_probabilities(logits).numpy())
-    warm = {**card, "temperature": 2.0}
+    warm = replace(card, temperature=2.0)
     expected = contact_probabilities(logits / 2.0).numpy()
     assert np.array_equal(ContactHead(model, warm, backend="torch").predict(obs), expected)
     fast = ContactHead(model, warm, backend="onnxruntime")
@@ -90,13 +92,13 @@ def test_torch_backend_is_the_model_itself_and_temperature_divides_the_logits(tm
 
 
 def test_head_refuses_an_env_at_another_sample_rate():
-    assert ContactHead.from_pretrained("b2").card["control_dt"] == 0.02  # recorded from its shards
-    head = ContactHead.from_pretrained("b2-v1")
-    assert "control_dt" not in head.card and head.control_dt == DEFAULT_CONTROL_DT == 0.02
+    assert ContactHead.from_pretrained("b2").card.control_dt == 0.02  # recorded from its shards
+    head = ContactHead.from_pretrained("b2-v1")  # a card without control_dt: the default
+    assert head.card.control_dt == head.control_dt == DEFAULT_CONTROL_DT == 0.02
     with pytest.raises(ValueError, match=r"sampled every 0.02 s \(50 Hz\); this env steps every 0.01 s"):
         PIObservation(LocomotionEnv("b2", control_dt=0.01), contact_head=head)
     model, card = load_model("b2-v1")
-    at_100_hz = ContactHead(model, {**card, "control_dt": 0.01})
+    at_100_hz = ContactHead(model, replace(card, control_dt=0.01))
     env = PIObservation(LocomotionEnv("b2", control_dt=0.01), contact_head=at_100_hz)
     assert env.observation_space["contact"].shape == (4,)
     from pi_gym import make_vec
@@ -107,7 +109,7 @@ def test_head_refuses_an_env_at_another_sample_rate():
 
 def test_a_pi_head_of_robots_at_different_rates_is_made_for_one_and_refuses_the_others():
     model, card = load_model("quadrupeds")
-    card = {**card, "control_dt": {**dict.fromkeys(card["robots"], 0.02), "b2": 0.026}}
+    card = replace(card, control_dt={**dict.fromkeys(card.robots, 0.02), "b2": 0.026})
     with pytest.raises(ValueError, match=r"different sample periods .* say which robot it reads, robot= one"):
         ContactHead(model, card)
     b2 = ContactHead(model, card, robot="b2")
@@ -147,7 +149,7 @@ def test_expected_calibration_error_on_hand_made_cases():
 def test_light_cnn_is_a_head_and_exports(tmp_path):
     model, card = load_model("b2-v1")  # a ConcatCNN
     light = LightCNN(18, 20).eval()
-    light_card = {**card, "model": {"kind": light.kind, "config": light.config}}
+    light_card = replace(card, model=ModelSpec(light.kind, light.config))
     head = ContactHead(light, light_card, backend="torch")
     obs = _observations("b2", head, steps=3)
     session = onnxruntime.InferenceSession(head.export_onnx(tmp_path / "light.onnx"))
@@ -238,4 +240,4 @@ def test_a_head_of_raw_windows_refuses_a_missing_or_misshapen_window():
         make_vec("pi_gym/Go1-v0", 2, contact_head=head)
     model, card = load_model("b2-mlp")
     with pytest.raises(ValueError, match=r"takes 54 features per step, but its signals .* give 42"):
-        ContactHead(model, {**card, "signals": card["signals"][1:]})
+        ContactHead(model, replace(card, signals=card.signals[1:]))

@@ -1,20 +1,16 @@
 """Saved contact models and the pretrained contact heads bundled with pi-gym.
 
 A saved model is a directory with ``model.safetensors`` (the weights; safetensors holds only tensors, so
-nothing is ever unpickled) and ``card.json``: the model kind and its constructor arguments, the robots,
-signals, window, legs, the bounds the PIs were encoded with (``null`` for a model of raw windows), for a
-raw-window model standardised per robot each robot's feature mean and std (``standardisation``), the
-encoding version, the sample rate (``control_dt``; by robot where the robots were sampled at different
-rates), the dataset command and the test metrics; optionally a softmax ``temperature`` and the
-calibration that chose it. ``pi_gym/contact/pretrained/<name>/`` holds the bundled heads
-(``docs/contact.md``).
+nothing is ever unpickled) and ``card.json``, its :class:`~pi_gym.contact.card.ModelCard`: the model kind
+and its constructor arguments, the robots, signals, window and legs, the PI bounds or per-robot
+standardisation, the encoding version, the sample rate, the data, the training and its metrics.
+``pi_gym/contact/pretrained/<name>/`` holds the bundled heads (``docs/contact.md``).
 """
 
 from __future__ import annotations
 
 import copy
 import importlib.util
-import json
 import math
 from importlib import resources
 from pathlib import Path
@@ -35,7 +31,7 @@ from ..encoding import ENCODING_VERSION
 from ..morphology import Morphology
 from ..signals import Layout
 from ..sources import WINDOW_KEY
-from ..timing import DEFAULT_CONTROL_DT
+from .card import ModelCard
 from .inputs import ModelInput, model_windows
 from .models import batched_logits, build_model, contact_probabilities
 
@@ -43,59 +39,10 @@ if TYPE_CHECKING:
     from ..datasets import RolloutDataset
 
 WEIGHTS, CARD = "model.safetensors", "card.json"
-CARD_KEYS = ("name", "model", "robots", "signals", "window", "legs", "grid", "encoding_version", "bounds")
 
 Backend = Literal["auto", "torch", "onnxruntime"]
 """How a head runs: ``torch`` (eager), ``onnxruntime`` (its ONNX graph) or ``auto`` (onnxruntime when
 installed, the faster by ``benchmarks/contact_head.py``, else torch)."""
-
-
-def card_control_dt(card: dict[str, Any], robot: str | None = None) -> float:
-    """Seconds per step of the data a card's model learnt from; ``robot``'s, if its robots' rates differ.
-
-    A card that does not record it is :data:`~pi_gym.timing.DEFAULT_CONTROL_DT`'s: every dataset
-    ``pi-gym collect`` wrote before cards recorded their rate was collected at that default. A card of
-    robots sampled at different rates records each robot's (``{"b2": 0.026, "go1": 0.02}``).
-
-    Raises:
-        ValueError: For a card of several rates, if ``robot`` is not one of its robots.
-
-    Example:
-        >>> card_control_dt({"name": "h", "control_dt": {"b2": 0.026, "go1": 0.02}}, "b2")
-        0.026
-    """
-    rate = card.get("control_dt") or DEFAULT_CONTROL_DT
-    if not isinstance(rate, dict):
-        return float(rate)
-    if robot is None:
-        raise ValueError(
-            f"contact head {card['name']!r} learnt its robots at different sample periods {rate} s: say "
-            f"which robot it reads, robot= one of {list(rate)}"
-        )
-    if robot not in rate:
-        raise ValueError(
-            f"contact head {card['name']!r} learnt its robots at the sample periods {rate} s, but no "
-            f"rate of {robot!r}'s was recorded (its data has none)"
-        )
-    return float(rate[robot])
-
-
-def made_per_robot(card: dict[str, Any]) -> bool:
-    """Whether a head of ``card`` reads each robot its own way, so that it is made for one robot.
-
-    A raw-window card standardised per robot (``standardisation``) or a card of robots sampled at
-    different rates (``control_dt`` by robot) is.
-    """
-    return bool(card.get("standardisation")) or isinstance(card.get("control_dt"), dict)
-
-
-def check_robot(card: dict[str, Any], robot: str) -> None:
-    """Refuse a robot ``card``'s model was not trained on, naming its robots."""
-    if robot not in card["robots"]:
-        raise ValueError(
-            f"contact head {card['name']!r} was trained on robots {card['robots']}, not {robot!r}; train "
-            f"one on {robot} with `pi-gym train-contact`"
-        )
 
 
 def resolve_backend(backend: Backend) -> Literal["torch", "onnxruntime"]:
@@ -140,12 +87,11 @@ def bundled_heads() -> list[dict[str, Any]]:
     """
     rows = []
     for name in pretrained_names():
-        card = json.loads((_resolve(name) / CARD).read_text())
-        metrics = card.get("metrics", {})
+        card = ModelCard.from_json(_resolve(name) / CARD)
         rows.append({
-            "name": name, "kind": card["model"]["kind"], "robots": card["robots"], "window": card["window"],
-            "state_accuracy": metrics.get("test", {}).get("state_accuracy"),
-            "walking_agreement": _walking_agreement(metrics),
+            "name": name, "kind": card.model.kind, "robots": list(card.robots), "window": card.window,
+            "state_accuracy": card.metrics.get("test", {}).get("state_accuracy"),
+            "walking_agreement": _walking_agreement(card.metrics),
         })  # fmt: skip
     return rows
 
@@ -162,33 +108,33 @@ def _resolve(name_or_dir: str | Path) -> Path:
     )
 
 
-def save_model(model: nn.Module, card: dict[str, Any], out: str | Path) -> None:
+def save_model(model: nn.Module, card: ModelCard, out: str | Path) -> None:
     """Write ``model``'s weights (safetensors) and its ``card`` (JSON) into the directory ``out``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().contiguous() for k, v in model.state_dict().items()}
     save_file(state, str(out / WEIGHTS), metadata={"format": "pi-gym contact model"})
-    (out / CARD).write_text(json.dumps(card, indent=1))
+    card.to_json(out / CARD)
 
 
-def load_model(name_or_dir: str | Path) -> tuple[nn.Module, dict[str, Any]]:
+def load_model(name_or_dir: str | Path) -> tuple[nn.Module, ModelCard]:
     """A saved model (a directory, or the name of a bundled head) in evaluation mode, and its card.
 
     Raises:
-        ValueError: If the card is missing, not JSON, lacks a field or has another encoding version, or the
-            weights are missing, corrupt, truncated or do not fit the model the card describes.
+        ValueError: If the card is missing, not JSON, not a card (:meth:`ModelCard.from_dict`) or of another
+            encoding version, or the weights are missing, corrupt, truncated or do not fit the model the
+            card describes.
+
+    Example:
+        >>> model, card = load_model("b2-mlp")
+        >>> card.model.kind, model.input_kind.name
+        ('mlp', 'RAW_WINDOWS')
     """
     path = _resolve(name_or_dir)
-    try:
-        card = json.loads((path / CARD).read_text())
-    except (OSError, json.JSONDecodeError) as err:
-        raise ValueError(f"{path / CARD} is not a readable model card: {err}") from None
-    missing = [k for k in CARD_KEYS if k not in card]
-    if missing:
-        raise ValueError(f"{path / CARD} lacks the fields {missing}")
-    if card["encoding_version"] != ENCODING_VERSION:
+    card = ModelCard.from_json(path / CARD)
+    if card.encoding_version != ENCODING_VERSION:
         raise ValueError(
-            f"{path} was trained on PIs of encoding version {card['encoding_version']}; this pi-gym encodes "
+            f"{path} was trained on PIs of encoding version {card.encoding_version}; this pi-gym encodes "
             f"version {ENCODING_VERSION}, so its images would mean something else"
         )
     try:
@@ -197,7 +143,7 @@ def load_model(name_or_dir: str | Path) -> tuple[nn.Module, dict[str, Any]]:
         raise ValueError(
             f"{path / WEIGHTS} is not a readable safetensors file (corrupt or truncated?): {err}"
         ) from None
-    model = build_model(card["model"]["kind"], card["model"]["config"])
+    model = build_model(card.model.kind, card.model.config)
     try:
         model.load_state_dict(state)
     except RuntimeError as err:
@@ -231,7 +177,7 @@ class ContactHead:
     Args:
         model: A model of PI tiles (:class:`~pi_gym.contact.models.ConcatCNN`, ``LightCNN``) or of raw
             windows (:class:`~pi_gym.contact.models.WindowMLP`).
-        card: Its card (see :mod:`pi_gym.contact.head`).
+        card: Its card.
         backend: How :meth:`predict` runs (see :data:`Backend`); onnxruntime runs the graph of
             :meth:`export_onnx` with ``torch.get_num_threads()`` threads and matches torch within 1e-4.
         robot: The robot the head reads, one of the card's. Needed by a head of raw windows standardised
@@ -249,38 +195,39 @@ class ContactHead:
     """
 
     def __init__(
-        self, model: nn.Module, card: dict[str, Any], backend: Backend = "auto", robot: str | None = None
+        self, model: nn.Module, card: ModelCard, backend: Backend = "auto", robot: str | None = None
     ) -> None:
         kind = getattr(model, "input_kind", None)
         if kind not in (ModelInput.PI_TILES, ModelInput.RAW_WINDOWS):
             raise ValueError(
                 "a contact head takes PIs or raw windows: expected a model of PI tiles or raw windows, got "
-                f"{card['model']['kind']!r}"
+                f"{card.model.kind!r}"
             )
-        lead = int(card.get("training", {}).get("lead", 0))
+        lead = card.training.config.adaptation.lead
         if lead:
             raise ValueError(
-                f"contact model {card['name']!r} labels each step from windows that end {lead} steps later "
+                f"contact model {card.name!r} labels each step from windows that end {lead} steps later "
                 "(its card's training.lead): an offline labeller, e.g. a teacher for train-contact's "
                 "--unlabelled data; an env has no later samples, so it is no head"
             )
         if robot is not None:
-            check_robot(card, robot)
-        scales = card.get("standardisation")
-        if scales:
+            card.check_robot(robot)
+        if card.standardisation:
             if robot is None:
                 raise ValueError(
-                    f"contact head {card['name']!r} standardises each robot's windows by that robot's own "
-                    f"statistics: say which robot it reads, robot= one of {card['robots']} (a wrapper given "
-                    "the head's name makes it for its env's robot)"
+                    f"contact head {card.name!r} standardises each robot's windows by that robot's own "
+                    f"statistics: say which robot it reads, robot= one of {list(card.robots)} (a wrapper "
+                    "given the head's name makes it for its env's robot)"
                 )
             model = copy.deepcopy(model)  # the caller's model stays as it was
-            set_standardisation(model, scales[robot])
+            set_standardisation(model, card.standardisation[robot])
         self.robot = robot
         """The robot this head was made for, if one was given."""
-        self.model, self.card, self.input_kind = model.eval(), card, kind
-        self.window, self.signals = int(card["window"]), tuple(card["signals"])
-        self.morphology = Morphology.from_dict(card)
+        self.model, self.input_kind = model.eval(), kind
+        self.card = card
+        """The head's :class:`~pi_gym.contact.card.ModelCard`."""
+        self.window, self.signals = card.window, card.signals
+        self.morphology: Morphology = card.morphology
         self.layout = Layout(self.signals, self.morphology)
         self.inputs: tuple[str, ...] = self.signals if self.uses_pis else (WINDOW_KEY,)
         """The observation keys :meth:`predict` reads: the PI images by signal, or the raw window."""
@@ -291,13 +238,13 @@ class ContactHead:
         if takes != tiles:
             what = "PI tiles" if self.uses_pis else "features per step"
             raise ValueError(
-                f"contact head {card['name']!r}: its model takes {takes} {what}, but its signals "
+                f"contact head {card.name!r}: its model takes {takes} {what}, but its signals "
                 f"{list(self.signals)} on legs {self.legs} give {tiles}; the card does not describe the model"
             )
-        self.control_dt = card_control_dt(card, robot)
-        """Seconds per step of the PIs this head was trained on (see :data:`DEFAULT_CONTROL_DT`); its
+        self.control_dt = card.control_dt_for(robot)
+        """Seconds per step of the PIs this head was trained on (:attr:`ModelCard.control_dt`); its
         :attr:`robot`'s, for a head of robots sampled at different rates."""
-        self.temperature = float(card.get("temperature", 1.0))
+        self.temperature = float(card.temperature)
         """The logits are divided by it before the softmax (1 unless the card was calibrated)."""
         self.backend = resolve_backend(backend)
         self._session: Any = None
@@ -330,15 +277,16 @@ class ContactHead:
         """The bounds this head's PIs of ``robot`` were encoded with (a head of PI tiles only)."""
         if not self.uses_pis:
             raise ValueError(
-                f"contact head {self.card['name']!r} reads raw windows, not PIs: it has no PI bounds, and "
+                f"contact head {self.card.name!r} reads raw windows, not PIs: it has no PI bounds, and "
                 "the PIs beside it may use any"
             )
-        if robot not in self.card["bounds"]:
+        bounds = self.card.bounds or {}
+        if robot not in bounds:
             raise ValueError(
-                f"contact head {self.card['name']!r} was trained on robots {list(self.card['bounds'])}, not "
+                f"contact head {self.card.name!r} was trained on robots {list(bounds)}, not "
                 f"{robot!r}; train one on {robot} with `pi-gym train-contact`"
             )
-        return Bounds.from_dict(self.card["bounds"][robot])
+        return bounds[robot]
 
     def bounds_for(self, env: gym.Env) -> Bounds | None:
         """The bounds this head's PIs of the robot of ``env`` were encoded with; None for a raw-window head.
@@ -352,7 +300,7 @@ class ContactHead:
         if robot is None:
             raise ValueError(
                 f"cannot tell which robot {env.unwrapped.__class__.__name__} is, so not which of the contact "
-                f"head's bounds (robots {list(self.card['bounds'])}) to use: pass bounds=head.bounds(robot)"
+                f"head's bounds (robots {list(self.card.robots)}) to use: pass bounds=head.bounds(robot)"
             )
         return self.bounds(robot)
 
@@ -371,16 +319,16 @@ class ContactHead:
         """
         robot = None if self.uses_pis and self.robot is None else robot_name(env)
         if robot is not None:
-            check_robot(self.card, robot)
+            self.card.check_robot(robot)
         if robot is not None and self.robot is not None and robot != self.robot:
             raise ValueError(
-                f"contact head {self.card['name']!r} was made for {self.robot!r} (that robot's statistics "
+                f"contact head {self.card.name!r} was made for {self.robot!r} (that robot's statistics "
                 f"and sample rate); this env is {robot!r}: make it with robot={robot!r}"
             )
         dt = getattr(env.unwrapped, "dt", None)
         if dt is not None and not math.isclose(float(dt), self.control_dt, rel_tol=1e-6):
             raise ValueError(
-                f"contact head {self.card['name']!r} was trained on PIs sampled every {self.control_dt} s "
+                f"contact head {self.card.name!r} was trained on PIs sampled every {self.control_dt} s "
                 f"({1 / self.control_dt:g} Hz); this env steps every {dt} s, so its images span another "
                 f"time: make the env with control_dt={self.control_dt}, or train a head at its rate"
             )
@@ -403,10 +351,10 @@ class ContactHead:
         if not self.uses_pis:
             return
         robot = bounds.meta.get("robot")
-        known = {r: Bounds.from_dict(b) for r, b in self.card["bounds"].items()}
+        known = self.card.bounds or {}
         if not any(bounds == b for b in known.values()):
             raise ValueError(
-                f"the bounds in use (robot {robot!r}) are not those the contact head {self.card['name']!r} "
+                f"the bounds in use (robot {robot!r}) are not those the contact head {self.card.name!r} "
                 f"was trained with (robots {list(known)}): pass bounds=head.bounds(robot) to the wrapper"
             )
 
@@ -416,7 +364,7 @@ class ContactHead:
         if missing:
             what = "the PI images" if self.uses_pis else "the raw window"
             raise ValueError(
-                f"contact head {self.card['name']!r} reads {what} {list(self.inputs)}; the observation "
+                f"contact head {self.card.name!r} reads {what} {list(self.inputs)}; the observation "
                 f"lacks {missing} (it has {sorted(observation)})"
             )
         if self.uses_pis:
@@ -428,7 +376,7 @@ class ContactHead:
         window = window if window.ndim == 3 else window[None]
         if window.shape[1:] != (self.window, self.layout.size):
             raise ValueError(
-                f"contact head {self.card['name']!r} reads windows (B, {self.window}, {self.layout.size}) "
+                f"contact head {self.card.name!r} reads windows (B, {self.window}, {self.layout.size}) "
                 f"under {WINDOW_KEY!r}, got shape {np.shape(observation[WINDOW_KEY])}"
             )
         return {WINDOW_KEY: np.ascontiguousarray(window)}
@@ -464,11 +412,11 @@ class ContactHead:
             }
         else:
             examples = {WINDOW_KEY: np.zeros((1, self.window, self.layout.size), np.float32)}
-        card = {**self.card, "control_dt": self.control_dt}  # the rate a robot must sample at, resolved
+        card = {**self.card.to_dict(), "control_dt": self.control_dt}  # the rate to sample at, resolved
         if self.robot is not None:  # the robot the graph was made for, and only its statistics
             card["robot"] = self.robot
-            if card.get("standardisation"):
-                card["standardisation"] = {self.robot: card["standardisation"][self.robot]}
+            if self.card.standardisation:
+                card["standardisation"] = {self.robot: self.card.standardisation[self.robot]}
         return graph_bytes(head_graph(self.model, self.layout, self.temperature), examples, card)
 
     def predict(self, observation: dict[str, NDArray]) -> NDArray[np.float32]:
@@ -506,13 +454,13 @@ class ContactHead:
         """
         if (dataset.window, tuple(dataset.signals)) != (self.window, self.signals):
             raise ValueError(
-                f"contact head {self.card['name']!r} reads windows of {self.window} steps of "
+                f"contact head {self.card.name!r} reads windows of {self.window} steps of "
                 f"{list(self.signals)}, the dataset was opened with {dataset.window} steps of "
                 f"{list(dataset.signals)}: open it as RolloutDataset(path, head.window, head.signals)"
             )
         if self.robot is not None and robot != self.robot:
             raise ValueError(
-                f"contact head {self.card['name']!r} was made for {self.robot!r}, not {robot!r}: make one "
+                f"contact head {self.card.name!r} was made for {self.robot!r}, not {robot!r}: make one "
                 f"for {robot!r} with robot={robot!r}"
             )
         return model_windows(
@@ -535,11 +483,12 @@ class ContactHead:
 def load_contact_head(contact_head: str | Path | ContactHead, env: gym.Env | None = None) -> ContactHead:
     """A contact head from its bundled name or directory, or the head itself.
 
-    A head that is made for one robot (:func:`made_per_robot`) is made for ``env``'s robot, where pi-gym
-    can tell it. The wrappers import this module only when a head is asked for, so they run without torch.
+    A head that is made for one robot (:attr:`ModelCard.made_per_robot`) is made for ``env``'s robot, where
+    pi-gym can tell it. The wrappers import this module only when a head is asked for, so they run without
+    torch.
     """
     if isinstance(contact_head, ContactHead):
         return contact_head
     model, card = load_model(contact_head)
-    robot = robot_name(env) if env is not None and made_per_robot(card) else None
+    robot = robot_name(env) if env is not None and card.made_per_robot else None
     return ContactHead(model, card, robot=robot)

@@ -331,6 +331,12 @@ def batched_logits(model: nn.Module, x: torch.Tensor, batch_size: int = 1024) ->
     return torch.cat([model(x[i : i + batch_size]) for i in range(0, len(x), batch_size)])
 
 
+def predict_logits(model: nn.Module, x: torch.Tensor, batch_size: int = 1024) -> torch.Tensor:
+    """Logits of ``x`` in evaluation mode (the model is left in it), in batches, without gradients."""
+    model.eval()
+    return batched_logits(model, x, batch_size)
+
+
 def contact_probabilities(logits: torch.Tensor, n_legs: int = 4) -> torch.Tensor:
     """Per-foot contact probabilities ``(B, n_legs)``: marginals of the softmax over the states.
 

@@ -188,12 +188,12 @@ class PIExtractor(BaseFeaturesExtractor):
                 from ..contact.head import load_model
 
                 pretrained, card = load_model(contact_head)
-                if card["model"]["kind"] != "concat_cnn":
+                if card.model.kind != "concat_cnn":
                     raise ValueError(
-                        f"the 'concat' encoder starts from a ConcatCNN contact head; {card['name']!r} is a "
-                        f"{card['model']['kind']}: use 'b2-v1' or 'quadrupeds-v1'"
+                        f"the 'concat' encoder starts from a ConcatCNN contact head; {card.name!r} is a "
+                        f"{card.model.kind}: use 'b2-v1' or 'quadrupeds-v1'"
                     )
-                channels = tuple(card["model"]["config"]["channels"])
+                channels = tuple(card.model.config["channels"])
             self.tiles = TileEncoder(n_tiles, self.side, channels or (8, 16), fusion or 32)
             if pretrained is not None:
                 self.tiles.encoder.load_state_dict(pretrained.encoder.state_dict())

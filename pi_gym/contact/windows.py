@@ -1,0 +1,291 @@
+"""The data windows a contact model learns from and is scored on, and how each robot's windows are read.
+
+Datasets are split by episode (:func:`load_splits`), so no window is in two splits. :class:`TrainingData`
+holds a training run's splits and each robot's PI bounds or feature statistics, taken from its own train
+episodes (:func:`dataset_bounds`, :func:`dataset_standardisation`), and builds the run's windows;
+:func:`split_inputs` builds the windows a saved model is scored on, read by its card
+(:func:`card_bounds`, :func:`robot_standardisation`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from torch import nn
+
+from ..bounds import Bounds, percentile_bounds
+from ..datasets import RolloutDataset
+from .card import ModelCard
+from .head import set_standardisation
+from .inputs import ModelInput, model_inputs
+from .models import get_model
+from .recipe import TrainConfig
+
+Windows = tuple[NDArray, NDArray[np.int64]]
+"""Model inputs ``(N, ...)`` and their true contact states ``(N,)``."""
+
+
+def load_dataset(
+    path: str | Path,
+    window: int,
+    signals: Sequence[str] | None,
+    gaits: Sequence[str] | None = None,
+    jitter: int | None = None,
+) -> RolloutDataset:
+    """The episodes of one dataset directory, of ``gaits`` only if given, windows ``jitter``-ed if given."""
+    dataset = RolloutDataset(path, window, signals).jittered(jitter)
+    if not gaits:
+        return dataset
+    try:
+        return dataset.filter(gait=tuple(gaits))
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from None
+
+
+def load_splits(
+    path: str | Path,
+    window: int,
+    signals: Sequence[str] | None,
+    gaits: Sequence[str] | None,
+    split: Sequence[float],
+    split_seed: int,
+    jitter: int | None = None,
+) -> dict[str, RolloutDataset]:
+    """``{"train", "val", "test"}`` parts of one directory, split by episode; as :func:`load_dataset`.
+
+    Example:
+        >>> parts = load_splits("data/b2", 10, None, None, (0.7, 0.15, 0.15), 0)  # doctest: +SKIP
+        >>> sorted(parts)  # doctest: +SKIP
+        ['test', 'train', 'val']
+    """
+    parts = load_dataset(path, window, signals, gaits, jitter).split(split, seed=split_seed)
+    return dict(zip(("train", "val", "test"), parts, strict=True))
+
+
+def keep_frictions(dataset: RolloutDataset, frictions: Sequence[float] | None) -> RolloutDataset:
+    """The episodes of ``dataset`` on one of ``frictions`` (all if None)."""
+    return dataset.filter(friction=tuple(float(f) for f in frictions)) if frictions else dataset
+
+
+def join_by_robot(splits: Sequence[dict[str, RolloutDataset]]) -> list[dict[str, RolloutDataset]]:
+    """The splits of several dataset directories, those of one robot joined part by part, in robot order."""
+    joined: dict[str, dict[str, RolloutDataset]] = {}
+    for parts in splits:
+        robot = parts["train"].robot
+        if robot in joined:
+            joined[robot] = {k: joined[robot][k].join(v) for k, v in parts.items()}
+        else:
+            joined[robot] = dict(parts)
+    return list(joined.values())
+
+
+def dataset_bounds(dataset: RolloutDataset, stride: int = 10) -> Bounds:
+    """Percentile bounds of a dataset's signals (every ``stride``-th step), as a head trained on it uses."""
+    bounds = percentile_bounds(dataset.samples(stride=stride)[0], dataset.layout)
+    bounds.meta["robot"] = dataset.robot
+    return bounds
+
+
+def dataset_standardisation(dataset: RolloutDataset, stride: int = 10) -> dict[str, list[float]]:
+    """Mean and std of a dataset's features (every ``stride``-th step), as a per-robot raw-window model uses.
+
+    Example:
+        >>> scale = dataset_standardisation(RolloutDataset("data/b2", 10))  # doctest: +SKIP
+        >>> len(scale["mean"]) == len(scale["std"])  # doctest: +SKIP
+        True
+    """
+    x = dataset.samples(stride=stride)[0]
+    return {"mean": x.mean(0).tolist(), "std": np.maximum(x.std(0), 1e-6).tolist()}
+
+
+def standardised(x: NDArray, scale: dict[str, list[float]] | None) -> NDArray:
+    """Raw windows ``(N, w, D)`` standardised by ``scale`` (:func:`dataset_standardisation`), or as given."""
+    if scale is None:
+        return x
+    return ((x - np.asarray(scale["mean"])) / np.asarray(scale["std"])).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class TrainingData:
+    """A training run's datasets split by episode, and how it reads each robot's windows.
+
+    Args:
+        config: The run.
+        dirs: Each directory of ``config.data``'s splits, in its order.
+        unlabelled: Each robot of ``config.adaptation.unlabelled``'s splits, its directories joined.
+        robots: The robots of ``config.data`` (in robot order, :func:`join_by_robot`), then the unlabelled
+            ones.
+        bounds: Each robot's PI bounds, of its train episodes on ``config.frictions`` (a PI model only).
+        scales: Each robot's feature mean and std, as ``bounds`` (``config.standardise == "per_robot"``).
+
+    Example:
+        >>> data = TrainingData.load(TrainConfig(("data/b2",), model="mlp"))  # doctest: +SKIP
+        >>> x, states = data.labelled("train")  # doctest: +SKIP
+    """
+
+    config: TrainConfig
+    dirs: list[dict[str, RolloutDataset]]
+    unlabelled: list[dict[str, RolloutDataset]]
+    robots: list[str]
+    bounds: dict[str, Bounds]
+    scales: dict[str, dict[str, list[float]]]
+
+    @classmethod
+    def load(cls, config: TrainConfig) -> TrainingData:
+        """The splits of ``config``'s data and its robots' bounds or statistics.
+
+        Raises:
+            ValueError: If a robot is both in ``data`` and in ``unlabelled``.
+        """
+        splitting = (
+            config.window_length, config.signals, config.gaits, config.split, config.split_seed,
+            config.adaptation.jitter,
+        )  # fmt: skip
+        dirs = [load_splits(p, *splitting) for p in config.data]
+        parts = join_by_robot(dirs)
+        unlabelled = join_by_robot([load_splits(p, *splitting) for p in config.adaptation.unlabelled])
+        robots, new = ([p["train"].robot for p in ps] for ps in (parts, unlabelled))
+        if set(robots) & set(new):
+            raise ValueError(
+                f"robots {sorted(set(robots) & set(new))} are in both data and unlabelled: a robot's "
+                "contacts are used or not"
+            )
+        train = {p["train"].robot: keep_frictions(p["train"], config.frictions) for p in parts + unlabelled}
+        uses_pis = get_model(config.model).input_kind is ModelInput.PI_TILES
+        per_robot = config.standardise == "per_robot"
+        return cls(
+            config, dirs, unlabelled, robots + new,
+            bounds={r: dataset_bounds(d) for r, d in train.items()} if uses_pis else {},
+            scales={r: dataset_standardisation(d) for r, d in train.items()} if per_robot else {},
+        )  # fmt: skip
+
+    @property
+    def kind(self) -> ModelInput:
+        """What the run's model reads."""
+        return get_model(self.config.model).input_kind
+
+    def windows(self, datasets: Sequence[tuple[RolloutDataset, int]], reset_weight: int = 1) -> Windows:
+        """Model inputs and true contact states of ``(dataset, stride)`` pairs, concatenated.
+
+        The windows end at the run's ``first`` step and every ``stride`` steps, plus its ``reset_steps``
+        windows, ``lead`` steps after the step they are labelled with; ``reset_weight - 1`` more copies of
+        each dataset's reset windows follow its windows.
+        """
+        config, xs, ys = self.config, [], []
+        for d, stride in datasets:
+            bounds = self.bounds.get(d.robot)
+            read = (config.reset_steps, config.adaptation.lead)
+            x, y = model_inputs(self.kind, d, bounds, config.first, stride, *read)
+            if reset_weight > 1:  # the reset windows alone: the strided ones would start past every episode
+                x0, y0 = model_inputs(self.kind, d, bounds, 2**62, 1, *read)
+                x, y = (np.concatenate([a, *[a0] * (reset_weight - 1)]) for a, a0 in ((x, x0), (y, y0)))
+            xs.append(standardised(x, self.scales.get(d.robot)))
+            ys.append(y)
+        return np.concatenate(xs), np.concatenate(ys)
+
+    def labelled(self, part: str) -> Windows:
+        """The windows of ``config.data``'s ``part`` episodes (``"train"``, ``"val"`` or ``"test"``).
+
+        Training and validation windows are of ``config.frictions``, each directory's stride
+        (``data_strides``) and every signal version, the reset windows ``reset_weight`` times; test windows
+        are of every friction, every ``eval_stride`` steps, noisy, each once.
+        """
+        config = self.config
+        if part == "test":
+            frictions, clean, reset_weight = None, [False], 1
+            strides = (config.eval_stride or config.stride,) * len(self.dirs)
+        else:
+            frictions, clean = config.frictions, [v == "clean" for v in config.versions]
+            reset_weight = config.adaptation.reset_weight
+            strides = config.data_strides or (config.stride,) * len(self.dirs)
+        pairs = [
+            (keep_frictions(d[part], frictions).reading(clean=c), stride)
+            for robot in self.robots
+            for d, stride in zip(self.dirs, strides, strict=True)
+            if d[part].robot == robot
+            for c in clean
+        ]
+        return self.windows(pairs, reset_weight)
+
+
+def split_inputs(
+    model: nn.Module,
+    card: ModelCard,
+    data: str | Path,
+    split: str = "test",
+    frictions: Sequence[float] | None = None,
+    gaits: Sequence[str] | None = None,
+    log: Callable[[str], None] = print,
+    bounds: Bounds | None = None,
+    stride: int | None = None,
+) -> tuple[NDArray, NDArray[np.int64], RolloutDataset]:
+    """The inputs and true states of the windows a saved model is scored on, for the model and its card.
+
+    The windows of :func:`~pi_gym.contact.evaluate.predict_split`; for evaluations that change the model
+    first (e.g. a raw-window model standardised with the evaluated robot's own statistics). The arguments
+    as :func:`~pi_gym.contact.evaluate.evaluate_model`'s.
+    """
+    if split not in ("all", "train", "val", "test"):
+        raise ValueError(f"split must be all, train, val or test, got {split!r}")
+    if stride is not None and stride < 1:
+        raise ValueError(f"stride must be >= 1 (1: every step), got {stride}")
+    run = card.training.config
+    gaits, jitter = gaits or run.gaits, run.adaptation.jitter
+    if split == "all":
+        dataset = load_dataset(data, card.window, card.signals, gaits, jitter)
+    else:
+        parts = load_splits(data, card.window, card.signals, gaits, run.split, run.split_seed, jitter)
+        dataset = parts[split]
+        if not dataset.episodes:
+            total = sum(len(p.episodes) for p in parts.values())
+            raise ValueError(
+                f"{data}: the {split} split ({list(run.split)} of its episodes by episode) holds none of "
+                f"its {total} episodes; score them all with --split all"
+            )
+    try:
+        dataset = keep_frictions(dataset, frictions)
+    except ValueError as err:
+        raise ValueError(f"{data} ({split} episodes): {err}") from None
+    kind = model.input_kind
+    if kind is ModelInput.PI_TILES and bounds is None:
+        bounds = card_bounds(card, dataset, log)
+    x, states = model_inputs(
+        kind, dataset, bounds, run.first, stride or run.eval_stride or run.stride, run.reset_steps,
+        run.adaptation.lead,
+    )  # fmt: skip
+    if card.standardisation:  # each robot by its own statistics (a pooled model: as it was saved)
+        robot_standardisation(model, card, dataset.robot, x, log)
+    return x, states, dataset
+
+
+def card_bounds(card: ModelCard, dataset: RolloutDataset, log: Callable[[str], None] = print) -> Bounds:
+    """A PI model's bounds for ``dataset``'s robot: its card's, or for another robot its own signals'."""
+    if card.bounds and dataset.robot in card.bounds:
+        return card.bounds[dataset.robot]
+    log(f"{dataset.robot} is not among the model's robots {list(card.robots)}: bounds from its signals")
+    return dataset_bounds(dataset)
+
+
+def robot_standardisation(
+    model: nn.Module, card: ModelCard, robot: str, x: NDArray, log: Callable[[str], None] = print
+) -> None:
+    """Standardise a raw-window model for ``robot``, whose windows ``x`` it is about to read.
+
+    A robot of the card keeps the card's statistics (a per-robot card's for that robot, else the pooled
+    ones the model was saved with); a robot the card does not know is standardised by ``x``'s own mean and
+    std, a calibration without labels (logged), as :func:`card_bounds` calibrates a PI model. For a
+    per-robot card that stands for the robot's statistics followed by the model's own scaling, which the
+    card does not keep apart; that scaling is about the identity (it was fitted on windows already
+    standardised robot by robot).
+    """
+    if robot in card.robots:
+        if card.standardisation:
+            set_standardisation(model, card.standardisation[robot])
+        return
+    log(f"{robot} is not among the model's robots {list(card.robots)}: standardised by its signals")
+    model.standardise(torch.from_numpy(x))
