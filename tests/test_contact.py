@@ -115,6 +115,16 @@ def test_every_model_says_what_it_takes_and_builds_itself_for_its_inputs():
         ContactHead(GRFThreshold(), replace(load_model("b2")[1], model=ModelSpec("grf", {})))
 
 
+def test_the_old_train_module_still_imports_each_of_its_names_from_its_new_home():
+    from pi_gym.contact import adaptation, evaluate, fit, head, models, recipe, train, windows
+
+    homes = (adaptation, evaluate, fit, head, models, recipe, windows)
+    imported = {"TrainConfig", "train_contact", "evaluate_model", "teacher_states", "load_splits", "fit"}
+    assert imported <= set(train.__all__)
+    for name in train.__all__:
+        assert any(getattr(home, name, None) is getattr(train, name) for home in homes), name
+
+
 def test_baselines_shapes():
     assert LinCNN(54, 150)(torch.randn(3, 150, 54)).shape == (3, 16)
     assert WindowMLP(54, 10)(torch.randn(3, 10, 54)).shape == (3, 16)
