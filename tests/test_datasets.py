@@ -111,7 +111,7 @@ def test_pi_batches_equal_the_wrapper_streaming_the_same_episode(dataset_dir):
     batch = next(ds.pi_batches(bounds, batch_size=10_000))
     wrapper = PIObservation(env, bounds=bounds)
     x, contact = ds.episode(0)
-    encoder = wrapper.encoder
+    encoder = wrapper.encoder.pi_encoder
     images = encoder.reset(x[:1])
     for t in range(1, 10):
         images = encoder.push(x[t : t + 1])

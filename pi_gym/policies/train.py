@@ -46,7 +46,8 @@ from ..arguments import check_keywords
 from ..extras import require
 from ..provenance import provenance
 from ..sb3 import make_sb3_vec_env, monitored_proprio_env
-from ..wrappers.proprio import shared_extraction
+from ..wrappers.config import EncodingConfig
+from ..wrappers.proprio import probe_extraction
 from . import PIPolicy, PIReplayBuffer, PISACPolicy, TemporalCNNPolicy
 from .ablations import ShuffledTiles
 from .evaluation import EVAL_SEED, run_episodes, summary
@@ -221,8 +222,7 @@ def make_env(config: RunConfig, n_envs: int, seed: int, training: bool = True) -
     if config.obs == "raw":
         venv: VecEnv = make_vec_env(config.env_id, n_envs, seed=seed, env_kwargs=config.env_kwargs)
     elif config.obs in ("proprio", "proprio-stack", "tcn", "lstm"):
-        probe, shared = shared_extraction(gym.make(config.env_id, **config.env_kwargs))
-        probe.close()
+        shared = probe_extraction(config.env_id, EncodingConfig(), config.env_kwargs).extraction
         venv = DummyVecEnv(
             [partial(monitored_proprio_env, config.env_id, config.env_kwargs, shared)] * n_envs
         )

@@ -147,17 +147,3 @@ def probe_extraction(
     probe, config = prepare_extraction(gym.make(env_id, **(env_kwargs or {})), config)
     probe.close()
     return config
-
-
-def shared_extraction(env: gym.Env, **extraction: Any) -> tuple[ProprioObservation, dict[str, Any]]:
-    """``env`` wrapped in :class:`ProprioObservation`, and the keywords that give every copy its layout.
-
-    The keywords form of :func:`prepare_extraction`, for callers that pass extraction keywords around.
-
-    Example:
-        >>> probe, shared = shared_extraction(gym.make("Ant-v5"))
-        >>> shared["bounds"] == probe.bounds
-        True
-    """
-    probe, config = prepare_extraction(env, EncodingConfig.build(**extraction))
-    return probe, config.extraction
