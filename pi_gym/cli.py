@@ -3,7 +3,7 @@
 Every expected mistake (a bad argument, an unknown env id, a missing folder, a damaged file) ends the command
 with one line on stderr, ``pi-gym: error: ...``, and exit status 2; ``--debug`` shows the traceback instead.
 The options of ``collect``, ``train-contact`` and ``train`` are built from their config dataclasses
-(:class:`~pi_gym.datasets.CollectConfig`, :class:`~pi_gym.contact.train.TrainConfig`,
+(:class:`~pi_gym.datasets.CollectConfig`, :class:`~pi_gym.contact.recipe.TrainConfig`,
 :class:`~pi_gym.policies.train.RunConfig`): one option per field, its help from the field's docstring line,
 its default from the dataclass. Only the chosen command's arguments are built, so a command imports only
 what it runs (``collect`` and ``stats`` never import torch).

@@ -147,7 +147,7 @@ def test_subprocess_workers_extract_and_the_main_process_encodes():
 def test_extractor_starts_from_a_pretrained_head(name):
     model, card = load_model(name)
     env = PIObservation(gym.make("Ant-v5"))
-    kind = card["model"]["kind"]
+    kind = card.model.kind
     if kind != "concat_cnn":  # LightCNN heads (b2, quadrupeds, ...) and the MLPs: no such encoder
         with pytest.raises(ValueError, match=f"from a ConcatCNN contact head; '{name}' is a {kind}"):
             PIExtractor(env.observation_space, contact_head=name)
