@@ -1,4 +1,4 @@
-"""The README runs as written: every Python snippet, verbatim, in a fresh interpreter."""
+"""The README runs as written (every Python snippet, verbatim, in a fresh interpreter); docs stay short."""
 
 from __future__ import annotations
 
@@ -9,13 +9,16 @@ from pathlib import Path
 
 import pytest
 
-README = Path(__file__).parents[1] / "README.md"
+ROOT = Path(__file__).parents[1]
+README = ROOT / "README.md"
 SNIPPETS = re.findall(r"```python\n(.*?)```", README.read_text(), re.S)
 
 
-def test_the_readme_is_a_front_page():
+def test_the_readme_is_a_front_page_and_the_docs_read_in_an_afternoon():
     assert len(README.read_text().split()) <= 1200
     assert len(SNIPPETS) >= 3
+    words = {p.name: len(p.read_text().split()) for p in (ROOT / "docs").glob("*.md")}
+    assert sum(words.values()) <= 25_000 and words["results.md"] <= 6_000, words
 
 
 @pytest.mark.parametrize("code", SNIPPETS, ids=[s.splitlines()[-1][:40] for s in SNIPPETS])
