@@ -21,7 +21,8 @@ from pathlib import Path
 
 import torch
 
-from pi_gym.policies.benchmark import git_commit, plot_curves, run_set, table
+from pi_gym.policies.benchmark import git_commit, load_runs, plot_curves, run_set, table
+from pi_gym.policies.evaluation import mean_ci
 from pi_gym.policies.sets import SETS
 from pi_gym.policies.train import train
 
@@ -63,14 +64,19 @@ def report(name: str, results: Path, plot: Path) -> None:
         print("| " + " | ".join(cells) + " |")
     plot_curves(bset, results, plot)
     print(f"\nmean [95 % bootstrap interval] over seeds (baselines: over episodes); curves: {plot}")
-    reference = next((r for r in rows if r["mode"] == bset.reference and r["seeds"]), None)
-    if bset.anchor is not None and reference is not None:
+    runs = load_runs(bset, results).get(bset.reference, [])
+    if bset.anchor is not None and runs:
         what, mean, spread = bset.anchor
-        got = reference[metrics[0]][0]
-        inside = "within" if abs(got - mean) <= spread else "OUTSIDE"
+        values = [r["final"][metrics[0]] for r in runs]
+        _, low, high = mean_ci(values)
+        seeds = ", ".join(f"{v:,.0f}" for v in values)
+        within = sum(abs(v - mean) <= spread for v in values)
+        above = sum(v > mean + spread for v in values)
         print(
-            f"anchor: {what} {mean:,.0f} +- {spread:,.0f}; `{bset.reference}` {got:,.0f} over "
-            f"{reference['seeds']} seeds is {inside} its spread"
+            f"anchor: {what} {mean:,.0f} +- {spread:,.0f} (one run, spread over episodes); "
+            f"`{bset.reference}` per seed {seeds}: {within} of {len(values)} within it, {above} above, "
+            f"{len(values) - within - above} below; the anchor is "
+            f"{'inside' if low <= mean <= high else 'outside'} the seeds' 95 % interval"
         )
 
 

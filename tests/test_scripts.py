@@ -131,7 +131,7 @@ def test_rl_benchmark_reports_the_committed_runs(tmp_path, name):
     assert all(f"| `{mode}` |" in result.stdout for mode in modes)
     assert all(f"| {b} (baseline) |" in result.stdout for b in baselines)
     if name == "ant" and "raw" in modes:  # the anchor the raw runs must reproduce, and whether they do
-        anchor = r"anchor: rl-zoo PPO, Ant-v3, 1 M steps 1,327 \+- 452; `raw` [\d,]+ over \d seeds is"
+        anchor = r"anchor: rl-zoo PPO, Ant-v3, 1 M steps 1,327 \+- 452 .*: \d of \d within it, \d above"
         assert re.search(anchor, result.stdout)
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
