@@ -189,3 +189,13 @@ def test_a_missing_extra_is_one_line_naming_its_install(module, argv, message, t
     assert exit_.value.code == 2 and err.count("\n") == 1
     assert err.startswith(f"pi-gym: error: {message}") and "pip install 'pi-gym[" in err
     assert not any(tmp_path.iterdir())  # no picture, no empty dataset folder
+
+
+def test_heads_lists_every_bundled_head_with_its_headline_numbers(capsys):
+    from pi_gym.contact import pretrained_names
+
+    main(["heads"])
+    lines = capsys.readouterr().out.splitlines()
+    rows = {line.split()[0]: line for line in lines[1:-1]}
+    assert sorted(rows) == pretrained_names()
+    assert "92.2%" in rows["b2"] and "97.7%" in rows["b2"]  # the b2 card's test accuracy and MPC walking
