@@ -127,10 +127,8 @@ def _names_from(choices: Sequence[str]) -> Callable[[str], tuple[str, ...]]:
 def collect_cmd(args: argparse.Namespace) -> None:
     """Collect a rollout dataset with a controller (``--controller``: mpc, the default, or reference)."""
     from .datasets import CollectConfig, RolloutDataset, collect, statistics
-    from .envs.robots import get_robot
 
     config = _config(CollectConfig, args, **({"noise": {}} if args.no_noise else {}))
-    get_robot(config.robot).xml  # noqa: B018  (a missing robot model says so before the collection starts)
     summary = collect(config, workers=args.workers, ray_address=args.ray_address)
     print(
         f"{args.out}: {summary['samples']} samples in {summary['shards']} shards "
