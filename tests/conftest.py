@@ -5,6 +5,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Iterator
 
+import gymnasium as gym
 import mujoco
 import pytest
 
@@ -31,3 +32,27 @@ def _mujoco_warnings_as_python_warnings() -> Iterator[None]:
     mujoco.set_mju_user_warning(lambda message: warnings.warn(f"MuJoCo: {message}", stacklevel=1))
     yield
     mujoco.set_mju_user_warning(previous)
+
+
+class StoppingAnt(gym.Wrapper):
+    """Ant-v5 that raises after ``stop_at`` steps of all its instances together: a run killed mid-training."""
+
+    steps = 0
+    stop_at: int | None = None
+
+    def step(self, action):
+        type(self).steps += 1
+        if self.stop_at is not None and self.steps > self.stop_at:
+            raise RuntimeError("stopped")
+        return super().step(action)
+
+
+gym.register("test/StoppingAnt-v0", entry_point=lambda **kw: StoppingAnt(gym.make("Ant-v5", **kw)))
+
+
+@pytest.fixture
+def stopping_ant() -> Iterator[type[StoppingAnt]]:
+    """:class:`StoppingAnt` (``test/StoppingAnt-v0``) with its step count at 0, never left armed."""
+    StoppingAnt.steps, StoppingAnt.stop_at = 0, None
+    yield StoppingAnt
+    StoppingAnt.stop_at = None

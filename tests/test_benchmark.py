@@ -21,22 +21,6 @@ from pi_gym.policies.sets import SETS
 from pi_gym.provenance import code_version
 from pi_gym.sb3 import make_sb3_vec_env
 
-
-class _Stop(gym.Wrapper):
-    """Ant-v5 that raises after ``stop_at`` steps of all its instances together: a queue killed mid-run."""
-
-    steps = 0
-    stop_at: int | None = None
-
-    def step(self, action):
-        type(self).steps += 1
-        if self.stop_at is not None and self.steps > self.stop_at:
-            raise RuntimeError("stopped")
-        return super().step(action)
-
-
-gym.register("test/StoppingAnt-v0", entry_point=lambda **kw: _Stop(gym.make("Ant-v5", **kw)))
-
 TINY = BenchmarkSet(
     "tiny", "test/StoppingAnt-v0", {"max_episode_steps": 20}, modes=("raw", "proprio"), seeds=(0,),
     timesteps=256, n_envs=2, algo_kwargs={"n_steps": 64, "batch_size": 64, "n_epochs": 1}, reference="raw",
@@ -49,26 +33,25 @@ def _records(results: Path) -> dict[str, dict]:
     return {p.parent.name: json.loads(p.read_text()) for p in sorted((results / "tiny").glob("*/run.json"))}
 
 
-def test_a_set_runs_end_to_end_is_stopped_and_resumes_to_the_same_records(tmp_path):
+def test_a_set_runs_end_to_end_is_stopped_and_resumes_to_the_same_records(tmp_path, stopping_ant):
     results, scratch = tmp_path / "results", tmp_path / "scratch"
-    _Stop.steps, _Stop.stop_at = 0, None
     finished_folders: list[str] = []
     # the whole set in one go, in another results folder: the grid a resumed queue must give
     ends: list[int] = []
     whole = run_set(
         TINY, tmp_path / "whole", tmp_path / "whole-scratch", log=lambda _: None,
-        on_finished=lambda _: ends.append(_Stop.steps),
+        on_finished=lambda _: ends.append(stopping_ant.steps),
     )  # fmt: skip
     assert [(r["config"]["obs"], r["config"]["seed"]) for r in whole] == [("raw", 0), ("proprio", 0)]
     # stop the queue in its second run's second rollout, after its resume point at step 128: the run's last
     # steps are that rollout's 128, the curve's point at 256 (2 episodes of 20) and the final 3 episodes
-    _Stop.steps, _Stop.stop_at = 0, ends[1] - 40 - 60 - 64
+    stopping_ant.steps, stopping_ant.stop_at = 0, ends[1] - 40 - 60 - 64
     with pytest.raises(RuntimeError, match="stopped"):
         run_set(TINY, results, scratch, on_finished=lambda f: finished_folders.append(f.name))
     assert finished_folders == ["raw-0"] and list(_records(results)) == ["raw-0"]
     first = (results / "tiny" / "raw-0" / "run.json").read_text()
     assert not (scratch / "tiny" / "proprio-0" / "claim").exists()  # the stopped run let go of its claim
-    _Stop.stop_at = None
+    stopping_ant.stop_at = None
     logged: list[str] = []
     resumed = run_set(TINY, results, scratch, log=logged.append)
     assert [r["config"]["obs"] for r in resumed] == ["proprio"]  # the finished run is not trained again

@@ -224,33 +224,17 @@ def test_loading_refuses_a_directory_that_is_not_a_run(tmp_path):
         load_agent(tmp_path)
 
 
-class _Crash(gym.Wrapper):
-    """Ant-v5 that raises after ``stop_at`` steps of all its instances together: a run killed mid-training."""
-
-    steps = 0
-    stop_at: int | None = None
-
-    def step(self, action):
-        type(self).steps += 1
-        if self.stop_at is not None and self.steps > self.stop_at:
-            raise RuntimeError("stopped")
-        return super().step(action)
-
-
-gym.register("test/CrashingAnt-v0", entry_point=lambda **kw: _Crash(gym.make("Ant-v5", **kw)))
-
-
-def test_a_stopped_ppo_run_resumes_from_its_last_resume_point(tmp_path):
+def test_a_stopped_ppo_run_resumes_from_its_last_resume_point(tmp_path, stopping_ant):
     config = RunConfig(
-        "test/CrashingAnt-v0", obs="raw", timesteps=1024, n_envs=4, env_kwargs=SHORT, eval_freq=10**6,
+        "test/StoppingAnt-v0", obs="raw", timesteps=1024, n_envs=4, env_kwargs=SHORT, eval_freq=10**6,
         eval_episodes=1, checkpoint_freq=256, algo_kwargs={"n_steps": 64, "batch_size": 64, "n_epochs": 1},
     )  # fmt: skip
-    _Crash.steps, _Crash.stop_at = 0, 300  # in the second rollout, after the point saved at step 256
+    stopping_ant.stop_at = 300  # in the second rollout, after the point saved at step 256
     with pytest.raises(RuntimeError, match="stopped"):
         train(config, tmp_path, progress=False)
     state = json.loads((tmp_path / "resume" / "state.json").read_text())
     assert state["num_timesteps"] == 256 and not (tmp_path / "run.json").exists()
-    _Crash.stop_at = None
+    stopping_ant.stop_at = None
     saved = json.loads((tmp_path / "resume" / "state.json").read_text())
     trained_by = saved["segments"][0]
     (tmp_path / "resume" / "state.json").write_text(
