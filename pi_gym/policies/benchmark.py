@@ -18,6 +18,7 @@ import json
 import os
 import shutil
 import subprocess
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -250,7 +251,7 @@ def git_commit(folder: Path, message: str) -> None:
             return
         if "index.lock" not in add.stderr + commit.stderr:
             raise RuntimeError(f"could not commit {folder}: {(add.stderr + commit.stderr).strip()}")
-        subprocess.run(["sleep", "2"], check=False)
+        time.sleep(2)
     raise RuntimeError(f"could not commit {folder}: the index stayed locked")
 
 
