@@ -21,10 +21,10 @@ from pathlib import Path
 
 import torch
 
-from pi_gym.policies.benchmark import git_commit, load_runs, plot_curves, run_set, table
-from pi_gym.policies.evaluation import mean_ci
+from pi_gym.policies.benchmark import load_runs, plot_curves, run_set, table
 from pi_gym.policies.sets import SETS
 from pi_gym.policies.train import train
+from pi_gym.records import git_commit, mean_ci
 
 RESULTS = Path(__file__).parent / "results" / "rl"
 

@@ -16,9 +16,10 @@ from stable_baselines3.common.env_util import make_vec_env
 from pi_gym.policies import TemporalCNN
 from pi_gym.policies.ablations import ShuffledTiles
 from pi_gym.policies.benchmark import BenchmarkSet, finished, load_runs, plot_curves, run_set, table
-from pi_gym.policies.evaluation import EVAL_SEED, mean_ci, run_episodes
+from pi_gym.policies.evaluation import EVAL_SEED, run_episodes
 from pi_gym.policies.sets import SETS
 from pi_gym.provenance import code_version
+from pi_gym.records import mean_ci
 from pi_gym.sb3 import make_sb3_vec_env
 
 TINY = BenchmarkSet(

@@ -15,10 +15,7 @@ learning curves with the baselines on the same axes.
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import subprocess
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,7 +26,8 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from ..extras import require
 from ..provenance import provenance
-from .evaluation import EVAL_SEED, mean_ci, run_episodes, summary
+from ..records import claim, mean_ci
+from .evaluation import EVAL_SEED, run_episodes, summary
 from .train import OBS_MODES, RunConfig, config_difference, same_config, train
 
 
@@ -147,27 +145,6 @@ def run_baselines(bset: BenchmarkSet, results: Path) -> dict[str, dict[str, Any]
     return out
 
 
-def _claim(folder: Path) -> bool:
-    """Claim a run for this process (a ``claim`` file naming its pid); False if a live process holds it."""
-    folder.mkdir(parents=True, exist_ok=True)
-    claim = folder / "claim"
-    try:
-        fd = os.open(claim, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-    except FileExistsError:
-        try:
-            pid = int(claim.read_text() or 0)
-            os.kill(pid, 0)
-            return pid == os.getpid()
-        except (ValueError, ProcessLookupError):  # a stale claim: its process is gone
-            claim.unlink(missing_ok=True)
-            return _claim(folder)
-        except PermissionError:
-            return False
-    with os.fdopen(fd, "w") as f:
-        f.write(str(os.getpid()))
-    return True
-
-
 def finished(bset: BenchmarkSet, mode: str, seed: int, results: Path) -> dict[str, Any] | None:
     """The record of a finished run in ``results``; ``None`` if there is none.
 
@@ -216,7 +193,7 @@ def run_set(
             if finished(bset, mode, seed, results) is not None:
                 continue
             work = scratch / bset.name / run_name(mode, seed)
-            if not _claim(work):
+            if not claim(work):
                 log(f"{bset.name} {mode} seed {seed}: another process trains it")
                 continue
             try:
@@ -236,23 +213,6 @@ def run_set(
             if on_finished is not None:
                 on_finished(target)
     return done
-
-
-def git_commit(folder: Path, message: str) -> None:
-    """Commit ``folder`` alone (``git commit -- folder``) in the repository that holds it, retrying a lock."""
-    for _ in range(5):
-        add = subprocess.run(["git", "-C", str(folder), "add", "."], capture_output=True, text=True)
-        commit = subprocess.run(
-            ["git", "-C", str(folder), "commit", "-q", "-m", message, "--", "."],
-            capture_output=True,
-            text=True,
-        )
-        if add.returncode == 0 and commit.returncode == 0:
-            return
-        if "index.lock" not in add.stderr + commit.stderr:
-            raise RuntimeError(f"could not commit {folder}: {(add.stderr + commit.stderr).strip()}")
-        time.sleep(2)
-    raise RuntimeError(f"could not commit {folder}: the index stayed locked")
 
 
 def load_runs(bset: BenchmarkSet, results: Path) -> dict[str, list[dict[str, Any]]]:

@@ -14,7 +14,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy import stats
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
@@ -91,25 +90,3 @@ def summary(episodes: list[dict[str, Any]]) -> dict[str, float | None]:
         out[metric] = float(np.mean(values)) if values else None
     out["episodes"] = len(episodes)
     return out
-
-
-def mean_ci(values: list[float] | np.ndarray, confidence: float = 0.95) -> tuple[float, float, float]:
-    """Mean of ``values`` and its percentile bootstrap confidence interval (10,000 resamples, seeded).
-
-    With one value the interval is that value. Over a handful of seeds the bootstrap interval is narrower
-    than a t interval would be: it says how the seeds spread, not where the mean of many more would lie.
-
-    Example:
-        >>> mean, low, high = mean_ci([1.0, 2.0, 3.0, 4.0, 5.0])
-        >>> mean, low < mean < high
-        (3.0, True)
-    """
-    values = np.asarray(values, dtype=float)
-    mean = float(values.mean())
-    if len(values) < 2 or np.all(values == values[0]):
-        return mean, mean, mean
-    result = stats.bootstrap(
-        (values,), np.mean, confidence_level=confidence, n_resamples=10_000, method="percentile",
-        random_state=np.random.default_rng(0),
-    )  # fmt: skip
-    return mean, float(result.confidence_interval.low), float(result.confidence_interval.high)
