@@ -1,142 +1,100 @@
-"""The PI paper's Table II protocol on a rollout dataset: contact estimation on stable and slippery ground.
+"""The PI paper's Table II on a rollout dataset: every step scored, over seeds, with the paired PI-Lin gap.
 
-For each gait: train on stable ground (friction 1.0) and test on the stable, slippery (0.2) and fused test
-episodes; train on fused (both) and test on fused. Every model is tested on the same labelled samples
-(windows end at step ``--first`` of an episode or later, every ``--stride`` steps) of the same split by
-episode. Training takes every ``--stride``-th window of the stable episodes and every ``--fused-stride``-th of
-the fused ones (twice as many), so both training sets are about the same size. Finished runs are kept in
-``--out`` and skipped when the script is run again; ``--train`` picks the training sets, so that the two
-halves of a table can train side by side, one process each.
+    python benchmarks/contact.py run --protocol table2 --data data/b2-mpc2 --commit   # what is missing
+    python benchmarks/contact.py run --protocol table2 --data data/b2-mpc2 --models mlp,grf --gaits trot
+    python benchmarks/contact.py report --protocol table2
+    python benchmarks/contact.py report --protocol split-study   # beside table2's episode-split cells
 
-    python benchmarks/contact.py --data data/b2 --out runs/table2 --gaits trot
-    python benchmarks/contact.py --data data/b2 --out runs/table2 --gaits trot --train fused
+The protocols (models, seeds, the paper's recipe, the split, the test steps) are in
+:mod:`pi_gym.contact.protocol`. Each cell's model trains in ``--scratch``; its record (metrics on each test
+set, training size and time, code provenance) goes to ``--results`` (committed:
+``benchmarks/results/contact/<protocol>/``). A stopped run resumes; two processes share a queue (one per
+core). Training uses one torch thread per process.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import time
+import dataclasses
+import tempfile
 from pathlib import Path
 
 import torch
 
-from pi_gym.contact.baselines import GRFThreshold
-from pi_gym.contact.card import ModelCard
-from pi_gym.contact.evaluate import evaluate_model
-from pi_gym.contact.fit import train_contact
-from pi_gym.contact.inputs import model_inputs
-from pi_gym.contact.metrics import contact_metrics
-from pi_gym.contact.recipe import TrainConfig
-from pi_gym.contact.windows import keep_frictions, load_splits
+from pi_gym.contact.protocol import NAMES, PROTOCOLS, Protocol, run_protocol, table
+from pi_gym.records import git_commit
 
-STABLE, SLIPPERY = 1.0, 0.2
-TRAIN_SETS = {"stable": (STABLE,), "fused": None}
-TEST_SETS = {"stable": ["stable", "slippery", "fused"], "fused": ["fused"]}
-FRICTIONS = {"stable": (STABLE,), "slippery": (SLIPPERY,), "fused": None}
-NAMES = {
-    "concat_cnn": "PI ConcatCNN",
-    "light_cnn": "PI LightCNN",
-    "lin_cnn": "Lin et al. CNN",
-    "mlp": "MLP (10 steps)",
-    "grf": "GRF threshold",
-}
+RESULTS = Path(__file__).parent / "results" / "contact"
+METRICS = {"state_accuracy": "state acc. %", "leg_avg_accuracy": "leg avg. acc. %"}
 
 
-def grf_rows(args: argparse.Namespace, gait: str) -> list[dict]:
-    parts = load_splits(args.data, 10, ("foot_force",), (gait,), TrainConfig.split, 0)
-    rows = []
-    for train_set, frictions in args.train.items():
-        start = time.perf_counter()
-        train = keep_frictions(parts["train"], frictions)
-        forces, states = model_inputs(GRFThreshold.input_kind, train, None, args.first, args.stride)
-        model = GRFThreshold().fit(forces, states)
-        seconds = time.perf_counter() - start
-        for test_set in TEST_SETS[train_set]:
-            test = keep_frictions(parts["test"], FRICTIONS[test_set])
-            f, s = model_inputs(GRFThreshold.input_kind, test, None, args.first, args.stride)
-            rows.append(
-                {"gait": gait, "model": "grf", "train": train_set, "test": test_set, "seconds": seconds,
-                 "threshold": model.threshold, **contact_metrics(model.predict(f), s)}
-            )  # fmt: skip
-    return rows
+def _pct(mean: float, low: float, high: float) -> str:
+    return f"{100 * mean:.2f} [{100 * low:.2f}, {100 * high:.2f}]"
 
 
-def learned_rows(args: argparse.Namespace, gait: str, kind: str) -> list[dict]:
-    rows = []
-    for train_set, frictions in args.train.items():
-        out = Path(args.out) / f"{gait}-{train_set}-{kind}"
-        if not (out / "card.json").is_file():
-            stride = args.fused_stride if train_set == "fused" else args.stride
-            config = TrainConfig(
-                data=(args.data,), model=kind, gaits=(gait,), frictions=frictions, first=args.first,
-                stride=stride, eval_stride=args.stride, epochs=args.epochs, lr=args.lr, seed=args.seed,
-                name=out.name,
-            )  # fmt: skip
-            train_contact(config, out, progress=args.progress)
-        run = ModelCard.from_json(out / "card.json").training
-        for test_set in TEST_SETS[train_set]:
-            metrics = evaluate_model(out, args.data, "test", FRICTIONS[test_set])
-            rows.append(
-                {"gait": gait, "model": kind, "train": train_set, "test": test_set, "seconds": run.seconds,
-                 "train_windows": run.train_windows, "epochs": run.epochs_run, **metrics}
-            )  # fmt: skip
-    return rows
+def report(protocol: Protocol, results: Path) -> None:
+    """Print the protocol's table (markdown): per metric, mean [95 % interval] over seeds, and paired gaps."""
+    columns = {m: {_key(r): r for r in table(protocol, results, m)} for m in METRICS}
+    rows = list(columns["state_accuracy"].values())
+    base = {_key(r): r for r in table(PROTOCOLS["table2"], results)} if protocol.split_by != "episode" else {}
+    head = ["gait - test", "train", "model", "seeds", *METRICS.values()]
+    if base:
+        head.append("episode split (table2) state acc. %")
+    print("| " + " | ".join(head) + " |\n|" + "---|" * len(head))
+    for r in rows:
+        cells = [f"{r['gait']} - {r['test']}", r["train"], NAMES[r["model"]], str(r["seeds"])]
+        cells += [_pct(columns[m][_key(r)]["mean"], columns[m][_key(r)]["low"], columns[m][_key(r)]["high"])
+                  for m in METRICS]  # fmt: skip
+        if base:
+            other = base.get(_key(r))
+            cells.append(_pct(other["mean"], other["low"], other["high"]) if other else "-")
+        print("| " + " | ".join(cells) + " |")
+    gaps = [r for r in rows if "diff" in r]
+    if gaps:
+        print("\nPI ConcatCNN - Lin et al. CNN, state accuracy, paired by seed (points):\n")
+        for r in gaps:
+            mean, low, high, per_seed = r["diff"]
+            seeds = ", ".join(f"{100 * d:+.2f}" for d in per_seed)
+            print(f"- {r['gait']} - {r['test']} ({r['train']}): {100 * mean:+.2f} [{100 * low:+.2f}, "
+                  f"{100 * high:+.2f}], per seed {seeds}")  # fmt: skip
+    steps = "every step" if protocol.test_stride == 1 else f"every {protocol.test_stride} steps"
+    print(f"\nmean [95 % bootstrap interval] over seeds; tests score {steps} of the test episodes from step "
+          f"{protocol.first}; split by {protocol.split_by}")  # fmt: skip
 
 
-def print_table(rows: list[dict]) -> None:
-    print(
-        "| gait - test | model | train | state acc. | state F1 | LF | RF | LH | RH | leg avg | foot F1 | "
-        "train time |"
-    )
-    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    order = {"stable": 0, "slippery": 1, "fused": 2}
-    for r in sorted(
-        rows, key=lambda r: (r["gait"], order[r["test"]], r["model"] != "concat_cnn", r["model"])
-    ):
-        legs = " | ".join(f"{100 * v:.2f}" for v in r["leg_accuracy"].values())
-        print(
-            f"| {r['gait']} - {r['test']} | {NAMES[r['model']]} | {r['train']} | "
-            f"{100 * r['state_accuracy']:.2f} | {r['state_macro_f1']:.4f} | {legs} | "
-            f"{100 * r['leg_avg_accuracy']:.2f} | {r['foot_f1_mean']:.4f} | {r['seconds'] / 60:.1f} min |"
-        )
+def _key(row: dict) -> tuple[str, str, str, str]:
+    return row["gait"], row["test"], row["train"], row["model"]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", default="data/b2")
-    parser.add_argument("--out", default="runs/table2")
-    parser.add_argument("--gaits", default="trot,crawl")
-    parser.add_argument("--models", default="concat_cnn,lin_cnn,mlp,grf")
-    parser.add_argument(
-        "--train", default="stable,fused", help=f"training sets, comma-separated, of {', '.join(TRAIN_SETS)}"
-    )
-    parser.add_argument(
-        "--first", type=int, default=149, help="Lin et al.'s window needs 150 steps of history"
-    )
-    parser.add_argument("--stride", type=int, default=10, help="steps between windows (test: always)")
-    parser.add_argument(
-        "--fused-stride", type=int, default=20, help="training stride on fused data (twice the episodes)"
-    )
-    parser.add_argument("--epochs", type=int, default=10)
-    parser.add_argument("--lr", type=float, default=1e-3)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--threads", type=int, default=1, help="torch threads of this process")
-    parser.add_argument("--progress", action="store_true")
+    commands = parser.add_subparsers(dest="command", required=True)
+    for command in ("run", "report"):
+        p = commands.add_parser(command)
+        p.add_argument("--protocol", default="table2", choices=list(PROTOCOLS))
+        p.add_argument("--results", type=Path, default=RESULTS)
+    run = commands.choices["run"]
+    run.add_argument("--data", required=True, help="the dataset directory")
+    run.add_argument("--models", type=lambda s: tuple(s.split(",")), default=None, help="comma-separated")
+    run.add_argument("--gaits", type=lambda s: tuple(s.split(",")), default=None, help="comma-separated")
+    run.add_argument("--scratch", type=Path, default=Path(tempfile.gettempdir()) / "pi_gym_contact")
+    run.add_argument("--commit", action="store_true", help="commit each finished cell's record")
     args = parser.parse_args()
-    unknown = sorted(set(args.train.split(",")) - set(TRAIN_SETS))
-    if unknown:
-        parser.error(f"--train takes {', '.join(TRAIN_SETS)}, comma-separated; got {', '.join(unknown)}")
-    args.train = {t: TRAIN_SETS[t] for t in args.train.split(",")}
-    torch.set_num_threads(args.threads)
-    rows = []
-    for gait in args.gaits.split(","):
-        for kind in args.models.split(","):
-            rows += grf_rows(args, gait) if kind == "grf" else learned_rows(args, gait, kind)
-    Path(args.out).mkdir(parents=True, exist_ok=True)
-    name = "-".join([args.gaits, args.models, *args.train]).replace(",", "-")
-    (Path(args.out) / f"results-{name}.json").write_text(json.dumps(rows, indent=1))
-    print_table(rows)
+    protocol = PROTOCOLS[args.protocol]
+    if args.command == "report":
+        report(protocol, args.results)
+        return
+    subset = {k: v for k, v in (("models", args.models), ("gaits", args.gaits)) if v}
+    try:
+        protocol = dataclasses.replace(protocol, **subset)
+    except ValueError as err:
+        parser.error(str(err))
+    torch.set_num_threads(1)
+
+    def commit(path: Path) -> None:
+        git_commit(path, f"results: contact {protocol.name} {path.stem}")
+
+    run_protocol(protocol, args.data, args.results, args.scratch, on_finished=commit if args.commit else None)
 
 
 if __name__ == "__main__":

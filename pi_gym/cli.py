@@ -2,11 +2,11 @@
 
 Every expected mistake (a bad argument, an unknown env id, a missing folder, a damaged file) ends the command
 with one line on stderr, ``pi-gym: error: ...``, and exit status 2; ``--debug`` shows the traceback instead.
-The options of ``collect``, ``train-contact`` and ``train`` are built from their config dataclasses
-(:class:`~pi_gym.datasets.CollectConfig`, :class:`~pi_gym.contact.recipe.TrainConfig`,
-:class:`~pi_gym.policies.train.RunConfig`): one option per field, its help from the field's docstring line,
-its default from the dataclass. Only the chosen command's arguments are built, so a command imports only
-what it runs (``collect`` and ``stats`` never import torch).
+The options of ``collect``, ``train-contact`` and ``train`` are built with ``argparse`` from their config
+dataclasses (:class:`~pi_gym.datasets.CollectConfig`, :class:`~pi_gym.contact.recipe.TrainConfig`,
+:class:`~pi_gym.policies.train.RunConfig`): one option per field, its help from the field's ``Args:`` entry
+(read by ``docstring_parser``), its default from the dataclass. Only the chosen command's arguments are
+built, so a command imports only what it runs (``collect`` and ``stats`` never import torch).
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import argparse
 import dataclasses
 import inspect
 import json
+import math
 import re
 import sys
 import types
@@ -22,6 +23,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple, Union, get_args, get_origin, get_type_hints
 
+import docstring_parser
 import gymnasium as gym
 
 from .adapters import step_seconds
@@ -146,15 +148,25 @@ def stats_cmd(args: argparse.Namespace) -> None:
 
 def _print_stats(rows: list[dict]) -> None:
     print(
-        "| gait | friction | episodes | falls | steps | duty factor LF RF LH RH | mean duty | slip fraction |"
+        "| gait | friction | episodes | falls | steps | duty factor LF RF LH RH | mean duty | slip fraction "
+        "| slips /foot/s | contact changes /foot/s |"
     )
-    print("|---|---:|---:|---:|---:|---|---:|---:|")
+    print("|---|---:|---:|---:|---:|---|---:|---:|---:|---:|")
     for r in rows:
         duty = " ".join(f"{v:.2f}" for v in r["duty_factor"])
+        rates = [
+            _number(r["slip_fraction"], ".1%"), _number(r["slip_events_per_foot_s"], ".2f"),
+            _number(r["contact_changes_per_foot_s"], ".2f"),
+        ]  # fmt: skip
         print(
             f"| {r['gait']} | {r['friction']} | {r['episodes']} | {r['falls']} | {r['steps']} | {duty} | "
-            f"{r['duty_factor_mean']:.2f} | {r['slip_fraction']:.1%} |"
+            f"{r['duty_factor_mean']:.2f} | {' | '.join(rates)} |"
         )
+
+
+def _number(value: float, spec: str) -> str:
+    """``value`` formatted by ``spec``, or ``-`` for NaN (a dataset that did not record it)."""
+    return "-" if math.isnan(value) else format(value, spec)
 
 
 def train_contact_cmd(args: argparse.Namespace) -> None:
@@ -233,10 +245,10 @@ def evaluate_cmd(args: argparse.Namespace) -> None:
 
 
 def field_docs(cls: type) -> dict[str, str]:
-    """Each field's line of a dataclass's Google-style ``Args:`` docstring section, as plain text.
+    """Each field's entry of a dataclass's Google-style ``Args:`` docstring section, as plain text.
 
-    An entry may document several fields at once (``epochs, batch_size: The recipe.``); reST markup
-    (``code``, :data:`NAME`) is written plainly.
+    Read with ``docstring_parser``; an entry may document several fields at once (``epochs, batch_size: The
+    recipe.``); reST markup (``code``, :data:`NAME`) is written plainly.
 
     Example:
         >>> from pi_gym.datasets import CollectConfig
@@ -244,19 +256,13 @@ def field_docs(cls: type) -> dict[str, str]:
         'Length of an episode, seconds.'
     """
     docs: dict[str, str] = {}
-    names: list[str] = []
-    plain = re.sub(r":\w+:`~?([^`]*)`", r"\1", inspect.getdoc(cls) or "").replace("``", "")
-    lines = plain.splitlines()
-    start = lines.index("Args:") + 1 if "Args:" in lines else len(lines)
-    for line in lines[start:]:
-        if line and not line.startswith(" "):
-            break  # the next section
-        entry = re.fullmatch(r" {4}(\w+(?:, \w+)*): (.*)", line)
-        if entry:
-            names = entry[1].split(", ")
-            docs.update(dict.fromkeys(names, entry[2]))
-        elif line.strip():
-            docs.update({n: f"{docs[n]} {line.strip()}" for n in names})
+    for param in docstring_parser.parse(
+        inspect.getdoc(cls) or "", docstring_parser.DocstringStyle.GOOGLE
+    ).params:
+        text = re.sub(r":\w+:`~?([^`]*)`", r"\1", " ".join((param.description or "").split())).replace(
+            "``", ""
+        )
+        docs.update(dict.fromkeys(param.arg_name.split(", "), text))
     return docs
 
 
@@ -420,11 +426,14 @@ def _stats_arguments(p: argparse.ArgumentParser) -> None:
 
 def _train_contact_arguments(p: argparse.ArgumentParser) -> None:
     from .contact.models import MODELS
-    from .contact.recipe import SIGNAL_VERSIONS, STANDARDISATIONS, AdaptationConfig, TrainConfig
+    from .contact.recipe import SIGNAL_VERSIONS, SPLIT_UNITS, STANDARDISATIONS, AdaptationConfig, TrainConfig
 
     add_config_arguments(
         p, TrainConfig, flags={"gaits": "--gait", "frictions": "--friction"},
-        choices={"model": tuple(MODELS), "versions": SIGNAL_VERSIONS, "standardise": STANDARDISATIONS},
+        choices={
+            "model": tuple(MODELS), "versions": SIGNAL_VERSIONS, "standardise": STANDARDISATIONS,
+            "split_by": SPLIT_UNITS,
+        },
         parsers={"signals": _signals},
         skip=("name", "adaptation"),
     )  # fmt: skip

@@ -44,6 +44,13 @@ SIGNALS: dict[str, Signal] = {
         ),
         Signal("joint_torque", True, True, "N m", "actuator torque at each joint"),
         Signal("foot_force", True, False, "N", "contact force on the foot link from the world, base frame"),
+        Signal(
+            "foot_force_estimate",
+            True,
+            False,
+            "N",
+            "foot_force estimated from joint torques and leg kinematics (quasi-static), base frame",
+        ),
         Signal("base_ang_vel", False, False, "rad/s", "base angular velocity, base frame (gyroscope)"),
         Signal(
             "base_lin_acc",

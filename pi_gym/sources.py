@@ -55,13 +55,14 @@ def _legs_kernel(
     feet,
     offsets,
     cells,
+    tips,
 ):  # pragma: no cover - compiled
     """Joint and foot signals into ``buf`` at ``starts`` (-1: not observed), from MuJoCo's kinematics.
 
-    Foot tips are ``xpos + xmat @ offset``, taken relative to the base origin in the base frame. Their
-    velocity relative to the base frame is ``(v_foot - v_base) + (w_foot - w_base) x (tip - c)``, from
-    MuJoCo's spatial velocities ``cvel = [w, v]`` at the root's subtree centre of mass ``c``, in the base
-    frame too.
+    Foot tips are ``xpos + xmat @ offset`` (also written to ``tips``, world frame), taken relative to the base
+    origin in the base frame. Their velocity relative to the base frame is
+    ``(v_foot - v_base) + (w_foot - w_base) x (tip - c)``, from MuJoCo's spatial velocities ``cvel = [w, v]``
+    at the root's subtree centre of mass ``c``, in the base frame too.
     """
     for k, source in enumerate((qpos, qvel, qfrc)):
         if starts[k] >= 0:
@@ -75,6 +76,7 @@ def _legs_kernel(
         tip = [
             xpos[f, i] + m[3 * i] * off[0] + m[3 * i + 1] * off[1] + m[3 * i + 2] * off[2] for i in range(3)
         ]
+        tips[n, 0], tips[n, 1], tips[n, 2] = tip[0], tip[1], tip[2]
         w0, w1, w2 = cvel[f, 0] - cvel[base, 0], cvel[f, 1] - cvel[base, 1], cvel[f, 2] - cvel[base, 2]
         r0, r1, r2 = tip[0] - c[0], tip[1] - c[1], tip[2] - c[2]
         v0 = cvel[f, 3] - cvel[base, 3] + w1 * r2 - w2 * r1
@@ -86,6 +88,52 @@ def _legs_kernel(
                 buf[starts[3] + 3 * cells[n] + j] = rot[j] * p0 + rot[3 + j] * p1 + rot[6 + j] * p2
             if starts[4] >= 0:
                 buf[starts[4] + 3 * cells[n] + j] = rot[j] * v0 + rot[3 + j] * v1 + rot[6 + j] * v2
+
+
+ESTIMATE_RCOND = 0.05
+"""Singular values of a leg's Jacobian below this fraction of its largest are dropped by the force estimate.
+
+A force along such a direction (along a stretched leg) barely loads the joints, so the torques cannot tell it:
+it is left out rather than amplified from torque noise (0.5 N m at 5 % of a 0.5 m lever would be 20 N)."""
+
+
+@njit(cache=True, nogil=True)
+def _force_estimate_kernel(
+    out, jac, dofs, bias, actuator, passive, rot, rcond
+):  # pragma: no cover - compiled
+    """Per leg, the foot force ``f`` (base frame) with ``J^T f = bias - actuator - passive`` on its dofs.
+
+    ``jac`` holds each foot tip's translation Jacobian ``(n_legs, 3, nv)``, world frame; ``dofs`` each leg's
+    dof addresses, -1 where the leg has fewer than three. ``f`` is the least-squares, minimum-norm solution
+    ``pinv(J^T) load``, singular values below ``rcond`` times the largest dropped, rotated by ``R^T``. Where
+    ``|det J| >= rcond |J|_F^3`` no singular value is dropped (``s_min / s_max >= |det J| / s_max^3``), and
+    Cramer's rule gives the same ``f`` without an SVD.
+    """
+    jt, load, f = np.zeros((3, 3)), np.zeros(3), np.zeros(3)
+    for n in range(jac.shape[0]):
+        jt[:], load[:] = 0.0, 0.0
+        for k in range(dofs.shape[1]):
+            dof = dofs[n, k]
+            if dof >= 0:
+                for i in range(3):
+                    jt[k, i] = jac[n, i, dof]
+                load[k] = bias[dof] - actuator[dof] - passive[dof]
+        c0 = jt[1, 1] * jt[2, 2] - jt[1, 2] * jt[2, 1]  # cofactors of the first row
+        c1 = jt[1, 2] * jt[2, 0] - jt[1, 0] * jt[2, 2]
+        c2 = jt[1, 0] * jt[2, 1] - jt[1, 1] * jt[2, 0]
+        det = jt[0, 0] * c0 + jt[0, 1] * c1 + jt[0, 2] * c2
+        if abs(det) >= rcond * np.sum(jt * jt) ** 1.5:
+            for i in range(3):  # f_i = det(J^T with column i replaced by load) / det
+                a, b = (i + 1) % 3, (i + 2) % 3
+                f[i] = (
+                    load[0] * (jt[1, a] * jt[2, b] - jt[1, b] * jt[2, a])
+                    + load[1] * (jt[2, a] * jt[0, b] - jt[2, b] * jt[0, a])
+                    + load[2] * (jt[0, a] * jt[1, b] - jt[0, b] * jt[1, a])
+                ) / det
+        else:
+            f[:] = np.linalg.pinv(jt, rcond) @ load
+        for j in range(3):  # into the base frame: R^T f, with R = xmat[base] stored row by row
+            out[n, j] = rot[j] * f[0] + rot[3 + j] * f[1] + rot[6 + j] * f[2]
 
 
 def _body_id(model: mujoco.MjModel, body: str | int, what: str) -> int:
@@ -108,8 +156,15 @@ class MujocoSource:
     at rest); joint torques from the actuator forces; foot forces from the contacts with anything that is not
     the robot of each foot's rigid link (the foot body and the bodies it is welded to, up to the first one
     that moves on a joint: a shank with a foot sphere counts as a whole, as a force estimate from joint
-    torques would see it). Kinematics are recomputed at the current state before reading, so every
-    signal describes the same instant.
+    torques would see it). The foot force estimate is what a robot without foot sensors computes from its
+    joint torques and leg kinematics (Fink et al. 2020), quasi-statically: per leg, with ``J`` the Jacobian of
+    the foot tip with respect to the leg's own dofs, ``J^T f = qfrc_bias - qfrc_actuator - qfrc_passive`` on
+    those dofs (MuJoCo's Coriolis and gravity forces, the motor torques, the joint damping), solved by
+    least squares (see :data:`ESTIMATE_RCOND`); it leaves out the inertia ``M qacc``, so a swinging leg
+    reads its own acceleration as a force. Kinematics are recomputed at the current state before reading, so
+    every signal describes the same instant; the torques and the contacts (``foot_force``), and the bias and
+    damping forces of the estimate, are those of the last forward pass (``mj_step``'s, at the start of its
+    last physics step).
 
     Args:
         model: The MuJoCo model.
@@ -131,7 +186,8 @@ class MujocoSource:
         cells = morph.cell_legs()
         self._legs = [(i, leg) for i, leg in enumerate(cells) if leg is not None]
         joint_slots, qadr, dadr = [], [], []
-        for i, leg in self._legs:
+        self._leg_dofs = np.full((len(self._legs), 3), -1, dtype=np.int64)  # each leg's dofs, -1 padded
+        for n, (i, leg) in enumerate(self._legs):
             if leg.foot is None:
                 raise ValueError(f"leg {leg.name!r} names no foot body, which a MuJoCo source needs")
             for k, joint in enumerate(leg.joints):
@@ -141,6 +197,7 @@ class MujocoSource:
                 joint_slots.append(3 * i + k)
                 qadr.append(model.jnt_qposadr[jid])
                 dadr.append(model.jnt_dofadr[jid])
+                self._leg_dofs[n, k] = model.jnt_dofadr[jid]
         self._joint_slots, self._qadr, self._dadr = (
             np.asarray(a, dtype=np.int64) for a in (joint_slots, qadr, dadr)
         )
@@ -153,6 +210,9 @@ class MujocoSource:
         self._model = model
         self._six = np.zeros(6)
         self._force = np.zeros(6)
+        self._tips = np.zeros((len(self._feet), 3))
+        self._jac = np.zeros((len(self._feet), 3, model.nv))
+        self._estimate = np.zeros((len(self._feet), 3))
         self.last_contacts: tuple[NDArray[np.float64], NDArray[np.bool_]] | None = None
         """The foot contacts found while reading the last sample with ``foot_force`` (see ``contacts``)."""
         self._buf = np.zeros(layout.size)
@@ -185,12 +245,14 @@ class MujocoSource:
         _legs_kernel(
             self._buf, self._starts, self._joint_slots, self._qadr, self._dadr, d.qpos, d.qvel,
             d.qfrc_actuator, d.xpos, d.xmat, d.cvel, d.subtree_com, self._base, self._root, self._feet,
-            self._offsets, self._foot_cells,
+            self._offsets, self._foot_cells, self._tips,
         )  # fmt: skip
         for signal, block in self._blocks:
             if signal == "foot_force":
                 self.last_contacts = self.contacts(d)
                 block[self._foot_cells] = self.last_contacts[0]
+            elif signal == "foot_force_estimate":
+                block[self._foot_cells] = self._force_estimate(d)
             elif signal == "base_ang_vel":
                 mujoco.mj_objectVelocity(m, d, self._imu[0], self._imu[1], self._six, 1)
                 block[0] = self._six[:3]
@@ -200,6 +262,21 @@ class MujocoSource:
                 block[0] = self._six[3:]
         out[self._real] = self._buf[self._real]
         return out
+
+    def _force_estimate(self, d: mujoco.MjData) -> NDArray[np.float64]:
+        """Per leg, the foot force estimated from the joint torques (see the class), newtons, base frame.
+
+        Like ``contacts``' forces, the force on the foot from the world: the ground pushes a standing robot's
+        feet up. Reads the kinematics and foot tips ``read`` has just computed.
+        """
+        m = self._model
+        for n, foot in enumerate(self._feet):
+            mujoco.mj_jac(m, d, self._jac[n], None, self._tips[n], foot)
+        _force_estimate_kernel(
+            self._estimate, self._jac, self._leg_dofs, d.qfrc_bias, d.qfrc_actuator, d.qfrc_passive,
+            d.xmat[self._base], ESTIMATE_RCOND,
+        )  # fmt: skip
+        return self._estimate
 
     def contacts(self, d: mujoco.MjData) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Per leg, the force on the foot link from bodies that are not the robot's, and whether it touches.

@@ -67,6 +67,7 @@ def test_user_errors_are_one_line_with_status_2_and_leave_no_run_directory(tmp_p
         ("collect", "--robot", "b3", "--samples", "10", "--out", "d"): "invalid choice: 'b3'",
         ("collect", "--robot", "b2", "--gait", "gallop", "--samples", "10", "--out", "d"): "trot, crawl",
         ("train-contact", "--data", missing, "--model", "transformer", "--out", "m"): "'concat_cnn'",
+        ("train-contact", "--data", missing, "--split-by", "windows", "--out", "m"): "choose from 'episode'",
     }
     runs = {  # all at once: each is a fresh Python that imports pi-gym
         case: subprocess.Popen(
@@ -121,6 +122,7 @@ def test_help_shows_defaults_and_choices():
     assert "Length of an episode, seconds. (default: 20.0)" in collect
     view = command_help("view")
     assert "(default: 60)" in view and "(default: joint_pos," in view
+    assert "--split-by {episode,window} episode (no episode is in" in command_help("train-contact")
 
 
 @pytest.mark.parametrize(

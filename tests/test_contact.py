@@ -36,7 +36,16 @@ from pi_gym.contact.adaptation import teacher_probabilities, teacher_states
 from pi_gym.contact.card import ModelCard, ModelSpec
 from pi_gym.contact.evaluate import predict_split
 from pi_gym.contact.metrics import steps_to_change
-from pi_gym.contact.windows import dataset_bounds, load_splits, split_inputs
+from pi_gym.contact.windows import (
+    PARTS,
+    TrainingData,
+    WindowSplit,
+    dataset_bounds,
+    keep_gaits,
+    load_parts,
+    load_splits,
+    split_inputs,
+)
 from pi_gym.datasets import CollectConfig, RolloutDataset, collect, pi_tiles, tile_names
 from pi_gym.encoding import PIEncoder
 from pi_gym.envs import LocomotionEnv
@@ -177,7 +186,7 @@ def test_windows_of_every_model_share_labels(data_dir):
     bounds = dataset_bounds(pi)
     x_pi, c_pi = pi.pi_windows(bounds, first=149, stride=7)
     x_raw, c_raw = raw.raw_windows(first=149, stride=7)
-    assert x_pi.shape[1:] == (18, 3, 20, 20) and x_raw.shape[1:] == (150, 78)
+    assert x_pi.shape[1:] == (18, 3, 20, 20) and x_raw.shape[1:] == (150, 90)
     assert len(x_pi) == len(x_raw) and np.array_equal(c_pi, c_raw)
     # the PI window ending at step t holds steps t-9..t: the same as the last 10 steps of the raw window
     x_short, _ = RolloutDataset(data_dir, 10).raw_windows(first=149, stride=7)
@@ -353,6 +362,54 @@ def test_split_by_episode_shares_no_episode(data_dir):
     parts = RolloutDataset(data_dir, 10).split((0.7, 0.15, 0.15), seed=0)
     keys = [{(e.shard, e.key) for e in p.episodes} for p in parts]
     assert not (keys[0] & keys[1]) and not (keys[0] & keys[2]) and not (keys[1] & keys[2])
+
+
+def test_split_by_window_pools_the_windows_of_every_episode_and_cuts_them_at_random(data_dir):
+    config = TrainConfig(data=(str(data_dir),), model="mlp", split_by="window", first=0)
+    parts, split = load_parts(data_dir, 10, DEFAULT_SIGNALS, config)
+    ds = parts["train"]
+    assert all(p.episodes == ds.episodes for p in parts.values())  # each part: every episode, some windows
+    owned = {part: split.keep(ds, part, 0, 1) for part in PARTS}  # of the windows of every step, in order
+    steps = sum(e.steps for e in ds.episodes)
+    assert np.array_equal(sum(o.astype(int) for o in owned.values()), np.ones(steps))  # each window once
+    for part, fraction in zip(PARTS, config.split, strict=True):
+        assert abs(owned[part].sum() - fraction * steps) <= 1
+    episode = np.repeat(np.arange(len(ds.episodes)), [e.steps for e in ds.episodes])
+    shared = set(episode[owned["train"]]) & set(episode[owned["val"]]) & set(episode[owned["test"]])
+    assert len(shared) == len(ds.episodes)  # every episode has windows in all three parts
+    assert (owned["test"][1:] & owned["train"][:-1]).mean() > 0.05  # a test window, its neighbour trains
+    again, other = (WindowSplit.draw(ds, config.split, seed) for seed in (0, 1))
+    assert all(np.array_equal(again.owners[k], v) for k, v in split.owners.items())
+    assert not all(np.array_equal(other.owners[k], v) for k, v in split.owners.items())
+    # a run's windows of a part are those it owns: every step once, here (first 0, stride 1)
+    data = TrainingData.load(config)
+    assert [len(data.labelled(part)[1]) for part in PARTS] == [o.sum() for o in owned.values()]
+    # by episode, as before: whole episodes, the parts of load_splits
+    by_episode, none = load_parts(data_dir, 10, DEFAULT_SIGNALS, replace(config, split_by="episode"))
+    assert none is None and TrainingData.load(replace(config, split_by="episode")).window_split is None
+    episodes = load_splits(data_dir, 10, DEFAULT_SIGNALS, None, config.split, 0)
+    assert {k: p.episodes for k, p in by_episode.items()} == {k: p.episodes for k, p in episodes.items()}
+    with pytest.raises(ValueError, match=r"^split_by must be one of \('episode', 'window'\), got 'step'$"):
+        replace(config, split_by="step")
+    with pytest.raises(ValueError, match=r"^split_by='window' splits labelled data only; unlabelled .*"):
+        config.adapted(unlabelled=("data/go2",), teacher=("runs/teacher",))
+    with pytest.raises(ValueError, match=r"split by window is scored on windows of its gaits \['trot'\]"):
+        load_parts(data_dir, 10, DEFAULT_SIGNALS, replace(config, gaits=("trot",)), gaits=("crawl",))
+
+
+def test_a_model_split_by_window_is_scored_on_the_windows_of_its_own_test_split(data_dir, tmp_path, capsys):
+    config = TrainConfig(data=(str(data_dir),), model="mlp", split_by="window", stride=5, epochs=1, lr=1e-3)
+    card = train_contact(config, tmp_path / "w", progress=False, log=lambda _: None)
+    assert card.training.config.split_by == "window" and "--split-by window" in card.training.command
+    parts, split = load_parts(data_dir, 10, DEFAULT_SIGNALS, config)
+    assert card.metrics["test"]["samples"] == split.keep(parts["test"], "test", None, 5).sum()
+    assert evaluate_model(tmp_path / "w", data_dir, "test", log=lambda _: None) == card.metrics["test"]
+    main(["eval-contact", "--model", str(tmp_path / "w"), "--data", str(data_dir), "--json"])  # every step
+    metrics = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert metrics["samples"] == split.keep(parts["test"], "test", None, 1).sum()
+    trot = evaluate_model(tmp_path / "w", data_dir, "test", gaits=("trot",), log=lambda _: None, stride=1)
+    trotting = keep_gaits(parts["test"], ("trot",), data_dir)
+    assert trot["samples"] == split.keep(trotting, "test", None, 1).sum()  # the same windows, of one gait
 
 
 def test_grf_threshold_separates_stance_from_swing(data_dir):

@@ -36,6 +36,7 @@ from pi_gym.datasets import (
     write_shard,
 )
 from pi_gym.datasets.format import read_episode
+from pi_gym.datasets.statistics import contact_events
 from pi_gym.envs import LocomotionEnv
 from pi_gym.morphology import Morphology
 
@@ -76,7 +77,7 @@ def test_collection_writes_shards_of_episodes(dataset_dir):
         assert {"robot", "terrain", "gait", "friction", "seed", "dt", "encoding_version"} <= set(
             episode.attrs
         )
-        assert episode["signals"].shape[1] == 78 and episode["contact"].dtype == bool
+        assert episode["signals"].shape[1] == 90 and episode["contact"].dtype == bool
         assert not np.array_equal(
             episode["signals"][:], episode["clean_signals"][:]
         )  # sensor noise by default
@@ -167,6 +168,39 @@ def test_statistics(dataset_dir):
     duty = {r["gait"]: r["duty_factor_mean"] for r in rows if r["friction"] == 1.0}
     assert duty["crawl"] > duty["trot"]  # a crawl keeps three feet down, a trot two
     assert all(0 <= r["slip_fraction"] <= 1 for r in rows)
+    # the feet of a blind gait slide more on mu = 0.2 than on 1.0 (about 4 times as much stance, here)
+    slip = {(r["gait"], r["friction"]): r["slip_fraction"] for r in rows}
+    assert all(slip[gait, 0.2] > 2 * slip[gait, 1.0] for gait in ("trot", "crawl"))
+    rate = 1 / RolloutDataset(dataset_dir.out).meta.dt  # samples per second
+    for r in rows:
+        assert 0 < r["slip_events_per_foot_s"] <= rate / 2  # a slip and one sample without, at the most
+        assert 0 < r["contact_changes_per_foot_s"] < rate  # every sample but the first, at the most
+
+
+def test_contact_events_count_stance_slips_and_contact_changes_by_hand():
+    # LF: down 3 samples (slipping twice in a row), up, down 2 (slipping once): 2 slip runs, 2 changes
+    # RF: up, then down from the third sample, slipping until a speed not recorded (NaN): 1 run, 1 change
+    contact = np.array([[1, 0], [1, 0], [1, 1], [0, 1], [1, 1], [1, 1]], dtype=bool)
+    speed = np.array([[0.2, 0.9], [0.3, 0.9], [0.0, 0.5], [0.5, 0.5], [0.2, 0.5], [0.0, np.nan]])
+    counts = {k: v.tolist() for k, v in contact_events(contact, speed).items()}
+    assert counts == {"stance": [5, 4], "slip": [3, 3], "slip_events": [2, 1], "contact_changes": [2, 1]}
+    assert contact_events(contact, speed, slip_speed=0.25)["slip_events"].tolist() == [1, 1]
+    steady = contact_events(np.ones((4, 1), bool), np.zeros((4, 1)))
+    assert steady["slip_events"].tolist() == steady["contact_changes"].tolist() == [0]
+
+
+def test_statistics_of_data_without_foot_speeds_count_contact_changes_but_no_slip(tmp_path, capsys):
+    contacts = np.tile([[1, 1, 0, 0], [1, 1, 0, 0], [0, 0, 1, 1], [0, 0, 1, 1]], (10, 1)).astype(bool)
+    steps = len(contacts)
+    fields = {k: np.zeros((steps, n)) for k, n in (("q", 12), ("qd", 12), ("imu_acc", 3), ("imu_omega", 3),
+                                                    ("p", 12), ("v", 12))}  # fmt: skip
+    scipy.io.savemat(tmp_path / "walk.mat", {**fields, "contacts": contacts})
+    import_mat([tmp_path / "walk.mat"], tmp_path / "imported", dt=0.01)
+    (row,) = statistics(RolloutDataset(tmp_path / "imported"))
+    assert np.isnan(row["slip_fraction"]) and np.isnan(row["slip_events_per_foot_s"])
+    assert row["contact_changes_per_foot_s"] == pytest.approx((steps // 2 - 1) / (steps * 0.01))
+    main(["stats", str(tmp_path / "imported")])
+    assert capsys.readouterr().out.splitlines()[-1].endswith(" | 0.50 | - | - | 47.50 |")
 
 
 @pytest.fixture

@@ -136,27 +136,6 @@ def test_rl_benchmark_reports_the_committed_runs(tmp_path, name):
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_table2_benchmark_trains_only_the_asked_training_sets(tmp_path):
-    from pi_gym.datasets import CollectConfig, collect
-
-    data = CollectConfig("go1", controller="reference", frictions=(1.0, 0.2), seconds=1.0, samples=4000,
-                         out=str(tmp_path / "data"))  # fmt: skip
-    collect(data, progress=False)
-    out = tmp_path / "runs"
-    args = [sys.executable, ROOT / "benchmarks" / "contact.py", "--data", data.out, "--out", out, "--gaits",
-            "trot", "--models", "grf,mlp", "--first", "20", "--stride", "5", "--fused-stride", "10",
-            "--epochs", "1"]  # fmt: skip
-    result = subprocess.run([*args, "--train", "fused"], check=True, capture_output=True, text=True)
-    rows = json.loads((out / "results-trot-grf-mlp-fused.json").read_text())
-    runs = [(r["model"], r["train"], r["test"]) for r in rows]
-    assert runs == [("grf", "fused", "fused"), ("mlp", "fused", "fused")]
-    assert all(0 < r["state_accuracy"] <= 1 for r in rows)
-    assert (out / "trot-fused-mlp" / "card.json").is_file() and not (out / "trot-stable-mlp").exists()
-    assert sum(line.startswith("| trot - fused |") for line in result.stdout.splitlines()) == 2
-    wrong = subprocess.run([*args, "--train", "fused,icy"], capture_output=True, text=True)
-    assert wrong.returncode != 0 and "--train takes stable, fused, comma-separated; got icy" in wrong.stderr
-
-
 def test_sample_rate_benchmark_scores_both_rates_on_the_same_instants(tmp_path):
     from pi_gym.datasets import CollectConfig, collect
 

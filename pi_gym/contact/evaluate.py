@@ -34,7 +34,7 @@ def evaluate_model(
         name_or_dir: A saved model directory or the name of a bundled head.
         data: A dataset directory.
         split: ``"all"`` episodes, or the ``"train"``, ``"val"`` or ``"test"`` part of the split the model was
-            trained with (same fractions, seed and gait filter).
+            trained with (same fractions, seed and gait filter; of a split by window, the same windows).
         frictions: Keep only episodes on these frictions.
         gaits: Keep only these gaits (default: the model's training gaits).
         log: Where messages go.
@@ -71,7 +71,8 @@ def predict_split(
     """What :func:`evaluate_model` scores: the predicted and true contact states of the windows it takes.
 
     Arguments as :func:`evaluate_model`'s. The windows end at the card's ``first`` step of each episode of the
-    returned dataset (in its order), every ``stride`` steps (by default the card's ``eval_stride``).
+    returned dataset (in its order), every ``stride`` steps (by default the card's ``eval_stride``); of a
+    model split by window, only those of ``split`` (:meth:`~pi_gym.contact.windows.WindowSplit.keep`).
 
     Example:
         >>> predicted, states, test = predict_split("runs/b2", "data/b2")  # doctest: +SKIP

@@ -28,21 +28,50 @@ class ModelInput(enum.Enum):
     RAW_WINDOWS = "raw_windows"
     """Raw windows ``(N, w, D)`` float32 (:meth:`RolloutDataset.raw_windows`)."""
     FOOT_FORCE = "foot_force"
-    """Vertical foot forces ``(N, n_legs)`` at the window ends (:func:`vertical_forces`)."""
+    """Vertical foot forces ``(N, n_legs)`` at the window ends, the simulator's contact forces: an oracle
+    (:func:`vertical_forces`)."""
+    FOOT_FORCE_ESTIMATE = "foot_force_estimate"
+    """Vertical foot forces ``(N, n_legs)`` at the window ends, estimated from the joint torques: what a robot
+    without foot sensors computes (:func:`vertical_forces`)."""
+
+
+FORCE_SIGNALS = {
+    "foot_force": "the GRF baseline needs the foot_force signal",
+    "foot_force_estimate": "the estimated-force baseline needs the foot_force_estimate signal (recorded by "
+    "datasets collected after pi-gym 0.1.0)",
+}
+"""The force signals :func:`vertical_forces` reads, and what it says when a dataset lacks one."""
 
 
 def vertical_forces(
-    dataset: RolloutDataset, first: int | None = None, stride: int = 1, reset_steps: int = 0
+    dataset: RolloutDataset,
+    first: int | None = None,
+    stride: int = 1,
+    reset_steps: int = 0,
+    signal: str = "foot_force",
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """Vertical foot forces ``(N, n_legs)`` (``foot_force/<leg>/z``, base frame) and the contacts.
+    """Vertical foot forces ``(N, n_legs)`` (``<signal>/<leg>/z``, base frame) and the contacts.
 
     Taken at the steps where the windows of a dataset with the same ``first``, ``stride`` and
     ``reset_steps`` end.
+
+    Args:
+        dataset: The episodes.
+        first: Step of each episode at which the first window ends.
+        stride: Steps between consecutive windows.
+        reset_steps: Also the steps of the windows ending in the first ``reset_steps`` steps of an episode.
+        signal: ``foot_force``, the simulator's contact force (an oracle: the labels come from the same
+            contacts), or ``foot_force_estimate``, the force estimated from the joint torques.
+
+    Raises:
+        ValueError: If ``signal`` is neither, or the dataset does not read it.
     """
-    if "foot_force" not in dataset.signals:
-        raise ValueError(f"the GRF baseline needs the foot_force signal; the dataset reads {dataset.signals}")
+    if signal not in FORCE_SIGNALS:
+        raise ValueError(f"signal must be one of {list(FORCE_SIGNALS)}, got {signal!r}")
+    if signal not in dataset.signals:
+        raise ValueError(f"{FORCE_SIGNALS[signal]}; the dataset reads {list(dataset.signals)}")
     names = dataset.layout.feature_names
-    columns = [names.index(f"foot_force/{leg.name}/z") for leg in dataset.layout.morphology.legs]
+    columns = [names.index(f"{signal}/{leg.name}/z") for leg in dataset.layout.morphology.legs]
     x, contact = dataset.samples(first, stride, reset_steps)
     return x[:, columns], contact
 
@@ -86,7 +115,7 @@ def model_windows(
         lead: Windows end this many steps after the step whose contacts they are given (an offline labeller;
             see :meth:`RolloutDataset.raw_windows`); foot forces have no window, so none.
     """
-    if lead and kind is ModelInput.FOOT_FORCE:
+    if lead and kind in (ModelInput.FOOT_FORCE, ModelInput.FOOT_FORCE_ESTIMATE):
         raise ValueError(f"foot forces are read at the labelled step itself: lead must be 0, got {lead}")
     if kind is ModelInput.PI_TILES:
         if bounds is None:
@@ -95,5 +124,5 @@ def model_windows(
     elif kind is ModelInput.RAW_WINDOWS:
         x, contact = dataset.raw_windows(first, stride, reset_steps, lead)
     else:
-        x, contact = vertical_forces(dataset, first, stride, reset_steps)
+        x, contact = vertical_forces(dataset, first, stride, reset_steps, kind.value)
     return x, contact

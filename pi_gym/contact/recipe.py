@@ -4,10 +4,11 @@
 batch 64, ReduceLROnPlateau on the validation loss (factor 0.2, patience 3), the checkpoint with the best
 validation loss kept, on datasets split by episode (so no window is in two splits; the split depends only on
 the data, the gait filter and the split seed, so models trained on different friction subsets of one
-dataset share its test episodes). :class:`AdaptationConfig`, its ``adaptation``, holds the knobs of the
-cross-robot study (:mod:`pi_gym.contact.adaptation`); its defaults leave the recipe as it is. Both are
-plain frozen dataclasses: ``pi-gym train-contact`` has one option per field, and a model's card records
-them (:class:`~pi_gym.contact.card.TrainingRecord`).
+dataset share its test episodes) or, to measure what a random split of windows leaks, by window.
+:class:`AdaptationConfig`, its ``adaptation``, holds the knobs of the cross-robot study
+(:mod:`pi_gym.contact.adaptation`); its defaults leave the recipe as it is. Both are plain frozen
+dataclasses: ``pi-gym train-contact`` has one option per field, and a model's card records them
+(:class:`~pi_gym.contact.card.TrainingRecord`).
 """
 
 from __future__ import annotations
@@ -28,6 +29,9 @@ SIGNAL_VERSIONS = ("noisy", "clean")
 
 STANDARDISATIONS = ("pooled", "per_robot")
 """How a raw-window model's features are standardised (:attr:`TrainConfig.standardise`)."""
+
+SPLIT_UNITS = ("episode", "window")
+"""What a run's data is split by (:attr:`TrainConfig.split_by`)."""
 
 
 @dataclass(frozen=True)
@@ -132,8 +136,13 @@ class TrainConfig:
         signals: Signals the model sees.
         gaits: Keep only these gaits (before the split).
         frictions: Train and validate only on these frictions (after the split).
-        split: Train, validation and test fractions of the episodes.
-        split_seed: Seed of the split by episode.
+        split: Train, validation and test fractions of the episodes (of the windows, split by window).
+        split_seed: Seed of the split.
+        split_by: ``episode`` (no episode is in two splits) or ``window``: the windows ending at every
+            step of all episodes are pooled and split at random (seeded by ``split_seed``), so a test
+            window's neighbours, nearly the same windows, are in training: to measure that leak, not to
+            score a model. A run takes, of its split's windows, those at its ``first`` and ``stride``;
+            unlabelled robots need ``episode``.
         first: Step of each episode at which the first window ends (default ``window - 1``); the same value
             for every model gives every model the same labelled samples.
         stride: Steps between consecutive windows of the training and validation sets.
@@ -172,6 +181,7 @@ class TrainConfig:
     frictions: tuple[float, ...] | None = None
     split: tuple[float, float, float] = (0.7, 0.15, 0.15)
     split_seed: int = 0
+    split_by: str = "episode"
     first: int | None = None
     stride: int = 1
     data_strides: tuple[int, ...] | None = None
@@ -207,6 +217,13 @@ class TrainConfig:
             raise ValueError(
                 f"data_strides must be one stride >= 1 per data directory ({len(self.data)}), got "
                 f"{self.data_strides}"
+            )
+        if self.split_by not in SPLIT_UNITS:
+            raise ValueError(f"split_by must be one of {SPLIT_UNITS}, got {self.split_by!r}")
+        if self.split_by == "window" and self.adaptation.unlabelled:
+            raise ValueError(
+                f"split_by='window' splits labelled data only; unlabelled {self.adaptation.unlabelled} need "
+                "split_by='episode'"
             )
         if self.standardise not in STANDARDISATIONS:
             raise ValueError(f"standardise must be one of {STANDARDISATIONS}, got {self.standardise!r}")

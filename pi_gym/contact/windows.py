@@ -1,9 +1,10 @@
 """The data windows a contact model learns from and is scored on, and how each robot's windows are read.
 
-Datasets are split by episode (:func:`load_splits`), so no window is in two splits. :class:`TrainingData`
-holds a training run's splits and each robot's PI bounds or feature statistics, taken from its own train
-episodes (:func:`dataset_bounds`, :func:`dataset_standardisation`), and builds the run's windows;
-:func:`split_inputs` builds the windows a saved model is scored on, read by its card
+Datasets are split as a run says (:func:`load_parts`): by episode (:func:`load_splits`), so no window is in
+two splits, or by window (:class:`WindowSplit`), to measure what neighbouring windows leak.
+:class:`TrainingData` holds a training run's splits and each robot's PI bounds or feature statistics, taken
+from its own train episodes (:func:`dataset_bounds`, :func:`dataset_standardisation`), and builds the run's
+windows; :func:`split_inputs` builds the windows a saved model is scored on, read by its card
 (:func:`card_bounds`, :func:`robot_standardisation`).
 """
 
@@ -20,6 +21,7 @@ from torch import nn
 
 from ..bounds import Bounds, percentile_bounds
 from ..datasets import RolloutDataset
+from ..datasets.reader import random_parts
 from .card import ModelCard
 from .head import set_standardisation
 from .inputs import ModelInput, model_inputs
@@ -28,6 +30,9 @@ from .recipe import TrainConfig
 
 Windows = tuple[NDArray, NDArray[np.int64]]
 """Model inputs ``(N, ...)`` and their true contact states ``(N,)``."""
+
+PARTS = ("train", "val", "test")
+"""The parts of a split, in the order of :attr:`TrainConfig.split`'s fractions."""
 
 
 def load_dataset(
@@ -38,7 +43,11 @@ def load_dataset(
     jitter: int | None = None,
 ) -> RolloutDataset:
     """The episodes of one dataset directory, of ``gaits`` only if given, windows ``jitter``-ed if given."""
-    dataset = RolloutDataset(path, window, signals).jittered(jitter)
+    return keep_gaits(RolloutDataset(path, window, signals).jittered(jitter), gaits, path)
+
+
+def keep_gaits(dataset: RolloutDataset, gaits: Sequence[str] | None, path: str | Path) -> RolloutDataset:
+    """The episodes of ``dataset`` (of ``path``, which errors name) of one of ``gaits`` (all if None)."""
     if not gaits:
         return dataset
     try:
@@ -64,7 +73,122 @@ def load_splits(
         ['test', 'train', 'val']
     """
     parts = load_dataset(path, window, signals, gaits, jitter).split(split, seed=split_seed)
-    return dict(zip(("train", "val", "test"), parts, strict=True))
+    return dict(zip(PARTS, parts, strict=True))
+
+
+@dataclass(frozen=True)
+class WindowSplit:
+    """A split by window: the part that owns the window of each step of each episode.
+
+    The window of a step is the one labelled with that step's contacts (ending ``lead`` steps later). A
+    run's windows of a part are those of its ``first``, ``stride`` and ``reset_steps`` whose steps the part
+    owns (:meth:`keep`), so runs of any window, ``first`` or stride share one split of a dataset.
+
+    Args:
+        owners: Per episode (its shard and key), the part of each of its steps, an index into :data:`PARTS`.
+
+    Example:
+        >>> ds = RolloutDataset("data/b2", 10)  # doctest: +SKIP
+        >>> split = WindowSplit.draw(ds, (0.7, 0.15, 0.15), seed=0)  # doctest: +SKIP
+        >>> x, contact = ds.raw_windows(stride=5)  # doctest: +SKIP
+        >>> test = x[split.keep(ds, "test", None, 5)]  # doctest: +SKIP
+    """
+
+    owners: dict[tuple[Path, str], NDArray[np.int8]]
+
+    @classmethod
+    def draw(cls, dataset: RolloutDataset, fractions: Sequence[float], seed: int) -> WindowSplit:
+        """Every step of ``dataset``'s episodes, pooled and cut at random into parts of ``fractions``.
+
+        Cut as :meth:`~pi_gym.datasets.RolloutDataset.split` cuts episodes (:func:`random_parts`), so each
+        part owns its fraction of the steps within one.
+        """
+        steps = [e.steps for e in dataset.episodes]
+        owner = np.empty(sum(steps), np.int8)
+        for part, steps_of_part in enumerate(random_parts(len(owner), fractions, seed)):
+            owner[steps_of_part] = part
+        ends = zip(dataset.episodes, np.cumsum(steps, dtype=int), strict=True)
+        return cls({(e.shard, e.key): owner[end - e.steps : end] for e, end in ends})
+
+    def keep(
+        self,
+        dataset: RolloutDataset,
+        part: str,
+        first: int | None,
+        stride: int,
+        reset_steps: int = 0,
+        lead: int = 0,
+    ) -> NDArray[np.bool_]:
+        """Which of the windows of ``dataset`` that ``model_inputs`` takes ``part`` owns, in its order.
+
+        The windows :func:`~pi_gym.contact.inputs.model_inputs` takes with ``first``, ``stride``,
+        ``reset_steps`` and ``lead``; ``dataset``'s episodes are some of those the split was drawn on.
+        """
+        index = PARTS.index(part)
+        return np.concatenate([
+            self.owners[(e.shard, e.key)][dataset.labelled_steps(e.steps, first, stride, reset_steps, lead)]
+            == index
+            for e in dataset.episodes
+        ])  # fmt: skip
+
+
+def load_parts(
+    path: str | Path,
+    window: int,
+    signals: Sequence[str] | None,
+    run: TrainConfig,
+    gaits: Sequence[str] | None = None,
+) -> tuple[dict[str, RolloutDataset], WindowSplit | None]:
+    """The ``{"train", "val", "test"}`` parts of one directory as ``run`` splits it, and its split by window.
+
+    Split by episode: the parts of :func:`load_splits` of the run's gaits, each then kept to ``gaits``'
+    episodes (so a test part of some of the gaits holds no training episode), and None. Split by window:
+    the split of the run's gaits' episodes, so that ``gaits`` (some of them) keep the windows they had in
+    training, and every part holds every episode of ``gaits``.
+
+    Raises:
+        ValueError: If ``gaits`` are not some of the gaits of a run split by window.
+
+    Example:
+        >>> run = TrainConfig(("data/b2",), model="mlp", split_by="window")
+        >>> parts, split = load_parts("data/b2", 10, None, run)  # doctest: +SKIP
+        >>> owned = split.keep(parts["test"], "test", None, 1)  # doctest: +SKIP
+    """
+    jitter = run.adaptation.jitter
+    if run.split_by == "episode":
+        parts = load_splits(path, window, signals, run.gaits, run.split, run.split_seed, jitter)
+        return {name: keep_gaits(part, gaits, path) for name, part in parts.items()}, None
+    if gaits and run.gaits and set(gaits) - set(run.gaits):
+        raise ValueError(
+            f"{path}: a model split by window is scored on windows of its gaits {list(run.gaits)}, not "
+            f"{list(gaits)}"
+        )
+    dataset = load_dataset(path, window, signals, run.gaits, jitter)
+    split = WindowSplit.draw(dataset, run.split, run.split_seed)
+    return dict.fromkeys(PARTS, keep_gaits(dataset, gaits, path)), split
+
+
+def part_inputs(
+    kind: ModelInput,
+    dataset: RolloutDataset,
+    bounds: Bounds | None,
+    first: int | None,
+    stride: int,
+    reset_steps: int = 0,
+    lead: int = 0,
+    split: WindowSplit | None = None,
+    part: str | None = None,
+) -> Windows:
+    """:func:`~pi_gym.contact.inputs.model_inputs`, of a split by window only the windows ``part`` owns.
+
+    Every window of ``dataset`` if ``split`` or ``part`` is None: a split by episode, whose parts are
+    their episodes.
+    """
+    x, states = model_inputs(kind, dataset, bounds, first, stride, reset_steps, lead)
+    if split is None or part is None:
+        return x, states
+    keep = split.keep(dataset, part, first, stride, reset_steps, lead)
+    return x[keep], states[keep]
 
 
 def keep_frictions(dataset: RolloutDataset, frictions: Sequence[float] | None) -> RolloutDataset:
@@ -84,23 +208,36 @@ def join_by_robot(splits: Sequence[dict[str, RolloutDataset]]) -> list[dict[str,
     return list(joined.values())
 
 
-def dataset_bounds(dataset: RolloutDataset, stride: int = 10) -> Bounds:
-    """Percentile bounds of a dataset's signals (every ``stride``-th step), as a head trained on it uses."""
-    bounds = percentile_bounds(dataset.samples(stride=stride)[0], dataset.layout)
+def dataset_bounds(dataset: RolloutDataset, stride: int = 10, split: WindowSplit | None = None) -> Bounds:
+    """Percentile bounds of a dataset's signals (every ``stride``-th step), as a head trained on it uses.
+
+    Of a train part split by window (``split``), of the steps it owns only.
+    """
+    bounds = percentile_bounds(_samples(dataset, stride, split), dataset.layout)
     bounds.meta["robot"] = dataset.robot
     return bounds
 
 
-def dataset_standardisation(dataset: RolloutDataset, stride: int = 10) -> dict[str, list[float]]:
+def dataset_standardisation(
+    dataset: RolloutDataset, stride: int = 10, split: WindowSplit | None = None
+) -> dict[str, list[float]]:
     """Mean and std of a dataset's features (every ``stride``-th step), as a per-robot raw-window model uses.
+
+    Of a train part split by window (``split``), of the steps it owns only.
 
     Example:
         >>> scale = dataset_standardisation(RolloutDataset("data/b2", 10))  # doctest: +SKIP
         >>> len(scale["mean"]) == len(scale["std"])  # doctest: +SKIP
         True
     """
-    x = dataset.samples(stride=stride)[0]
+    x = _samples(dataset, stride, split)
     return {"mean": x.mean(0).tolist(), "std": np.maximum(x.std(0), 1e-6).tolist()}
+
+
+def _samples(dataset: RolloutDataset, stride: int, split: WindowSplit | None) -> NDArray[np.float64]:
+    """The samples of every ``stride``-th step of a dataset, of its train windows if ``split`` by window."""
+    x = dataset.samples(stride=stride)[0]
+    return x if split is None else x[split.keep(dataset, "train", None, stride)]
 
 
 def standardised(x: NDArray, scale: dict[str, list[float]] | None) -> NDArray:
@@ -112,7 +249,7 @@ def standardised(x: NDArray, scale: dict[str, list[float]] | None) -> NDArray:
 
 @dataclass(frozen=True)
 class TrainingData:
-    """A training run's datasets split by episode, and how it reads each robot's windows.
+    """A training run's datasets split as it says, and how it reads each robot's windows.
 
     Args:
         config: The run.
@@ -122,6 +259,8 @@ class TrainingData:
             ones.
         bounds: Each robot's PI bounds, of its train episodes on ``config.frictions`` (a PI model only).
         scales: Each robot's feature mean and std, as ``bounds`` (``config.standardise == "per_robot"``).
+        window_split: The split of ``config.data``'s windows, if it is split by window; every part of
+            ``dirs`` then holds every episode.
 
     Example:
         >>> data = TrainingData.load(TrainConfig(("data/b2",), model="mlp"))  # doctest: +SKIP
@@ -134,6 +273,7 @@ class TrainingData:
     robots: list[str]
     bounds: dict[str, Bounds]
     scales: dict[str, dict[str, list[float]]]
+    window_split: WindowSplit | None = None
 
     @classmethod
     def load(cls, config: TrainConfig) -> TrainingData:
@@ -142,13 +282,13 @@ class TrainingData:
         Raises:
             ValueError: If a robot is both in ``data`` and in ``unlabelled``.
         """
-        splitting = (
-            config.window_length, config.signals, config.gaits, config.split, config.split_seed,
-            config.adaptation.jitter,
-        )  # fmt: skip
-        dirs = [load_splits(p, *splitting) for p in config.data]
+        reading = (config.window_length, config.signals, config)
+        loaded = [load_parts(p, *reading) for p in config.data]
+        dirs = [parts for parts, _ in loaded]
+        owners = {k: v for _, s in loaded if s for k, v in s.owners.items()}  # of every directory
+        split = WindowSplit(owners) if config.split_by == "window" else None
         parts = join_by_robot(dirs)
-        unlabelled = join_by_robot([load_splits(p, *splitting) for p in config.adaptation.unlabelled])
+        unlabelled = join_by_robot([load_parts(p, *reading)[0] for p in config.adaptation.unlabelled])
         robots, new = ([p["train"].robot for p in ps] for ps in (parts, unlabelled))
         if set(robots) & set(new):
             raise ValueError(
@@ -160,8 +300,9 @@ class TrainingData:
         per_robot = config.standardise == "per_robot"
         return cls(
             config, dirs, unlabelled, robots + new,
-            bounds={r: dataset_bounds(d) for r, d in train.items()} if uses_pis else {},
-            scales={r: dataset_standardisation(d) for r, d in train.items()} if per_robot else {},
+            bounds={r: dataset_bounds(d, 10, split) for r, d in train.items()} if uses_pis else {},
+            scales={r: dataset_standardisation(d, 10, split) for r, d in train.items()} if per_robot else {},
+            window_split=split,
         )  # fmt: skip
 
     @property
@@ -169,20 +310,22 @@ class TrainingData:
         """What the run's model reads."""
         return get_model(self.config.model).input_kind
 
-    def windows(self, datasets: Sequence[tuple[RolloutDataset, int]], reset_weight: int = 1) -> Windows:
+    def windows(
+        self, datasets: Sequence[tuple[RolloutDataset, int]], reset_weight: int = 1, part: str | None = None
+    ) -> Windows:
         """Model inputs and true contact states of ``(dataset, stride)`` pairs, concatenated.
 
         The windows end at the run's ``first`` step and every ``stride`` steps, plus its ``reset_steps``
         windows, ``lead`` steps after the step they are labelled with; ``reset_weight - 1`` more copies of
-        each dataset's reset windows follow its windows.
+        each dataset's reset windows follow its windows. Split by window, only those ``part`` owns (the
+        datasets are of ``config.data``; None: every window, as of unlabelled robots, split by episode).
         """
         config, xs, ys = self.config, [], []
         for d, stride in datasets:
-            bounds = self.bounds.get(d.robot)
-            read = (config.reset_steps, config.adaptation.lead)
-            x, y = model_inputs(self.kind, d, bounds, config.first, stride, *read)
+            read = (config.reset_steps, config.adaptation.lead, self.window_split, part)
+            x, y = part_inputs(self.kind, d, self.bounds.get(d.robot), config.first, stride, *read)
             if reset_weight > 1:  # the reset windows alone: the strided ones would start past every episode
-                x0, y0 = model_inputs(self.kind, d, bounds, 2**62, 1, *read)
+                x0, y0 = part_inputs(self.kind, d, self.bounds.get(d.robot), 2**62, 1, *read)
                 x, y = (np.concatenate([a, *[a0] * (reset_weight - 1)]) for a, a0 in ((x, x0), (y, y0)))
             xs.append(standardised(x, self.scales.get(d.robot)))
             ys.append(y)
@@ -210,7 +353,7 @@ class TrainingData:
             if d[part].robot == robot
             for c in clean
         ]
-        return self.windows(pairs, reset_weight)
+        return self.windows(pairs, reset_weight, part)
 
 
 def split_inputs(
@@ -228,18 +371,19 @@ def split_inputs(
 
     The windows of :func:`~pi_gym.contact.evaluate.predict_split`; for evaluations that change the model
     first (e.g. a raw-window model standardised with the evaluated robot's own statistics). The arguments
-    as :func:`~pi_gym.contact.evaluate.evaluate_model`'s.
+    as :func:`~pi_gym.contact.evaluate.evaluate_model`'s. A model split by window is scored on the windows
+    of ``split`` that its training split drew (:func:`load_parts`), of the returned dataset's episodes.
     """
     if split not in ("all", "train", "val", "test"):
         raise ValueError(f"split must be all, train, val or test, got {split!r}")
     if stride is not None and stride < 1:
         raise ValueError(f"stride must be >= 1 (1: every step), got {stride}")
     run = card.training.config
-    gaits, jitter = gaits or run.gaits, run.adaptation.jitter
+    gaits, by_window = gaits or run.gaits, None
     if split == "all":
-        dataset = load_dataset(data, card.window, card.signals, gaits, jitter)
+        dataset = load_dataset(data, card.window, card.signals, gaits, run.adaptation.jitter)
     else:
-        parts = load_splits(data, card.window, card.signals, gaits, run.split, run.split_seed, jitter)
+        parts, by_window = load_parts(data, card.window, card.signals, run, gaits)
         dataset = parts[split]
         if not dataset.episodes:
             total = sum(len(p.episodes) for p in parts.values())
@@ -254,10 +398,15 @@ def split_inputs(
     kind = model.input_kind
     if kind is ModelInput.PI_TILES and bounds is None:
         bounds = card_bounds(card, dataset, log)
-    x, states = model_inputs(
+    x, states = part_inputs(
         kind, dataset, bounds, run.first, stride or run.eval_stride or run.stride, run.reset_steps,
-        run.adaptation.lead,
+        run.adaptation.lead, by_window, split,
     )  # fmt: skip
+    if not len(states):
+        raise ValueError(
+            f"{data}: the {split} split ({list(run.split)} of its windows by window) holds none of the "
+            "windows scored; score them all with --split all"
+        )
     if card.standardisation:  # each robot by its own statistics (a pooled model: as it was saved)
         robot_standardisation(model, card, dataset.robot, x, log)
     return x, states, dataset

@@ -85,6 +85,7 @@ DEFAULT_NOISE = {
     "foot_vel": 0.05,
     "joint_torque": 0.5,
     "foot_force": 2.0,
+    "foot_force_estimate": 3.0,  # joint_torque's 0.5 N m through stance legs' pinv(J^T): 1.3-3.9 N per axis
     "base_ang_vel": 0.05,
     "base_lin_acc": 0.2,
 }

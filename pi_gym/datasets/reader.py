@@ -25,6 +25,20 @@ from .format import EpisodeInfo, ShardMeta, read_episode, read_index, shard_path
 from .tiles import pi_tiles
 
 
+def random_parts(n: int, fractions: Sequence[float], seed: int) -> list[NDArray[np.int64]]:
+    """``range(n)`` in a random order drawn by ``seed``, cut at the rounded cumulative ``fractions``.
+
+    Each part holds its fraction of the ``n`` items within one.
+
+    Example:
+        >>> [len(p) for p in random_parts(10, (0.7, 0.15, 0.15), seed=0)]
+        [7, 1, 2]
+    """
+    order = np.random.default_rng(seed).permutation(n)
+    cuts = np.round(np.cumsum([0, *fractions]) / sum(fractions) * n).astype(int)
+    return [order[a:b] for a, b in itertools.pairwise(cuts)]
+
+
 class RolloutDataset:
     """The episodes of a directory of shards, read as windows with contact labels.
 
@@ -208,10 +222,8 @@ class RolloutDataset:
         return self.subset(keep)
 
     def split(self, fractions: Sequence[float] = (0.8, 0.1, 0.1), seed: int = 0) -> list[RolloutDataset]:
-        """Split by episode, so that no window is in two parts."""
-        order = np.random.default_rng(seed).permutation(len(self.episodes))
-        bounds = np.round(np.cumsum([0, *fractions]) / sum(fractions) * len(order)).astype(int)
-        return [self.subset(sorted(order[a:b])) for a, b in itertools.pairwise(bounds)]
+        """Split by episode, so that no window is in two parts (:func:`random_parts` of the episodes)."""
+        return [self.subset(sorted(part)) for part in random_parts(len(self.episodes), fractions, seed)]
 
     def episode(
         self, index: int, signals: Sequence[str] | None = None
