@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -14,7 +15,7 @@ import pytest
 from pi_gym.contact.protocol import TEST_SETS, Cell, Protocol, record_path, run_protocol, table
 from pi_gym.contact.recipe import TrainConfig
 from pi_gym.contact.windows import load_splits
-from pi_gym.datasets import CollectConfig, collect
+from pi_gym.datasets import CollectConfig, RolloutDataset, collect
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -115,3 +116,22 @@ def test_records_of_another_recipe_are_refused(ran, data):
         ValueError, match=r"tiny/trot-stable-mlp-0.json was made with another protocol: epochs 1 \(now 2\)"
     ):
         run_protocol(other, data, results, scratch, log=lambda _: None)
+
+
+def test_an_extra_test_set_is_added_to_the_records_without_training_again(ran, data, tmp_path):
+    results, scratch, records = ran
+    shutil.copytree(results, tmp_path / "results")
+    other = tmp_path / "other"
+    collect(CollectConfig("go1", controller="reference", frictions=(0.2,), seconds=1.0, samples=500, seed=9,
+                          out=str(other)), progress=False)  # fmt: skip
+    extra = dataclasses.replace(TINY, extra_tests={"other": str(other)})
+    completed = run_protocol(extra, data, tmp_path / "results", scratch, log=lambda _: None)
+    steps = sum(e.steps - TINY.first for e in RolloutDataset(other, 10).episodes)
+    assert len(completed) == len(records) and all(r["tests"]["other"]["samples"] == steps for r in completed)
+    before = {(r["train"], r["model"], r["seed"]): r for r in records}
+    for r in completed:  # the other tests, the thresholds and the trained models are those of before
+        old = before[(r["train"], r["model"], r["seed"])]
+        assert {k: v for k, v in r["tests"].items() if k != "other"} == old["tests"]
+        assert r.get("threshold") == old.get("threshold") and r.get("train_seconds") == old.get(
+            "train_seconds"
+        )

@@ -42,7 +42,7 @@ from .inputs import ModelInput, model_inputs
 from .metrics import contact_metrics
 from .models import MODELS
 from .recipe import TrainConfig
-from .windows import keep_frictions, load_splits
+from .windows import keep_frictions, load_dataset, load_splits
 
 STABLE, SLIPPERY = 1.0, 0.2
 """The frictions of Table II's stable and slippery ground."""
@@ -115,6 +115,8 @@ class Protocol:
             ReduceLROnPlateau and the best validation checkpoint).
         split_by: ``"episode"`` (no episode in two splits) or ``"window"`` (windows split at random, so
             neighbouring windows of one episode fall in train and test: the leak the split study measures).
+        extra_tests: Further test sets by name: a dataset directory (relative to where the protocol runs)
+            whose every episode of the cell's gait is tested, e.g. another collection on slippery ground.
 
     Example:
         >>> Protocol(models=("mlp", "svm"))  # doctest: +ELLIPSIS
@@ -135,6 +137,7 @@ class Protocol:
     epochs: int = 40
     lr: float = 1e-4
     split_by: str = "episode"
+    extra_tests: Mapping[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         known = [*MODELS, *FORCE_BASELINES]
@@ -183,36 +186,52 @@ class Protocol:
 
 
 def run_cell(
-    protocol: Protocol, cell: Cell, data: str | Path, scratch: Path, log: Callable[[str], Any] = print
+    protocol: Protocol,
+    cell: Cell,
+    data: str | Path,
+    scratch: Path,
+    record: dict[str, Any] | None = None,
+    log: Callable[[str], Any] = print,
 ) -> dict[str, Any]:
-    """Train one cell (or fit its threshold) and score it on each of its test sets; return its record."""
+    """Train one cell (or fit its threshold) and score it on each of its test sets; return its record.
+
+    Given the cell's ``record``, only the test sets it lacks are scored (its threshold, or its model in
+    ``scratch``, is reused; a model no longer there is trained again).
+    """
     start = time.perf_counter()
-    tests: dict[str, dict[str, Any]] = {}
-    record: dict[str, Any] = {**dataclasses.asdict(cell), "data": str(data)}
+    record = dict(record or {**dataclasses.asdict(cell), "data": str(data), "tests": {}})
+    tests = dict(record["tests"])
+    wanted = [t for t in (*TEST_SETS[cell.train], *protocol.extra_tests) if t not in tests]
     if cell.model in FORCE_BASELINES:
-        signal = FORCE_BASELINES[cell.model]
-        parts = load_splits(data, 10, (signal,), (cell.gait,), TrainConfig.split, TrainConfig.split_seed)
-        train = keep_frictions(parts["train"], TRAIN_SETS[cell.train])
-        stride = protocol.fused_stride if cell.train == "fused" else protocol.stride
-        forces, states = model_inputs(ModelInput(signal), train, None, protocol.first, stride)
-        model = GRFThreshold().fit(forces, states)
-        record.update(threshold=model.threshold, train_windows=len(states))
-        for test in TEST_SETS[cell.train]:
-            part = keep_frictions(parts["test"], TEST_FRICTIONS[test])
-            f, s = model_inputs(ModelInput(signal), part, None, protocol.first, protocol.test_stride)
-            tests[test] = contact_metrics(model.predict(f), s)
+        kind = ModelInput(FORCE_BASELINES[cell.model])
+        parts = load_splits(data, 10, (kind.value,), (cell.gait,), TrainConfig.split, TrainConfig.split_seed)
+        if "threshold" not in record:
+            stride = protocol.fused_stride if cell.train == "fused" else protocol.stride
+            train = keep_frictions(parts["train"], TRAIN_SETS[cell.train])
+            forces, states = model_inputs(kind, train, None, protocol.first, stride)
+            record.update(threshold=GRFThreshold().fit(forces, states).threshold, train_windows=len(states))
+        model = GRFThreshold(record["threshold"])
+        for test in wanted:
+            if test in protocol.extra_tests:
+                part = load_dataset(protocol.extra_tests[test], 10, (kind.value,), (cell.gait,))
+            else:
+                part = keep_frictions(parts["test"], TEST_FRICTIONS[test])
+            forces, states = model_inputs(kind, part, None, protocol.first, protocol.test_stride)
+            tests[test] = contact_metrics(model.predict(forces), states)
     else:
         out = scratch / cell.name
         if not (out / "card.json").is_file():
             train_contact(protocol.train_config(cell, data), out, progress=False, log=log)
         run = ModelCard.from_json(out / "card.json").training
         record.update(train_windows=run.train_windows, epochs_run=run.epochs_run, train_seconds=run.seconds)
-        for test in TEST_SETS[cell.train]:
+        for test in wanted:
+            extra = protocol.extra_tests.get(test)
             tests[test] = evaluate_model(
-                out, data, "test", TEST_FRICTIONS[test], stride=protocol.test_stride, log=log
-            )
-    record.update(tests=tests, seconds=time.perf_counter() - start, protocol=dataclasses.asdict(protocol))
-    record["provenance"] = provenance()
+                out, extra or data, "all" if extra else "test", None if extra else TEST_FRICTIONS[test],
+                stride=protocol.test_stride, log=log,
+            )  # fmt: skip
+    record.update(tests=tests, protocol=dataclasses.asdict(protocol), provenance=provenance())
+    record["seconds"] = record.get("seconds", 0.0) + time.perf_counter() - start
     return record
 
 
@@ -221,9 +240,9 @@ def record_path(protocol: Protocol, cell: Cell, results: Path) -> Path:
     return results / protocol.name / f"{cell.name}.json"
 
 
-GRID = ("name", "models", "seeds", "gaits", "train_sets")
+GRID = ("name", "models", "seeds", "gaits", "train_sets", "extra_tests")
 """The fields of a :class:`Protocol` that choose cells; the others (the recipe, split and test steps) are the
-same for every record of a protocol."""
+same for every record of a protocol (extra tests are added to the records that lack them)."""
 
 
 def _read_record(protocol: Protocol, path: Path) -> dict[str, Any]:
@@ -249,21 +268,23 @@ def run_protocol(
 ) -> list[dict[str, Any]]:
     """Run the cells of ``protocol`` that have no record in ``results``; return the new records.
 
-    A record is written once its cell is scored (``on_finished`` gets its path, e.g. to commit it); a model
+    A record that lacks a test set (an extra test added since) is completed. A record is written once its
+    cell is scored (``on_finished`` gets its path, e.g. to commit it); a model
     trained before a stop is found in ``scratch`` and only scored again. Cells held by another live process
     are skipped.
     """
     done = []
     for cell in protocol.cells():
         path = record_path(protocol, cell, results)
-        if path.is_file() and _read_record(protocol, path):
+        found = _read_record(protocol, path) if path.is_file() else None
+        if found and set(found["tests"]) >= {*TEST_SETS[cell.train], *protocol.extra_tests}:
             continue
         work = scratch / protocol.name / cell.name
         if not claim(work):
             log(f"{cell.name}: another process runs it")
             continue
         try:
-            record = run_cell(protocol, cell, data, scratch / protocol.name, log=log)
+            record = run_cell(protocol, cell, data, scratch / protocol.name, found, log=log)
         finally:
             (work / "claim").unlink(missing_ok=True)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -301,7 +322,7 @@ def table(
     rows = []
     order = {"stable": 0, "slippery": 1, "fused": 2}
     for (gait, test, train, model), values in sorted(
-        found.items(), key=lambda kv: (kv[0][0], order[kv[0][1]], kv[0][2] != "stable", kv[0][3])
+        found.items(), key=lambda kv: (kv[0][0], order.get(kv[0][1], 3), kv[0][2] != "stable", kv[0][3])
     ):
         mean, low, high = mean_ci(list(values.values()))
         row: dict[str, Any] = {
@@ -320,12 +341,16 @@ def table(
 PROTOCOLS: dict[str, Protocol] = {
     p.name: p
     for p in (
-        Protocol(),
+        Protocol(extra_tests={"slippery, no friction estimate": "data/b2-mpc-slip"}),
         Protocol(
             "split-study", models=("light_cnn", "mlp"), train_sets=("stable",), split_by="window",
             seeds={"light_cnn": (0, 1, 2, 3, 4), "mlp": (0, 1, 2, 3, 4)},
         ),
     )
 }  # fmt: skip
-"""The protocols by name: ``table2`` (the paper's Table II, episodes split) and ``split-study`` (the cheap
-models trained and tested on windows split at random, to set beside ``table2``'s same cells)."""
+"""The protocols by name: ``table2`` (the paper's Table II, episodes split; also tested on a collection of
+slippery ground whose MPC plans without its friction estimate, so its feet slide more: ``pi-gym collect
+--robot b2 --terrain flat,uneven,stairs --gait trot,crawl --friction 0.2 --controller mpc
+--controller-settings '{"adapt_friction": false}' --samples 200000 --seed 500000 --out data/b2-mpc-slip``)
+and ``split-study`` (the cheap models trained and tested on windows split at random, to set beside
+``table2``'s same cells)."""
