@@ -40,7 +40,7 @@ from pi_gym.contact.head import load_model
 from pi_gym.contact.inputs import ModelInput, model_inputs
 from pi_gym.contact.metrics import steps_to_change
 from pi_gym.contact.models import predict_logits
-from pi_gym.contact.windows import card_bounds, load_splits, robot_standardisation
+from pi_gym.contact.windows import card_bounds, load_splits, robot_normalization
 from pi_gym.datasets import RolloutDataset, state_contacts
 
 PLACES = ("next to a change", "two steps from one", "in stance, sliding", "in stance", "in the air")
@@ -69,8 +69,8 @@ def model_predictions(
     xs = [model_inputs(model.input_kind, test.subset([i]), bounds, first, stride, 0, lead)[0]
           for i in range(len(test.episodes))]  # fmt: skip
     x = np.concatenate(xs)
-    if card.standardisation:  # each robot by its own statistics, as pi-gym eval-contact reads it
-        robot_standardisation(model, card, test.robot, x, lambda m: print(f"{name}: {m}"))
+    if card.normalization:  # each robot by its own statistics, as pi-gym eval-contact reads it
+        robot_normalization(model, card, test.robot, x, lambda m: print(f"{name}: {m}"))
     contacts = state_contacts(predict_logits(model, torch.from_numpy(x)).argmax(1).numpy())
     ends = np.cumsum([len(e) for e in xs])[:-1]
     steps = (test.labelled_steps(e.steps, first, stride, 0, lead) for e in test.episodes)

@@ -9,9 +9,9 @@ on the test splits of the four it was trained on, for reference. Finished runs i
 one of another model, signals or seed is refused.
 ``--describe`` prints each robot's size, gait frequency and signal spreads first. ``--model`` trains
 another kind than the ConcatCNN; a model of raw windows (``mlp``) has no bounds, so its held-out rows are
-``training`` (the windows standardised with the training robots' mean and std, as the model was saved) and
+``training`` (the windows normalized with the training robots' mean and std, as the model was saved) and
 ``own`` (with the held-out robot's own, the raw-window counterpart of own-signal bounds: no labels needed);
-``--standardise per_robot`` trains it (and the teacher of ``--adapt``) on each robot standardised by its own
+``--normalize per_robot`` trains it (and the teacher of ``--adapt``) on each robot normalized by its own
 statistics, as PI bounds are per robot, so that only ``own`` is left.
 
 The robots' models do not share one sign convention for the joints: mini_cheetah's hip and knee
@@ -25,7 +25,7 @@ of the six signals (which of them carry across robots), ``--seed`` sets the trai
 ``--adapt`` adds label-free adaptation to the held-out robot, as a user would adapt a head to a new robot
 from its logs: a raw-window MLP teacher whose windows (``--teacher-window``) end ``--teacher-lead`` steps
 after the step it labels is trained on the four robots; it labels the held-out robot's train and validation
-episodes (standardised with their own statistics; their contacts are never read), and the model trains on
+episodes (normalized with their own statistics; their contacts are never read), and the model trains on
 them beside the four robots' (``pi-gym train-contact --unlabelled --teacher``). Both the model without and
 with adaptation are then scored on the held-out robot's test episodes, with the bounds of its train episodes.
 ``--rounds`` > 1 repeats it: each round's teacher is trained beside the held-out robot's episodes labelled
@@ -53,13 +53,14 @@ import numpy as np
 import torch
 
 from pi_gym.bounds import Bounds, froude_scaled, leg_lengths
+from pi_gym.cli import add_renamed_option
 from pi_gym.contact import ModelCard, ModelInput, contact_metrics, load_model
 from pi_gym.contact.adaptation import teacher_states
 from pi_gym.contact.evaluate import evaluate_model
 from pi_gym.contact.fit import train_contact
 from pi_gym.contact.inputs import model_inputs
 from pi_gym.contact.models import get_model, predict_logits
-from pi_gym.contact.recipe import STANDARDISATIONS, TrainConfig
+from pi_gym.contact.recipe import NORMALIZATIONS, TrainConfig
 from pi_gym.contact.windows import load_dataset, load_splits, split_inputs
 from pi_gym.datasets import RolloutDataset
 from pi_gym.envs.robots import get_robot
@@ -122,15 +123,15 @@ def froude_bounds(card: ModelCard, dataset: RolloutDataset, sizes: dict[str, tup
     return Bounds(values, dict.fromkeys(values, "froude"), meta)
 
 
-def own_standardised(model_dir: Path, data: Path, split: str = "all") -> dict:
-    """Metrics of a raw-window model on ``split`` of ``data``, standardised with their own mean and std.
+def own_normalized(model_dir: Path, data: Path, split: str = "all") -> dict:
+    """Metrics of a raw-window model on ``split`` of ``data``, normalized with their own mean and std.
 
     The windows are those :func:`evaluate_model` scores (:func:`~pi_gym.contact.train.split_inputs`).
     """
     model, card = load_model(model_dir)
     x, states, _ = split_inputs(model, card, data, split)
     x = torch.from_numpy(x)
-    model.standardise(x)
+    model.normalize(x)
     return contact_metrics(predict_logits(model, x).argmax(1).numpy(), states)
 
 
@@ -140,7 +141,7 @@ def vote_metrics(teachers: list[Path], data: Path, split: str = "test", confiden
     The windows are the first teacher's (its card's split, first step and strides) that all the teachers
     label, with ``confidence`` those whose state has at least that mean probability
     (:func:`~pi_gym.contact.train.teacher_states`); ``kept`` is their share of the windows all label. One
-    teacher's score here is the one :func:`own_standardised` gives it.
+    teacher's score here is the one :func:`own_normalized` gives it.
     """
     card = ModelCard.from_json(teachers[0] / "card.json")
     t = card.training.config
@@ -165,12 +166,12 @@ def in_round(name: str, k: int) -> str:
 def checked_settings(config: TrainConfig) -> tuple:
     """The settings :func:`finished_or_trained` compares, in the order its message names them.
 
-    The model, signals, seeds, window, lead, standardisation, recipe (epochs, lr, average_last) and windows
+    The model, signals, seeds, window, lead, normalization, recipe (epochs, lr, average_last) and windows
     (eval_stride, jitter).
     """
     knobs = config.adaptation
     return (config.model, config.signals, config.seed, config.split_seed, config.window_length, knobs.lead,
-            config.standardise, config.epochs, config.lr, knobs.average_last, config.eval_stride,
+            config.normalize, config.epochs, config.lr, knobs.average_last, config.eval_stride,
             knobs.jitter)  # fmt: skip
 
 
@@ -186,7 +187,7 @@ def finished_or_trained(config: TrainConfig, out: Path) -> ModelCard:
     trained, asked = checked_settings(card.training.config), checked_settings(config)
     if trained != asked:
         raise SystemExit(
-            f"{out} holds a finished run of (model, signals, seed, split seed, window, lead, standardise, "
+            f"{out} holds a finished run of (model, signals, seed, split seed, window, lead, normalize, "
             f"epochs, lr, average_last, eval_stride, jitter) {trained}, not the {asked} asked: pass another "
             "--out"
         )
@@ -267,19 +268,20 @@ def main() -> None:
         "--ceiling", action="store_true",
         help="also score a model trained on every robot's labels on each held-out robot's test episodes",
     )  # fmt: skip
-    parser.add_argument(
-        "--standardise", choices=STANDARDISATIONS, default="pooled",
+    normalize = parser.add_argument(
+        "--normalize", choices=NORMALIZATIONS, default="pooled",
         help="raw-window models (the MLP, the teacher): one mean and std of all robots, or each robot's own",
     )  # fmt: skip
+    add_renamed_option(parser, "--standardise", normalize)  # its name in runs before the rename
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     kinds = args.held_out_bounds.split(",")
     if set(kinds) - set(HELD_OUT_BOUNDS):
         parser.error(f"--held-out-bounds takes some of {HELD_OUT_BOUNDS}, got {args.held_out_bounds}")
     raw = get_model(args.model).input_kind is not ModelInput.PI_TILES
-    if args.standardise == "per_robot" and not (raw or args.adapt):
+    if args.normalize == "per_robot" and not (raw or args.adapt):
         parser.error(
-            "--standardise per_robot scales raw windows: a PI model has none (its teacher with --adapt has)"
+            "--normalize per_robot scales raw windows: a PI model has none (its teacher with --adapt has)"
         )
     if args.rounds < 1 or (args.rounds > 1 and not args.adapt):
         parser.error(f"--rounds counts the rounds of --adapt, >= 1; got {args.rounds} (--adapt {args.adapt})")
@@ -288,8 +290,8 @@ def main() -> None:
             f"--teachers counts the teachers of one round of --adapt, >= 1; got {args.teachers} "
             f"(--adapt {args.adapt}, --rounds {args.rounds})"
         )
-    if raw:  # a model of raw windows encodes nothing: its standardisation instead
-        kinds = ["own"] if args.standardise == "per_robot" else ["training", "own"]
+    if raw:  # a model of raw windows encodes nothing: its normalization instead
+        kinds = ["own"] if args.normalize == "per_robot" else ["training", "own"]
     robots = args.robots.split(",")
     dirs = {r: Path(args.data) / r for r in robots}
     if args.joint_axes == "canonical":
@@ -312,13 +314,13 @@ def main() -> None:
         config = TrainConfig(
             data=tuple(str(dirs[r]) for r in train_robots), model=args.model, stride=args.stride,
             epochs=args.epochs, lr=args.lr, signals=tuple(args.signals.split(",")), seed=args.seed,
-            split_seed=args.split_seed, standardise=args.standardise if raw else "pooled", name=out.name,
+            split_seed=args.split_seed, normalize=args.normalize if raw else "pooled", name=out.name,
             eval_stride=args.eval_stride,
         ).adapted(average_last=args.average_last, jitter=args.jitter)  # fmt: skip
         card = finished_or_trained(config, out)
         if args.adapt:
             teaching = replace(config, model="mlp", window=args.teacher_window,
-                               standardise=args.standardise).adapted(lead=args.teacher_lead)  # fmt: skip
+                               normalize=args.normalize).adapted(lead=args.teacher_lead)  # fmt: skip
             beside = {"unlabelled": (str(dirs[held_out]),), "unlabelled_stride": args.unlabelled_stride,
                       "teacher_confidence": args.teacher_confidence}  # fmt: skip
             teacher = Path(args.out) / f"teacher-without-{held_out}"
@@ -326,7 +328,7 @@ def main() -> None:
                                   for i in range(1, args.teachers)]  # fmt: skip
             for i, voter in enumerate(voters):
                 finished_or_trained(replace(teaching, seed=args.seed + 100 * i, name=voter.name), voter)
-            teachers = {"test split, teacher": own_standardised(teacher, dirs[held_out], "test")}
+            teachers = {"test split, teacher": own_normalized(teacher, dirs[held_out], "test")}
             suffix = (f"-vote-{len(voters)}" if len(voters) > 1 else "") + (  # the labels' settings
                 f"-confident-{args.teacher_confidence:g}" if args.teacher_confidence else ""
             )
@@ -352,7 +354,7 @@ def main() -> None:
                 ))  # fmt: skip
             adapted_card = adapted_cards[0]
             if raw:
-                before = own_standardised(out, dirs[held_out], "test")
+                before = own_normalized(out, dirs[held_out], "test")
             else:  # the bounds the adapted model has: its unlabelled train episodes'
                 before = evaluate_model(out, dirs[held_out], "test", bounds=adapted_card.bounds[held_out])
             held = {
@@ -363,7 +365,7 @@ def main() -> None:
                 },
             }
         elif raw:
-            held = {k: own_standardised(out, dirs[held_out]) if k == "own" else evaluate_model(
+            held = {k: own_normalized(out, dirs[held_out]) if k == "own" else evaluate_model(
                 out, dirs[held_out], "all") for k in kinds}  # fmt: skip
         else:
             bounds = {

@@ -37,7 +37,7 @@ args.out.mkdir(parents=True, exist_ok=True)
 
 # 1. The robot's environment, with sensor noise as in the dataset, wrapped so that observations are PIs plus
 #    the head's per-foot contact probabilities ("contact"). A PI head brings its own bounds; a head
-#    standardised per robot (quadrupeds-mlp) is made for the env's robot.
+#    normalized per robot (quadrupeds-mlp) is made for the env's robot.
 base = LocomotionEnv(args.robot, terrain=args.terrain, friction=args.friction, command=(0.5, 0.0, 0.0),
                      noise=DEFAULT_NOISE, **controller_env_kwargs(args.controller))  # fmt: skip
 env = pi_gym.PIObservation(base, contact_head=args.head)

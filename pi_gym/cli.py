@@ -19,6 +19,7 @@ import math
 import re
 import sys
 import types
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple, Union, get_args, get_origin, get_type_hints
@@ -293,6 +294,7 @@ def add_config_arguments(
     parsers: Mapping[str, Callable[[str], Any]] | None = None,
     required: Sequence[str] = (),
     skip: Sequence[str] = (),
+    renamed: Mapping[str, str] | None = None,
 ) -> None:
     """One option per field of the dataclass ``cls``, its default and help taken from the dataclass.
 
@@ -308,6 +310,8 @@ def add_config_arguments(
         parsers: Value parsers that differ from the field type's.
         required: Fields whose option is required although the dataclass has a default.
         skip: Fields with no option (the command sets them itself, or leaves the default).
+        renamed: Fields renamed since, old name -> field: the old option (``--old-name``) is still taken,
+            with a warning (:func:`add_renamed_option`).
 
     Example:
         >>> from pi_gym.datasets import CollectConfig
@@ -317,7 +321,7 @@ def add_config_arguments(
         ('trot', 'crawl')
     """
     flags, choices, parsers = flags or {}, choices or {}, parsers or {}
-    docs, hints = field_docs(cls), get_type_hints(cls)
+    docs, hints, options = field_docs(cls), get_type_hints(cls), {}
     for field in dataclasses.fields(cls):
         if field.name in skip:
             continue
@@ -332,7 +336,7 @@ def add_config_arguments(
                 help_text += f" Comma-separated, from: {', '.join(choices[field.name])}."
             else:
                 kwargs["choices"] = choices[field.name]
-        parser.add_argument(
+        options[field.name] = parser.add_argument(
             flags.get(field.name, "--" + field.name.replace("_", "-")),
             dest=field.name,
             default=None if missing else default,
@@ -340,6 +344,48 @@ def add_config_arguments(
             help=help_text,
             **kwargs,
         )
+    for old, new in (renamed or {}).items():
+        add_renamed_option(parser, "--" + old.replace("_", "-"), options[new])
+
+
+class _RenamedOption(argparse.Action):
+    """An option's old name: it stores the value as the option does, warning that it was renamed."""
+
+    def __init__(self, option_strings: list[str], dest: str, *, new: str, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, **kwargs)
+        self.new = new
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        message = f"{option_string} is renamed {self.new} (the old name still works, for now)"
+        warnings.warn(message, FutureWarning, stacklevel=2)
+        setattr(namespace, self.dest, values)
+
+
+def add_renamed_option(parser: argparse.ArgumentParser, old: str, option: argparse.Action) -> None:
+    """Take ``old``, an old name of the value option ``option`` (``parser.add_argument``'s result), as it.
+
+    The old name stores the same field with the same parser and choices and is left out of the help; each
+    use warns, a :class:`FutureWarning` naming the new option (``pi-gym`` prints it as one line,
+    ``pi-gym: warning: ...``).
+
+    Example:
+        >>> p = argparse.ArgumentParser()
+        >>> add_renamed_option(p, "--colour", p.add_argument("--color", default="red"))
+        >>> with warnings.catch_warnings(record=True) as caught:
+        ...     warnings.simplefilter("always")
+        ...     p.parse_args(["--colour", "blue"]).color, str(caught[0].message)
+        ('blue', '--colour is renamed --color (the old name still works, for now)')
+    """
+    parser.add_argument(
+        old, action=_RenamedOption, new=option.option_strings[0], dest=option.dest, type=option.type,
+        choices=option.choices, metavar=option.metavar, default=argparse.SUPPRESS, help=argparse.SUPPRESS,
+    )  # fmt: skip
 
 
 def _config(cls: type, args: argparse.Namespace, **values: Any) -> Any:
@@ -371,6 +417,11 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
         command = self.prog.removeprefix("pi-gym").strip()
         _fail(f"{command}: {message}" if command else message)
+
+
+def _warning_line(message: Warning | str, *_: Any, **__: Any) -> None:
+    """Show a warning as ``pi-gym: warning: ...``, one line on stderr (a ``warnings.showwarning``)."""
+    print(f"pi-gym: warning: {' '.join(str(message).split())}", file=sys.stderr)
 
 
 def _fail(message: str) -> None:
@@ -426,16 +477,23 @@ def _stats_arguments(p: argparse.ArgumentParser) -> None:
 
 def _train_contact_arguments(p: argparse.ArgumentParser) -> None:
     from .contact.models import MODELS
-    from .contact.recipe import SIGNAL_VERSIONS, SPLIT_UNITS, STANDARDISATIONS, AdaptationConfig, TrainConfig
+    from .contact.recipe import (
+        NORMALIZATIONS,
+        READINGS,
+        RENAMED_SETTINGS,
+        SPLIT_UNITS,
+        AdaptationConfig,
+        TrainConfig,
+    )
 
     add_config_arguments(
         p, TrainConfig, flags={"gaits": "--gait", "frictions": "--friction"},
         choices={
-            "model": tuple(MODELS), "versions": SIGNAL_VERSIONS, "standardise": STANDARDISATIONS,
+            "model": tuple(MODELS), "readings": READINGS, "normalize": NORMALIZATIONS,
             "split_by": SPLIT_UNITS,
         },
         parsers={"signals": _signals},
-        skip=("name", "adaptation"),
+        skip=("name", "adaptation"), renamed=RENAMED_SETTINGS,
     )  # fmt: skip
     add_config_arguments(p, AdaptationConfig)
     p.add_argument("--out", required=True, help="Output directory: weights, card, metrics.csv, tensorboard/.")
@@ -555,7 +613,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``pi-gym``: run a command; a user's mistake exits with one line and status 2."""
     argv = list(sys.argv[1:] if argv is None else argv)
     command = next((a for a in argv if not a.startswith("-")), None)
-    args = build_parser(command if command in COMMANDS else None).parse_args(argv)
+    with warnings.catch_warnings():
+        warnings.showwarning = _warning_line  # an old option name's warning, in one line
+        args = build_parser(command if command in COMMANDS else None).parse_args(argv)
     args.argv = argv
     out = Path(args.out) if getattr(args, "out", None) else None
     fresh = out is not None and not out.exists()

@@ -1,5 +1,5 @@
 """Model cards: every bundled card read and written back, unknown entries and other schema versions refused,
-and the defaults of entries older cards lack."""
+the defaults of entries older cards lack, and entries renamed since read under their old names."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ from pathlib import Path
 import pytest
 
 from pi_gym.contact import SCHEMA_VERSION, AdaptationConfig, ModelCard, TrainConfig, pretrained_names
-from pi_gym.contact.card import CARD_KEYS
+from pi_gym.contact.card import CARD_KEYS, RENAMED_ENTRIES, upgraded
 from pi_gym.contact.head import load_model
-from pi_gym.contact.recipe import settings
+from pi_gym.contact.recipe import RENAMED_SETTINGS, settings
 from pi_gym.morphology import Morphology
 from pi_gym.timing import DEFAULT_CONTROL_DT
 
@@ -23,7 +23,7 @@ PRETRAINED = Path(str(resources.files("pi_gym") / "contact" / "pretrained"))
 # what to_dict writes where a card lacks an entry: the schema version, and each entry's documented default
 DEFAULTS = {
     "schema_version": SCHEMA_VERSION, "base": "base", "imu_site": None, "control_dt": DEFAULT_CONTROL_DT,
-    "standardisation": None, "temperature": 1.0, "calibration": None,
+    "normalization": None, "temperature": 1.0, "calibration": None,
 }  # fmt: skip
 DATASET_DEFAULTS = {"controllers": None, "behaviours": None, "note": None}
 TRAINING_DEFAULTS = json.loads(
@@ -39,6 +39,7 @@ def card_json(name: str) -> dict:
 def test_every_bundled_card_loads_and_writes_back_its_file_plus_the_defaults(name):
     raw = card_json(name)
     card = ModelCard.from_dict(raw)
+    raw = upgraded(raw)  # the bundled cards keep the names they were written with
     assert ModelCard.from_dict(card.to_dict()) == card
     written = card.to_dict()
     assert list(written) == list(CARD_KEYS)
@@ -58,10 +59,11 @@ def test_the_card_is_read_by_attribute_with_typed_parts():
     card = load_model("quadrupeds-mlp")[1]
     assert card.model.kind == "mlp" and card.model.config["hidden"] == [256, 256]
     assert card.robots == ("b2", "go1", "go2", "aliengo", "mini_cheetah") and card.window == 10
-    assert card.bounds is None and set(card.standardisation) == set(card.robots) and card.made_per_robot
+    assert card.bounds is None and set(card.normalization) == set(card.robots) and card.made_per_robot
     assert card.morphology.legs[0].name == "LF" and card.dataset.dirs[0] == "data/cross-mpc3/b2"
     run = card.training.config
-    assert run.split == (0.7, 0.15, 0.15) and run.standardise == "per_robot" and run.reset_steps == 10
+    assert run.split == (0.7, 0.15, 0.15) and run.normalize == "per_robot" and run.reset_steps == 10
+    assert run.readings == ("noisy", "clean")
     assert run.adaptation == AdaptationConfig(jitter=0, reset_weight=4, average_last=4)
     assert card.training.command == card_json("quadrupeds-mlp")["training"]["command"]
     assert load_model("b2")[1].bounds["b2"].meta["robot"] == "b2"
@@ -120,7 +122,7 @@ def test_a_card_written_before_an_entry_takes_its_default():
     assert card.control_dt == DEFAULT_CONTROL_DT and card.temperature == 1.0 and card.calibration is None
     assert card.morphology.imu_site is None and card.training.command is None
     run = card.training.config
-    assert run.reset_steps == 0 and run.versions == ("noisy",) and run.adaptation == AdaptationConfig()
+    assert run.reset_steps == 0 and run.readings == ("noisy",) and run.adaptation == AdaptationConfig()
     # a rate recorded as unknown (null) is the default too, as a head has always read it
     assert ModelCard.from_dict({**raw, "control_dt": None}).control_dt == DEFAULT_CONTROL_DT
     # the bundled v1 heads are such cards, with their legs as [name, [row, col]]
@@ -128,6 +130,32 @@ def test_a_card_written_before_an_entry_takes_its_default():
     assert "control_dt" not in card_json("b2-v1") and v1.control_dt == DEFAULT_CONTROL_DT
     assert v1.temperature == 1.0 and v1.dataset.controllers is None and v1.training.config.window is None
     assert [leg.cell for leg in v1.morphology.legs] == [(0, 0), (0, 1), (1, 0), (1, 1)]
+
+
+def test_a_card_written_before_a_rename_reads_its_old_entries_as_the_new_ones():
+    raw = card_json("quadrupeds-mlp")  # written before normalize and readings were named so
+    assert {"standardisation", "training"} <= set(raw) and "normalization" not in raw
+    assert {"standardise", "versions"} <= set(raw["training"]) and "readings" not in raw["training"]
+    card = ModelCard.from_dict(raw)
+    assert set(card.normalization) == set(card.robots) and card.normalization == raw["standardisation"]
+    run = card.training.config
+    assert run.normalize == "per_robot" and run.readings == ("noisy", "clean")
+    # written back under the new names, in the same places, and read the same either way
+    written = card.to_dict()
+    assert "standardisation" not in written and written["normalization"] == raw["standardisation"]
+    assert list(written["training"]).index("readings") == list(raw["training"]).index("versions")
+    assert {"normalize": "per_robot", "readings": ["noisy", "clean"]}.items() <= written["training"].items()
+    assert not set(RENAMED_SETTINGS) & set(written["training"]) and not set(RENAMED_ENTRIES) & set(written)
+    assert ModelCard.from_dict(written) == card == load_model("quadrupeds-mlp")[1]
+    # an entry under both names is refused, naming both
+    with pytest.raises(ValueError, match=r"holds 'standardisation' \(now 'normalization'\) under both"):
+        ModelCard.from_dict({**raw, "normalization": None})
+    both = {**raw, "training": {**raw["training"], "readings": ["noisy"]}}
+    with pytest.raises(ValueError, match=r"training record holds 'versions' \(now 'readings'\) under both"):
+        ModelCard.from_dict(both)
+    # the new Python name only
+    with pytest.raises(TypeError, match="unexpected keyword argument 'standardise'"):
+        TrainConfig(("d",), standardise="per_robot")
 
 
 def test_a_card_round_trips_through_its_json_file(tmp_path):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import io
+import shlex
 import socket
 import subprocess
 import sys
@@ -14,6 +15,7 @@ import pytest
 
 from pi_gym import Bounds
 from pi_gym.cli import _config, build_parser, field_docs, main
+from pi_gym.contact import load_model, pretrained_names
 from pi_gym.contact.recipe import AdaptationConfig, TrainConfig
 from pi_gym.datasets import CollectConfig
 from pi_gym.policies.train import RunConfig
@@ -107,7 +109,7 @@ def test_debug_shows_the_traceback(tmp_path):
 
 
 def command_help(command: str) -> str:
-    """``pi-gym COMMAND --help``, its whitespace (line wrapping) normalised."""
+    """``pi-gym COMMAND --help``, its whitespace (line wrapping) normalized."""
     out = io.StringIO()
     with contextlib.redirect_stdout(out), pytest.raises(SystemExit):
         build_parser(command).parse_args([command, "--help"])
@@ -154,6 +156,38 @@ def test_field_docs_read_continued_and_shared_entries():
         "Step of each episode at which the first window ends (default window - 1);"
     )
     assert docs["first"].endswith("gives every model the same labelled samples.")
+
+
+def renamed(old: str, new: str) -> str:
+    return f"{old} is renamed {new} (the old name still works, for now)"
+
+
+def test_the_old_option_names_parse_to_the_renamed_fields_and_warn_once_each(tmp_path, capsys):
+    parser, olds = build_parser("train-contact"), {"--versions": "--readings", "--standardise": "--normalize"}
+    given = ["train-contact", "--data", "d", "--out", "m", "--model", "mlp"]
+    with pytest.warns(FutureWarning) as caught:
+        old = parser.parse_args([*given, "--versions", "noisy,clean", "--standardise", "per_robot"])
+    assert [str(w.message) for w in caught] == [renamed(w, olds[w]) for w in olds]  # once each
+    new = parser.parse_args([*given, "--readings", "noisy,clean", "--normalize", "per_robot"])
+    assert old.readings == ("noisy", "clean") and old.normalize == "per_robot" and vars(old) == vars(new)
+    assert not {"--versions", "--standardise"} & set(command_help("train-contact").split())
+    # the commands the bundled cards record, written with the old names, parse to the runs they made
+    cards = [load_model(name)[1] for name in pretrained_names()]
+    commands = [(shlex.split(c.training.command)[1:], c.training.config) for c in cards if c.training.command]
+    assert any("--standardise" in words for words, _ in commands)
+    for words, config in commands:
+        with pytest.warns(FutureWarning) as caught:
+            args = build_parser(words[0]).parse_args(words)
+        assert [str(w.message) for w in caught] == [renamed(w, olds[w]) for w in words if w in olds]
+        assert _config(TrainConfig, args, adaptation=_config(AdaptationConfig, args)) == config
+    # pi-gym prints an old name's warning as one line, then runs the command (here: to a missing dataset)
+    capsys.readouterr()
+    missing = ["--data", str(tmp_path / "none"), "--out", str(tmp_path / "m"), "--model", "mlp"]
+    with pytest.raises(SystemExit):
+        main(["train-contact", *missing, "--standardise", "per_robot"])
+    warning, error = capsys.readouterr().err.splitlines()
+    assert warning == f"pi-gym: warning: {renamed('--standardise', '--normalize')}"
+    assert error.startswith("pi-gym: error: dataset directory")
 
 
 def test_kwargs_options_take_json_objects(capsys):

@@ -477,7 +477,7 @@ def test_corrupt_truncated_or_mismatched_files_give_clear_errors(trained, tmp_pa
 @pytest.mark.parametrize("name", pretrained_names())
 def test_bundled_heads_load_and_match_their_robots(name):
     for robot in load_model(name)[1].robots:
-        # by its name, so that a head standardised per robot (quadrupeds-mlp) is made for the env's robot
+        # by its name, so that a head normalized per robot (quadrupeds-mlp) is made for the env's robot
         env = PIObservation(LocomotionEnv(robot), contact_head=name)
         obs, _ = env.reset(seed=0)
         assert env.observation_space.contains(obs)
@@ -671,15 +671,15 @@ def test_a_head_trained_beside_a_teachers_labels_knows_the_new_robot(data_dir, u
 
 @pytest.fixture(scope="module")
 def per_robot(data_dir, unlabelled_dir, tmp_path_factory):
-    config = TrainConfig(data=(str(data_dir), str(unlabelled_dir)), model="mlp", standardise="per_robot",
+    config = TrainConfig(data=(str(data_dir), str(unlabelled_dir)), model="mlp", normalize="per_robot",
                          stride=3, epochs=1, lr=1e-3)  # fmt: skip
     out = tmp_path_factory.mktemp("model") / "per-robot"
     return config, out, train_contact(config, out, progress=False, log=lambda _: None)
 
 
-def test_per_robot_standardisation_reads_each_robot_whatever_its_units(per_robot, unlabelled_dir, tmp_path):
+def test_per_robot_normalization_reads_each_robot_whatever_its_units(per_robot, unlabelled_dir, tmp_path):
     config, out, card = per_robot
-    # go2's signals in other units (x 2 + 1): a model standardised per robot trains on the same windows
+    # go2's signals in other units (x 2 + 1): a model normalized per robot trains on the same windows
     rescaled = tmp_path / "go2-rescaled"
     shutil.copytree(unlabelled_dir, rescaled)
     for shard in rescaled.glob("shard-*.h5"):
@@ -689,12 +689,10 @@ def test_per_robot_standardisation_reads_each_robot_whatever_its_units(per_robot
                     episode[field][...] = episode[field][...] * 2 + 1
     other = train_contact(replace(config, data=(config.data[0], str(rescaled))), tmp_path / "rescaled",
                           progress=False, log=lambda _: None)  # fmt: skip
-    go2, again = card.standardisation["go2"], other.standardisation["go2"]
+    go2, again = card.normalization["go2"], other.normalization["go2"]
     np.testing.assert_allclose(again["mean"], 2 * np.asarray(go2["mean"]) + 1, rtol=1e-4, atol=1e-4)
     np.testing.assert_allclose(again["std"], 2 * np.asarray(go2["std"]), rtol=1e-4)
-    np.testing.assert_allclose(
-        other.standardisation["go1"]["std"], card.standardisation["go1"]["std"], rtol=1e-5
-    )
+    np.testing.assert_allclose(other.normalization["go1"]["std"], card.normalization["go1"]["std"], rtol=1e-5)
     assert other.metrics["test"]["state_accuracy"] == card.metrics["test"]["state_accuracy"]
     x, _ = model_inputs(
         ModelInput.RAW_WINDOWS, RolloutDataset(unlabelled_dir, 10, DEFAULT_SIGNALS), None, None, 5
@@ -704,9 +702,9 @@ def test_per_robot_standardisation_reads_each_robot_whatever_its_units(per_robot
     )
     np.testing.assert_allclose(two.probabilities(x * 2 + 1), one.probabilities(x), atol=1e-3)
     # pooled, go2's units move the one mean and std every robot is read with
-    pooled = train_contact(replace(config, standardise="pooled"), tmp_path / "pooled", progress=False,
+    pooled = train_contact(replace(config, normalize="pooled"), tmp_path / "pooled", progress=False,
                            log=lambda _: None)  # fmt: skip
-    assert pooled.standardisation is None
+    assert pooled.normalization is None
 
 
 def test_evaluation_reads_each_robot_with_its_own_statistics(per_robot, data_dir, unlabelled_dir):
@@ -716,21 +714,21 @@ def test_evaluation_reads_each_robot_with_its_own_statistics(per_robot, data_dir
         head = ContactHead.from_pretrained(out, backend="torch", robot=robot)
         x, _ = model_inputs(ModelInput.RAW_WINDOWS, test, None, None, 3)
         assert np.array_equal(head.model(torch.from_numpy(x)).argmax(1).numpy(), predicted)
-        scale = card.standardisation[robot]
+        scale = card.normalization[robot]
         np.testing.assert_allclose(head.model.std.numpy(), scale["std"], rtol=1e-6)
     # a robot the card does not know: its own statistics, and the log says so
     said = []
     predict_split(out, data_dir, log=said.append)
     assert said == []
     model, saved = load_model(out)
-    renamed = replace(saved, robots=("go2",), standardisation={"go2": saved.standardisation["go2"]})
+    renamed = replace(saved, robots=("go2",), normalization={"go2": saved.normalization["go2"]})
     x, _, _ = split_inputs(model, renamed, data_dir, log=said.append)
-    assert said == ["go1 is not among the model's robots ['go2']: standardised by its signals"]
+    assert said == ["go1 is not among the model's robots ['go2']: normalized by its signals"]
     flat = torch.from_numpy(x).reshape(-1, x.shape[-1]).double()
     np.testing.assert_allclose(model.mean.numpy(), flat.mean(0).numpy(), rtol=1e-5, atol=1e-5)
 
 
-def test_a_head_standardised_per_robot_is_made_for_one_robot(per_robot, data_dir, tmp_path):
+def test_a_head_normalized_per_robot_is_made_for_one_robot(per_robot, data_dir, tmp_path):
     import onnxruntime
 
     config, out, _ = per_robot
@@ -746,7 +744,7 @@ def test_a_head_standardised_per_robot_is_made_for_one_robot(per_robot, data_dir
     with pytest.raises(ValueError, match=r"was made for 'go2' \(that robot's statistics and sample "
                        r"rate\); this env is 'go1': make it with robot='go1'"):  # fmt: skip
         PIObservation(LocomotionEnv("go1"), contact_head=heads["go2"])
-    # each robot's ONNX graph holds its standardisation
+    # each robot's ONNX graph holds its normalization
     x, _ = model_inputs(ModelInput.RAW_WINDOWS, RolloutDataset(data_dir, 10, DEFAULT_SIGNALS), None, None, 7)
     for robot, head in heads.items():
         session = onnxruntime.InferenceSession(head.export_onnx(tmp_path / f"{robot}.onnx"))
@@ -755,7 +753,7 @@ def test_a_head_standardised_per_robot_is_made_for_one_robot(per_robot, data_dir
         )
     assert np.abs(heads["go1"].predict({WINDOW_KEY: x}) - heads["go2"].predict({WINDOW_KEY: x})).max() > 0.01
     meta = json.loads(session.get_modelmeta().custom_metadata_map["pi_gym_card"])  # the last, go2's
-    assert meta["robot"] == "go2" and list(meta["standardisation"]) == ["go2"]
+    assert meta["robot"] == "go2" and list(meta["normalization"]) == ["go2"]
     with pytest.raises(ValueError, match=r"was made for 'go2', not 'go1': make one for 'go1'"):
         heads["go2"].dataset_inputs(RolloutDataset(data_dir, 10, DEFAULT_SIGNALS), "go1")
     opened = r"reads windows of 10 steps of \['joint_pos', .*, the dataset was opened with 12 steps of "
@@ -763,7 +761,7 @@ def test_a_head_standardised_per_robot_is_made_for_one_robot(per_robot, data_dir
         heads["go2"].dataset_inputs(RolloutDataset(data_dir, 12, ("joint_pos",)), "go2")
     for bad, match in (
         ({"model": "light_cnn"}, r"'light_cnn' has none \(a PI model's bounds are per robot already\)"),
-        ({"standardise": "robot"}, r"standardise must be one of \('pooled', 'per_robot'\), got 'robot'"),
+        ({"normalize": "robot"}, r"normalize must be one of \('pooled', 'per_robot'\), got 'robot'"),
     ):
         with pytest.raises(ValueError, match=match):
             replace(config, **bad)

@@ -110,8 +110,8 @@ def test_a_dataset_reads_its_clean_signals_on_request(mix_dir):
     clean = noisy.reading(clean=True)
     raw = clean.read(0, ["clean_signals"])["clean_signals"]
     assert np.array_equal(clean.episode(0)[0], raw) and not np.array_equal(noisy.episode(0)[0], raw)
-    with pytest.raises(ValueError, match=r"versions must be some of \('noisy', 'clean'\), got \('raw',\)"):
-        TrainConfig(data=("d",), versions=("raw",))
+    with pytest.raises(ValueError, match=r"readings must be some of \('noisy', 'clean'\), got \('raw',\)"):
+        TrainConfig(data=("d",), readings=("raw",))
 
 
 def test_bad_behaviours_name_the_valid_ones():
@@ -142,7 +142,7 @@ def test_training_joins_directories_of_one_robot_and_takes_the_reset_windows(mix
     )  # fmt: skip
     config = TrainConfig(
         data=(str(walk), str(mix_dir)), model="light_cnn", stride=20, data_strides=(20, 7), reset_steps=10,
-        epochs=1, lr=1e-3, split=(0.5, 0.25, 0.25), versions=("noisy", "clean"), model_config={"channels": 8},
+        epochs=1, lr=1e-3, split=(0.5, 0.25, 0.25), readings=("noisy", "clean"), model_config={"channels": 8},
     )  # fmt: skip
     card = train_contact(config, tmp_path / "head", progress=False, log=lambda _: None)
     assert card.robots == ("go1",) and len(card.dataset.commands) == 2
@@ -153,7 +153,7 @@ def test_training_joins_directories_of_one_robot_and_takes_the_reset_windows(mix
     # the card holds the one command that reruns the training
     command = card.training.command
     assert command.startswith(f"pi-gym train-contact --data {walk},{mix_dir} --model light_cnn ")
-    assert "--data-strides 20,7 --reset-steps 10 --versions noisy,clean --epochs 1" in command
+    assert "--data-strides 20,7 --reset-steps 10 --readings noisy,clean --epochs 1" in command
     assert """--model-config '{"channels": 8}'""" in command and command.endswith(
         f"--out {tmp_path / 'head'}"
     )

@@ -203,7 +203,7 @@ def test_ppo_rollouts_are_fitted_to_a_small_budget_or_rounded_up_with_a_note():
 
 
 @pytest.mark.parametrize(("obs", "size"), [("raw", 105), ("proprio", 54), ("proprio-stack", 540)])
-def test_vector_runs_use_sb3_mlp_policies_on_normalised_observations(obs, size, tmp_path):
+def test_vector_runs_use_sb3_mlp_policies_on_normalized_observations(obs, size, tmp_path):
     config = RunConfig(
         "Ant-v5", obs=obs, timesteps=64, n_envs=2, env_kwargs=SHORT, eval_freq=10_000, eval_episodes=1,
         algo_kwargs={"n_steps": 32, "batch_size": 32, "n_epochs": 1},

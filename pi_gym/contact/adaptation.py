@@ -29,7 +29,7 @@ from ..datasets import RolloutDataset
 from .head import load_model
 from .inputs import ModelInput, model_inputs
 from .models import predict_logits
-from .windows import TrainingData, Windows, card_bounds, keep_frictions, robot_standardisation
+from .windows import TrainingData, Windows, card_bounds, keep_frictions, robot_normalization
 
 
 def teacher_states(
@@ -48,7 +48,7 @@ def teacher_states(
     ``lead`` (the student's), whatever the teacher's own window; a teacher of ``lead`` > 0 (its card's)
     sees that many steps after each and cannot label an episode's last ones. On a robot the teacher was not
     trained on it calibrates on ``dataset``'s own signals: PIs encoded with their percentile bounds, raw
-    windows standardised with their own mean and std. No true contact is read. Several teachers vote: a
+    windows normalized with their own mean and std. No true contact is read. Several teachers vote: a
     window's state is the most probable one of their mean probabilities (each at its card's temperature),
     over the windows all of them label; with ``confidence``, only over those whose state has at least that
     mean probability.
@@ -97,7 +97,7 @@ def teacher_probabilities(
     bounds = card_bounds(card, seen, log) if kind is ModelInput.PI_TILES else None
     x = model_inputs(kind, seen, bounds, first, stride, reset_steps, seeing)[0]
     if kind is ModelInput.RAW_WINDOWS:
-        robot_standardisation(model, card, dataset.robot, x, log)
+        robot_normalization(model, card, dataset.robot, x, log)
     steps = [[dataset.labelled_steps(e.steps, first, stride, reset_steps, n) for n in (lead, seeing)]
              for e in dataset.episodes]  # fmt: skip
     labelled = np.concatenate([np.isin(mine, its) for mine, its in steps])
@@ -110,7 +110,7 @@ def teacher_windows(data: TrainingData, part: str, log: Callable[[str], None] = 
     """The windows of the unlabelled robots' ``part`` episodes that the teachers label, and their states.
 
     The teachers read the noisy signals, on ``config.frictions``, every ``unlabelled_stride`` steps; each
-    labelled window is taken once per signal version of ``config.versions``, with the same state.
+    labelled window is taken once per reading of ``config.readings``, with the same state.
 
     Example:
         >>> data = TrainingData.load(TrainConfig(("data/go1",), adaptation=AdaptationConfig(
@@ -118,7 +118,7 @@ def teacher_windows(data: TrainingData, part: str, log: Callable[[str], None] = 
         >>> x, states = teacher_windows(data, "train")  # doctest: +SKIP
     """
     config, knobs = data.config, data.config.adaptation
-    clean = [v == "clean" for v in config.versions]
+    clean = [r == "clean" for r in config.readings]
     stride, xs, ys = knobs.unlabelled_stride or config.stride, [], []
     for parts in data.unlabelled:
         dataset = keep_frictions(parts[part], config.frictions)

@@ -9,7 +9,8 @@ documented default of an entry that older cards lack. :meth:`ModelCard.to_dict` 
 Cards written before schema version 1 carry no ``schema_version`` and are read as version 1: the bundled
 ``b2-v1`` and ``quadrupeds-v1`` lack ``control_dt``, ``temperature``, ``calibration``, ``base`` and
 ``imu_site``, list their legs as ``[name, [row, col]]``, and their ``training`` record lacks the settings
-added since; each takes its default.
+added since; each takes its default. Entries renamed since (:data:`RENAMED_ENTRIES`) are read under their
+new names (:func:`upgraded`), so the bundled cards are read as they were written.
 """
 
 from __future__ import annotations
@@ -24,17 +25,22 @@ from typing import Any, Union, get_args, get_origin, get_type_hints
 from ..bounds import Bounds
 from ..morphology import Morphology
 from ..timing import DEFAULT_CONTROL_DT
-from .recipe import AdaptationConfig, TrainConfig, settings
+from .recipe import RENAMED_SETTINGS, AdaptationConfig, TrainConfig, settings
 
 SCHEMA_VERSION = 1
 """The layout of ``card.json`` that this pi-gym reads and writes, its ``schema_version`` entry."""
 
 CARD_KEYS = (
     "schema_version", "name", "model", "robots", "signals", "window", "base", "grid", "legs", "imu_site",
-    "encoding_version", "control_dt", "bounds", "standardisation", "dataset", "training", "metrics",
+    "encoding_version", "control_dt", "bounds", "normalization", "dataset", "training", "metrics",
     "temperature", "calibration",
 )  # fmt: skip
 """The entries of ``card.json``, in the order :meth:`ModelCard.to_dict` writes them."""
+
+RENAMED_ENTRIES = {"standardisation": "normalization"}
+"""Entries of ``card.json`` renamed since cards were written, old name -> new; the settings of its
+``training`` record renamed are :data:`~pi_gym.contact.recipe.RENAMED_SETTINGS`. :func:`upgraded` renames
+both."""
 
 REQUIRED_KEYS = (
     "name", "model", "robots", "signals", "window", "grid", "legs", "encoding_version", "bounds", "dataset",
@@ -150,8 +156,8 @@ class ModelCard:
             rates (``{"b2": 0.026, "go1": 0.02}``). Default (a card without it, or ``null``):
             :data:`~pi_gym.timing.DEFAULT_CONTROL_DT`, at which ``pi-gym collect`` sampled every dataset
             before cards recorded their rate.
-        standardisation: A raw-window model standardised per robot: each robot's feature ``mean`` and
-            ``std`` (None: one standardisation, in the weights).
+        normalization: A raw-window model normalized per robot: each robot's feature ``mean`` and
+            ``std`` (None: one normalization, in the weights).
         temperature: The softmax temperature its logits are divided by (default 1: not calibrated).
         calibration: The per-foot expected calibration error before and at ``temperature`` and the split
             it was fitted on (None: not calibrated).
@@ -177,7 +183,7 @@ class ModelCard:
     training: TrainingRecord
     metrics: dict[str, Any]
     control_dt: float | dict[str, float] = DEFAULT_CONTROL_DT
-    standardisation: dict[str, dict[str, list[float]]] | None = None
+    normalization: dict[str, dict[str, list[float]]] | None = None
     temperature: float = 1.0
     calibration: dict[str, Any] | None = None
 
@@ -185,12 +191,13 @@ class ModelCard:
     def from_dict(cls, data: Mapping[str, Any]) -> ModelCard:
         """The card of a ``card.json`` object; inverse of :meth:`to_dict`.
 
+        Renamed entries may have their old names (:func:`upgraded`).
+
         Raises:
             ValueError: In one line, if ``data`` has an unknown entry (naming it and the known ones), lacks
-                a required one, or is of another schema version.
+                a required one, holds one under its old and its new name, or is of another schema version.
         """
-        if not isinstance(data, Mapping):
-            raise ValueError(f"a model card is a JSON object, got {type(data).__name__}")
+        data = upgraded(data)
         _check_keys(data, CARD_KEYS, "the model card")
         version = data.get("schema_version", SCHEMA_VERSION)
         if version != SCHEMA_VERSION:
@@ -215,7 +222,7 @@ class ModelCard:
             training=TrainingRecord.from_dict(data["training"]),
             metrics=data["metrics"],
             control_dt=data.get("control_dt") or DEFAULT_CONTROL_DT,
-            standardisation=data.get("standardisation"),
+            normalization=data.get("normalization"),
             temperature=data.get("temperature", 1.0),
             calibration=data.get("calibration"),
         )
@@ -233,7 +240,7 @@ class ModelCard:
             "encoding_version": self.encoding_version,
             "control_dt": self.control_dt,
             "bounds": None if self.bounds is None else {r: b.to_dict() for r, b in self.bounds.items()},
-            "standardisation": self.standardisation,
+            "normalization": self.normalization,
             "dataset": asdict(self.dataset),
             "training": self.training.to_dict(),
             "metrics": self.metrics,
@@ -265,10 +272,10 @@ class ModelCard:
     def made_per_robot(self) -> bool:
         """Whether a head of this card reads each robot its own way, so that it is made for one robot.
 
-        A raw-window card standardised per robot (``standardisation``) or a card of robots sampled at
+        A raw-window card normalized per robot (``normalization``) or a card of robots sampled at
         different rates (``control_dt`` by robot) is.
         """
-        return bool(self.standardisation) or isinstance(self.control_dt, dict)
+        return bool(self.normalization) or isinstance(self.control_dt, dict)
 
     def control_dt_for(self, robot: str | None = None) -> float:
         """Seconds per step of the data the model learnt from; ``robot``'s, if its robots' rates differ.
@@ -305,6 +312,35 @@ class ModelCard:
                 f"contact head {self.name!r} was trained on robots {list(self.robots)}, not {robot!r}; "
                 f"train one on {robot} with `pi-gym train-contact`"
             )
+
+
+def upgraded(data: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``card.json`` object ``data`` with its renamed entries under their new names, in their places.
+
+    The renamed entries are :data:`RENAMED_ENTRIES` and, in the ``training`` record,
+    :data:`~pi_gym.contact.recipe.RENAMED_SETTINGS`; a card of the current names is returned as it is.
+
+    Raises:
+        ValueError: If ``data`` is no JSON object, or holds an entry under both its old and new names.
+
+    Example:
+        >>> upgraded({"name": "h", "standardisation": None, "training": {"versions": ["noisy"]}})
+        {'name': 'h', 'normalization': None, 'training': {'readings': ['noisy']}}
+    """
+    if not isinstance(data, Mapping):
+        raise ValueError(f"a model card is a JSON object, got {type(data).__name__}")
+    card = _renamed(data, RENAMED_ENTRIES, "the model card")
+    if isinstance(card.get("training"), Mapping):  # (not an object: refused by the record's checks)
+        card["training"] = _renamed(card["training"], RENAMED_SETTINGS, "the card's training record")
+    return card
+
+
+def _renamed(data: Mapping[str, Any], renamed: Mapping[str, str], what: str) -> dict[str, Any]:
+    """``data`` with the entries of ``renamed``'s old names under the new ones, refused under both."""
+    both = [f"{old!r} (now {new!r})" for old, new in renamed.items() if old in data and new in data]
+    if both:
+        raise ValueError(f"{what} holds {', '.join(both)} under both its old and its new name")
+    return {renamed.get(k, k): v for k, v in data.items()}
 
 
 def _check_keys(data: Mapping[str, Any], known: Sequence[str], what: str) -> None:

@@ -45,7 +45,7 @@ def evaluate_model(
             evaluation stride, as the model was scored when it was trained.
 
     A raw-window model reads the dataset's robot with its card's statistics for it: pooled, as it was
-    saved, or, standardised per robot, the robot's own; a robot a per-robot card does not know, with the
+    saved, or, normalized per robot, the robot's own; a robot a per-robot card does not know, with the
     evaluated windows' own mean and std (logged).
 
     Example:

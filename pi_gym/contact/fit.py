@@ -28,7 +28,7 @@ from ..timing import DEFAULT_CONTROL_DT
 from .adaptation import teacher_windows
 from .calibration import calibration_errors, fit_temperature
 from .card import DatasetRecord, ModelCard, ModelSpec, TrainingRecord
-from .head import save_model, set_standardisation
+from .head import save_model, set_normalization
 from .metrics import contact_metrics
 from .models import get_model, predict_logits
 from .recipe import TrainConfig, train_command
@@ -169,8 +169,8 @@ def train_contact(
         command=train_command(config, out, torch.get_num_threads()),
     )  # fmt: skip
     card = _card(model, data, record, val, test)
-    if card.standardisation:  # saved as the first robot's model
-        set_standardisation(model, card.standardisation[card.robots[0]])
+    if card.normalization:  # saved as the first robot's model
+        set_normalization(model, card.normalization[card.robots[0]])
     save_model(model, card, out)
     for split, m in card.metrics.items():
         log(f"{split}: state accuracy {m['state_accuracy']:.4f}, foot F1 {m['foot_f1_mean']:.4f}")
@@ -212,7 +212,7 @@ def _card(
         encoding_version=ENCODING_VERSION,
         control_dt=_control_dt([p["train"] for p in robots]),
         bounds=data.bounds or None,
-        standardisation=folded_standardisation(model, data.scales) if data.scales else None,
+        normalization=folded_normalization(model, data.scales) if data.scales else None,
         dataset=DatasetRecord(
             config.data,
             tuple(_dataset_command(d["train"]) for d in data.dirs),
@@ -225,13 +225,13 @@ def _card(
     )
 
 
-def folded_standardisation(
+def folded_normalization(
     model: nn.Module, scales: dict[str, dict[str, list[float]]]
 ) -> dict[str, dict[str, list[float]]]:
     """Per robot, the mean and std that give ``model`` its raw windows, the robot's ``scales`` folded in.
 
-    ``model`` trained on windows standardised by each robot's ``scales`` and then by its own buffers; set
-    to a robot's result (:func:`~pi_gym.contact.head.set_standardisation`) it takes that robot's raw windows.
+    ``model`` trained on windows normalized by each robot's ``scales`` and then by its own buffers; set
+    to a robot's result (:func:`~pi_gym.contact.head.set_normalization`) it takes that robot's raw windows.
     """
     mean, std = (getattr(model, k).double().numpy() for k in ("mean", "std"))
     return {

@@ -3,7 +3,7 @@
 A saved model is a directory with ``model.safetensors`` (the weights; safetensors holds only tensors, so
 nothing is ever unpickled) and ``card.json``, its :class:`~pi_gym.contact.card.ModelCard`: the model kind
 and its constructor arguments, the robots, signals, window and legs, the PI bounds or per-robot
-standardisation, the encoding version, the sample rate, the data, the training and its metrics.
+normalization, the encoding version, the sample rate, the data, the training and its metrics.
 ``pi_gym/contact/pretrained/<name>/`` holds the bundled heads (``docs/contact.md``).
 """
 
@@ -151,7 +151,7 @@ def load_model(name_or_dir: str | Path) -> tuple[nn.Module, ModelCard]:
     return model.eval(), card
 
 
-def set_standardisation(model: nn.Module, scale: dict[str, list[float]]) -> None:
+def set_normalization(model: nn.Module, scale: dict[str, list[float]]) -> None:
     """Set a raw-window model's feature ``mean`` and ``std`` buffers (a per-robot card's, for one robot).
 
     Raises:
@@ -162,7 +162,7 @@ def set_standardisation(model: nn.Module, scale: dict[str, list[float]]) -> None
         values = torch.as_tensor(scale[key], dtype=buffer.dtype)
         if values.shape != buffer.shape:
             raise ValueError(
-                f"the standardisation's {key} has {values.numel()} features, the model takes {buffer.numel()}"
+                f"the normalization's {key} has {values.numel()} features, the model takes {buffer.numel()}"
             )
         buffer.copy_(values)
 
@@ -180,8 +180,8 @@ class ContactHead:
         card: Its card.
         backend: How :meth:`predict` runs (see :data:`Backend`); onnxruntime runs the graph of
             :meth:`export_onnx` with ``torch.get_num_threads()`` threads and matches torch within 1e-4.
-        robot: The robot the head reads, one of the card's. Needed by a head of raw windows standardised
-            per robot (a card with ``standardisation``, ``pi-gym train-contact --standardise per_robot``),
+        robot: The robot the head reads, one of the card's. Needed by a head of raw windows normalized
+            per robot (a card with ``normalization``, ``pi-gym train-contact --normalize per_robot``),
             which reads each robot by its own statistics, and by a head of robots sampled at different
             rates (a ``control_dt`` by robot), which takes that robot's; :meth:`check_env` then refuses
             another robot's env (a raw-window head) and another rate.
@@ -212,15 +212,15 @@ class ContactHead:
             )
         if robot is not None:
             card.check_robot(robot)
-        if card.standardisation:
+        if card.normalization:
             if robot is None:
                 raise ValueError(
-                    f"contact head {card.name!r} standardises each robot's windows by that robot's own "
+                    f"contact head {card.name!r} normalizes each robot's windows by that robot's own "
                     f"statistics: say which robot it reads, robot= one of {list(card.robots)} (a wrapper "
                     "given the head's name makes it for its env's robot)"
                 )
             model = copy.deepcopy(model)  # the caller's model stays as it was
-            set_standardisation(model, card.standardisation[robot])
+            set_normalization(model, card.normalization[robot])
         self.robot = robot
         """The robot this head was made for, if one was given."""
         self.model, self.input_kind = model.eval(), kind
@@ -259,7 +259,7 @@ class ContactHead:
     ) -> ContactHead:
         """Load a bundled head by name (see :func:`pretrained_names`) or a directory written by training.
 
-        ``robot`` as the constructor's (needed by a head standardised per robot).
+        ``robot`` as the constructor's (needed by a head normalized per robot).
         """
         return cls(*load_model(name_or_dir), backend=backend, robot=robot)
 
@@ -415,8 +415,8 @@ class ContactHead:
         card = {**self.card.to_dict(), "control_dt": self.control_dt}  # the rate to sample at, resolved
         if self.robot is not None:  # the robot the graph was made for, and only its statistics
             card["robot"] = self.robot
-            if self.card.standardisation:
-                card["standardisation"] = {self.robot: self.card.standardisation[self.robot]}
+            if self.card.normalization:
+                card["normalization"] = {self.robot: self.card.normalization[self.robot]}
         return graph_bytes(head_graph(self.model, self.layout, self.temperature), examples, card)
 
     def predict(self, observation: dict[str, NDArray]) -> NDArray[np.float32]:

@@ -1,7 +1,7 @@
 """Contact-state classifiers: the paper's ConcatCNN and a light CNN on PIs, and the baselines on raw windows.
 
 Every model takes its raw input (uint8 PI tiles, or float windows of raw signals; its class says which in
-``input_kind``) and does its own normalisation, so a saved model is all that is needed to use it; every model
+``input_kind``) and does its own normalization, so a saved model is all that is needed to use it; every model
 outputs logits over the ``2 ** n_legs`` contact states. ``kind`` names the model in its card,
 ``default_window`` is its window length unless one is given, and ``for_inputs`` builds a fresh model for
 training inputs.
@@ -252,7 +252,7 @@ class LinCNN(nn.Module):
 
 
 class WindowMLP(nn.Module):
-    """An MLP on the flattened raw window, features standardised with the training set's mean and std.
+    """An MLP on the flattened raw window, features normalized with the training set's mean and std.
 
     Example:
         >>> WindowMLP(54, 10)(torch.zeros(2, 10, 54)).shape
@@ -265,12 +265,12 @@ class WindowMLP(nn.Module):
 
     @classmethod
     def for_inputs(cls, x: torch.Tensor, window: int, **config: Any) -> WindowMLP:
-        """A fresh model for raw windows ``(N, window, D)``, standardised with their mean and std.
+        """A fresh model for raw windows ``(N, window, D)``, normalized with their mean and std.
 
         ``config`` holds further constructor arguments (e.g. ``hidden``).
         """
         model = cls(x.shape[-1], window, **config)
-        model.standardise(x)
+        model.normalize(x)
         return model
 
     def __init__(
@@ -295,7 +295,7 @@ class WindowMLP(nn.Module):
             width = h
         self.net = nn.Sequential(*layers, nn.Linear(width, n_classes))
 
-    def standardise(self, x: torch.Tensor) -> None:
+    def normalize(self, x: torch.Tensor) -> None:
         """Set the feature mean and std from training windows ``(N, T, D)``."""
         flat = x.reshape(-1, x.shape[-1]).double()
         self.mean.copy_(flat.mean(0).float())

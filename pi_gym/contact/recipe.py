@@ -24,14 +24,20 @@ from ..arguments import check_keywords
 from ..signals import DEFAULT_SIGNALS
 from .models import MODELS
 
-SIGNAL_VERSIONS = ("noisy", "clean")
-"""The versions of a dataset's signals a model can train on (:attr:`TrainConfig.versions`)."""
+READINGS = ("noisy", "clean")
+"""The readings of a dataset's signals a model can train on (:attr:`TrainConfig.readings`): as collected,
+with sensor noise, or without (:meth:`~pi_gym.datasets.RolloutDataset.reading`)."""
 
-STANDARDISATIONS = ("pooled", "per_robot")
-"""How a raw-window model's features are standardised (:attr:`TrainConfig.standardise`)."""
+NORMALIZATIONS = ("pooled", "per_robot")
+"""How a raw-window model's features are normalized (:attr:`TrainConfig.normalize`)."""
 
 SPLIT_UNITS = ("episode", "window")
 """What a run's data is split by (:attr:`TrainConfig.split_by`)."""
+
+RENAMED_SETTINGS = {"versions": "readings", "standardise": "normalize"}
+"""Settings renamed since runs recorded them, old name -> new. Cards written before read under the new
+names (:func:`~pi_gym.contact.card.upgraded`), and ``pi-gym train-contact`` takes the old options, with a
+warning, so that the commands those cards record still run."""
 
 
 @dataclass(frozen=True)
@@ -152,14 +158,15 @@ class TrainConfig:
             episode (all three splits), whatever ``first`` and ``stride``: the windows right after a reset,
             padded with the first sample as an env wrapper pads them, so that a head is right from an
             episode's first step (``window`` covers every padded one).
-        versions: Which signals train and validate: ``noisy`` (as collected, with sensor noise), ``clean``
-            (the shards' noise-free signals) or both, each window once per version, so that a head also
-            holds on envs without noise (pi-gym's envs have none unless asked); the test split stays noisy.
+        readings: Which readings of the signals train and validate: ``noisy`` (as collected, with sensor
+            noise), ``clean`` (the shards' noise-free signals) or both, each window once per reading, so
+            that a head also holds on envs without noise (pi-gym's envs have none unless asked); the test
+            split stays noisy.
         eval_stride: Steps between consecutive windows of the test set (default: ``stride``).
-        standardise: How a raw-window model with a mean and std (``mlp``) scales its features: ``pooled``,
+        normalize: How a raw-window model with a mean and std (``mlp``) scales its features: ``pooled``,
             by the mean and std of all training windows, or ``per_robot``, each robot's windows by their
             own (of its train episodes, ``unlabelled`` robots' included), as a PI model's bounds are per
-            robot. The card keeps a per-robot model's statistics by robot (``standardisation``); a head of
+            robot. The card keeps a per-robot model's statistics by robot (``normalization``); a head of
             it is made for one of them (:class:`~pi_gym.contact.ContactHead`'s ``robot``).
         epochs, batch_size, lr, weight_decay, patience, factor: The optimisation recipe.
         seed: Seed of initialisation, shuffling and dropout.
@@ -186,9 +193,9 @@ class TrainConfig:
     stride: int = 1
     data_strides: tuple[int, ...] | None = None
     reset_steps: int = 0
-    versions: tuple[str, ...] = ("noisy",)
+    readings: tuple[str, ...] = ("noisy",)
     eval_stride: int | None = None
-    standardise: str = "pooled"
+    normalize: str = "pooled"
     epochs: int = 40
     batch_size: int = 64
     lr: float = 1e-4
@@ -203,8 +210,8 @@ class TrainConfig:
         object.__setattr__(self, "data", tuple(map(str, self.data)))
         if not self.data:
             raise ValueError("give at least one dataset directory")
-        if not self.versions or set(self.versions) - set(SIGNAL_VERSIONS):
-            raise ValueError(f"versions must be some of {SIGNAL_VERSIONS}, got {self.versions}")
+        if not self.readings or set(self.readings) - set(READINGS):
+            raise ValueError(f"readings must be some of {READINGS}, got {self.readings}")
         if self.model not in MODELS:
             raise ValueError(f"model must be one of {list(MODELS)}, got {self.model!r}")
         if self.model_config:  # the input sizes come from the data
@@ -225,11 +232,11 @@ class TrainConfig:
                 f"split_by='window' splits labelled data only; unlabelled {self.adaptation.unlabelled} need "
                 "split_by='episode'"
             )
-        if self.standardise not in STANDARDISATIONS:
-            raise ValueError(f"standardise must be one of {STANDARDISATIONS}, got {self.standardise!r}")
-        if self.standardise == "per_robot" and not hasattr(MODELS[self.model], "standardise"):
+        if self.normalize not in NORMALIZATIONS:
+            raise ValueError(f"normalize must be one of {NORMALIZATIONS}, got {self.normalize!r}")
+        if self.normalize == "per_robot" and not hasattr(MODELS[self.model], "normalize"):
             raise ValueError(
-                f"standardise='per_robot' scales the features of a raw-window model with a mean and std "
+                f"normalize='per_robot' scales the features of a raw-window model with a mean and std "
                 f"(mlp); {self.model!r} has none (a PI model's bounds are per robot already)"
             )
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:

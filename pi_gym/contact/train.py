@@ -10,45 +10,45 @@ from __future__ import annotations
 
 from .adaptation import teacher_probabilities, teacher_states
 from .evaluate import evaluate_model, predict_split
-from .fit import dataset_summary, fit, folded_standardisation, train_contact
+from .fit import dataset_summary, fit, folded_normalization, train_contact
 from .head import load_model
 from .models import predict_logits
-from .recipe import SIGNAL_VERSIONS, STANDARDISATIONS, AdaptationConfig, TrainConfig, train_command
+from .recipe import NORMALIZATIONS, READINGS, AdaptationConfig, TrainConfig, train_command
 from .windows import (
     card_bounds,
     dataset_bounds,
-    dataset_standardisation,
+    dataset_normalization,
     join_by_robot,
     keep_frictions,
     load_dataset,
     load_splits,
-    robot_standardisation,
+    normalized,
+    robot_normalization,
     split_inputs,
-    standardised,
 )
 
 __all__ = [
-    "SIGNAL_VERSIONS",
-    "STANDARDISATIONS",
+    "NORMALIZATIONS",
+    "READINGS",
     "AdaptationConfig",
     "TrainConfig",
     "card_bounds",
     "dataset_bounds",
-    "dataset_standardisation",
+    "dataset_normalization",
     "dataset_summary",
     "evaluate_model",
     "fit",
-    "folded_standardisation",
+    "folded_normalization",
     "join_by_robot",
     "keep_frictions",
     "load_dataset",
     "load_model",
     "load_splits",
+    "normalized",
     "predict_logits",
     "predict_split",
-    "robot_standardisation",
+    "robot_normalization",
     "split_inputs",
-    "standardised",
     "teacher_probabilities",
     "teacher_states",
     "train_command",

@@ -3,9 +3,9 @@
 Datasets are split as a run says (:func:`load_parts`): by episode (:func:`load_splits`), so no window is in
 two splits, or by window (:class:`WindowSplit`), to measure what neighbouring windows leak.
 :class:`TrainingData` holds a training run's splits and each robot's PI bounds or feature statistics, taken
-from its own train episodes (:func:`dataset_bounds`, :func:`dataset_standardisation`), and builds the run's
+from its own train episodes (:func:`dataset_bounds`, :func:`dataset_normalization`), and builds the run's
 windows; :func:`split_inputs` builds the windows a saved model is scored on, read by its card
-(:func:`card_bounds`, :func:`robot_standardisation`).
+(:func:`card_bounds`, :func:`robot_normalization`).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from ..bounds import Bounds, percentile_bounds
 from ..datasets import RolloutDataset
 from ..datasets.reader import random_parts
 from .card import ModelCard
-from .head import set_standardisation
+from .head import set_normalization
 from .inputs import ModelInput, model_inputs
 from .models import get_model
 from .recipe import TrainConfig
@@ -218,7 +218,7 @@ def dataset_bounds(dataset: RolloutDataset, stride: int = 10, split: WindowSplit
     return bounds
 
 
-def dataset_standardisation(
+def dataset_normalization(
     dataset: RolloutDataset, stride: int = 10, split: WindowSplit | None = None
 ) -> dict[str, list[float]]:
     """Mean and std of a dataset's features (every ``stride``-th step), as a per-robot raw-window model uses.
@@ -226,7 +226,7 @@ def dataset_standardisation(
     Of a train part split by window (``split``), of the steps it owns only.
 
     Example:
-        >>> scale = dataset_standardisation(RolloutDataset("data/b2", 10))  # doctest: +SKIP
+        >>> scale = dataset_normalization(RolloutDataset("data/b2", 10))  # doctest: +SKIP
         >>> len(scale["mean"]) == len(scale["std"])  # doctest: +SKIP
         True
     """
@@ -240,8 +240,8 @@ def _samples(dataset: RolloutDataset, stride: int, split: WindowSplit | None) ->
     return x if split is None else x[split.keep(dataset, "train", None, stride)]
 
 
-def standardised(x: NDArray, scale: dict[str, list[float]] | None) -> NDArray:
-    """Raw windows ``(N, w, D)`` standardised by ``scale`` (:func:`dataset_standardisation`), or as given."""
+def normalized(x: NDArray, scale: dict[str, list[float]] | None) -> NDArray:
+    """Raw windows ``(N, w, D)`` normalized by ``scale`` (:func:`dataset_normalization`), or as given."""
     if scale is None:
         return x
     return ((x - np.asarray(scale["mean"])) / np.asarray(scale["std"])).astype(np.float32)
@@ -258,7 +258,7 @@ class TrainingData:
         robots: The robots of ``config.data`` (in robot order, :func:`join_by_robot`), then the unlabelled
             ones.
         bounds: Each robot's PI bounds, of its train episodes on ``config.frictions`` (a PI model only).
-        scales: Each robot's feature mean and std, as ``bounds`` (``config.standardise == "per_robot"``).
+        scales: Each robot's feature mean and std, as ``bounds`` (``config.normalize == "per_robot"``).
         window_split: The split of ``config.data``'s windows, if it is split by window; every part of
             ``dirs`` then holds every episode.
 
@@ -297,11 +297,11 @@ class TrainingData:
             )
         train = {p["train"].robot: keep_frictions(p["train"], config.frictions) for p in parts + unlabelled}
         uses_pis = get_model(config.model).input_kind is ModelInput.PI_TILES
-        per_robot = config.standardise == "per_robot"
+        per_robot = config.normalize == "per_robot"
         return cls(
             config, dirs, unlabelled, robots + new,
             bounds={r: dataset_bounds(d, 10, split) for r, d in train.items()} if uses_pis else {},
-            scales={r: dataset_standardisation(d, 10, split) for r, d in train.items()} if per_robot else {},
+            scales={r: dataset_normalization(d, 10, split) for r, d in train.items()} if per_robot else {},
             window_split=split,
         )  # fmt: skip
 
@@ -327,7 +327,7 @@ class TrainingData:
             if reset_weight > 1:  # the reset windows alone: the strided ones would start past every episode
                 x0, y0 = part_inputs(self.kind, d, self.bounds.get(d.robot), 2**62, 1, *read)
                 x, y = (np.concatenate([a, *[a0] * (reset_weight - 1)]) for a, a0 in ((x, x0), (y, y0)))
-            xs.append(standardised(x, self.scales.get(d.robot)))
+            xs.append(normalized(x, self.scales.get(d.robot)))
             ys.append(y)
         return np.concatenate(xs), np.concatenate(ys)
 
@@ -335,7 +335,7 @@ class TrainingData:
         """The windows of ``config.data``'s ``part`` episodes (``"train"``, ``"val"`` or ``"test"``).
 
         Training and validation windows are of ``config.frictions``, each directory's stride
-        (``data_strides``) and every signal version, the reset windows ``reset_weight`` times; test windows
+        (``data_strides``) and every reading, the reset windows ``reset_weight`` times; test windows
         are of every friction, every ``eval_stride`` steps, noisy, each once.
         """
         config = self.config
@@ -343,7 +343,7 @@ class TrainingData:
             frictions, clean, reset_weight = None, [False], 1
             strides = (config.eval_stride or config.stride,) * len(self.dirs)
         else:
-            frictions, clean = config.frictions, [v == "clean" for v in config.versions]
+            frictions, clean = config.frictions, [r == "clean" for r in config.readings]
             reset_weight = config.adaptation.reset_weight
             strides = config.data_strides or (config.stride,) * len(self.dirs)
         pairs = [
@@ -370,7 +370,7 @@ def split_inputs(
     """The inputs and true states of the windows a saved model is scored on, for the model and its card.
 
     The windows of :func:`~pi_gym.contact.evaluate.predict_split`; for evaluations that change the model
-    first (e.g. a raw-window model standardised with the evaluated robot's own statistics). The arguments
+    first (e.g. a raw-window model normalized with the evaluated robot's own statistics). The arguments
     as :func:`~pi_gym.contact.evaluate.evaluate_model`'s. A model split by window is scored on the windows
     of ``split`` that its training split drew (:func:`load_parts`), of the returned dataset's episodes.
     """
@@ -407,8 +407,8 @@ def split_inputs(
             f"{data}: the {split} split ({list(run.split)} of its windows by window) holds none of the "
             "windows scored; score them all with --split all"
         )
-    if card.standardisation:  # each robot by its own statistics (a pooled model: as it was saved)
-        robot_standardisation(model, card, dataset.robot, x, log)
+    if card.normalization:  # each robot by its own statistics (a pooled model: as it was saved)
+        robot_normalization(model, card, dataset.robot, x, log)
     return x, states, dataset
 
 
@@ -420,21 +420,21 @@ def card_bounds(card: ModelCard, dataset: RolloutDataset, log: Callable[[str], N
     return dataset_bounds(dataset)
 
 
-def robot_standardisation(
+def robot_normalization(
     model: nn.Module, card: ModelCard, robot: str, x: NDArray, log: Callable[[str], None] = print
 ) -> None:
-    """Standardise a raw-window model for ``robot``, whose windows ``x`` it is about to read.
+    """Normalize a raw-window model for ``robot``, whose windows ``x`` it is about to read.
 
     A robot of the card keeps the card's statistics (a per-robot card's for that robot, else the pooled
-    ones the model was saved with); a robot the card does not know is standardised by ``x``'s own mean and
+    ones the model was saved with); a robot the card does not know is normalized by ``x``'s own mean and
     std, a calibration without labels (logged), as :func:`card_bounds` calibrates a PI model. For a
     per-robot card that stands for the robot's statistics followed by the model's own scaling, which the
     card does not keep apart; that scaling is about the identity (it was fitted on windows already
-    standardised robot by robot).
+    normalized robot by robot).
     """
     if robot in card.robots:
-        if card.standardisation:
-            set_standardisation(model, card.standardisation[robot])
+        if card.normalization:
+            set_normalization(model, card.normalization[robot])
         return
-    log(f"{robot} is not among the model's robots {list(card.robots)}: standardised by its signals")
-    model.standardise(torch.from_numpy(x))
+    log(f"{robot} is not among the model's robots {list(card.robots)}: normalized by its signals")
+    model.normalize(torch.from_numpy(x))

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 EPS = 1e-6
-"""Numerical-stability constant of the slope, spike and jerk normalisations."""
+"""Numerical-stability constant of the slope, spike and jerk normalizations."""
 
 MAX_ABS = 1e150
 """Largest magnitude of a signal value or bound that the encoding supports."""
@@ -84,7 +84,7 @@ def _to_uint8(a: NDArray[np.float64]) -> NDArray[np.uint8]:
 
 
 def normalize(x: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> NDArray[np.float64]:
-    r"""Globally normalise a window to [-1, 1] with the signal's global bounds (eq. 1).
+    r"""Globally normalize a window to [-1, 1] with the signal's global bounds (eq. 1).
 
     .. math:: x^g = \mathrm{clip}\left(\frac{(x - hi) + (x - lo)}{hi - lo}, -1, 1\right)
 
@@ -111,7 +111,7 @@ def slope_blob(cx: ArrayLike, cy: ArrayLike, f: ArrayLike, w: int) -> NDArray[np
     .. math:: A = e^{-R^2 / 2\sigma_g^2}\,\left(0.5 + 0.5\cos(f R / \sigma_g)\right), \quad
               R_{r,c} = \sqrt{(c - c_x)^2 + (r - c_y)^2}, \quad \sigma_g = w / 6.25
 
-    ``A`` is min-max normalised over the image (all zeros if it is flat) and scaled to uint8.
+    ``A`` is min-max normalized over the image (all zeros if it is flat) and scaled to uint8.
 
     Args:
         cx: Blob column(s), integers in ``[0, w - 1]``.
@@ -142,8 +142,8 @@ def slope_blob(cx: ArrayLike, cy: ArrayLike, f: ArrayLike, w: int) -> NDArray[np
 def slope_features(x: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
     """Blob column ``cx``, row ``cy`` and ripple frequency ``f`` of the slope-dynamics image.
 
-    ``cx`` follows the least-squares slope normalised by the window's standard deviation, ``cy`` the mean
-    absolute jerk normalised by the deviation of the first difference (zero jerk: bottom row), and ``f`` the
+    ``cx`` follows the least-squares slope normalized by the window's standard deviation, ``cy`` the mean
+    absolute jerk normalized by the deviation of the first difference (zero jerk: bottom row), and ``f`` the
     density of strict local maxima.
 
     Args:
@@ -248,14 +248,14 @@ def spike_pattern(x: ArrayLike, alpha: float = 1.0) -> NDArray[np.uint8]:
 
 
 def polar_distance(xg: ArrayLike) -> NDArray[np.uint8]:
-    r"""Polar-distance sub-image: a Gramian angular field with the normalised signal on its diagonal.
+    r"""Polar-distance sub-image: a Gramian angular field with the normalized signal on its diagonal.
 
     .. math:: \phi = \arccos(x^g), \quad P_{ij} = \cos(\phi_i + \phi_j)\ (i \ne j), \quad P_{ii} = x^g_i
 
     Pixels are the uint8 of :math:`(P + 1) / 2`.
 
     Args:
-        xg: Globally normalised windows (see :func:`normalize`), shape ``(..., w)``, values in [-1, 1].
+        xg: Globally normalized windows (see :func:`normalize`), shape ``(..., w)``, values in [-1, 1].
 
     Returns:
         uint8 array of shape ``(..., w, w)``.
@@ -268,7 +268,7 @@ def polar_distance(xg: ArrayLike) -> NDArray[np.uint8]:
     """
     xg = _window(xg, min_len=1)
     if not np.all(np.abs(xg) <= 1.0):
-        raise ValueError(f"polar_distance expects normalised values in [-1, 1] (see normalize), got {xg}")
+        raise ValueError(f"polar_distance expects normalized values in [-1, 1] (see normalize), got {xg}")
     phi = np.arccos(xg)
     p = np.cos(phi[..., :, None] + phi[..., None, :])
     diag = np.arange(xg.shape[-1])

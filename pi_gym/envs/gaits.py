@@ -164,6 +164,6 @@ class GaitController:
         return self.batched.inverse(targets).ravel()
 
     def action(self) -> NDArray[np.float32]:
-        """The env action (normalised joint targets) for this control step."""
+        """The env action (normalized joint targets) for this control step."""
         q = self.joint_targets()
         return np.clip((q - self.env.standing_q) / self.env.action_scale, -1.0, 1.0).astype(np.float32)

@@ -21,7 +21,7 @@ EVAL_SEED = 1_000_000
 """Seed of the first evaluation episode: far from the training seeds (0, 1, ...) and their sub-envs."""
 
 METRICS = ("return", "length", "fell", "tracking_error", "yaw_error")
-"""Per-episode outcomes: return (the env's reward, not normalised), length (steps), fell (terminated before
+"""Per-episode outcomes: return (the env's reward, not normalized), length (steps), fell (terminated before
 the time limit), tracking error (mean over steps of ``|v_xy - command_xy|``, m/s, base frame) and yaw-rate
 error (mean ``|w_z - command_yaw|``, rad/s), the last two for envs whose ``info`` has a ``command`` and the
 base's true velocity (pi-gym's locomotion envs)."""

@@ -35,7 +35,7 @@ class PatchEncoder(nn.Module):
     then the tiles of its grid row-major) and fused by a linear layer with ReLU to ``fusion`` features: the
     ConcatCNN's fusion of the stacked tile maps, with a 1x1 instead of a 3x3 kernel. As a tile side is a
     multiple of ``patch``, no patch crosses a tile border, so the embedding runs as one stride-``patch``
-    convolution over each whole image and the images are never cut. No normalisation, pooling or 3x3
+    convolution over each whole image and the images are never cut. No normalization, pooling or 3x3
     convolution: the costs that dominate a ConcatCNN on a CPU (``docs/performance.md``).
 
     Args:

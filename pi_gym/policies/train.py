@@ -65,8 +65,8 @@ OBS_MODES: dict[str, str] = {
     "pi-shuffled": "the PIs with their tiles shuffled anew in every sample: a control (PIPolicy)",
 }
 """``--obs`` modes and what each observation holds. Every mode also gets the env's other observation entries
-(pi-gym's envs: ``command``, ``last_action``). Every non-image vector is normalised by ``VecNormalize``
-(running mean and variance, clipped at 10, as rl-zoo does for MuJoCo); rewards are normalised too."""
+(pi-gym's envs: ``command``, ``last_action``). Every non-image vector is normalized by ``VecNormalize``
+(running mean and variance, clipped at 10, as rl-zoo does for MuJoCo); rewards are normalized too."""
 PI_SAC_BUFFER = 300_000
 """SAC's default replay buffer size on PI observations (SB3's is 1 M): 6.5 GB of a quadruped's PIs in a
 :class:`PIReplayBuffer`."""
@@ -215,9 +215,9 @@ def _normalized(config: RunConfig, venv: VecEnv, training: bool) -> VecNormalize
 
 
 def make_env(config: RunConfig, n_envs: int, seed: int, training: bool = True) -> VecEnv:
-    """The vector env of a run: observations as ``config.obs`` says, normalised, sub-envs in a ``Monitor``.
+    """The vector env of a run: observations as ``config.obs`` says, normalized, sub-envs in a ``Monitor``.
 
-    ``training=False`` (evaluation) freezes the normalisation statistics and leaves rewards as they are.
+    ``training=False`` (evaluation) freezes the normalization statistics and leaves rewards as they are.
     """
     if config.obs == "raw":
         venv: VecEnv = make_vec_env(config.env_id, n_envs, seed=seed, env_kwargs=config.env_kwargs)
@@ -576,7 +576,7 @@ def load_agent(run: str | Path, n_envs: int = 1) -> tuple[BaseAlgorithm, RunConf
     cloudpickle; every such entry is replaced by a value rebuilt from ``run.json`` or by ``None``, so loading
     executes no pickled code. The weights are read by ``torch.load(weights_only=True)``. The env runs the
     first ``n_envs`` episodes of the run's fixed evaluation set (:func:`run_episodes`) with the run's
-    observation normalisation (``normalization.json``).
+    observation normalization (``normalization.json``).
 
     Raises:
         ValueError: If ``run`` has no ``run.json`` or ``model.zip``.
