@@ -61,7 +61,7 @@ from pi_gym.contact.fit import train_contact
 from pi_gym.contact.inputs import model_inputs
 from pi_gym.contact.models import get_model, predict_logits
 from pi_gym.contact.recipe import NORMALIZATIONS, TrainConfig
-from pi_gym.contact.windows import load_dataset, load_splits, split_inputs
+from pi_gym.contact.windows import Selection, load_dataset, load_splits, split_inputs
 from pi_gym.datasets import RolloutDataset
 from pi_gym.envs.robots import get_robot
 from pi_gym.signals import DEFAULT_SIGNALS
@@ -129,7 +129,7 @@ def own_normalized(model_dir: Path, data: Path, split: str = "all") -> dict:
     The windows are those :func:`evaluate_model` scores (:func:`~pi_gym.contact.train.split_inputs`).
     """
     model, card = load_model(model_dir)
-    x, states, _ = split_inputs(model, card, data, split)
+    x, states, _ = split_inputs(model, card, Selection(data, split))
     x = torch.from_numpy(x)
     model.normalize(x)
     return contact_metrics(predict_logits(model, x).argmax(1).numpy(), states)

@@ -38,6 +38,7 @@ from pi_gym.contact.evaluate import predict_split
 from pi_gym.contact.metrics import steps_to_change
 from pi_gym.contact.windows import (
     PARTS,
+    Selection,
     TrainingData,
     WindowSplit,
     dataset_bounds,
@@ -229,7 +230,7 @@ def test_a_model_trained_on_jittered_windows_is_scored_on_them_again(data_dir, t
     )
     card = train_contact(config, tmp_path / "j", progress=False, log=lambda _: None)
     assert card.training.config.adaptation.jitter == 3
-    predicted, states, test = predict_split(tmp_path / "j", data_dir, "test")
+    predicted, states, test = predict_split(tmp_path / "j", Selection(data_dir, "test"))
     assert contact_metrics(predicted, states) == card.metrics["test"]
     assert test.jitter == 3 and len(states) == sum(
         len(test.window_ends(e.steps, 9, 5)) for e in test.episodes
@@ -307,7 +308,10 @@ def test_evaluation_reproduces_the_test_metrics_of_training(trained, data_dir):
     assert evaluate_model(out, data_dir, "test", bounds=own) == card.metrics["test"]
     # bounds given are the ones encoded: a go1 carried to twice its size sees other images
     assert evaluate_model(out, data_dir, "test", bounds=froude_scaled(own, 2.0)) != card.metrics["test"]
-    predicted, states, test = predict_split(out, data_dir, "test")  # what it scores, one state per window
+    # what it scores: one state per window
+    predicted, states, test = predict_split(
+        out, Selection(data_dir, "test")
+    )  # what it scores, one state per window
     assert contact_metrics(predicted, states) == card.metrics["test"]
     run = card.training.config
     windows = sum(len(test.window_ends(e.steps, run.first, run.stride)) for e in test.episodes)
@@ -319,7 +323,7 @@ def test_eval_contact_scores_every_step_and_says_how_many_samples(trained, data_
     main(["eval-contact", "--model", str(out), "--data", str(data_dir), "--json"])
     said = capsys.readouterr()
     metrics = json.loads(said.out.strip().splitlines()[-1])
-    _, states, test = predict_split(out, data_dir, "test", log=lambda _: None, stride=1)
+    _, states, test = predict_split(out, Selection(data_dir, "test", stride=1), log=lambda _: None)
     first = card.training.config.first
     assert (
         metrics["samples"]

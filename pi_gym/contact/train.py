@@ -15,6 +15,7 @@ from .head import load_model
 from .models import predict_logits
 from .recipe import NORMALIZATIONS, READINGS, AdaptationConfig, TrainConfig, train_command
 from .windows import (
+    Selection,
     card_bounds,
     dataset_bounds,
     dataset_normalization,
@@ -31,6 +32,7 @@ __all__ = [
     "NORMALIZATIONS",
     "READINGS",
     "AdaptationConfig",
+    "Selection",
     "TrainConfig",
     "card_bounds",
     "dataset_bounds",

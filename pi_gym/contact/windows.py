@@ -356,30 +356,70 @@ class TrainingData:
         return self.windows(pairs, reset_weight, part)
 
 
+@dataclass(frozen=True)
+class Selection:
+    """Which windows of a dataset directory a saved model is scored on.
+
+    Args:
+        data: A dataset directory.
+        split: ``"all"`` episodes, or the ``"train"``, ``"val"`` or ``"test"`` part of the split the model was
+            trained with (same fractions, seed and gaits; of a split by window, the same windows).
+        frictions: Keep only episodes on these frictions.
+        gaits: Keep only these gaits (default: the model's training gaits).
+        stride: Score every ``stride``-th step of each episode (1: every step); by default the card's
+            evaluation stride, as the model was scored when it was trained.
+        bounds: The bounds a PI model encodes with (default: its card's for the dataset's robot; for a robot
+            it was not trained on, percentile bounds of the evaluated signals themselves, a calibration
+            without labels, which is logged).
+
+    Example:
+        >>> Selection("data/b2", "test", frictions=[0.2], stride=1).frictions
+        (0.2,)
+        >>> Selection("data/b2", "tset")
+        Traceback (most recent call last):
+        ...
+        ValueError: split must be all, train, val or test, got 'tset'
+    """
+
+    data: str | Path
+    split: str = "test"
+    frictions: tuple[float, ...] | None = None
+    gaits: tuple[str, ...] | None = None
+    stride: int | None = None
+    bounds: Bounds | None = None
+
+    def __post_init__(self) -> None:
+        if self.split not in ("all", *PARTS):
+            raise ValueError(f"split must be all, train, val or test, got {self.split!r}")
+        if self.stride is not None and self.stride < 1:
+            raise ValueError(f"stride must be >= 1 (1: every step), got {self.stride}")
+        for name in ("frictions", "gaits"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, tuple(getattr(self, name)))
+
+    @classmethod
+    def of(cls, selection: Selection | str | Path) -> Selection:
+        """``selection``, or every default of a dataset directory's (its test split)."""
+        return selection if isinstance(selection, Selection) else cls(selection)
+
+
 def split_inputs(
     model: nn.Module,
     card: ModelCard,
-    data: str | Path,
-    split: str = "test",
-    frictions: Sequence[float] | None = None,
-    gaits: Sequence[str] | None = None,
+    selection: Selection | str | Path,
     log: Callable[[str], None] = print,
-    bounds: Bounds | None = None,
-    stride: int | None = None,
 ) -> tuple[NDArray, NDArray[np.int64], RolloutDataset]:
     """The inputs and true states of the windows a saved model is scored on, for the model and its card.
 
     The windows of :func:`~pi_gym.contact.evaluate.predict_split`; for evaluations that change the model
-    first (e.g. a raw-window model normalized with the evaluated robot's own statistics). The arguments
-    as :func:`~pi_gym.contact.evaluate.evaluate_model`'s. A model split by window is scored on the windows
+    first (e.g. a raw-window model normalized with the evaluated robot's own statistics), of ``selection``
+    (a dataset directory: its test split). A model split by window is scored on the windows
     of ``split`` that its training split drew (:func:`load_parts`), of the returned dataset's episodes.
     """
-    if split not in ("all", "train", "val", "test"):
-        raise ValueError(f"split must be all, train, val or test, got {split!r}")
-    if stride is not None and stride < 1:
-        raise ValueError(f"stride must be >= 1 (1: every step), got {stride}")
+    s = Selection.of(selection)
+    data, split, bounds = s.data, s.split, s.bounds
     run = card.training.config
-    gaits, by_window = gaits or run.gaits, None
+    gaits, by_window = s.gaits or run.gaits, None
     if split == "all":
         dataset = load_dataset(data, card.window, card.signals, gaits, run.adaptation.jitter)
     else:
@@ -392,14 +432,14 @@ def split_inputs(
                 f"its {total} episodes; score them all with --split all"
             )
     try:
-        dataset = keep_frictions(dataset, frictions)
+        dataset = keep_frictions(dataset, s.frictions)
     except ValueError as err:
         raise ValueError(f"{data} ({split} episodes): {err}") from None
     kind = model.input_kind
     if kind is ModelInput.PI_TILES and bounds is None:
         bounds = card_bounds(card, dataset, log)
     x, states = part_inputs(
-        kind, dataset, bounds, run.first, stride or run.eval_stride or run.stride, run.reset_steps,
+        kind, dataset, bounds, run.first, s.stride or run.eval_stride or run.stride, run.reset_steps,
         run.adaptation.lead, by_window, split,
     )  # fmt: skip
     if not len(states):
