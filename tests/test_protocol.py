@@ -122,9 +122,10 @@ def test_an_extra_test_set_is_added_to_the_records_without_training_again(ran, d
     results, scratch, records = ran
     shutil.copytree(results, tmp_path / "results")
     other = tmp_path / "other"
+    extra = dataclasses.replace(TINY, extra_tests={"other": str(other)})
+    assert run_protocol(extra, data, tmp_path / "results", scratch, log=lambda _: None) == []  # no data yet
     collect(CollectConfig("go1", controller="reference", frictions=(0.2,), seconds=1.0, samples=500, seed=9,
                           out=str(other)), progress=False)  # fmt: skip
-    extra = dataclasses.replace(TINY, extra_tests={"other": str(other)})
     completed = run_protocol(extra, data, tmp_path / "results", scratch, log=lambda _: None)
     steps = sum(e.steps - TINY.first for e in RolloutDataset(other, 10).episodes)
     assert len(completed) == len(records) and all(r["tests"]["other"]["samples"] == steps for r in completed)

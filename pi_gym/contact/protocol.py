@@ -116,7 +116,8 @@ class Protocol:
         split_by: ``"episode"`` (no episode in two splits) or ``"window"`` (windows split at random, so
             neighbouring windows of one episode fall in train and test: the leak the split study measures).
         extra_tests: Further test sets by name: a dataset directory (relative to where the protocol runs)
-            whose every episode of the cell's gait is tested, e.g. another collection on slippery ground.
+            whose every episode of the cell's gait is tested, e.g. another collection on slippery ground;
+            one not collected yet is left out, and added to the records once it exists.
 
     Example:
         >>> Protocol(models=("mlp", "svm"))  # doctest: +ELLIPSIS
@@ -155,6 +156,10 @@ class Protocol:
                 f"the force baselines ({', '.join(forces)}) are fitted on episodes; split_by "
                 f"{self.split_by!r} takes learned models only"
             )
+
+    def test_sets(self, train: str) -> tuple[str, ...]:
+        """The test sets of a cell trained on ``train``: Table II's, then the extra ones whose data exist."""
+        return (*TEST_SETS[train], *(name for name, path in self.extra_tests.items() if Path(path).is_dir()))
 
     def model_seeds(self, model: str) -> tuple[int, ...]:
         """The seeds of ``model``: one for a force baseline."""
@@ -201,7 +206,7 @@ def run_cell(
     start = time.perf_counter()
     record = dict(record or {**dataclasses.asdict(cell), "data": str(data), "tests": {}})
     tests = dict(record["tests"])
-    wanted = [t for t in (*TEST_SETS[cell.train], *protocol.extra_tests) if t not in tests]
+    wanted = [t for t in protocol.test_sets(cell.train) if t not in tests]
     if cell.model in FORCE_BASELINES:
         kind = ModelInput(FORCE_BASELINES[cell.model])
         parts = load_splits(data, 10, (kind.value,), (cell.gait,), TrainConfig.split, TrainConfig.split_seed)
@@ -277,7 +282,7 @@ def run_protocol(
     for cell in protocol.cells():
         path = record_path(protocol, cell, results)
         found = _read_record(protocol, path) if path.is_file() else None
-        if found and set(found["tests"]) >= {*TEST_SETS[cell.train], *protocol.extra_tests}:
+        if found and set(found["tests"]) >= set(protocol.test_sets(cell.train)):
             continue
         work = scratch / protocol.name / cell.name
         if not claim(work):
