@@ -24,6 +24,7 @@ from pi_gym.policies.train import (
     evaluate,
     fitted_kwargs,
     load_agent,
+    lstm_policy,
     train,
 )
 from pi_gym.sb3 import make_sb3_vec_env
@@ -260,3 +261,28 @@ def test_a_stopped_ppo_run_resumes_from_its_last_resume_point(tmp_path, stopping
         train(RunConfig(**{**config.__dict__, "seed": 1}), tmp_path, progress=False, resume=True)
     with pytest.raises(ValueError, match="resume needs algo='ppo'"):
         train(RunConfig("Ant-v5", algo="sac", obs="raw"), tmp_path, progress=False, resume=True)
+
+
+@pytest.mark.parametrize("multi", [False, True])
+def test_the_lstm_policy_runs_a_sequence_per_call_with_sb3_contribs_outputs_and_gradients(multi):
+    """Sequences starting episodes at their first step (as the buffer cuts them), one restarting inside."""
+    torch.manual_seed(0)
+    ours, theirs = lstm_policy(multi)._process_sequence, lstm_policy(multi).__mro__[1]._process_sequence
+    lstm = torch.nn.LSTM(7, 5)
+    for n_seq, length, start_inside in [(1, 1, False), (3, 17, False), (4, 9, True)]:
+        starts = torch.zeros(n_seq, length)
+        starts[:, 0] = torch.tensor([1.0, 0.0, 1.0, 0.0][:n_seq])
+        if start_inside:
+            starts[1, 4] = 1.0
+        features = torch.randn(n_seq * length, 7, requires_grad=True)
+        states = (torch.randn(1, n_seq, 5), torch.randn(1, n_seq, 5))
+        results = []
+        for process in (ours, theirs):
+            lstm.zero_grad()
+            features.grad = None
+            output, (h, c) = process(features, states, starts.flatten(), lstm)
+            (output.square().sum() + h.sum() + 2 * c.sum()).backward()
+            grads = [features.grad.clone(), *(p.grad.clone() for p in lstm.parameters())]
+            results.append([output.detach(), h.detach(), c.detach(), *grads])
+        for a, b in zip(*results, strict=True):
+            torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)

@@ -48,7 +48,11 @@ B2_WIDTHS = {
     "lstm": {"lstm_hidden_size": 80},
 }
 """Policy widths of the history task's modes, chosen so that every policy has about 120,000 parameters (the
-PI policies' count at their defaults; the table prints each)."""
+PI policies' count at their defaults; the table prints each). ``lstm`` is sb3-contrib's recurrent policy
+as it comes, at a hidden size of 80: one LSTM for the actor and one for the critic, each followed by SB3's
+64-64 MLP (116,185 parameters); pi-gym runs each of its training sequences through the LSTM in one call
+(:func:`~pi_gym.policies.train.lstm_policy`, the same outputs and gradients as sb3-contrib's step-by-step
+loop), which brings its runs from about 1.6 times a ``pi`` run's time to about 0.75 times."""
 
 PPO_ZOO = {"n_steps": 256, "batch_size": 64, "n_epochs": 10}
 """rl-zoo's PPO for Ant (SB3's defaults) on 8 envs: 256 steps each per rollout, 2,048 in all."""

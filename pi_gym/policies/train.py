@@ -22,12 +22,13 @@ import time
 import zipfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from functools import partial
+from functools import cache, partial
 from pathlib import Path
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
+import torch
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
@@ -243,8 +244,8 @@ def make_env(config: RunConfig, n_envs: int, seed: int, training: bool = True) -
 def policy_for(config: RunConfig, env: VecEnv) -> Any:
     """The policy of a run.
 
-    :class:`PIPolicy` on PIs, :class:`TemporalCNNPolicy` for ``tcn``, an LSTM policy for ``lstm``, SB3's MLP
-    (multi-input for a ``Dict``) otherwise.
+    :class:`PIPolicy` on PIs, :class:`TemporalCNNPolicy` for ``tcn``, sb3-contrib's LSTM policy for ``lstm``
+    (run a sequence at a time: :func:`lstm_policy`), SB3's MLP (multi-input for a ``Dict``) otherwise.
     """
     multi = isinstance(env.observation_space, gym.spaces.Dict)
     if config.obs.startswith("pi"):
@@ -252,8 +253,47 @@ def policy_for(config: RunConfig, env: VecEnv) -> Any:
     if config.obs == "tcn":
         return TemporalCNNPolicy
     if config.obs == "lstm":
-        return "MultiInputLstmPolicy" if multi else "MlpLstmPolicy"
+        return lstm_policy(multi)
     return "MultiInputPolicy" if multi else "MlpPolicy"
+
+
+@cache
+def lstm_policy(multi: bool) -> type:
+    """sb3-contrib's ``MultiInputLstmPolicy`` (``multi``) or ``MlpLstmPolicy``, a sequence per LSTM call.
+
+    sb3-contrib's policy steps its LSTMs one step at a time, in Python, through every sequence of a batch that
+    holds an episode start, so as to zero the states there. That is nearly every training minibatch (a
+    rollout's first step is a start), and it makes the updates of the ``b2-history`` set about 9 times as long
+    as with a call per sequence. ``RecurrentRolloutBuffer`` cuts its sequences at episode starts, so a start
+    is only ever a sequence's first step: this policy zeroes the initial states of the sequences that start an
+    episode and runs each sequence through the LSTM in one call, which computes the same outputs and
+    gradients. A batch with a start inside a sequence (there is none in training or in rollouts) goes through
+    sb3-contrib's loop.
+
+    Raises:
+        MissingExtraError: Without sb3-contrib, naming the extra that installs it.
+    """
+    policies = require("sb3_contrib.common.recurrent.policies", "recurrent", "obs 'lstm' (RecurrentPPO)")
+    base = policies.RecurrentMultiInputActorCriticPolicy if multi else policies.RecurrentActorCriticPolicy
+    step_by_step = base._process_sequence
+
+    def process_sequence(
+        features: torch.Tensor,
+        lstm_states: tuple[torch.Tensor, torch.Tensor],
+        episode_starts: torch.Tensor,
+        lstm: torch.nn.LSTM,
+    ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+        n_seq = lstm_states[0].shape[1]
+        starts = episode_starts.reshape((n_seq, -1)).swapaxes(0, 1)  # (max length, n_seq)
+        if torch.any(starts[1:] != 0.0):
+            return step_by_step(features, lstm_states, episode_starts, lstm)
+        keep = (1.0 - starts[0]).view(1, n_seq, 1)
+        sequences = features.reshape((n_seq, -1, lstm.input_size)).swapaxes(0, 1)
+        output, states = lstm(sequences, (keep * lstm_states[0], keep * lstm_states[1]))
+        return torch.flatten(output.transpose(0, 1), start_dim=0, end_dim=1), states
+
+    name = "SequenceMultiInputLstmPolicy" if multi else "SequenceMlpLstmPolicy"
+    return type(name, (base,), {"__module__": __name__, "_process_sequence": staticmethod(process_sequence)})
 
 
 def _policy_kwargs(config: RunConfig) -> dict[str, Any]:
