@@ -3,6 +3,7 @@
     python benchmarks/contact_head.py --head b2,b2-v1 --json   # speed: one core, tables, one JSON line
     python benchmarks/contact_head.py --agreement --head b2,b2-v1  # agreement from step 0, by behaviour
     python benchmarks/contact_head.py --calibration     # per-foot ECE on fresh data, temperature scaling
+    python benchmarks/contact_head.py --rescore --head b2,b2-mlp  # cards' test split again, every step
 
 Speed: the process pins itself to one core, one torch thread and one onnxruntime thread, and counts CPU
 time (the best of 7 rounds that time every row in turn, so a shared machine's other load counts little).
@@ -24,6 +25,10 @@ changes at the step before or after counts as right either way).
 Calibration: fresh episodes (a seed the head never saw) collected like its training data; the per-foot
 expected calibration error of the head as it is, and after temperature scaling fitted on half the episodes
 (by softmax cross-entropy) and measured on the other half.
+
+Rescore: each head's card's ``metrics["test"]`` scored again on its own test split at every step
+(:func:`pi_gym.contact.evaluate.rescore`; run from the checkout that holds the card's ``training.data``),
+written into its card with this command and the code's commit, the card's ``eval_stride`` set to 1.
 """
 
 from __future__ import annotations
@@ -32,9 +37,13 @@ import argparse
 import json
 import os
 import platform
+import shlex
+import sys
 import tempfile
 import time
 from collections.abc import Callable
+from importlib import resources
+from pathlib import Path
 
 os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
 os.environ["NUMBA_NUM_THREADS"] = "1"
@@ -46,9 +55,12 @@ import torch  # noqa: E402
 import pi_gym  # noqa: E402
 from pi_gym.contact import ContactHead, LightCNN, contact_probabilities  # noqa: E402
 from pi_gym.contact.calibration import fit_temperature  # noqa: E402
-from pi_gym.contact.head import load_model  # noqa: E402
+from pi_gym.contact.card import ModelCard  # noqa: E402
+from pi_gym.contact.evaluate import rescore  # noqa: E402
+from pi_gym.contact.head import CARD, load_model  # noqa: E402
 from pi_gym.contact.metrics import expected_calibration_error, steps_to_change  # noqa: E402
 from pi_gym.contact.models import predict_logits  # noqa: E402
+from pi_gym.provenance import code_version  # noqa: E402
 from pi_gym.registration import LOCOMOTION_IDS  # noqa: E402
 from pi_gym.sources import WINDOW_KEY  # noqa: E402
 
@@ -320,6 +332,42 @@ def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[s
             "ece": rows}  # fmt: skip
 
 
+PRETRAINED = Path(str(resources.files("pi_gym"))) / "contact" / "pretrained"
+"""The bundled heads' folders (of this checkout, with pi-gym installed for development)."""
+
+
+def rescored(names: list[str], command: str) -> dict[str, object]:
+    """Each head's card's test metrics scored again at every step, written into its ``card.json``.
+
+    The card's ``metrics["test"]`` becomes :func:`~pi_gym.contact.evaluate.rescore`'s, with the ``command``
+    that scored it and the ``code`` (:func:`~pi_gym.provenance.code_version`), and its ``eval_stride`` 1,
+    the stride of those metrics, so that its recorded training command scores them again.
+    """
+    rows = {}
+    for name in names:
+        path = (Path(name) if Path(name).is_dir() else PRETRAINED / name) / CARD
+        card = json.loads(path.read_text())
+        start = time.perf_counter()
+        test = {**rescore(name), "command": command, "code": code_version()}
+        rows[name] = {"strided": card["metrics"]["test"], "every_step": test,
+                      "seconds": time.perf_counter() - start}  # fmt: skip
+        card["training"] = {**card["training"], "eval_stride": 1}
+        card["metrics"] = {**card["metrics"], "test": test}
+        ModelCard.from_dict(card).to_json(path)
+    print(
+        "\n| head | state accuracy, strided | every step | foot F1, strided | every step | windows, strided "
+        "| every step | test episodes |\n|---|---:|---:|---:|---:|---:|---:|---:|"
+    )
+    for name, row in rows.items():
+        was, now = row["strided"], row["every_step"]
+        print(
+            f"| {name} | {was['state_accuracy']:.2%} | {now['state_accuracy']:.2%} "
+            f"| {was['foot_f1_mean']:.4f} | {now['foot_f1_mean']:.4f} | {was['samples']} | {now['samples']} "
+            f"| {now['episodes']} |"
+        )
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -344,6 +392,9 @@ def main() -> None:
         default=None,
         help="seed of the fresh episodes (default: 1000 --calibration, 2000 --agreement)",
     )
+    parser.add_argument(
+        "--rescore", action="store_true", help="score the cards' test split at every step, into the cards"
+    )
     parser.add_argument("--json", action="store_true", help="end with the results as one JSON line")
     args = parser.parse_args()
     results: dict[str, object] = {
@@ -358,7 +409,9 @@ def main() -> None:
     if args.calibration:
         seed = 1000 if args.seed is None else args.seed
         results["calibration"] = calibration(args.head, args.robot, args.samples, seed)
-    if not (args.agreement or args.calibration):
+    if args.rescore:
+        results["rescore"] = rescored(args.head.split(","), shlex.join(["python", *sys.argv]))
+    if not (args.agreement or args.calibration or args.rescore):
         results["speed"] = speed(args.head.split(","))
     if args.json:
         print(json.dumps(results))

@@ -315,7 +315,7 @@ def main() -> None:
             data=tuple(str(dirs[r]) for r in train_robots), model=args.model, stride=args.stride,
             epochs=args.epochs, lr=args.lr, signals=tuple(args.signals.split(",")), seed=args.seed,
             split_seed=args.split_seed, normalize=args.normalize if raw else "pooled", name=out.name,
-            eval_stride=args.eval_stride,
+            eval_stride=args.eval_stride or args.stride,
         ).adapted(average_last=args.average_last, jitter=args.jitter)  # fmt: skip
         card = finished_or_trained(config, out)
         if args.adapt:

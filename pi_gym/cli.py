@@ -187,19 +187,22 @@ def train_contact_cmd(args: argparse.Namespace) -> None:
 
 def heads_cmd(args: argparse.Namespace) -> None:
     """Print the bundled contact heads, one line each, with their cards' headline numbers."""
-    from .contact.head import bundled_heads
+    from .contact.head import bundled_heads, load_model
 
     print(f"{'head':<18} {'model':<11} {'window':>6} {'test acc.':>9} {'MPC walk':>8}  robots")
     for h in bundled_heads():
         acc, walk = h["state_accuracy"], h["walking_agreement"]
+        strided = load_model(h["name"])[1].training.config.eval_stride > 1
         print(
-            f"{h['name']:<18} {h['kind']:<11} {h['window']:>6} {f'{acc:.1%}' if acc else '-':>9} "
+            f"{h['name']:<18} {h['kind']:<11} {h['window']:>6} "
+            f"{f'{acc:.1%}' + ('*' if strided else '') if acc else '-':>9} "
             f"{f'{walk:.1%}' if walk else '-':>8}  {', '.join(h['robots'])}"
         )
     print(
-        "test acc.: state accuracy (all four feet right) on the head's test split "
-        "(docs/contact.md: how each was split); MPC walk: the lowest over its robots of the "
-        "per-foot agreement with the simulator at every step of fresh MPC walking"
+        "test acc.: state accuracy (all four feet right) at every step of the head's test split "
+        "(docs/contact.md: how each was split; *: of strided steps only, the card's eval_stride, which can "
+        "overstate it); MPC walk: the lowest over its robots of the per-foot agreement with the simulator at "
+        "every step of fresh MPC walking"
     )
 
 

@@ -4,6 +4,7 @@ the defaults of entries older cards lack, and entries renamed since read under t
 from __future__ import annotations
 
 import json
+import shlex
 import shutil
 from dataclasses import replace
 from importlib import resources
@@ -11,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from pi_gym.cli import build_parser
 from pi_gym.contact import SCHEMA_VERSION, AdaptationConfig, ModelCard, TrainConfig, pretrained_names
 from pi_gym.contact.card import CARD_KEYS, RENAMED_ENTRIES, upgraded
 from pi_gym.contact.head import load_model
@@ -65,7 +67,9 @@ def test_the_card_is_read_by_attribute_with_typed_parts():
     assert run.split == (0.7, 0.15, 0.15) and run.normalize == "per_robot" and run.reset_steps == 10
     assert run.readings == ("noisy", "clean")
     assert run.adaptation == AdaptationConfig(jitter=0, reset_weight=4, average_last=4)
-    assert card.training.command == card_json("quadrupeds-mlp")["training"]["command"]
+    # its eval_stride null stood for its stride: its test metrics are of every 20th step, and its command
+    # reruns them so (test_a_card_written_when_null_stood_for_stride_keeps_its_test_windows)
+    assert card.training.command == card_json("quadrupeds-mlp")["training"]["command"] + " --eval-stride 20"
     assert load_model("b2")[1].bounds["b2"].meta["robot"] == "b2"
 
 
@@ -116,7 +120,7 @@ def test_a_card_of_another_schema_version_or_without_an_entry_is_refused():
 def test_a_card_written_before_an_entry_takes_its_default():
     raw = card_json("b2")
     old = {k: v for k, v in raw.items() if k not in ("control_dt", "temperature", "calibration", "imu_site")}
-    dropped = ("command", "reset_steps", "versions", "data_strides", "model_config")
+    dropped = ("command", "reset_steps", "versions", "readings", "data_strides", "model_config")
     old["training"] = {k: v for k, v in raw["training"].items() if k not in dropped}
     card = ModelCard.from_dict(old)
     assert card.control_dt == DEFAULT_CONTROL_DT and card.temperature == 1.0 and card.calibration is None
@@ -130,6 +134,33 @@ def test_a_card_written_before_an_entry_takes_its_default():
     assert "control_dt" not in card_json("b2-v1") and v1.control_dt == DEFAULT_CONTROL_DT
     assert v1.temperature == 1.0 and v1.dataset.controllers is None and v1.training.config.window is None
     assert [leg.cell for leg in v1.morphology.legs] == [(0, 0), (0, 1), (1, 0), (1, 1)]
+
+
+def test_a_card_written_when_null_stood_for_stride_keeps_its_test_windows():
+    raw = card_json("b2")
+    # before eval_stride defaulted to 1 (every step), null stood for stride: test windows every 30 steps
+    old = {**raw, "training": {**raw["training"], "stride": 30, "eval_stride": None}}
+    card = ModelCard.from_dict(old)
+    assert card.training.config.eval_stride == 30
+    command = card.training.command
+    assert command == f"{old['training']['command']} --eval-stride 30"
+    # the command it records reruns those windows (and an old option's name)
+    with pytest.warns(FutureWarning, match="--versions is renamed --readings"):
+        args = build_parser("train-contact").parse_args(shlex.split(command)[1:])
+    assert (args.stride, args.eval_stride) == (30, 30)
+    # written back with its stride, read the same; a record of before the setting reads as null did
+    assert card.to_dict()["training"]["eval_stride"] == 30 and ModelCard.from_dict(card.to_dict()) == card
+    lacking = {k: v for k, v in old["training"].items() if k != "eval_stride"}
+    assert ModelCard.from_dict({**old, "training": lacking}) == card
+    # at stride 1 its windows are every step, today's default: the command as it was
+    every = ModelCard.from_dict({**old, "training": {**old["training"], "stride": 1}})
+    assert every.training.config.eval_stride == 1 and every.training.command == old["training"]["command"]
+    # a stride recorded is kept, and a new run scores every step
+    assert (
+        ModelCard.from_dict({**old, "training": {**old["training"], "eval_stride": 5}}).training.command
+        == (old["training"]["command"])
+    )
+    assert TrainConfig(("d",), stride=30).eval_stride == 1
 
 
 def test_a_card_written_before_a_rename_reads_its_old_entries_as_the_new_ones():

@@ -31,17 +31,22 @@ from pi_gym.contact import (
     model_inputs,
     pretrained_names,
     train_contact,
+    windows,
 )
 from pi_gym.contact.adaptation import teacher_probabilities, teacher_states
+from pi_gym.contact.calibration import calibration_errors
 from pi_gym.contact.card import ModelCard, ModelSpec
-from pi_gym.contact.evaluate import predict_split
+from pi_gym.contact.evaluate import grouped_logits, predict_split, rescore
 from pi_gym.contact.metrics import steps_to_change
+from pi_gym.contact.models import predict_logits
 from pi_gym.contact.windows import (
     PARTS,
     Selection,
     TrainingData,
     WindowSplit,
     dataset_bounds,
+    episode_groups,
+    joined,
     keep_gaits,
     load_parts,
     load_splits,
@@ -225,9 +230,9 @@ def test_jittered_windows_see_every_phase_of_a_gait_whose_period_divides_the_str
 
 
 def test_a_model_trained_on_jittered_windows_is_scored_on_them_again(data_dir, tmp_path):
-    config = TrainConfig(data=(str(data_dir),), model="mlp", stride=5, epochs=1, lr=1e-3, name="j").adapted(
-        jitter=3
-    )
+    config = TrainConfig(
+        data=(str(data_dir),), model="mlp", stride=5, eval_stride=5, epochs=1, lr=1e-3, name="j"
+    ).adapted(jitter=3)
     card = train_contact(config, tmp_path / "j", progress=False, log=lambda _: None)
     assert card.training.config.adaptation.jitter == 3
     predicted, states, test = predict_split(tmp_path / "j", Selection(data_dir, "test"))
@@ -314,7 +319,7 @@ def test_evaluation_reproduces_the_test_metrics_of_training(trained, data_dir):
     )  # what it scores, one state per window
     assert contact_metrics(predicted, states) == card.metrics["test"]
     run = card.training.config
-    windows = sum(len(test.window_ends(e.steps, run.first, run.stride)) for e in test.episodes)
+    windows = sum(len(test.window_ends(e.steps, run.first, run.eval_stride)) for e in test.episodes)
     assert len(predicted) == len(states) == windows
 
 
@@ -334,6 +339,89 @@ def test_eval_contact_scores_every_step_and_says_how_many_samples(trained, data_
     main(["eval-contact", "--model", str(out), "--data", str(data_dir), "--json", "--stride", "3"])
     strided = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert strided["samples"] == sum(len(test.window_ends(e.steps, first, 3)) for e in test.episodes)
+
+
+def test_a_test_split_scored_by_groups_of_episodes_is_scored_as_all_its_windows_at_once(
+    trained, data_dir, monkeypatch
+):
+    out, card = trained
+    model, _ = load_model(out)
+    data = TrainingData.load(card.training.config)
+    x, states = data.labelled("test")  # every window at once
+    whole = predict_logits(model, torch.from_numpy(x), 64)
+    assert card.metrics["test"] == contact_metrics(whole.argmax(1).numpy(), states)
+    legs = [leg.name for leg in card.morphology.legs]
+    errors = calibration_errors(whole, torch.from_numpy(states), card.temperature, legs)
+    assert card.calibration == {"fitted_on": "val", **errors}
+    # groups of whole episodes, in order, of at most the windows asked (an episode of more alone)
+    test = data.dirs[0]["test"]
+    n, total = len(test.episodes), sum(len(test.window_ends(e.steps)) for e in test.episodes)
+    for limit, sizes in ((1, [1] * n), (total - 1, [n - 1, 1]), (total, [n])):
+        groups = list(episode_groups(test, None, 1, windows=limit))
+        assert [len(g.episodes) for g in groups] == sizes
+        assert [e for g in groups for e in g.episodes] == test.episodes
+    # read a group at a time, in batches run on across the groups' ends: the same logits, bit for bit
+    monkeypatch.setattr(windows, "GROUP_WINDOWS", 50)
+    groups = list(data.grouped(data.parts("test"), "test"))
+    assert len(groups) == len(test.episodes) > 1
+    assert all(np.array_equal(a, b) for a, b in zip(joined(groups), (x, states), strict=True))
+    logits, grouped_states = grouped_logits(model, groups, batch_size=64)
+    assert torch.equal(logits, whole) and np.array_equal(grouped_states, states)
+    # as eval-contact and training score them
+    assert evaluate_model(out, data_dir, log=lambda _: None) == card.metrics["test"]
+    again = train_contact(card.training.config, out.parent / "grouped", progress=False, log=lambda _: None)
+    assert again.metrics == card.metrics and again.calibration == card.calibration
+    with pytest.raises(ValueError, match="no window to score"):
+        grouped_logits(model, [])
+
+
+@pytest.fixture(scope="module")
+def strided_and_every_step(data_dir, unlabelled_dir, tmp_path_factory):
+    """A PI head of two robots' directories, its card scored every 5 steps and, by default, every step."""
+    config = TrainConfig(data=(str(data_dir), str(unlabelled_dir)), model="light_cnn", stride=5, epochs=1,
+                         lr=1e-3)  # fmt: skip
+    out = tmp_path_factory.mktemp("model")
+    return {
+        name: (out / name, train_contact(run, out / name, progress=False, log=lambda _: None))
+        for name, run in (("strided", replace(config, eval_stride=5)), ("every", config))
+    }
+
+
+def test_a_training_scores_its_test_split_at_every_step_by_default(strided_and_every_step):
+    (_, strided), (out, every) = strided_and_every_step["strided"], strided_and_every_step["every"]
+    run = every.training.config
+    assert run.eval_stride == 1 and "--eval-stride" not in every.training.command
+    assert "--eval-stride 5" in strided.training.command
+    tests = [load_splits(d, 10, DEFAULT_SIGNALS, None, run.split, 0)["test"] for d in run.data]
+    for card, stride in ((every, 1), (strided, 5)):
+        windows_scored = sum(len(t.window_ends(e.steps, None, stride)) for t in tests for e in t.episodes)
+        assert card.metrics["test"]["samples"] == windows_scored
+    # the same model: the test stride changes what is scored, not what is trained
+    assert every.training.best_val_loss == strided.training.best_val_loss
+    assert every.temperature == strided.temperature
+    # eval-contact scores a directory's test split at the card's stride by default
+    assert evaluate_model(out, run.data[1], log=lambda _: None)["samples"] == sum(
+        len(tests[1].window_ends(e.steps)) for e in tests[1].episodes
+    )
+    for bad in (0, None):  # None stood for stride once: a stride is given as itself
+        with pytest.raises(
+            ValueError, match=rf"eval_stride is the steps between test windows, >= 1 .* got {bad}"
+        ):
+            replace(run, eval_stride=bad)
+
+
+def test_rescoring_a_card_scores_its_own_test_split_of_each_directory_at_every_step(strided_and_every_step):
+    (out, strided), (_, every) = strided_and_every_step["strided"], strided_and_every_step["every"]
+    said = []
+    metrics = rescore(out, log=said.append)
+    run = strided.training.config
+    episodes = sum(
+        len(load_splits(d, 10, DEFAULT_SIGNALS, None, run.split, 0)["test"].episodes) for d in run.data
+    )
+    # what the card's training scores at every step, the default: its test windows of both directories
+    assert metrics == {**every.metrics["test"], "episodes": episodes, "stride": 1}
+    assert metrics["samples"] > strided.metrics["test"]["samples"]
+    assert said[-1] == f"scored {metrics['samples']} samples of {episodes} test episodes of 2 directories"
 
 
 def test_eval_contact_on_an_empty_split_names_it_and_the_way_out(trained, tmp_path, capsys):
@@ -401,12 +489,15 @@ def test_split_by_window_pools_the_windows_of_every_episode_and_cuts_them_at_ran
         load_parts(data_dir, 10, DEFAULT_SIGNALS, replace(config, gaits=("trot",)), gaits=("crawl",))
 
 
-def test_a_model_split_by_window_is_scored_on_the_windows_of_its_own_test_split(data_dir, tmp_path, capsys):
+def test_a_model_split_by_window_is_scored_on_the_windows_of_its_own_test_split(
+    data_dir, tmp_path, capsys, monkeypatch
+):
     config = TrainConfig(data=(str(data_dir),), model="mlp", split_by="window", stride=5, epochs=1, lr=1e-3)
     card = train_contact(config, tmp_path / "w", progress=False, log=lambda _: None)
     assert card.training.config.split_by == "window" and "--split-by window" in card.training.command
     parts, split = load_parts(data_dir, 10, DEFAULT_SIGNALS, config)
-    assert card.metrics["test"]["samples"] == split.keep(parts["test"], "test", None, 5).sum()
+    assert card.metrics["test"]["samples"] == split.keep(parts["test"], "test", None, 1).sum()  # every step
+    monkeypatch.setattr(windows, "GROUP_WINDOWS", 50)  # scored a few episodes at a time, as all at once
     assert evaluate_model(tmp_path / "w", data_dir, "test", log=lambda _: None) == card.metrics["test"]
     main(["eval-contact", "--model", str(tmp_path / "w"), "--data", str(data_dir), "--json"])  # every step
     metrics = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
@@ -711,12 +802,15 @@ def test_per_robot_normalization_reads_each_robot_whatever_its_units(per_robot, 
     assert pooled.normalization is None
 
 
-def test_evaluation_reads_each_robot_with_its_own_statistics(per_robot, data_dir, unlabelled_dir):
+def test_evaluation_reads_each_robot_with_its_own_statistics(
+    per_robot, data_dir, unlabelled_dir, monkeypatch
+):
     _, out, card = per_robot
+    monkeypatch.setattr(windows, "GROUP_WINDOWS", 50)  # scored a few episodes at a time, as all at once
     for robot, d in (("go1", data_dir), ("go2", unlabelled_dir)):
         predicted, _, test = predict_split(out, d, log=lambda _: None)
         head = ContactHead.from_pretrained(out, backend="torch", robot=robot)
-        x, _ = model_inputs(ModelInput.RAW_WINDOWS, test, None, None, 3)
+        x, _ = model_inputs(ModelInput.RAW_WINDOWS, test, None, None, card.training.config.eval_stride)
         assert np.array_equal(head.model(torch.from_numpy(x)).argmax(1).numpy(), predicted)
         scale = card.normalization[robot]
         np.testing.assert_allclose(head.model.std.numpy(), scale["std"], rtol=1e-6)

@@ -10,7 +10,8 @@ Cards written before schema version 1 carry no ``schema_version`` and are read a
 ``b2-v1`` and ``quadrupeds-v1`` lack ``control_dt``, ``temperature``, ``calibration``, ``base`` and
 ``imu_site``, list their legs as ``[name, [row, col]]``, and their ``training`` record lacks the settings
 added since; each takes its default. Entries renamed since (:data:`RENAMED_ENTRIES`) are read under their
-new names (:func:`upgraded`), so the bundled cards are read as they were written.
+new names, and a ``training`` record's ``eval_stride`` of ``null``, which stood for its ``stride``, as that
+stride (:func:`upgraded`), so the bundled cards are read as they were written.
 """
 
 from __future__ import annotations
@@ -315,24 +316,46 @@ class ModelCard:
 
 
 def upgraded(data: Mapping[str, Any]) -> dict[str, Any]:
-    """The ``card.json`` object ``data`` with its renamed entries under their new names, in their places.
+    """The ``card.json`` object ``data`` in today's terms: renamed entries under their new names, in place.
 
     The renamed entries are :data:`RENAMED_ENTRIES` and, in the ``training`` record,
-    :data:`~pi_gym.contact.recipe.RENAMED_SETTINGS`; a card of the current names is returned as it is.
+    :data:`~pi_gym.contact.recipe.RENAMED_SETTINGS`. A record whose ``eval_stride`` is ``null`` (or absent)
+    was written when that stood for ``stride``, the test windows its ``metrics["test"]`` were scored on: it
+    reads as that stride, and its ``command`` is given ``--eval-stride`` to rerun them where they were not
+    every step. A card of today's terms is returned as it is.
 
     Raises:
         ValueError: If ``data`` is no JSON object, or holds an entry under both its old and new names.
 
     Example:
         >>> upgraded({"name": "h", "standardisation": None, "training": {"versions": ["noisy"]}})
-        {'name': 'h', 'normalization': None, 'training': {'readings': ['noisy']}}
+        {'name': 'h', 'normalization': None, 'training': {'readings': ['noisy'], 'eval_stride': 1}}
+        >>> upgraded({"name": "h", "training": {"stride": 30, "eval_stride": None}})["training"]
+        {'stride': 30, 'eval_stride': 30}
     """
     if not isinstance(data, Mapping):
         raise ValueError(f"a model card is a JSON object, got {type(data).__name__}")
     card = _renamed(data, RENAMED_ENTRIES, "the model card")
     if isinstance(card.get("training"), Mapping):  # (not an object: refused by the record's checks)
-        card["training"] = _renamed(card["training"], RENAMED_SETTINGS, "the card's training record")
+        card["training"] = _explicit_eval_stride(
+            _renamed(card["training"], RENAMED_SETTINGS, "the card's training record")
+        )
     return card
+
+
+def _explicit_eval_stride(run: dict[str, Any]) -> dict[str, Any]:
+    """A training record whose ``eval_stride`` is ``null`` or absent, as recorded before it defaulted to 1.
+
+    That stood for its ``stride``, which is set; its ``command`` (if any) is given ``--eval-stride`` where
+    that stride is not today's default, so that it reruns the test windows the card was scored on.
+    """
+    if run.get("eval_stride") is not None:
+        return run
+    stride = run.get("stride", 1)
+    command = run.get("command")
+    if command is not None and stride != 1:
+        run = {**run, "command": f"{command} --eval-stride {stride}"}
+    return {**run, "eval_stride": stride}
 
 
 def _renamed(data: Mapping[str, Any], renamed: Mapping[str, str], what: str) -> dict[str, Any]:

@@ -28,6 +28,7 @@ from ..timing import DEFAULT_CONTROL_DT
 from .adaptation import teacher_windows
 from .calibration import calibration_errors, fit_temperature
 from .card import DatasetRecord, ModelCard, ModelSpec, TrainingRecord
+from .evaluate import grouped_logits
 from .head import save_model, set_normalization
 from .metrics import contact_metrics
 from .models import get_model, predict_logits
@@ -153,9 +154,8 @@ def train_contact(
     start = time.perf_counter()
     data = TrainingData.load(config)
     train, val = (_tensors(_training_windows(data, part, log)) for part in ("train", "val"))
-    test = _tensors(data.labelled("test"))
     log(
-        f"{config.model}: {len(train[1])} training, {len(val[1])} validation, {len(test[1])} test windows "
+        f"{config.model}: {len(train[1])} training, {len(val[1])} validation windows "
         f"({time.perf_counter() - start:.0f} s to build)"
     )
     torch.manual_seed(config.seed)
@@ -168,12 +168,15 @@ def train_contact(
         best_val_loss=min(h["val_loss"] for h in history), torch_threads=torch.get_num_threads(),
         command=train_command(config, out, torch.get_num_threads()),
     )  # fmt: skip
-    card = _card(model, data, record, val, test)
+    card = _card(model, data, record, val)
     if card.normalization:  # saved as the first robot's model
         set_normalization(model, card.normalization[card.robots[0]])
     save_model(model, card, out)
     for split, m in card.metrics.items():
-        log(f"{split}: state accuracy {m['state_accuracy']:.4f}, foot F1 {m['foot_f1_mean']:.4f}")
+        log(
+            f"{split}: {m['samples']} windows, state accuracy {m['state_accuracy']:.4f}, foot F1 "
+            f"{m['foot_f1_mean']:.4f}"
+        )
     return card
 
 
@@ -187,19 +190,20 @@ def _tensors(windows: Windows) -> Tensors:
     return torch.from_numpy(windows[0]), torch.from_numpy(windows[1])
 
 
-def _card(
-    model: nn.Module, data: TrainingData, record: TrainingRecord, val: Tensors, test: Tensors
-) -> ModelCard:
-    """The card of ``model`` fitted on ``data``: its test metrics and a temperature fitted on ``val``."""
+def _card(model: nn.Module, data: TrainingData, record: TrainingRecord, val: Tensors) -> ModelCard:
+    """The card of ``model`` fitted on ``data``: its test metrics and a temperature fitted on ``val``.
+
+    The test windows, every ``eval_stride`` steps, are read a group of episodes at a time
+    (:func:`~pi_gym.contact.evaluate.grouped_logits`).
+    """
     config, first = data.config, data.dirs[0]["train"]
-    test_logits = predict_logits(model, test[0])
+    test_logits, test_states = grouped_logits(model, data.grouped(data.parts("test"), "test"))
     temperature = fit_temperature(predict_logits(model, val[0]), val[1])
-    metrics = {"test": contact_metrics(test_logits.argmax(1).numpy(), test[1].numpy())}
+    metrics = {"test": contact_metrics(test_logits.argmax(1).numpy(), test_states)}
     if data.unlabelled:  # scored with the true contacts, which training never read
-        stride = config.eval_stride or config.stride
-        x, y = data.windows([(d["test"], stride) for d in data.unlabelled])
-        predicted = predict_logits(model, torch.from_numpy(x)).argmax(1).numpy()
-        metrics["test_unlabelled"] = contact_metrics(predicted, y)
+        tests = data.grouped([(d["test"], config.eval_stride) for d in data.unlabelled])
+        logits, states = grouped_logits(model, tests)
+        metrics["test_unlabelled"] = contact_metrics(logits.argmax(1).numpy(), states)
     legs = [leg.name for leg in first.layout.morphology.legs]
     robots = join_by_robot(data.dirs) + data.unlabelled
     return ModelCard(
@@ -221,7 +225,10 @@ def _card(
         training=record,
         metrics=metrics,
         temperature=temperature,  # fitted on the validation split; heads divide their logits by it
-        calibration={"fitted_on": "val", **calibration_errors(test_logits, test[1], temperature, legs)},
+        calibration={
+            "fitted_on": "val",
+            **calibration_errors(test_logits, torch.from_numpy(test_states), temperature, legs),
+        },
     )
 
 

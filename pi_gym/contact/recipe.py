@@ -162,7 +162,10 @@ class TrainConfig:
             noise), ``clean`` (the shards' noise-free signals) or both, each window once per reading, so
             that a head also holds on envs without noise (pi-gym's envs have none unless asked); the test
             split stays noisy.
-        eval_stride: Steps between consecutive windows of the test set (default: ``stride``).
+        eval_stride: Steps between consecutive windows of the test set (default 1: every step; strided windows
+            can fall at one phase of a periodic gait and overstate the accuracy). A card written before this
+            default recorded ``null`` for the test set at ``stride``, and reads so
+            (:func:`~pi_gym.contact.card.upgraded`).
         normalize: How a raw-window model with a mean and std (``mlp``) scales its features: ``pooled``,
             by the mean and std of all training windows, or ``per_robot``, each robot's windows by their
             own (of its train episodes, ``unlabelled`` robots' included), as a PI model's bounds are per
@@ -194,7 +197,7 @@ class TrainConfig:
     data_strides: tuple[int, ...] | None = None
     reset_steps: int = 0
     readings: tuple[str, ...] = ("noisy",)
-    eval_stride: int | None = None
+    eval_stride: int = 1
     normalize: str = "pooled"
     epochs: int = 40
     batch_size: int = 64
@@ -224,6 +227,11 @@ class TrainConfig:
             raise ValueError(
                 f"data_strides must be one stride >= 1 per data directory ({len(self.data)}), got "
                 f"{self.data_strides}"
+            )
+        if self.eval_stride is None or self.eval_stride < 1:
+            raise ValueError(
+                f"eval_stride is the steps between test windows, >= 1 (default 1: every step; to score at "
+                f"the training stride, give that stride); got {self.eval_stride}"
             )
         if self.split_by not in SPLIT_UNITS:
             raise ValueError(f"split_by must be one of {SPLIT_UNITS}, got {self.split_by!r}")

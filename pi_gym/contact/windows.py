@@ -4,13 +4,14 @@ Datasets are split as a run says (:func:`load_parts`): by episode (:func:`load_s
 two splits, or by window (:class:`WindowSplit`), to measure what neighbouring windows leak.
 :class:`TrainingData` holds a training run's splits and each robot's PI bounds or feature statistics, taken
 from its own train episodes (:func:`dataset_bounds`, :func:`dataset_normalization`), and builds the run's
-windows; :func:`split_inputs` builds the windows a saved model is scored on, read by its card
-(:func:`card_bounds`, :func:`robot_normalization`).
+windows; :func:`split_groups` builds the windows a saved model is scored on, read by its card
+(:func:`card_bounds`, :func:`robot_normalization`). Test windows are built a bounded group of episodes at a
+time (:func:`episode_groups`), so that scoring every step of a large test split holds one group at once.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,6 +34,10 @@ Windows = tuple[NDArray, NDArray[np.int64]]
 
 PARTS = ("train", "val", "test")
 """The parts of a split, in the order of :attr:`TrainConfig.split`'s fractions."""
+
+GROUP_WINDOWS = 16_384
+"""The most windows of a group of episodes (:func:`episode_groups`): some 350 MB of B2 PI tiles (21.6 kB a
+window), 35 MB of its raw windows."""
 
 
 def load_dataset(
@@ -191,6 +196,40 @@ def part_inputs(
     return x[keep], states[keep]
 
 
+def episode_groups(
+    dataset: RolloutDataset,
+    first: int | None,
+    stride: int,
+    reset_steps: int = 0,
+    lead: int = 0,
+    windows: int | None = None,
+) -> Iterator[RolloutDataset]:
+    """``dataset``'s episodes in consecutive groups of at most ``windows`` windows (a longer episode alone).
+
+    The windows of ``first``, ``stride``, ``reset_steps`` and ``lead``
+    (:meth:`~pi_gym.datasets.RolloutDataset.labelled_steps`), counted without reading an episode; the
+    groups' windows, in their order, are the dataset's. ``windows`` defaults to :data:`GROUP_WINDOWS`.
+
+    Example:
+        >>> ds = RolloutDataset("data/b2", 10)  # doctest: +SKIP
+        >>> groups = list(episode_groups(ds, None, 1, windows=5000))  # doctest: +SKIP
+        >>> sum(len(group.episodes) for group in groups) == len(ds.episodes)  # doctest: +SKIP
+        True
+    """
+    limit = GROUP_WINDOWS if windows is None else windows
+    group: list[int] = []
+    count = 0
+    for i, episode in enumerate(dataset.episodes):
+        n = len(dataset.labelled_steps(episode.steps, first, stride, reset_steps, lead))
+        if group and count + n > limit:
+            yield dataset.subset(group)
+            group, count = [], 0
+        group.append(i)
+        count += n
+    if group:
+        yield dataset.subset(group)
+
+
 def keep_frictions(dataset: RolloutDataset, frictions: Sequence[float] | None) -> RolloutDataset:
     """The episodes of ``dataset`` on one of ``frictions`` (all if None)."""
     return dataset.filter(friction=tuple(float(f) for f in frictions)) if frictions else dataset
@@ -331,29 +370,48 @@ class TrainingData:
             ys.append(y)
         return np.concatenate(xs), np.concatenate(ys)
 
-    def labelled(self, part: str) -> Windows:
-        """The windows of ``config.data``'s ``part`` episodes (``"train"``, ``"val"`` or ``"test"``).
+    def grouped(
+        self, datasets: Sequence[tuple[RolloutDataset, int]], part: str | None = None
+    ) -> Iterator[Windows]:
+        """:meth:`windows` of ``(dataset, stride)`` pairs, each window once, a group of episodes at a time.
 
-        Training and validation windows are of ``config.frictions``, each directory's stride
-        (``data_strides``) and every reading, the reset windows ``reset_weight`` times; test windows
-        are of every friction, every ``eval_stride`` steps, noisy, each once.
+        The groups of each dataset in turn (:func:`episode_groups`); their windows, in their order, are
+        those of :meth:`windows` of all the pairs.
+        """
+        config = self.config
+        for d, stride in datasets:
+            for group in episode_groups(d, config.first, stride, config.reset_steps, config.adaptation.lead):
+                yield self.windows([(group, stride)], part=part)
+
+    def parts(self, part: str) -> list[tuple[RolloutDataset, int]]:
+        """The ``(dataset, stride)`` pairs of ``config.data``'s ``part``: ``train``, ``val`` or ``test``.
+
+        Of each directory, by robot. Training and validation windows are of ``config.frictions``, each
+        directory's stride (``data_strides``) and every reading; test windows are of every friction, every
+        ``eval_stride`` steps (by default every step), noisy.
         """
         config = self.config
         if part == "test":
-            frictions, clean, reset_weight = None, [False], 1
-            strides = (config.eval_stride or config.stride,) * len(self.dirs)
+            frictions, clean, strides = None, [False], (config.eval_stride,) * len(self.dirs)
         else:
             frictions, clean = config.frictions, [r == "clean" for r in config.readings]
-            reset_weight = config.adaptation.reset_weight
             strides = config.data_strides or (config.stride,) * len(self.dirs)
-        pairs = [
+        return [
             (keep_frictions(d[part], frictions).reading(clean=c), stride)
             for robot in self.robots
             for d, stride in zip(self.dirs, strides, strict=True)
             if d[part].robot == robot
             for c in clean
         ]
-        return self.windows(pairs, reset_weight, part)
+
+    def labelled(self, part: str) -> Windows:
+        """The windows of ``config.data``'s ``part`` episodes (:meth:`parts`), all at once.
+
+        The reset windows of the training and validation sets are taken ``reset_weight`` times, those of
+        the test set once; to score the test set, :meth:`grouped` reads it a group at a time.
+        """
+        reset_weight = 1 if part == "test" else self.config.adaptation.reset_weight
+        return self.windows(self.parts(part), reset_weight, part)
 
 
 @dataclass(frozen=True)
@@ -403,18 +461,29 @@ class Selection:
         return selection if isinstance(selection, Selection) else cls(selection)
 
 
-def split_inputs(
+def split_groups(
     model: nn.Module,
     card: ModelCard,
     selection: Selection | str | Path,
     log: Callable[[str], None] = print,
-) -> tuple[NDArray, NDArray[np.int64], RolloutDataset]:
-    """The inputs and true states of the windows a saved model is scored on, for the model and its card.
+) -> tuple[Iterator[Windows], RolloutDataset]:
+    """The inputs and true states of the windows a saved model is scored on, by group, and their dataset.
 
-    The windows of :func:`~pi_gym.contact.evaluate.predict_split`; for evaluations that change the model
-    first (e.g. a raw-window model normalized with the evaluated robot's own statistics), of ``selection``
-    (a dataset directory: its test split). A model split by window is scored on the windows
-    of ``split`` that its training split drew (:func:`load_parts`), of the returned dataset's episodes.
+    The windows of :func:`~pi_gym.contact.evaluate.predict_split`, of ``selection`` (a dataset directory: its
+    test split), a group of the returned dataset's episodes at a time (:func:`episode_groups`); their
+    windows, in their order, are those of the dataset's episodes. A model split by window is scored on the
+    windows of ``split`` that its training split drew (:func:`load_parts`). A raw-window model normalized
+    per robot is set to the dataset's robot first (:func:`robot_normalization`): to its card's statistics,
+    or, for a robot the card does not know, to the mean and std of all its windows, which are then read
+    whole (raw windows are some 2 kB each).
+
+    Raises:
+        ValueError: If the split holds no episode; once the groups are read, if they hold no window.
+
+    Example:
+        >>> model, card = load_model("b2")  # doctest: +SKIP
+        >>> groups, test = split_groups(model, card, Selection("data/b2", stride=1))  # doctest: +SKIP
+        >>> sum(len(states) for _, states in groups)  # doctest: +SKIP
     """
     s = Selection.of(selection)
     data, split, bounds = s.data, s.split, s.bounds
@@ -438,18 +507,50 @@ def split_inputs(
     kind = model.input_kind
     if kind is ModelInput.PI_TILES and bounds is None:
         bounds = card_bounds(card, dataset, log)
-    x, states = part_inputs(
-        kind, dataset, bounds, run.first, s.stride or run.eval_stride or run.stride, run.reset_steps,
-        run.adaptation.lead, by_window, split,
-    )  # fmt: skip
-    if not len(states):
-        raise ValueError(
-            f"{data}: the {split} split ({list(run.split)} of its windows by window) holds none of the "
-            "windows scored; score them all with --split all"
-        )
-    if card.normalization:  # each robot by its own statistics (a pooled model: as it was saved)
-        robot_normalization(model, card, dataset.robot, x, log)
-    return x, states, dataset
+    read = (run.first, s.stride or run.eval_stride, run.reset_steps, run.adaptation.lead)
+
+    def windows() -> Iterator[Windows]:
+        scored = 0
+        for group in episode_groups(dataset, *read):
+            x, states = part_inputs(kind, group, bounds, *read, by_window, split)
+            scored += len(states)
+            yield x, states
+        if not scored:
+            raise ValueError(
+                f"{data}: the {split} split ({list(run.split)} of its windows by window) holds none of the "
+                "windows scored; score them all with --split all"
+            )
+
+    groups = windows()
+    if card.normalization and dataset.robot not in card.robots:  # by its own windows' mean and std
+        whole = joined(groups)
+        robot_normalization(model, card, dataset.robot, whole[0], log)
+        groups = iter([whole])
+    elif card.normalization:  # each robot by its card's statistics (a pooled model: as it was saved)
+        set_normalization(model, card.normalization[dataset.robot])
+    return groups, dataset
+
+
+def split_inputs(
+    model: nn.Module,
+    card: ModelCard,
+    selection: Selection | str | Path,
+    log: Callable[[str], None] = print,
+) -> tuple[NDArray, NDArray[np.int64], RolloutDataset]:
+    """The windows of :func:`split_groups` all at once, for evaluations that change the model first.
+
+    Example:
+        >>> model, card = load_model("b2-mlp")  # doctest: +SKIP
+        >>> x, states, test = split_inputs(model, card, "data/b2")  # doctest: +SKIP
+    """
+    groups, dataset = split_groups(model, card, selection, log)
+    return (*joined(groups), dataset)
+
+
+def joined(groups: Iterable[Windows]) -> Windows:
+    """Groups of windows (:func:`split_groups`, :meth:`TrainingData.grouped`), concatenated."""
+    xs, states = zip(*groups, strict=True)
+    return np.concatenate(xs), np.concatenate(states)
 
 
 def card_bounds(card: ModelCard, dataset: RolloutDataset, log: Callable[[str], None] = print) -> Bounds:
