@@ -28,28 +28,44 @@ RESULTS = Path(__file__).parent / "results" / "contact"
 METRICS = {"state_accuracy": "state acc. %", "leg_avg_accuracy": "leg avg. acc. %"}
 
 
-def _pct(mean: float, low: float, high: float) -> str:
-    return f"{100 * mean:.2f} [{100 * low:.2f}, {100 * high:.2f}]"
+def _cell(row: dict | None, wanted: int) -> str:
+    """A row's mean [95 % interval] in %, its seed count where it has fewer than ``wanted``; '-' if none."""
+    if row is None:
+        return "-"
+    text = f"{100 * row['mean']:.2f}"
+    if row["seeds"] > 1:
+        text += f" [{100 * row['low']:.2f}, {100 * row['high']:.2f}]"
+    return text + (f" ({row['seeds']} of {wanted})" if row["seeds"] < wanted else "")
 
 
 def report(protocol: Protocol, results: Path) -> None:
-    """Print the protocol's table (markdown): per metric, mean [95 % interval] over seeds, and paired gaps."""
-    columns = {m: {_key(r): r for r in table(protocol, results, m)} for m in METRICS}
-    rows = list(columns["state_accuracy"].values())
+    """Print the protocol's tables (markdown): per metric a row per test, a column per model; the gaps.
+
+    A cell is the mean over seeds and its 95 % bootstrap interval, in %; a split-study protocol gets
+    ``table2``'s episode-split cell of the same model beside each of its own.
+    """
+    steps = "every step" if protocol.test_stride == 1 else f"every {protocol.test_stride} steps"
     base = {_key(r): r for r in table(PROTOCOLS["table2"], results)} if protocol.split_by != "episode" else {}
-    head = ["gait - test", "train", "model", "seeds", *METRICS.values()]
-    if base:
-        head.append("episode split (table2) state acc. %")
-    print("| " + " | ".join(head) + " |\n|" + "---|" * len(head))
-    for r in rows:
-        cells = [f"{r['gait']} - {r['test']}", r["train"], NAMES[r["model"]], str(r["seeds"])]
-        cells += [_pct(columns[m][_key(r)]["mean"], columns[m][_key(r)]["low"], columns[m][_key(r)]["high"])
-                  for m in METRICS]  # fmt: skip
-        if base:
-            other = base.get(_key(r))
-            cells.append(_pct(other["mean"], other["low"], other["high"]) if other else "-")
-        print("| " + " | ".join(cells) + " |")
-    gaps = [r for r in rows if "diff" in r]
+    for metric, name in METRICS.items():
+        cells = {_key(r): r for r in table(protocol, results, metric)}
+        if not cells:
+            print(f"no records of {protocol.name} in {results}")
+            return
+        models = [m for m in protocol.models if any(k[3] == m for k in cells)]
+        columns = [(m, None) for m in models] + [(m, base) for m in models if base]
+        head = ["gait", "test", "trained on"] + [
+            NAMES[m] + (" (episode split, table2)" if other else "") for m, other in columns
+        ]
+        print(f"\n{name}, mean [95 % bootstrap interval] over seeds:\n")
+        print("| " + " | ".join(head) + " |\n|" + "---|" * 3 + "---:|" * len(columns))
+        tests = dict.fromkeys(k[:3] for k in cells)  # in the table's order, the protocol's gaits first
+        for gait, test, train in sorted(tests, key=lambda k: protocol.gaits.index(k[0])):
+            row = [gait, test, train]
+            for model, other in columns:
+                found = (other if other is not None else cells).get((gait, test, train, model))
+                row.append(_cell(found, len(protocol.model_seeds(model))))
+            print("| " + " | ".join(row) + " |")
+    gaps = [r for r in table(protocol, results) if "diff" in r]
     if gaps:
         print("\nPI ConcatCNN - Lin et al. CNN, state accuracy, paired by seed (points):\n")
         for r in gaps:
@@ -57,9 +73,8 @@ def report(protocol: Protocol, results: Path) -> None:
             seeds = ", ".join(f"{100 * d:+.2f}" for d in per_seed)
             print(f"- {r['gait']} - {r['test']} ({r['train']}): {100 * mean:+.2f} [{100 * low:+.2f}, "
                   f"{100 * high:+.2f}], per seed {seeds}")  # fmt: skip
-    steps = "every step" if protocol.test_stride == 1 else f"every {protocol.test_stride} steps"
-    print(f"\nmean [95 % bootstrap interval] over seeds; tests score {steps} of the test episodes from step "
-          f"{protocol.first}; split by {protocol.split_by}")  # fmt: skip
+    print(f"\nTests score {steps} of the test episodes from step {protocol.first}; split by "
+          f"{protocol.split_by}.")  # fmt: skip
 
 
 def _key(row: dict) -> tuple[str, str, str, str]:

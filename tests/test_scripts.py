@@ -314,3 +314,17 @@ def test_contact_aliasing_counts_the_hops_a_sample_period_hides():
     assert perturb["airborne_share"] > 0.05 > stand["airborne_share"]
     assert perturb["lift_offs_per_foot_s"] > perturb["sampled_lift_offs_per_foot_s"] > 0
     assert 0 < perturb["shorter_spells_median_top_mm"] < 10  # a hop: above the ground, below a centimetre
+
+
+def test_contact_benchmark_reports_the_committed_table2_cells():
+    result = subprocess.run(
+        [sys.executable, ROOT / "benchmarks" / "contact.py", "report", "--protocol", "table2"],
+        check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    records = [json.loads(p.read_text()) for p in (ROOT / "benchmarks/results/contact/table2").glob("*.json")]
+    state = result.stdout.split("leg avg. acc. %")[0]
+    for r in records:  # a force threshold has one seed: its cell is its record's value
+        if r["model"] == "grf" and r["train"] == "stable":
+            value = 100 * r["tests"]["stable"]["state_accuracy"]
+            assert re.search(rf"\| {r['gait']} \| stable \| stable \|.* {value:.2f} \|", state)
+    assert "Tests score every step of the test episodes from step 149; split by episode." in result.stdout
