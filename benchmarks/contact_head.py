@@ -1,7 +1,7 @@
 """The contact heads: their cost per step by backend, their agreement from step 0 by behaviour, calibration.
 
-    python benchmarks/contact_head.py --head b2,b2-v1 --json   # speed: one core, tables, one JSON line
-    python benchmarks/contact_head.py --agreement --head b2,b2-v1  # agreement from step 0, by behaviour
+    python benchmarks/contact_head.py --head b2,b2-concat --json   # speed: one core, tables, one JSON line
+    python benchmarks/contact_head.py --agreement --head b2,b2-concat  # agreement from step 0, by behaviour
     python benchmarks/contact_head.py --calibration     # per-foot ECE on fresh data, temperature scaling
     python benchmarks/contact_head.py --rescore --head b2,b2-mlp  # cards' test split again, every step
 

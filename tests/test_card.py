@@ -129,9 +129,11 @@ def test_a_card_written_before_an_entry_takes_its_default():
     assert run.reset_steps == 0 and run.readings == ("noisy",) and run.adaptation == AdaptationConfig()
     # a rate recorded as unknown (null) is the default too, as a head has always read it
     assert ModelCard.from_dict({**raw, "control_dt": None}).control_dt == DEFAULT_CONTROL_DT
-    # the bundled v1 heads are such cards, with their legs as [name, [row, col]]
-    v1 = load_model("b2-v1")[1]
-    assert "control_dt" not in card_json("b2-v1") and v1.control_dt == DEFAULT_CONTROL_DT
+    # a card of before schema version 1 (the b2-v1 head's, as its commit bebd84e wrote it), its legs as
+    # [name, [row, col]]
+    raw_v0 = json.loads((Path(__file__).parent / "data" / "card-v0.json").read_text())
+    v1 = ModelCard.from_dict(raw_v0)
+    assert "control_dt" not in raw_v0 and v1.control_dt == DEFAULT_CONTROL_DT
     assert v1.temperature == 1.0 and v1.dataset.controllers is None and v1.training.config.window is None
     assert [leg.cell for leg in v1.morphology.legs] == [(0, 0), (0, 1), (1, 0), (1, 1)]
 

@@ -9,6 +9,7 @@ import shlex
 import socket
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import pytest
@@ -175,10 +176,12 @@ def test_the_old_option_names_parse_to_the_renamed_fields_and_warn_once_each(tmp
     cards = [load_model(name)[1] for name in pretrained_names()]
     commands = [(shlex.split(c.training.command)[1:], c.training.config) for c in cards if c.training.command]
     assert any("--standardise" in words for words, _ in commands)
-    for words, config in commands:
-        with pytest.warns(FutureWarning) as caught:
+    for words, config in commands:  # an old name warns; a card of today's names (b2-concat) warns of none
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
             args = build_parser(words[0]).parse_args(words)
-        assert [str(w.message) for w in caught] == [renamed(w, olds[w]) for w in words if w in olds]
+        messages = [str(w.message) for w in caught if issubclass(w.category, FutureWarning)]
+        assert messages == [renamed(w, olds[w]) for w in words if w in olds]
         assert _config(TrainConfig, args, adaptation=_config(AdaptationConfig, args)) == config
     # pi-gym prints an old name's warning as one line, then runs the command (here: to a missing dataset)
     capsys.readouterr()

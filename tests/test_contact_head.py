@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import copy
 import json
+import shutil
 from dataclasses import replace
+from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import onnxruntime
@@ -74,7 +77,8 @@ def test_a_card_that_does_not_fit_its_model_is_refused_before_export():
 
 
 def test_torch_backend_is_the_model_itself_and_temperature_divides_the_logits(tmp_path):
-    model, card = load_model("b2-v1")  # a card without a temperature
+    model, card = load_model("b2-concat")
+    card = replace(card, temperature=1.0)  # as a card without a temperature reads
     obs = _observations("b2", ContactHead(model, card), steps=4)
     with torch.inference_mode():
         logits = model(torch.from_numpy(pi_tiles(obs, ContactHead(model, card).layout)))
@@ -91,13 +95,18 @@ def test_torch_backend_is_the_model_itself_and_temperature_divides_the_logits(tm
     assert resolve_backend("auto") == "onnxruntime"  # installed here, and the faster
 
 
-def test_head_refuses_an_env_at_another_sample_rate():
+def test_head_refuses_an_env_at_another_sample_rate(tmp_path):
     assert ContactHead.from_pretrained("b2").card.control_dt == 0.02  # recorded from its shards
-    head = ContactHead.from_pretrained("b2-v1")  # a card without control_dt: the default
+    old = tmp_path / "old"
+    shutil.copytree(Path(str(resources.files("pi_gym") / "contact" / "pretrained" / "b2-concat")), old)
+    card_path = old / "card.json"
+    raw = json.loads(card_path.read_text())
+    card_path.write_text(json.dumps({k: v for k, v in raw.items() if k != "control_dt"}))
+    head = ContactHead.from_pretrained(old)  # a card without control_dt: the default
     assert head.card.control_dt == head.control_dt == DEFAULT_CONTROL_DT == 0.02
     with pytest.raises(ValueError, match=r"sampled every 0.02 s \(50 Hz\); this env steps every 0.01 s"):
         PIObservation(LocomotionEnv("b2", control_dt=0.01), contact_head=head)
-    model, card = load_model("b2-v1")
+    model, card = load_model(old)
     at_100_hz = ContactHead(model, replace(card, control_dt=0.01))
     env = PIObservation(LocomotionEnv("b2", control_dt=0.01), contact_head=at_100_hz)
     assert env.observation_space["contact"].shape == (4,)
@@ -147,7 +156,7 @@ def test_expected_calibration_error_on_hand_made_cases():
 
 
 def test_light_cnn_is_a_head_and_exports(tmp_path):
-    model, card = load_model("b2-v1")  # a ConcatCNN
+    model, card = load_model("b2-concat")  # a ConcatCNN
     light = LightCNN(18, 20).eval()
     light_card = replace(card, model=ModelSpec(light.kind, light.config))
     head = ContactHead(light, light_card, backend="torch")

@@ -6,10 +6,10 @@ it does not know, naming it and the known ones, and a card of another :data:`SCH
 documented default of an entry that older cards lack. :meth:`ModelCard.to_dict` writes every entry, so
 ``ModelCard.from_dict(card.to_dict()) == card``.
 
-Cards written before schema version 1 carry no ``schema_version`` and are read as version 1: the bundled
-``b2-v1`` and ``quadrupeds-v1`` lack ``control_dt``, ``temperature``, ``calibration``, ``base`` and
-``imu_site``, list their legs as ``[name, [row, col]]``, and their ``training`` record lacks the settings
-added since; each takes its default. Entries renamed since (:data:`RENAMED_ENTRIES`) are read under their
+Cards written before schema version 1 carry no ``schema_version`` and are read as version 1: such cards
+(the first heads') lack ``control_dt``, ``temperature``, ``calibration``, ``base`` and ``imu_site``, list
+their legs as ``[name, [row, col]]``, and their ``training`` record lacks the settings added since; each
+takes its default. Entries renamed since (:data:`RENAMED_ENTRIES`) are read under their
 new names, and a ``training`` record's ``eval_stride`` of ``null``, which stood for its ``stride``, as that
 stride (:func:`upgraded`), so the bundled cards are read as they were written.
 """

@@ -191,7 +191,7 @@ class PIExtractor(BaseFeaturesExtractor):
                 if card.model.kind != "concat_cnn":
                     raise ValueError(
                         f"the 'concat' encoder starts from a ConcatCNN contact head; {card.name!r} is a "
-                        f"{card.model.kind}: use 'b2-v1' or 'quadrupeds-v1'"
+                        f"{card.model.kind}: use 'b2-concat' or a ConcatCNN of your own"
                     )
                 channels = tuple(card.model.config["channels"])
             self.tiles = TileEncoder(n_tiles, self.side, channels or (8, 16), fusion or 32)
