@@ -410,7 +410,9 @@ def main() -> None:
         seed = 1000 if args.seed is None else args.seed
         results["calibration"] = calibration(args.head, args.robot, args.samples, seed)
     if args.rescore:
-        results["rescore"] = rescored(args.head.split(","), shlex.join(["python", *sys.argv]))
+        script = Path(sys.argv[0]).resolve().relative_to(Path(__file__).resolve().parents[1])
+        command = shlex.join(["python", str(script), *sys.argv[1:]])  # relative to its checkout
+        results["rescore"] = rescored(args.head.split(","), command)
     if not (args.agreement or args.calibration or args.rescore):
         results["speed"] = speed(args.head.split(","))
     if args.json:
