@@ -83,7 +83,7 @@ def bundled_heads() -> list[dict[str, Any]]:
 
     Example:
         >>> [h["name"] for h in bundled_heads()][:2]
-        ['b2', 'b2-mlp']
+        ['b2', 'b2-concat']
     """
     rows = []
     for name in pretrained_names():
