@@ -45,9 +45,11 @@ def report(protocol: Protocol, results: Path) -> None:
     ``table2``'s episode-split cell of the same model beside each of its own.
     """
     steps = "every step" if protocol.test_stride == 1 else f"every {protocol.test_stride} steps"
-    base = {_key(r): r for r in table(PROTOCOLS["table2"], results)} if protocol.split_by != "episode" else {}
+    beside = protocol.split_by != "episode"
+    rows = {m: table(protocol, results, m) for m in METRICS}
     for metric, name in METRICS.items():
-        cells = {_key(r): r for r in table(protocol, results, metric)}
+        cells = {_key(r): r for r in rows[metric]}
+        base = {_key(r): r for r in table(PROTOCOLS["table2"], results, metric)} if beside else {}
         if not cells:
             print(f"no records of {protocol.name} in {results}")
             return
@@ -65,7 +67,7 @@ def report(protocol: Protocol, results: Path) -> None:
                 found = (other if other is not None else cells).get((gait, test, train, model))
                 row.append(_cell(found, len(protocol.model_seeds(model))))
             print("| " + " | ".join(row) + " |")
-    gaps = [r for r in table(protocol, results) if "diff" in r]
+    gaps = [r for r in rows["state_accuracy"] if "diff" in r]
     if gaps:
         print("\nPI ConcatCNN - Lin et al. CNN, state accuracy, paired by seed (points):\n")
         for r in gaps:

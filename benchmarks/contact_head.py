@@ -42,7 +42,6 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from importlib import resources
 from pathlib import Path
 
 os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
@@ -57,7 +56,7 @@ from pi_gym.contact import ContactHead, LightCNN, contact_probabilities  # noqa:
 from pi_gym.contact.calibration import fit_temperature  # noqa: E402
 from pi_gym.contact.card import ModelCard  # noqa: E402
 from pi_gym.contact.evaluate import rescore  # noqa: E402
-from pi_gym.contact.head import CARD, load_model  # noqa: E402
+from pi_gym.contact.head import CARD, load_model, model_dir  # noqa: E402
 from pi_gym.contact.metrics import expected_calibration_error, steps_to_change  # noqa: E402
 from pi_gym.contact.models import predict_logits  # noqa: E402
 from pi_gym.provenance import code_version  # noqa: E402
@@ -332,10 +331,6 @@ def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[s
             "ece": rows}  # fmt: skip
 
 
-PRETRAINED = Path(str(resources.files("pi_gym"))) / "contact" / "pretrained"
-"""The bundled heads' folders (of this checkout, with pi-gym installed for development)."""
-
-
 def rescored(names: list[str], command: str) -> dict[str, object]:
     """Each head's card's test metrics scored again at every step, written into its ``card.json``.
 
@@ -345,7 +340,7 @@ def rescored(names: list[str], command: str) -> dict[str, object]:
     """
     rows = {}
     for name in names:
-        path = (Path(name) if Path(name).is_dir() else PRETRAINED / name) / CARD
+        path = model_dir(name) / CARD  # a bundled head's: of this checkout, installed for development
         card = json.loads(path.read_text())
         start = time.perf_counter()
         test = {**rescore(name), "command": command, "code": code_version()}

@@ -187,15 +187,14 @@ def train_contact_cmd(args: argparse.Namespace) -> None:
 
 def heads_cmd(args: argparse.Namespace) -> None:
     """Print the bundled contact heads, one line each, with their cards' headline numbers."""
-    from .contact.head import bundled_heads, load_model
+    from .contact.head import bundled_heads
 
     print(f"{'head':<18} {'model':<11} {'window':>6} {'test acc.':>9} {'MPC walk':>8}  robots")
     for h in bundled_heads():
         acc, walk = h["state_accuracy"], h["walking_agreement"]
-        strided = load_model(h["name"])[1].training.config.eval_stride > 1
         print(
             f"{h['name']:<18} {h['kind']:<11} {h['window']:>6} "
-            f"{f'{acc:.1%}' + ('*' if strided else '') if acc else '-':>9} "
+            f"{f'{acc:.1%}' + ('*' if h['eval_stride'] > 1 else '') if acc else '-':>9} "
             f"{f'{walk:.1%}' if walk else '-':>8}  {', '.join(h['robots'])}"
         )
     print(

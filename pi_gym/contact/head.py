@@ -77,9 +77,9 @@ def _walking_agreement(metrics: dict[str, Any]) -> float | None:
 def bundled_heads() -> list[dict[str, Any]]:
     """One summary per bundled head: its name, model kind, robots, window and headline numbers.
 
-    ``state_accuracy`` is the card's test split's and ``walking_agreement`` the
-    lowest over the head's robots of the per-foot agreement with the simulator over every step of fresh MPC
-    walking episodes (``None`` where the card has none).
+    ``state_accuracy`` is the card's test split's, at every ``eval_stride``-th step, and
+    ``walking_agreement`` the lowest over the head's robots of the per-foot agreement with the simulator over
+    every step of fresh MPC walking episodes (``None`` where the card has none).
 
     Example:
         >>> [h["name"] for h in bundled_heads()][:2]
@@ -87,16 +87,26 @@ def bundled_heads() -> list[dict[str, Any]]:
     """
     rows = []
     for name in pretrained_names():
-        card = ModelCard.from_json(_resolve(name) / CARD)
+        card = ModelCard.from_json(model_dir(name) / CARD)
         rows.append({
             "name": name, "kind": card.model.kind, "robots": list(card.robots), "window": card.window,
             "state_accuracy": card.metrics.get("test", {}).get("state_accuracy"),
+            "eval_stride": card.training.config.eval_stride,
             "walking_agreement": _walking_agreement(card.metrics),
         })  # fmt: skip
     return rows
 
 
-def _resolve(name_or_dir: str | Path) -> Path:
+def model_dir(name_or_dir: str | Path) -> Path:
+    """The directory of a saved model: ``name_or_dir`` itself, or the bundled head of that name.
+
+    Raises:
+        ValueError: If it is neither, naming the bundled heads.
+
+    Example:
+        >>> model_dir("b2").name
+        'b2'
+    """
     path = Path(name_or_dir)
     if path.is_dir():
         return path
@@ -130,7 +140,7 @@ def load_model(name_or_dir: str | Path) -> tuple[nn.Module, ModelCard]:
         >>> card.model.kind, model.input_kind.name
         ('mlp', 'RAW_WINDOWS')
     """
-    path = _resolve(name_or_dir)
+    path = model_dir(name_or_dir)
     card = ModelCard.from_json(path / CARD)
     if card.encoding_version != ENCODING_VERSION:
         raise ValueError(
