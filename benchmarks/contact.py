@@ -2,6 +2,7 @@
 
     python benchmarks/contact.py run --protocol table2 --data data/b2-mpc2 --commit   # what is missing
     python benchmarks/contact.py run --protocol table2 --data data/b2-mpc2 --models mlp,grf --gaits trot
+    python benchmarks/contact.py run --protocol table2 --data data/b2-mpc2 --no-train   # add a new test set
     python benchmarks/contact.py report --protocol table2
     python benchmarks/contact.py report --protocol split-study   # beside table2's episode-split cells
 
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import torch
 
-from pi_gym.contact.protocol import NAMES, PROTOCOLS, Protocol, run_protocol, table
+from pi_gym.contact.protocol import NAMES, PAPER_TABLE2, PROTOCOLS, Protocol, run_protocol, table
 from pi_gym.records import git_commit
 
 RESULTS = Path(__file__).parent / "results" / "contact"
@@ -42,7 +43,8 @@ def report(protocol: Protocol, results: Path) -> None:
     """Print the protocol's tables (markdown): per metric a row per test, a column per model; the gaps.
 
     A cell is the mean over seeds and its 95 % bootstrap interval, in %; a split-study protocol gets
-    ``table2``'s episode-split cell of the same model beside each of its own.
+    ``table2``'s episode-split cell of the same model beside each of its own, the state accuracy the paper's
+    (:data:`~pi_gym.contact.protocol.PAPER_TABLE2`) in its last column.
     """
     steps = "every step" if protocol.test_stride == 1 else f"every {protocol.test_stride} steps"
     beside = protocol.split_by != "episode"
@@ -55,17 +57,19 @@ def report(protocol: Protocol, results: Path) -> None:
             return
         models = [m for m in protocol.models if any(k[3] == m for k in cells)]
         columns = [(m, None) for m in models] + [(m, base) for m in models if base]
-        head = ["gait", "test", "trained on"] + [
-            NAMES[m] + (" (episode split, table2)" if other else "") for m, other in columns
-        ]
+        paper = ["paper: PI CNN / Lin"] if metric == "state_accuracy" else []
+        names = [NAMES[m] + (" (episode split, table2)" if other else "") for m, other in columns]
+        head = ["gait", "test", "trained on", *names, *paper]
         print(f"\n{name}, mean [95 % bootstrap interval] over seeds:\n")
-        print("| " + " | ".join(head) + " |\n|" + "---|" * 3 + "---:|" * len(columns))
+        print("| " + " | ".join(head) + " |\n|" + "---|" * 3 + "---:|" * (len(head) - 3))
         tests = dict.fromkeys(k[:3] for k in cells)  # in the table's order, the protocol's gaits first
         for gait, test, train in sorted(tests, key=lambda k: protocol.gaits.index(k[0])):
             row = [gait, test, train]
             for model, other in columns:
                 found = (other if other is not None else cells).get((gait, test, train, model))
                 row.append(_cell(found, len(protocol.model_seeds(model))))
+            if paper:
+                row.append(" / ".join(f"{v:.2f}" for v in PAPER_TABLE2.get((gait, test, train), ())) or "-")
             print("| " + " | ".join(row) + " |")
     gaps = [r for r in rows["state_accuracy"] if "diff" in r]
     if gaps:
@@ -96,6 +100,10 @@ def main() -> None:
     run.add_argument("--gaits", type=lambda s: tuple(s.split(",")), default=None, help="comma-separated")
     run.add_argument("--scratch", type=Path, default=Path(tempfile.gettempdir()) / "pi_gym_contact")
     run.add_argument("--commit", action="store_true", help="commit each finished cell's record")
+    run.add_argument(
+        "--no-train", dest="train", action="store_false",
+        help="only add the test sets the records lack (e.g. an extra test collected since); train nothing",
+    )  # fmt: skip
     args = parser.parse_args()
     protocol = PROTOCOLS[args.protocol]
     if args.command == "report":
@@ -111,7 +119,10 @@ def main() -> None:
     def commit(path: Path) -> None:
         git_commit(path, f"results: contact {protocol.name} {path.stem}")
 
-    run_protocol(protocol, args.data, args.results, args.scratch, on_finished=commit if args.commit else None)
+    run_protocol(
+        protocol, args.data, args.results, args.scratch, on_finished=commit if args.commit else None,
+        train=args.train,
+    )  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -126,7 +126,9 @@ def test_an_extra_test_set_is_added_to_the_records_without_training_again(ran, d
     assert run_protocol(extra, data, tmp_path / "results", scratch, log=lambda _: None) == []  # no data yet
     collect(CollectConfig("go1", controller="reference", frictions=(0.2,), seconds=1.0, samples=500, seed=9,
                           out=str(other)), progress=False)  # fmt: skip
-    completed = run_protocol(extra, data, tmp_path / "results", scratch, log=lambda _: None)
+    assert run_protocol(extra, data, tmp_path / "none", scratch, train=False, log=lambda _: None) == []
+    assert not (tmp_path / "none").exists()  # without records and without training, nothing is written
+    completed = run_protocol(extra, data, tmp_path / "results", scratch, train=False, log=lambda _: None)
     steps = sum(e.steps - TINY.first for e in RolloutDataset(other, 10).episodes)
     assert len(completed) == len(records) and all(r["tests"]["other"]["samples"] == steps for r in completed)
     before = {(r["train"], r["model"], r["seed"]): r for r in records}
@@ -136,3 +138,4 @@ def test_an_extra_test_set_is_added_to_the_records_without_training_again(ran, d
         assert r.get("threshold") == old.get("threshold") and r.get("train_seconds") == old.get(
             "train_seconds"
         )
+        assert r["provenance"] == old["provenance"] and set(r["added_tests"]) == {"other"}

@@ -327,4 +327,5 @@ def test_contact_benchmark_reports_the_committed_table2_cells():
         if r["model"] == "grf" and r["train"] == "stable":
             value = 100 * r["tests"]["stable"]["state_accuracy"]
             assert re.search(rf"\| {r['gait']} \| stable \| stable \|.* {value:.2f} \|", state)
+    assert re.search(r"\| trot \| stable \| stable \|.* \| 99\.46 / 96\.69 \|\n", state)
     assert "Tests score every step of the test episodes from step 149; split by episode." in result.stdout

@@ -74,6 +74,20 @@ NAMES = {
 """How the table names each model."""
 
 
+PAPER_TABLE2: dict[tuple[str, str, str], tuple[float, float]] = {
+    ("trot", "stable", "stable"): (99.46, 96.69),
+    ("trot", "slippery", "stable"): (88.41, 86.69),
+    ("trot", "fused", "stable"): (93.77, 91.45),
+    ("trot", "fused", "fused"): (97.73, 93.61),
+    ("crawl", "stable", "stable"): (98.85, 96.73),
+    ("crawl", "slippery", "stable"): (83.48, 78.48),
+    ("crawl", "fused", "stable"): (94.26, 90.24),
+    ("crawl", "fused", "fused"): (97.17, 92.79),
+}
+"""The paper's Table II state accuracy (%) per (gait, test, training set): its PI CNN and Lin et al.'s CNN,
+one run each, on its own Mini Cheetah data."""
+
+
 def _default_seeds() -> dict[str, tuple[int, ...]]:
     cheap, costly = (0, 1, 2, 3, 4), (0, 1)
     return {"concat_cnn": costly, "lin_cnn": costly, "light_cnn": cheap, "mlp": cheap}
@@ -201,7 +215,8 @@ def run_cell(
     """Train one cell (or fit its threshold) and score it on each of its test sets; return its record.
 
     Given the cell's ``record``, only the test sets it lacks are scored (its threshold, or its model in
-    ``scratch``, is reused; a model no longer there is trained again).
+    ``scratch``, is reused; a model no longer there is trained again); the record's ``provenance`` stays that
+    of the code that trained the cell, and ``added_tests`` names the code that scored each later test.
     """
     start = time.perf_counter()
     record = dict(record or {**dataclasses.asdict(cell), "data": str(data), "tests": {}})
@@ -235,7 +250,11 @@ def run_cell(
                 out, extra or data, "all" if extra else "test", None if extra else TEST_FRICTIONS[test],
                 stride=protocol.test_stride, log=log,
             )  # fmt: skip
-    record.update(tests=tests, protocol=dataclasses.asdict(protocol), provenance=provenance())
+    if "provenance" in record:  # the code that trained the cell stays named; each added test names its own
+        record["added_tests"] = {**record.get("added_tests", {}), **dict.fromkeys(wanted, provenance())}
+    else:
+        record["provenance"] = provenance()
+    record.update(tests=tests, protocol=dataclasses.asdict(protocol))
     record["seconds"] = record.get("seconds", 0.0) + time.perf_counter() - start
     return record
 
@@ -270,10 +289,12 @@ def run_protocol(
     scratch: Path,
     on_finished: Callable[[Path], Any] | None = None,
     log: Callable[[str], Any] = print,
+    train: bool = True,
 ) -> list[dict[str, Any]]:
     """Run the cells of ``protocol`` that have no record in ``results``; return the new records.
 
-    A record that lacks a test set (an extra test added since) is completed. A record is written once its
+    A record that lacks a test set (an extra test added since) is completed; with ``train=False`` that is
+    all that runs (the cells without a record wait for a run that trains). A record is written once its
     cell is scored (``on_finished`` gets its path, e.g. to commit it); a model
     trained before a stop is found in ``scratch`` and only scored again. Cells held by another live process
     are skipped.
@@ -282,7 +303,8 @@ def run_protocol(
     for cell in protocol.cells():
         path = record_path(protocol, cell, results)
         found = _read_record(protocol, path) if path.is_file() else None
-        if found and set(found["tests"]) >= set(protocol.test_sets(cell.train)):
+        complete = found is not None and set(found["tests"]) >= set(protocol.test_sets(cell.train))
+        if complete or (found is None and not train):
             continue
         work = scratch / protocol.name / cell.name
         if not claim(work):
@@ -346,7 +368,7 @@ def table(
 PROTOCOLS: dict[str, Protocol] = {
     p.name: p
     for p in (
-        Protocol(),
+        Protocol(extra_tests={"slipping": "data/b2-mpc-mu025"}),
         Protocol(
             "split-study", models=("light_cnn", "mlp"), train_sets=("stable",), split_by="window",
             seeds={"light_cnn": (0, 1, 2, 3, 4), "mlp": (0, 1, 2, 3, 4)},
@@ -354,5 +376,6 @@ PROTOCOLS: dict[str, Protocol] = {
     )
 }  # fmt: skip
 """The protocols by name: ``table2`` (the paper's Table II, episodes split) and ``split-study`` (the cheap
-models trained and tested on windows split at random, to set beside ``table2``'s same cells). A second
-slippery test set joins ``table2`` as an ``extra_tests`` entry (its records gain the test, not retrained)."""
+models trained and tested on windows split at random, to set beside ``table2``'s same cells). ``table2``'s
+extra test ``slipping`` is every episode of ``data/b2-mpc-mu025``: the MPC planning with a fixed friction of
+0.25 on 0.2 ground (its estimate off), 31-55 % of stance samples slipping, two in three episodes falling."""
