@@ -1,0 +1,196 @@
+"""What each observation of the history task holds of its hidden state: regression probes on rollouts.
+
+    python benchmarks/history_probe.py --envs 8 --steps 4000 --epochs 10 --json runs/history-probe.json
+
+Rolls out ``pi_gym/B2-v0`` as the ``b2-history`` set configures it (the reference trot with a zero residual,
+the dynamics of RMA drawn at every reset, episodes of ``--episode-steps``) and trains one small regressor per
+observation to read, at every step from the window's 10th on, the episode's hidden dynamics and the base's
+true velocity: an MLP on the current step (``proprio``), an MLP on the last 10 steps (``proprio-stack``),
+the PI policies' extractor on the PIs of the last 10 steps (``pi``), and that extractor on PIs with one kind
+of sub-image kept and the other three blanked (``pi:slope``, ``pi:spike``, ``pi:polar``, ``pi:cymatic``).
+Episodes are split 70 / 30; the table gives each target's R² on the held-out episodes (0: no better than
+the training mean). Like the policies, the regressors see no privileged state: what a probe cannot read
+here, a policy of the same input has to do without.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from numpy.typing import NDArray
+from torch import nn
+
+from pi_gym.envs.locomotion import DYNAMICS
+from pi_gym.policies.extractors import PIExtractor
+from pi_gym.policies.sets import B2_HISTORY_ENV
+from pi_gym.provenance import provenance
+from pi_gym.sb3 import make_sb3_vec_env
+
+SUBIMAGES = {"slope": (0, 0), "spike": (0, 1), "polar": (1, 0), "cymatic": (1, 1)}
+"""Each sub-image's quadrant (row, column) in a PI tile (docs/encoding.md)."""
+
+WINDOW = 10
+TARGETS = (*DYNAMICS, "base_vx", "base_vy")
+
+
+def collect(envs: int, steps: int, episode_steps: int, seed: int) -> dict[str, NDArray]:
+    """``steps`` steps of ``envs`` envs: the PIs, the current and stacked vectors, targets and episode ids.
+
+    A sample is the observation after a step and what ``info`` says of that step's episode; an episode's
+    first ``WINDOW - 1`` samples (a padded window) and the step that ends it are left out.
+    """
+    kwargs = {**B2_HISTORY_ENV, "max_episode_steps": episode_steps}
+    venv = make_sb3_vec_env("pi_gym/B2-v0", envs, env_kwargs=kwargs, window=WINDOW, include_proprio=True)
+    venv.seed(seed)
+    obs = venv.reset()
+    images = [k for k, s in venv.observation_space.spaces.items() if s.dtype == np.uint8]
+    history = [deque([obs["proprio"][i]] * WINDOW, maxlen=WINDOW) for i in range(envs)]
+    age, episode, count = np.zeros(envs, int), np.arange(envs), envs
+    out: dict[str, list] = {k: [] for k in (*images, "proprio", "stack", "targets", "episode")}
+    action = np.zeros((envs, *venv.action_space.shape), dtype=np.float32)
+    for _ in range(steps):
+        obs, _, dones, infos = venv.step(action)
+        for i, info in enumerate(infos):
+            if dones[i]:
+                history[i] = deque([obs["proprio"][i]] * WINDOW, maxlen=WINDOW)
+                age[i], episode[i], count = 0, count, count + 1
+                continue
+            history[i].append(obs["proprio"][i])
+            age[i] += 1
+            if age[i] < WINDOW - 1:
+                continue
+            for k in images:
+                out[k].append(obs[k][i])
+            out["proprio"].append(obs["proprio"][i])
+            out["stack"].append(np.concatenate(history[i]))
+            out["targets"].append([*(info["dynamics"][d] for d in DYNAMICS), *info["base_lin_vel"][:2]])
+            out["episode"].append(episode[i])
+    venv.close()
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def keep_subimage(image: NDArray, kind: str, window: int = WINDOW) -> NDArray:
+    """PI images ``(B, 3, H, W)`` with only the ``kind`` quadrant of every ``2w x 2w`` tile, the rest 0.
+
+    Example:
+        >>> x = np.arange(16, dtype=np.uint8).reshape(1, 1, 4, 4).repeat(3, axis=1)
+        >>> keep_subimage(x, "spike", window=2)[0, 0]
+        array([[0, 0, 2, 3],
+               [0, 0, 6, 7],
+               [0, 0, 0, 0],
+               [0, 0, 0, 0]], dtype=uint8)
+    """
+    b, c, h, w = image.shape
+    tiles = image.reshape(b, c, h // (2 * window), 2, window, w // (2 * window), 2, window)
+    mask = np.zeros((2, 2), dtype=bool)
+    mask[SUBIMAGES[kind]] = True
+    return (tiles * mask[None, None, None, :, None, None, :, None]).reshape(image.shape)
+
+
+class PIProbe(nn.Module):
+    """The PI policies' extractor (:class:`PIExtractor`, raw pixels) and a linear read-out."""
+
+    def __init__(self, shapes: dict[str, tuple[int, ...]], n_out: int) -> None:
+        super().__init__()
+        space = spaces.Dict({k: spaces.Box(0, 255, s, np.uint8) for k, s in shapes.items()})
+        self.extractor = PIExtractor(space, image_scale=1 / 255)
+        self.out = nn.Linear(self.extractor.features_dim, n_out)
+
+    def forward(self, x: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Targets ``(B, n_out)`` of raw-pixel images ``(B, 3, H, W)``."""
+        return self.out(self.extractor(x))
+
+
+def mlp(n_in: int, n_out: int) -> nn.Module:
+    """Two hidden layers of 256 with ReLU, the inputs standardised by the caller."""
+    return nn.Sequential(
+        nn.Linear(n_in, 256), nn.ReLU(), nn.Linear(256, 256), nn.ReLU(), nn.Linear(256, n_out)
+    )
+
+
+def r2_scores(
+    model: nn.Module, x: dict[str, NDArray] | NDArray, y: NDArray, train: NDArray, epochs: int, seed: int
+) -> NDArray:
+    """Train ``model`` (Adam, MSE on standardised targets) on ``train`` rows; R² per target on the rest."""
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    mean, std = y[train].mean(0), y[train].std(0) + 1e-9
+
+    def batch(rows: NDArray) -> dict[str, torch.Tensor] | torch.Tensor:
+        if isinstance(x, dict):
+            return {k: torch.as_tensor(v[rows], dtype=torch.float32) for k, v in x.items()}
+        return torch.as_tensor(x[rows], dtype=torch.float32)
+
+    rows, test = np.flatnonzero(train), np.flatnonzero(~train)
+    target = torch.as_tensor((y - mean) / std, dtype=torch.float32)
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+    for _ in range(epochs):
+        for chunk in np.array_split(rng.permutation(rows), max(1, len(rows) // 256)):
+            loss = nn.functional.mse_loss(model(batch(chunk)), target[chunk])
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+    with torch.no_grad():
+        pred = np.concatenate(
+            [model(batch(c)).numpy() for c in np.array_split(test, max(1, len(test) // 4096))]
+        )
+    truth = target[test].numpy()
+    return 1 - ((pred - truth) ** 2).sum(0) / (((truth - truth.mean(0)) ** 2).sum(0) + 1e-12)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--envs", type=int, default=8)
+    parser.add_argument("--steps", type=int, default=4000, help="steps of each env")
+    parser.add_argument("--episode-steps", type=int, default=200, help="steps of an episode (4 s at 50 Hz)")
+    parser.add_argument("--epochs", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--models", default="proprio,proprio-stack,pi," + ",".join(f"pi:{k}" for k in SUBIMAGES)
+    )
+    parser.add_argument("--json", default=None, help="also write the scores here")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    data = collect(args.envs, args.steps, args.episode_steps, args.seed)
+    episodes = np.unique(data["episode"])
+    held_out = np.random.default_rng(args.seed).permutation(episodes)[: round(0.3 * len(episodes))]
+    train = ~np.isin(data["episode"], held_out)
+    images = {k: v for k, v in data.items() if v.ndim == 4}
+    scores = {}
+    for name in args.models.split(","):
+        if name in ("proprio", "proprio-stack"):
+            x = data["proprio" if name == "proprio" else "stack"]
+            x = (x - x[train].mean(0)) / (x[train].std(0) + 1e-6)
+            model: nn.Module = mlp(x.shape[1], len(TARGETS))
+        elif name == "pi" or name.removeprefix("pi:") in SUBIMAGES:
+            kind = name.removeprefix("pi:")
+            x = images if name == "pi" else {k: keep_subimage(v, kind) for k, v in images.items()}
+            model = PIProbe({k: v.shape[1:] for k, v in x.items()}, len(TARGETS))
+        else:
+            kinds = "|".join(SUBIMAGES)
+            parser.error(f"unknown model {name}; expected proprio, proprio-stack, pi or pi:<{kinds}>")
+        r2 = r2_scores(model, x, data["targets"], train, args.epochs, args.seed)
+        scores[name] = dict(zip(TARGETS, r2.tolist(), strict=True))
+        print(f"{name}: " + ", ".join(f"{t} {v:.2f}" for t, v in scores[name].items()), flush=True)
+    n_test = int((~train).sum())
+    print(f"\nR² on {len(held_out)} held-out episodes ({n_test} samples; {train.sum()} training samples of "
+          f"{len(episodes) - len(held_out)} episodes):\n")  # fmt: skip
+    print("| observation | " + " | ".join(TARGETS) + " |\n|---|" + "---:|" * len(TARGETS))
+    for name, row in scores.items():
+        print(f"| `{name}` | " + " | ".join(f"{v:.2f}" for v in row.values()) + " |")
+    if args.json:
+        record = {
+            "args": vars(args), "episodes": len(episodes), "test_samples": n_test, "r2": scores,
+            "provenance": provenance(),
+        }  # fmt: skip
+        Path(args.json).write_text(json.dumps(record, indent=1))
+
+
+if __name__ == "__main__":
+    main()
