@@ -37,6 +37,8 @@ SUBIMAGES = {"slope": (0, 0), "spike": (0, 1), "polar": (1, 0), "cymatic": (1, 1
 
 WINDOW = 10
 TARGETS = (*DYNAMICS, "base_vx", "base_vy")
+MODELS = ("proprio", "proprio-stack", "pi", *(f"pi:{k}" for k in SUBIMAGES))
+"""The probes: an MLP on the current step or the stacked window, the PI extractor on all or one sub-image."""
 
 
 def collect(envs: int, steps: int, episode_steps: int, seed: int) -> dict[str, NDArray]:
@@ -151,11 +153,13 @@ def main() -> None:
     parser.add_argument("--episode-steps", type=int, default=200, help="steps of an episode (4 s at 50 Hz)")
     parser.add_argument("--epochs", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument(
-        "--models", default="proprio,proprio-stack,pi," + ",".join(f"pi:{k}" for k in SUBIMAGES)
-    )
+    parser.add_argument("--models", default=",".join(MODELS), help="comma-separated")
     parser.add_argument("--json", default=None, help="also write the scores here")
     args = parser.parse_args()
+    names = args.models.split(",")
+    unknown = [n for n in names if n not in MODELS]
+    if unknown:
+        parser.error(f"unknown model {', '.join(unknown)}; expected one of {', '.join(MODELS)}")
     torch.set_num_threads(1)
     data = collect(args.envs, args.steps, args.episode_steps, args.seed)
     episodes = np.unique(data["episode"])
@@ -163,18 +167,15 @@ def main() -> None:
     train = ~np.isin(data["episode"], held_out)
     images = {k: v for k, v in data.items() if v.ndim == 4}
     scores = {}
-    for name in args.models.split(","):
+    for name in names:
         if name in ("proprio", "proprio-stack"):
             x = data["proprio" if name == "proprio" else "stack"]
             x = (x - x[train].mean(0)) / (x[train].std(0) + 1e-6)
             model: nn.Module = mlp(x.shape[1], len(TARGETS))
-        elif name == "pi" or name.removeprefix("pi:") in SUBIMAGES:
+        else:
             kind = name.removeprefix("pi:")
             x = images if name == "pi" else {k: keep_subimage(v, kind) for k, v in images.items()}
             model = PIProbe({k: v.shape[1:] for k, v in x.items()}, len(TARGETS))
-        else:
-            kinds = "|".join(SUBIMAGES)
-            parser.error(f"unknown model {name}; expected proprio, proprio-stack, pi or pi:<{kinds}>")
         r2 = r2_scores(model, x, data["targets"], train, args.epochs, args.seed)
         scores[name] = dict(zip(TARGETS, r2.tolist(), strict=True))
         print(f"{name}: " + ", ".join(f"{t} {v:.2f}" for t, v in scores[name].items()), flush=True)

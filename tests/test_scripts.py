@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import re
 import subprocess
@@ -12,6 +13,8 @@ import numpy as np
 import pytest
 
 from pi_gym import Bounds
+from pi_gym.envs.locomotion import DYNAMICS
+from pi_gym.policies.sets import B2_HISTORY_ENV
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -329,3 +332,32 @@ def test_contact_benchmark_reports_the_committed_table2_cells():
             assert re.search(rf"\| {r['gait']} \| stable \| stable \|.* {value:.2f} \|", state)
     assert re.search(r"\| trot \| stable \| stable \|.* \| 99\.46 / 96\.69 \|\n", state)
     assert "Tests score every step of the test episodes from step 149; split by episode." in result.stdout
+
+
+def test_history_probe_reads_each_episode_s_dynamics_and_keeps_one_sub_image(tmp_path):
+    spec = importlib.util.spec_from_file_location("history_probe", ROOT / "benchmarks" / "history_probe.py")
+    probe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    data = probe.collect(envs=2, steps=60, episode_steps=25, seed=0)
+    dynamics = data["targets"][:, : len(DYNAMICS)]
+    for episode in np.unique(data["episode"]):  # drawn at the reset: one value per episode
+        assert np.ptp(dynamics[data["episode"] == episode], axis=0).max() == 0
+    low, high = B2_HISTORY_ENV["friction"]
+    assert len(np.unique(data["episode"])) >= 4 and np.all((low <= dynamics[:, 0]) & (dynamics[:, 0] <= high))
+    assert np.array_equal(data["stack"][:, -data["proprio"].shape[1] :], data["proprio"])  # ends at this step
+    image = data["joint_pos"][:4]  # (4, 3, 40, 40): 2 x 2 leg tiles of 20 x 20, polar the bottom-left 10 x 10
+    kept = probe.keep_subimage(image, "polar")
+    tiles, kept_tiles = (x.reshape(4, 3, 2, 20, 2, 20) for x in (image, kept))
+    assert np.array_equal(kept_tiles[:, :, :, 10:, :, :10], tiles[:, :, :, 10:, :, :10]) and image.any()
+    assert kept.sum() == kept_tiles[:, :, :, 10:, :, :10].sum()  # every other pixel blanked
+    out, script = tmp_path / "probe.json", ROOT / "benchmarks" / "history_probe.py"
+    args = ["--envs", "2", "--steps", "60", "--episode-steps", "25", "--epochs", "1"]
+    result = subprocess.run([sys.executable, script, *args, "--models", "proprio,pi:polar", "--json", out],
+                            check=True, capture_output=True, text=True)  # fmt: skip
+    record = json.loads(out.read_text())
+    assert set(record["r2"]) == {"proprio", "pi:polar"} and set(record["r2"]["proprio"]) == set(probe.TARGETS)
+    assert record["provenance"]["commit"] and "| `pi:polar` |" in result.stdout
+    wrong = subprocess.run([sys.executable, script, "--models", "pi,pi:gaf"], capture_output=True, text=True)
+    assert wrong.returncode == 2 and "unknown model pi:gaf; expected one of proprio, proprio-stack, pi" in (
+        wrong.stderr
+    )
