@@ -1,6 +1,6 @@
 """What each observation of the history task holds of its hidden state: regression probes on rollouts.
 
-    python benchmarks/history_probe.py --envs 8 --steps 4000 --epochs 10 --json runs/history-probe.json
+    python benchmarks/history_probe.py --envs 8 --steps 4000 --seeds 0,1,2 --json runs/history-probe.json
 
 Rolls out ``pi_gym/B2-v0`` as the ``b2-history`` set configures it (the reference trot with a zero residual,
 the dynamics of RMA drawn at every reset, episodes of ``--episode-steps``) and trains one small regressor per
@@ -8,9 +8,9 @@ observation to read, at every step from the window's 10th on, the episode's hidd
 true velocity: an MLP on the current step (``proprio``), an MLP on the last 10 steps (``proprio-stack``),
 the PI policies' extractor on the PIs of the last 10 steps (``pi``), and that extractor on PIs with one kind
 of sub-image kept and the other three blanked (``pi:slope``, ``pi:spike``, ``pi:polar``, ``pi:cymatic``).
-Episodes are split 70 / 30; the table gives each target's R² on the held-out episodes (0: no better than
-the training mean). Like the policies, the regressors see no privileged state: what a probe cannot read
-here, a policy of the same input has to do without.
+Per seed (its own rollouts), episodes are split 70 / 30; the table gives each target's R² on the held-out
+episodes (0: no better than their mean) over the seeds. Like the policies, the regressors see no privileged
+state: what a probe cannot read here, a policy of the same input has to do without.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from pi_gym.envs.locomotion import DYNAMICS
 from pi_gym.policies.extractors import PIExtractor
 from pi_gym.policies.sets import B2_HISTORY_ENV
 from pi_gym.provenance import provenance
+from pi_gym.records import mean_ci
 from pi_gym.sb3 import make_sb3_vec_env
 
 SUBIMAGES = {"slope": (0, 0), "spike": (0, 1), "polar": (1, 0), "cymatic": (1, 1)}
@@ -146,24 +147,11 @@ def r2_scores(
     return 1 - ((pred - truth) ** 2).sum(0) / (((truth - truth.mean(0)) ** 2).sum(0) + 1e-12)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--envs", type=int, default=8)
-    parser.add_argument("--steps", type=int, default=4000, help="steps of each env")
-    parser.add_argument("--episode-steps", type=int, default=200, help="steps of an episode (4 s at 50 Hz)")
-    parser.add_argument("--epochs", type=int, default=10)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--models", default=",".join(MODELS), help="comma-separated")
-    parser.add_argument("--json", default=None, help="also write the scores here")
-    args = parser.parse_args()
-    names = args.models.split(",")
-    unknown = [n for n in names if n not in MODELS]
-    if unknown:
-        parser.error(f"unknown model {', '.join(unknown)}; expected one of {', '.join(MODELS)}")
-    torch.set_num_threads(1)
-    data = collect(args.envs, args.steps, args.episode_steps, args.seed)
+def probe_seed(names: list[str], args: argparse.Namespace, seed: int) -> tuple[dict[str, list[float]], dict]:
+    """One seed: its rollouts, its 70 / 30 split of the episodes and every probe's R² per target."""
+    data = collect(args.envs, args.steps, args.episode_steps, seed)
     episodes = np.unique(data["episode"])
-    held_out = np.random.default_rng(args.seed).permutation(episodes)[: round(0.3 * len(episodes))]
+    held_out = np.random.default_rng(seed).permutation(episodes)[: round(0.3 * len(episodes))]
     train = ~np.isin(data["episode"], held_out)
     images = {k: v for k, v in data.items() if v.ndim == 4}
     scores = {}
@@ -176,20 +164,39 @@ def main() -> None:
             kind = name.removeprefix("pi:")
             x = images if name == "pi" else {k: keep_subimage(v, kind) for k, v in images.items()}
             model = PIProbe({k: v.shape[1:] for k, v in x.items()}, len(TARGETS))
-        r2 = r2_scores(model, x, data["targets"], train, args.epochs, args.seed)
-        scores[name] = dict(zip(TARGETS, r2.tolist(), strict=True))
-        print(f"{name}: " + ", ".join(f"{t} {v:.2f}" for t, v in scores[name].items()), flush=True)
-    n_test = int((~train).sum())
-    print(f"\nR² on {len(held_out)} held-out episodes ({n_test} samples; {train.sum()} training samples of "
-          f"{len(episodes) - len(held_out)} episodes):\n")  # fmt: skip
+        scores[name] = r2_scores(model, x, data["targets"], train, args.epochs, seed).tolist()
+        values = ", ".join(f"{t} {v:.2f}" for t, v in zip(TARGETS, scores[name], strict=True))
+        print(f"seed {seed} {name}: {values}", flush=True)
+    size = {"episodes": len(episodes), "test_episodes": len(held_out), "test_samples": int((~train).sum())}
+    return scores, size
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--envs", type=int, default=8)
+    parser.add_argument("--steps", type=int, default=4000, help="steps of each env")
+    parser.add_argument("--episode-steps", type=int, default=100, help="steps of an episode (2 s at 50 Hz)")
+    parser.add_argument("--epochs", type=int, default=10)
+    parser.add_argument("--seeds", type=lambda s: [int(x) for x in s.split(",")], default=[0, 1, 2])
+    parser.add_argument("--models", default=",".join(MODELS), help="comma-separated")
+    parser.add_argument("--json", default=None, help="also write the scores here")
+    args = parser.parse_args()
+    names = args.models.split(",")
+    unknown = [n for n in names if n not in MODELS]
+    if unknown:
+        parser.error(f"unknown model {', '.join(unknown)}; expected one of {', '.join(MODELS)}")
+    torch.set_num_threads(1)
+    runs = {seed: probe_seed(names, args, seed) for seed in args.seeds}
+    sizes = ", ".join(f"{s['test_episodes']} of {s['episodes']}" for _, s in runs.values())
+    print(f"\nR² on the held-out episodes (per seed: {sizes}), mean [95 % bootstrap interval] over seeds "
+          f"{', '.join(map(str, args.seeds))}:\n")  # fmt: skip
     print("| observation | " + " | ".join(TARGETS) + " |\n|---|" + "---:|" * len(TARGETS))
-    for name, row in scores.items():
-        print(f"| `{name}` | " + " | ".join(f"{v:.2f}" for v in row.values()) + " |")
+    for name in names:
+        cells = [mean_ci([scores[name][t] for scores, _ in runs.values()]) for t in range(len(TARGETS))]
+        print(f"| `{name}` | " + " | ".join(f"{m:.2f} [{lo:.2f}, {hi:.2f}]" for m, lo, hi in cells) + " |")
     if args.json:
-        record = {
-            "args": vars(args), "episodes": len(episodes), "test_samples": n_test, "r2": scores,
-            "provenance": provenance(),
-        }  # fmt: skip
+        per_seed = {seed: {"r2": r2, **size} for seed, (r2, size) in runs.items()}
+        record = {"args": vars(args), "targets": TARGETS, "runs": per_seed, "provenance": provenance()}
         Path(args.json).write_text(json.dumps(record, indent=1))
 
 

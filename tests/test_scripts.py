@@ -351,12 +351,16 @@ def test_history_probe_reads_each_episode_s_dynamics_and_keeps_one_sub_image(tmp
     assert np.array_equal(kept_tiles[:, :, :, 10:, :, :10], tiles[:, :, :, 10:, :, :10]) and image.any()
     assert kept.sum() == kept_tiles[:, :, :, 10:, :, :10].sum()  # every other pixel blanked
     out, script = tmp_path / "probe.json", ROOT / "benchmarks" / "history_probe.py"
-    args = ["--envs", "2", "--steps", "60", "--episode-steps", "25", "--epochs", "1"]
+    args = ["--envs", "2", "--steps", "60", "--episode-steps", "25", "--epochs", "1", "--seeds", "0,1"]
     result = subprocess.run([sys.executable, script, *args, "--models", "proprio,pi:polar", "--json", out],
                             check=True, capture_output=True, text=True)  # fmt: skip
     record = json.loads(out.read_text())
-    assert set(record["r2"]) == {"proprio", "pi:polar"} and set(record["r2"]["proprio"]) == set(probe.TARGETS)
-    assert record["provenance"]["commit"] and "| `pi:polar` |" in result.stdout
+    runs = record["runs"]
+    assert set(runs) == {"0", "1"} and runs["0"]["r2"] != runs["1"]["r2"]  # each seed its own rollouts
+    assert set(runs["0"]["r2"]) == {"proprio", "pi:polar"} and len(runs["0"]["r2"]["proprio"]) == len(
+        probe.TARGETS
+    )
+    assert record["provenance"]["commit"] and re.search(r"\| `pi:polar` \| -?\d\.\d\d \[", result.stdout)
     wrong = subprocess.run([sys.executable, script, "--models", "pi,pi:gaf"], capture_output=True, text=True)
     assert wrong.returncode == 2 and "unknown model pi:gaf; expected one of proprio, proprio-stack, pi" in (
         wrong.stderr
