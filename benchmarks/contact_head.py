@@ -334,9 +334,11 @@ def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[s
 def rescored(names: list[str], command: str) -> dict[str, object]:
     """Each head's card's test metrics scored again at every step, written into its ``card.json``.
 
-    The card's ``metrics["test"]`` becomes :func:`~pi_gym.contact.evaluate.rescore`'s, with the ``command``
-    that scored it and the ``code`` (:func:`~pi_gym.provenance.code_version`), and its ``eval_stride`` 1,
-    the stride of those metrics, so that its recorded training command scores them again.
+    The card's ``metrics["test"]`` becomes :func:`~pi_gym.contact.evaluate.rescore`'s (pooled, and each
+    directory's in ``by_data``), with the ``command`` that scored it and the ``code``
+    (:func:`~pi_gym.provenance.code_version`), and its ``eval_stride`` 1, the stride of those metrics, so that
+    its recorded training command scores them again. The card's other test entries (``test_*``: scores of
+    parts of the split, strided or from a later first step) leave it: ``by_data`` scores those parts now.
     """
     rows = {}
     for name in names:
@@ -347,7 +349,8 @@ def rescored(names: list[str], command: str) -> dict[str, object]:
         rows[name] = {"strided": card["metrics"]["test"], "every_step": test,
                       "seconds": time.perf_counter() - start}  # fmt: skip
         card["training"] = {**card["training"], "eval_stride": 1}
-        card["metrics"] = {**card["metrics"], "test": test}
+        kept = {key: value for key, value in card["metrics"].items() if not key.startswith("test")}
+        card["metrics"] = {"test": test, **kept}
         ModelCard.from_dict(card).to_json(path)
     print(
         "\n| head | state accuracy, strided | every step | foot F1, strided | every step | windows, strided "
@@ -360,6 +363,16 @@ def rescored(names: list[str], command: str) -> dict[str, object]:
             f"| {was['foot_f1_mean']:.4f} | {now['foot_f1_mean']:.4f} | {was['samples']} | {now['samples']} "
             f"| {now['episodes']} |"
         )
+    print(
+        "\n| head | directory | state accuracy, every step | foot F1 | windows | test episodes |"
+        "\n|---|---|---:|---:|---:|---:|"
+    )
+    for name, row in rows.items():
+        for data, part in row["every_step"]["by_data"].items():
+            print(
+                f"| {name} | {data} | {part['state_accuracy']:.2%} | {part['foot_f1_mean']:.4f} "
+                f"| {part['samples']} | {part['episodes']} |"
+            )
     return rows
 
 

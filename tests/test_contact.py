@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import re
 import shutil
 from dataclasses import replace
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -56,6 +58,8 @@ from pi_gym.datasets import CollectConfig, RolloutDataset, collect, pi_tiles, ti
 from pi_gym.encoding import PIEncoder
 from pi_gym.envs import LocomotionEnv
 from pi_gym.sources import WINDOW_KEY
+
+ROOT = Path(__file__).resolve().parents[1]
 
 # --- metrics -------------------------------------------------------------------------------------------
 
@@ -419,9 +423,37 @@ def test_rescoring_a_card_scores_its_own_test_split_of_each_directory_at_every_s
         len(load_splits(d, 10, DEFAULT_SIGNALS, None, run.split, 0)["test"].episodes) for d in run.data
     )
     # what the card's training scores at every step, the default: its test windows of both directories
+    by_data = metrics.pop("by_data")
     assert metrics == {**every.metrics["test"], "episodes": episodes, "stride": 1}
+    # and each directory alone, as eval-contact scores it at every step
+    for d in run.data:
+        assert by_data[str(d)] == {
+            **evaluate_model(out, d, stride=1, log=lambda _: None),
+            "episodes": len(load_splits(d, 10, DEFAULT_SIGNALS, None, run.split, 0)["test"].episodes),
+        }
+    assert sum(m["samples"] for m in by_data.values()) == metrics["samples"]
     assert metrics["samples"] > strided.metrics["test"]["samples"]
     assert said[-1] == f"scored {metrics['samples']} samples of {episodes} test episodes of 2 directories"
+
+
+def test_rescoring_writes_the_card_s_every_step_metrics_and_drops_its_strided_parts(
+    strided_and_every_step, tmp_path
+):
+    out = tmp_path / "head"
+    shutil.copytree(strided_and_every_step["strided"][0], out)
+    card = json.loads((out / "card.json").read_text())
+    card["metrics"]["test_by_robot"] = {"go1": card["metrics"]["test"]}  # a strided part, as older cards hold
+    (out / "card.json").write_text(json.dumps(card))
+    spec = importlib.util.spec_from_file_location("contact_head", ROOT / "benchmarks" / "contact_head.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    rows = script.rescored([str(out)], "python benchmarks/contact_head.py --rescore")
+    rescored = ModelCard.from_json(out / "card.json")
+    assert rows[str(out)]["strided"] == card["metrics"]["test"]
+    test = rescored.metrics["test"]
+    assert test["command"] == "python benchmarks/contact_head.py --rescore" and test["stride"] == 1
+    assert {k: v for k, v in test.items() if k not in ("command", "code")} == rescore(out, log=lambda _: None)
+    assert "test_by_robot" not in rescored.metrics and rescored.training.config.eval_stride == 1
 
 
 def test_eval_contact_on_an_empty_split_names_it_and_the_way_out(trained, tmp_path, capsys):

@@ -130,12 +130,13 @@ def rescore(name_or_dir: str | Path, log: Callable[[str], None] = print) -> dict
     periodic gait and overstate the accuracy).
 
     Returns:
-        The :func:`~pi_gym.contact.contact_metrics` of the pooled windows, with ``episodes`` (test episodes)
-        and ``stride`` (1).
+        The :func:`~pi_gym.contact.contact_metrics` of the pooled windows, with ``episodes`` (test episodes),
+        ``stride`` (1) and ``by_data``: each directory's own metrics and test episodes (a robot's, a
+        behaviour's), as ``pi-gym eval-contact --data <dir> --stride 1`` scores them.
 
     Example:
         >>> metrics = rescore("b2")  # from a checkout with the card's data  # doctest: +SKIP
-        >>> metrics["stride"], metrics["samples"]  # doctest: +SKIP
+        >>> metrics["stride"], metrics["by_data"]["data/b2-mpc2"]["episodes"]  # doctest: +SKIP
         (1, ...)
     """
     data = load_model(name_or_dir)[1].training.config.data
@@ -143,4 +144,8 @@ def rescore(name_or_dir: str | Path, log: Callable[[str], None] = print) -> dict
     predicted, states = (np.concatenate(a) for a in zip(*[(p, s) for p, s, _ in scored], strict=True))
     episodes = sum(len(test.episodes) for *_, test in scored)
     log(f"scored {len(states)} samples of {episodes} test episodes of {len(data)} directories")
-    return {**contact_metrics(predicted, states), "episodes": episodes, "stride": 1}
+    by_data = {
+        str(d): {**contact_metrics(p, s), "episodes": len(test.episodes)}
+        for d, (p, s, test) in zip(data, scored, strict=True)
+    }
+    return {**contact_metrics(predicted, states), "episodes": episodes, "stride": 1, "by_data": by_data}
