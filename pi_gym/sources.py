@@ -29,6 +29,9 @@ ObservationSpec = Mapping[str, tuple[str | None, ArrayLike]]
 SAMPLE_KEY = "proprio"
 """The key of the raw sample in a PI observation and, with pass-through entries, in a ProprioObservation."""
 
+OBSERVATION_KEY = "observation"
+"""The one pass-through name of an env whose observation is not a ``Dict``: that whole observation."""
+
 WINDOW_KEY = "proprio_window"
 """The input of a contact head of raw windows: the last ``w`` samples ``(B, w, n_features)``, oldest first."""
 
@@ -402,12 +405,15 @@ def passthrough_keys(env: gym.Env, passthrough: Sequence[str] | None) -> tuple[s
 
     ``None`` picks the default: for an env that reports its own sensors (``pi_source()``, as pi-gym's
     locomotion envs do), every entry its signals are not read from (``command``, ``last_action``); for any
-    other env none. ``()`` passes nothing.
+    other env none. ``()`` passes nothing. An env whose observation is not a ``Dict`` (``Ant-v5``'s ``Box``)
+    has one thing to pass, its whole observation, named :data:`OBSERVATION_KEY` (``("observation",)``).
 
     Example:
         >>> import pi_gym
         >>> passthrough_keys(gym.make("pi_gym/B2-v0"), None)
         ('command', 'last_action')
+        >>> passthrough_keys(gym.make("Ant-v5"), ("observation",))
+        ('observation',)
 
     Raises:
         ValueError: If a key is not an entry of the observation, or would clash with a PI key.
@@ -420,6 +426,13 @@ def passthrough_keys(env: gym.Env, passthrough: Sequence[str] | None) -> tuple[s
         read = {key for key, _ in env.unwrapped.pi_source()[1].values()}
         return tuple(k for k in entries if k not in read)
     keys = (passthrough,) if isinstance(passthrough, str) else tuple(passthrough)
+    if not isinstance(space, spaces.Dict) and keys and keys != (OBSERVATION_KEY,):
+        raise ValueError(
+            f"passthrough={list(keys)}: the observation is a {type(space).__name__}, not a Dict of "
+            f"entries; pass it whole as ({OBSERVATION_KEY!r},)"
+        )
+    if not isinstance(space, spaces.Dict):
+        return keys
     missing = [k for k in keys if k not in entries]
     if missing:
         raise ValueError(

@@ -109,10 +109,11 @@ def test_set_and_mode_errors_name_what_is_accepted():
         capture_output=True, text=True, cwd=Path(__file__).parents[1],
     )  # fmt: skip
     assert done.returncode == 2
+    modes = "['raw', 'proprio', 'pi', 'pi+proprio', 'pi+raw']"
     assert (
         done.stderr.strip()
         .splitlines()[-1]
-        .endswith("error: set 'ant' has no mode lstm; its modes are ['raw', 'proprio', 'pi', 'pi+proprio']")
+        .endswith(f"error: set 'ant' has no mode lstm; its modes are {modes}")
     )
 
 

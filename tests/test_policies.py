@@ -199,7 +199,8 @@ def test_ppo_rollouts_are_fitted_to_a_small_budget_or_rounded_up_with_a_note():
     with pytest.raises(ValueError, match=r"obs 'lstm' trains sb3-contrib's RecurrentPPO: give algo 'ppo'"):
         RunConfig("Ant-v5", obs="lstm", algo="sac")
     assert set(OBS_MODES) == {
-        "raw", "proprio", "proprio-stack", "tcn", "lstm", "pi", "pi+proprio", "pi+contact", "pi-shuffled"
+        "raw", "proprio", "proprio-stack", "tcn", "lstm", "pi", "pi+proprio", "pi+raw", "pi+contact",
+        "pi-shuffled",
     }  # fmt: skip
 
 
@@ -217,6 +218,20 @@ def test_vector_runs_use_sb3_mlp_policies_on_normalized_observations(obs, size, 
     norm = _vec_normalize(env)
     assert not norm.training and np.allclose(norm.obs_rms.mean, saved["mean"]) and norm.obs_rms.count > 1
     assert np.isfinite(evaluate(tmp_path, episodes=1, progress=False)["return"])
+    env.close()
+
+
+def test_pi_raw_runs_read_the_pis_beside_the_env_s_own_normalized_observation(tmp_path):
+    config = RunConfig(
+        "Ant-v5", obs="pi+raw", timesteps=64, n_envs=2, env_kwargs=SHORT, eval_freq=10_000, eval_episodes=1,
+        algo_kwargs={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+    )  # fmt: skip
+    train(config, tmp_path, progress=False)
+    agent, _, env = load_agent(tmp_path)
+    space = agent.observation_space
+    assert space["observation"].shape == (105,) and space["joint_pos"].shape == (3, 40, 40)
+    assert isinstance(agent.policy, PIPolicy) and "proprio" not in space.spaces
+    assert _vec_normalize(env).norm_obs_keys == ["observation"]  # the vector is normalized, the images not
     env.close()
 
 

@@ -378,8 +378,25 @@ def test_project_envs_pass_their_command_and_last_action_through():
 def test_passthrough_errors_name_the_entries():
     with pytest.raises(ValueError, match=r"\['speed'\] are not entries of the observation, which has"):
         PIObservation(gym.make("pi_gym/B2-v0"), passthrough=("command", "speed"))
-    with pytest.raises(ValueError, match="not entries of the observation, which has Box"):
+    with pytest.raises(
+        ValueError,
+        match=r"passthrough=\['command'\]: the observation is a Box, not a Dict of entries; pass it whole as "
+        r"\('observation',\)",
+    ):
         PIObservation(gym.make("Ant-v5"), passthrough=("command",))
+
+
+def test_an_env_s_whole_box_observation_passes_through_beside_its_pis():
+    env, plain = PIObservation(gym.make("Ant-v5"), passthrough=("observation",)), gym.make("Ant-v5")
+    assert env.observation_space["observation"] == plain.observation_space
+    obs, _ = env.reset(seed=3)
+    np.testing.assert_array_equal(obs["observation"], plain.reset(seed=3)[0])
+    action = plain.action_space.sample()
+    np.testing.assert_array_equal(env.step(action)[0]["observation"], plain.step(action)[0])
+    assert obs["joint_pos"].shape == (3, 40, 40)
+    venv = make_sb3_vec_env("Ant-v5", 2, passthrough=("observation",))
+    venv.seed(3)
+    assert venv.reset()["observation"].shape == (2, *plain.observation_space.shape)
 
 
 @pytest.mark.parametrize("vectorised", ["gymnasium", "sb3"])

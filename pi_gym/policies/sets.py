@@ -61,7 +61,7 @@ SETS: dict[str, BenchmarkSet] = {
     s.name: s
     for s in (
         BenchmarkSet(
-            "ant", "Ant-v5", ANT_ENV, modes=("raw", "proprio", "pi", "pi+proprio"), seeds=(0, 1, 2),
+            "ant", "Ant-v5", ANT_ENV, modes=("raw", "proprio", "pi", "pi+proprio", "pi+raw"), seeds=(0, 1, 2),
             timesteps=1_000_000, n_envs=8, algo_kwargs=PPO_ZOO, reference="raw", metrics=("return", "fell"),
             baselines={"stand": {"env_kwargs": {}, "what": "zero torques: the Ant lies still on its legs"}},
             anchor=("rl-zoo PPO, Ant-v3, 1 M steps", 1327.0, 452.0),

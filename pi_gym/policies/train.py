@@ -47,6 +47,7 @@ from ..arguments import check_keywords
 from ..extras import require
 from ..provenance import provenance
 from ..sb3 import make_sb3_vec_env, monitored_proprio_env
+from ..sources import OBSERVATION_KEY
 from ..wrappers.config import EncodingConfig
 from ..wrappers.proprio import probe_extraction
 from . import PIPolicy, PIReplayBuffer, PISACPolicy, TemporalCNNPolicy
@@ -62,6 +63,7 @@ OBS_MODES: dict[str, str] = {
     "lstm": "the current step's signals, through an LSTM (sb3-contrib's RecurrentPPO; algo ppo only)",
     "pi": "the PIs of those signals over the last `window` steps (PIPolicy)",
     "pi+proprio": "the PIs and the current step's signals (PIPolicy)",
+    "pi+raw": "the PIs and the env's own observation of a Box-observation env (PIPolicy)",
     "pi+contact": "the PIs and the contact head's per-foot contact probabilities (PIPolicy)",
     "pi-shuffled": "the PIs with their tiles shuffled anew in every sample: a control (PIPolicy)",
 }
@@ -233,6 +235,7 @@ def make_env(config: RunConfig, n_envs: int, seed: int, training: bool = True) -
             config.env_id, n_envs, env_kwargs=config.env_kwargs, window=config.window,
             include_proprio=config.obs == "pi+proprio",
             contact_head=config.contact_head if config.obs == "pi+contact" else None,
+            passthrough=(OBSERVATION_KEY,) if config.obs == "pi+raw" else None,
         )  # fmt: skip
         venv.seed(seed)
         if config.obs == "pi-shuffled":

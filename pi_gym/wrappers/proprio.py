@@ -78,11 +78,18 @@ class ProprioObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         copy of ``env`` the same layout with nothing left to resolve."""
         self._read = SampleReader(env, self.layout, source, self.bounds)
         sample = spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float64)
+        self._entries = isinstance(env.observation_space, spaces.Dict)  # else the whole one passes
         self.observation_space = (
-            spaces.Dict({SAMPLE_KEY: sample, **{k: env.observation_space[k] for k in self.passthrough}})
+            spaces.Dict(
+                {SAMPLE_KEY: sample, **{k: self._entry(env.observation_space, k) for k in self.passthrough}}
+            )
             if self.passthrough
             else sample
         )
+
+    def _entry(self, obs: Any, key: str) -> Any:
+        """Pass-through entry ``key`` of an env observation (or space); the whole one if not a ``Dict``."""
+        return obs[key] if self._entries else obs
 
     @property
     def feature_names(self) -> tuple[str, ...]:
@@ -93,7 +100,7 @@ class ProprioObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         sample = self._read(obs)
         if not self.passthrough:
             return sample
-        return {SAMPLE_KEY: sample, **{k: obs[k] for k in self.passthrough}}
+        return {SAMPLE_KEY: sample, **{k: self._entry(obs, k) for k in self.passthrough}}
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
