@@ -54,12 +54,10 @@ import torch  # noqa: E402
 import pi_gym  # noqa: E402
 from pi_gym.contact import ContactHead, LightCNN, contact_probabilities  # noqa: E402
 from pi_gym.contact.calibration import fit_temperature  # noqa: E402
-from pi_gym.contact.card import ModelCard  # noqa: E402
-from pi_gym.contact.evaluate import rescore  # noqa: E402
-from pi_gym.contact.head import CARD, load_model, model_dir  # noqa: E402
+from pi_gym.contact.evaluate import rescore_card  # noqa: E402
+from pi_gym.contact.head import load_model  # noqa: E402
 from pi_gym.contact.metrics import expected_calibration_error, steps_to_change  # noqa: E402
 from pi_gym.contact.models import predict_logits  # noqa: E402
-from pi_gym.provenance import code_version  # noqa: E402
 from pi_gym.registration import LOCOMOTION_IDS  # noqa: E402
 from pi_gym.sources import WINDOW_KEY  # noqa: E402
 
@@ -332,26 +330,14 @@ def calibration(name: str, robot: str | None, samples: int, seed: int) -> dict[s
 
 
 def rescored(names: list[str], command: str) -> dict[str, object]:
-    """Each head's card's test metrics scored again at every step, written into its ``card.json``.
+    """Each head's card's test metrics scored again at every step, into its card: tables of old and new.
 
-    The card's ``metrics["test"]`` becomes :func:`~pi_gym.contact.evaluate.rescore`'s (pooled, and each
-    directory's in ``by_data``), with the ``command`` that scored it and the ``code``
-    (:func:`~pi_gym.provenance.code_version`), and its ``eval_stride`` 1, the stride of those metrics, so that
-    its recorded training command scores them again. The card's other test entries (``test_*``: scores of
-    parts of the split, strided or from a later first step) leave it: ``by_data`` scores those parts now.
+    :func:`~pi_gym.contact.evaluate.rescore_card` of each head; a bundled head's card is this checkout's.
     """
     rows = {}
     for name in names:
-        path = model_dir(name) / CARD  # a bundled head's: of this checkout, installed for development
-        card = json.loads(path.read_text())
         start = time.perf_counter()
-        test = {**rescore(name), "command": command, "code": code_version()}
-        rows[name] = {"strided": card["metrics"]["test"], "every_step": test,
-                      "seconds": time.perf_counter() - start}  # fmt: skip
-        card["training"] = {**card["training"], "eval_stride": 1}
-        kept = {key: value for key, value in card["metrics"].items() if not key.startswith("test")}
-        card["metrics"] = {"test": test, **kept}
-        ModelCard.from_dict(card).to_json(path)
+        rows[name] = {**rescore_card(name, command), "seconds": time.perf_counter() - start}
     print(
         "\n| head | state accuracy, strided | every step | foot F1, strided | every step | windows, strided "
         "| every step | test episodes |\n|---|---:|---:|---:|---:|---:|---:|---:|"

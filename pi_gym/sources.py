@@ -401,7 +401,7 @@ def build_source(
 
 
 def passthrough_keys(env: gym.Env, passthrough: Sequence[str] | None) -> tuple[str, ...]:
-    """The entries of ``env``'s ``Dict`` observation that PI observations carry on unchanged.
+    """The entries of ``env``'s ``Dict`` observation (or its whole other one) that PI observations carry on.
 
     ``None`` picks the default: for an env that reports its own sensors (``pi_source()``, as pi-gym's
     locomotion envs do), every entry its signals are not read from (``command``, ``last_action``); for any
@@ -416,7 +416,8 @@ def passthrough_keys(env: gym.Env, passthrough: Sequence[str] | None) -> tuple[s
         ('observation',)
 
     Raises:
-        ValueError: If a key is not an entry of the observation, or would clash with a PI key.
+        ValueError: If a key is not an entry of the observation, or would clash with a PI key; or, of an
+            observation that is not a ``Dict``, a name other than :data:`OBSERVATION_KEY`.
     """
     space = env.observation_space
     entries = space.spaces if isinstance(space, spaces.Dict) else {}
@@ -426,18 +427,18 @@ def passthrough_keys(env: gym.Env, passthrough: Sequence[str] | None) -> tuple[s
         read = {key for key, _ in env.unwrapped.pi_source()[1].values()}
         return tuple(k for k in entries if k not in read)
     keys = (passthrough,) if isinstance(passthrough, str) else tuple(passthrough)
-    if not isinstance(space, spaces.Dict) and keys and keys != (OBSERVATION_KEY,):
+    if not isinstance(space, spaces.Dict):
+        if keys in ((), (OBSERVATION_KEY,)):
+            return keys
         raise ValueError(
             f"passthrough={list(keys)}: the observation is a {type(space).__name__}, not a Dict of "
             f"entries; pass it whole as ({OBSERVATION_KEY!r},)"
         )
-    if not isinstance(space, spaces.Dict):
-        return keys
     missing = [k for k in keys if k not in entries]
     if missing:
         raise ValueError(
             f"passthrough={list(keys)}: {missing} are not entries of the observation, which has "
-            f"{list(entries) if entries else type(space).__name__}"
+            f"{list(entries)}"
         )
     clash = [k for k in keys if k in SIGNALS or k in (SAMPLE_KEY, "contact")]
     if clash:

@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import re
 import shutil
 from dataclasses import replace
-from pathlib import Path
 
 import h5py
 import numpy as np
@@ -38,7 +36,7 @@ from pi_gym.contact import (
 from pi_gym.contact.adaptation import teacher_probabilities, teacher_states
 from pi_gym.contact.calibration import calibration_errors
 from pi_gym.contact.card import ModelCard, ModelSpec
-from pi_gym.contact.evaluate import grouped_logits, predict_split, rescore
+from pi_gym.contact.evaluate import grouped_logits, predict_split, rescore, rescore_card
 from pi_gym.contact.metrics import steps_to_change
 from pi_gym.contact.models import predict_logits
 from pi_gym.contact.windows import (
@@ -58,8 +56,6 @@ from pi_gym.datasets import CollectConfig, RolloutDataset, collect, pi_tiles, ti
 from pi_gym.encoding import PIEncoder
 from pi_gym.envs import LocomotionEnv
 from pi_gym.sources import WINDOW_KEY
-
-ROOT = Path(__file__).resolve().parents[1]
 
 # --- metrics -------------------------------------------------------------------------------------------
 
@@ -443,17 +439,15 @@ def test_rescoring_writes_the_card_s_every_step_metrics_and_drops_its_strided_pa
     shutil.copytree(strided_and_every_step["strided"][0], out)
     card = json.loads((out / "card.json").read_text())
     card["metrics"]["test_by_robot"] = {"go1": card["metrics"]["test"]}  # a strided part, as older cards hold
+    card["metrics"]["agreement"] = {"per_foot_agreement": 0.97}
     (out / "card.json").write_text(json.dumps(card))
-    spec = importlib.util.spec_from_file_location("contact_head", ROOT / "benchmarks" / "contact_head.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    rows = script.rescored([str(out)], "python benchmarks/contact_head.py --rescore")
+    rows = rescore_card(out, "python benchmarks/contact_head.py --rescore", log=lambda _: None)
     rescored = ModelCard.from_json(out / "card.json")
-    assert rows[str(out)]["strided"] == card["metrics"]["test"]
+    assert rows["strided"] == card["metrics"]["test"] and rows["every_step"] == rescored.metrics["test"]
     test = rescored.metrics["test"]
     assert test["command"] == "python benchmarks/contact_head.py --rescore" and test["stride"] == 1
     assert {k: v for k, v in test.items() if k not in ("command", "code")} == rescore(out, log=lambda _: None)
-    assert "test_by_robot" not in rescored.metrics and rescored.training.config.eval_stride == 1
+    assert set(rescored.metrics) == {"test", "agreement"} and rescored.training.config.eval_stride == 1
 
 
 def test_eval_contact_on_an_empty_split_names_it_and_the_way_out(trained, tmp_path, capsys):

@@ -25,6 +25,7 @@ from pi_gym.policies.train import (
     fitted_kwargs,
     load_agent,
     lstm_policy,
+    make_env,
     train,
 )
 from pi_gym.sb3 import make_sb3_vec_env
@@ -233,6 +234,11 @@ def test_pi_raw_runs_read_the_pis_beside_the_env_s_own_normalized_observation(tm
     assert isinstance(agent.policy, PIPolicy) and "proprio" not in space.spaces
     assert _vec_normalize(env).norm_obs_keys == ["observation"]  # the vector is normalized, the images not
     env.close()
+    with pytest.raises(
+        ValueError,
+        match=r"obs 'pi\+raw' .* pi_gym/B2-v0's is a Dict of \['command', 'last_action', 'proprio'\]",
+    ):
+        make_env(RunConfig("pi_gym/B2-v0", obs="pi+raw"), 1, 0)
 
 
 def test_loading_refuses_a_directory_that_is_not_a_run(tmp_path):

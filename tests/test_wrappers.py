@@ -394,9 +394,20 @@ def test_an_env_s_whole_box_observation_passes_through_beside_its_pis():
     action = plain.action_space.sample()
     np.testing.assert_array_equal(env.step(action)[0]["observation"], plain.step(action)[0])
     assert obs["joint_pos"].shape == (3, 40, 40)
-    venv = make_sb3_vec_env("Ant-v5", 2, passthrough=("observation",))
+    env.close()
+    # in SB3's vector env too, into the terminal observation of an episode's last step
+    venv = make_sb3_vec_env("Ant-v5", 2, env_kwargs={"max_episode_steps": 2}, passthrough=("observation",))
     venv.seed(3)
-    assert venv.reset()["observation"].shape == (2, *plain.observation_space.shape)
+    first = venv.reset()["observation"]
+    np.testing.assert_array_equal(first[0], plain.reset(seed=3)[0])
+    actions = np.zeros((2, *plain.action_space.shape), np.float32)
+    venv.step(actions)
+    *_, dones, infos = venv.step(actions)
+    plain.step(actions[0])
+    assert dones.all()
+    np.testing.assert_array_equal(infos[0]["terminal_observation"]["observation"], plain.step(actions[0])[0])
+    venv.close()
+    plain.close()
 
 
 @pytest.mark.parametrize("vectorised", ["gymnasium", "sb3"])

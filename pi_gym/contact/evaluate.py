@@ -7,6 +7,7 @@ again at every step.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -18,7 +19,9 @@ from torch import nn
 
 from ..bounds import Bounds
 from ..datasets import RolloutDataset
-from .head import load_model
+from ..provenance import code_version
+from .card import ModelCard
+from .head import CARD, load_model, model_dir
 from .metrics import contact_metrics
 from .models import batched_logits
 from .windows import Selection, Windows, split_groups
@@ -149,3 +152,31 @@ def rescore(name_or_dir: str | Path, log: Callable[[str], None] = print) -> dict
         for d, (p, s, test) in zip(data, scored, strict=True)
     }
     return {**contact_metrics(predicted, states), "episodes": episodes, "stride": 1, "by_data": by_data}
+
+
+def rescore_card(name_or_dir: str | Path, command: str, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Score a saved model's card's test split again at every step (:func:`rescore`), into the card.
+
+    The card's ``metrics["test"]`` becomes the new metrics, with the ``command`` that scored them and the
+    ``code`` (:func:`~pi_gym.provenance.code_version`), and its ``eval_stride`` 1, their stride, so that its
+    training command scores them again. The card's scores of parts of its split (``metrics["test_*"]``:
+    strided, or from a later step) leave it, as ``by_data`` scores each directory now; the other metrics
+    (``agreement``) stay. A bundled head's card is rewritten in place (in a checkout installed for
+    development).
+
+    Returns:
+        ``{"strided": the card's old test metrics, "every_step": the new ones}``.
+
+    Example:
+        >>> rescore_card("quadrupeds", "python benchmarks/contact_head.py --rescore")  # doctest: +SKIP
+    """
+    path = model_dir(name_or_dir) / CARD
+    card = json.loads(path.read_text())
+    test = {**rescore(name_or_dir, log), "command": command, "code": code_version()}
+    kept = {
+        key: value for key, value in card["metrics"].items() if not key.startswith("test_") and key != "test"
+    }
+    ModelCard.from_dict(
+        {**card, "training": {**card["training"], "eval_stride": 1}, "metrics": {"test": test, **kept}}
+    ).to_json(path)
+    return {"strided": card["metrics"]["test"], "every_step": test}

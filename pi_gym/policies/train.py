@@ -221,6 +221,9 @@ def make_env(config: RunConfig, n_envs: int, seed: int, training: bool = True) -
     """The vector env of a run: observations as ``config.obs`` says, normalized, sub-envs in a ``Monitor``.
 
     ``training=False`` (evaluation) freezes the normalization statistics and leaves rewards as they are.
+
+    Raises:
+        ValueError: For ``pi+raw`` on an env whose observation is a ``Dict`` (it has no one vector to pass).
     """
     if config.obs == "raw":
         venv: VecEnv = make_vec_env(config.env_id, n_envs, seed=seed, env_kwargs=config.env_kwargs)
@@ -231,6 +234,15 @@ def make_env(config: RunConfig, n_envs: int, seed: int, training: bool = True) -
         )
         venv.seed(seed)
     else:
+        if config.obs == "pi+raw":
+            probe = gym.make(config.env_id, **config.env_kwargs)
+            space = probe.observation_space
+            probe.close()
+            if isinstance(space, gym.spaces.Dict):
+                raise ValueError(
+                    f"obs 'pi+raw' passes an env's Box observation beside its PIs; {config.env_id}'s is a "
+                    f"Dict of {list(space.spaces)}: use 'pi+proprio', or 'pi' (which keeps its other entries)"
+                )
         venv = make_sb3_vec_env(
             config.env_id, n_envs, env_kwargs=config.env_kwargs, window=config.window,
             include_proprio=config.obs == "pi+proprio",
