@@ -194,14 +194,13 @@ def heads_cmd(args: argparse.Namespace) -> None:
         acc, walk = h["state_accuracy"], h["walking_agreement"]
         print(
             f"{h['name']:<18} {h['kind']:<11} {h['window']:>6} "
-            f"{f'{acc:.1%}' + ('*' if h['eval_stride'] > 1 else '') if acc else '-':>9} "
+            f"{f'{acc:.1%}' if acc else '-':>9} "
             f"{f'{walk:.1%}' if walk else '-':>8}  {', '.join(h['robots'])}"
         )
     print(
         "test acc.: state accuracy (all four feet right) at every step of the head's test split "
-        "(docs/contact.md: how each was split; *: of strided steps only, the card's eval_stride, which can "
-        "overstate it); MPC walk: the lowest over its robots of the per-foot agreement with the simulator at "
-        "every step of fresh MPC walking"
+        "(docs/contact.md: how each was split); MPC walk: the lowest over its robots of the per-foot "
+        "agreement with the simulator at every step of fresh MPC walking"
     )
 
 

@@ -237,6 +237,5 @@ def test_heads_lists_every_bundled_head_with_its_headline_numbers(capsys):
     lines = capsys.readouterr().out.splitlines()
     rows = {line.split()[0]: line for line in lines[1:-1]}
     assert sorted(rows) == pretrained_names()
-    # the b2 card's test accuracy, of every step, and its MPC walking; a card of strided steps is marked
+    # the b2 card's test accuracy, of every step, and its MPC walking
     assert "91.3% " in rows["b2"] and "97.7%" in rows["b2"] and "every step" in lines[-1]
-    assert "88.8%* " in rows["quadrupeds"] and "*: of strided steps only" in lines[-1]

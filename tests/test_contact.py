@@ -597,7 +597,10 @@ def test_corrupt_truncated_or_mismatched_files_give_clear_errors(trained, tmp_pa
 
 @pytest.mark.parametrize("name", pretrained_names())
 def test_bundled_heads_load_and_match_their_robots(name):
-    for robot in load_model(name)[1].robots:
+    card = load_model(name)[1]
+    # each card's test metrics are of every step (strided steps can fall at one phase of a gait)
+    assert card.training.config.eval_stride == 1 and card.metrics["test"].get("stride", 1) == 1
+    for robot in card.robots:
         # by its name, so that a head normalized per robot (quadrupeds-mlp) is made for the env's robot
         env = PIObservation(LocomotionEnv(robot), contact_head=name)
         obs, _ = env.reset(seed=0)

@@ -77,7 +77,7 @@ def _walking_agreement(metrics: dict[str, Any]) -> float | None:
 def bundled_heads() -> list[dict[str, Any]]:
     """One summary per bundled head: its name, model kind, robots, window and headline numbers.
 
-    ``state_accuracy`` is the card's test split's, at every ``eval_stride``-th step, and
+    ``state_accuracy`` is the card's test split's, at every step (every bundled card's), and
     ``walking_agreement`` the lowest over the head's robots of the per-foot agreement with the simulator over
     every step of fresh MPC walking episodes (``None`` where the card has none).
 
@@ -91,7 +91,6 @@ def bundled_heads() -> list[dict[str, Any]]:
         rows.append({
             "name": name, "kind": card.model.kind, "robots": list(card.robots), "window": card.window,
             "state_accuracy": card.metrics.get("test", {}).get("state_accuracy"),
-            "eval_stride": card.training.config.eval_stride,
             "walking_agreement": _walking_agreement(card.metrics),
         })  # fmt: skip
     return rows
