@@ -58,6 +58,7 @@ from pi_gym.contact.evaluate import rescore_card  # noqa: E402
 from pi_gym.contact.head import load_model  # noqa: E402
 from pi_gym.contact.metrics import expected_calibration_error, steps_to_change  # noqa: E402
 from pi_gym.contact.models import predict_logits  # noqa: E402
+from pi_gym.provenance import code_version  # noqa: E402
 from pi_gym.registration import LOCOMOTION_IDS  # noqa: E402
 from pi_gym.sources import WINDOW_KEY  # noqa: E402
 
@@ -334,10 +335,10 @@ def rescored(names: list[str], command: str) -> dict[str, object]:
 
     :func:`~pi_gym.contact.evaluate.rescore_card` of each head; a bundled head's card is this checkout's.
     """
-    rows = {}
+    rows, code = {}, code_version()  # of the code before the first card is written
     for name in names:
         start = time.perf_counter()
-        rows[name] = {**rescore_card(name, command), "seconds": time.perf_counter() - start}
+        rows[name] = {**rescore_card(name, command, code), "seconds": time.perf_counter() - start}
     print(
         "\n| head | state accuracy, strided | every step | foot F1, strided | every step | windows, strided "
         "| every step | test episodes |\n|---|---:|---:|---:|---:|---:|---:|---:|"

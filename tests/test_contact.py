@@ -441,11 +441,13 @@ def test_rescoring_writes_the_card_s_every_step_metrics_and_drops_its_strided_pa
     card["metrics"]["test_by_robot"] = {"go1": card["metrics"]["test"]}  # a strided part, as older cards hold
     card["metrics"]["agreement"] = {"per_foot_agreement": 0.97}
     (out / "card.json").write_text(json.dumps(card))
-    rows = rescore_card(out, "python benchmarks/contact_head.py --rescore", log=lambda _: None)
+    code = {"commit": "0" * 40, "dirty": False}  # of the command's start
+    rows = rescore_card(out, "python benchmarks/contact_head.py --rescore", code, log=lambda _: None)
     rescored = ModelCard.from_json(out / "card.json")
     assert rows["strided"] == card["metrics"]["test"] and rows["every_step"] == rescored.metrics["test"]
     test = rescored.metrics["test"]
-    assert test["command"] == "python benchmarks/contact_head.py --rescore" and test["stride"] == 1
+    assert test["command"] == "python benchmarks/contact_head.py --rescore" and test["code"] == code
+    assert test["stride"] == 1
     assert {k: v for k, v in test.items() if k not in ("command", "code")} == rescore(out, log=lambda _: None)
     assert set(rescored.metrics) == {"test", "agreement"} and rescored.training.config.eval_stride == 1
 

@@ -154,12 +154,18 @@ def rescore(name_or_dir: str | Path, log: Callable[[str], None] = print) -> dict
     return {**contact_metrics(predicted, states), "episodes": episodes, "stride": 1, "by_data": by_data}
 
 
-def rescore_card(name_or_dir: str | Path, command: str, log: Callable[[str], None] = print) -> dict[str, Any]:
+def rescore_card(
+    name_or_dir: str | Path,
+    command: str,
+    code: dict[str, Any] | None = None,
+    log: Callable[[str], None] = print,
+) -> dict[str, Any]:
     """Score a saved model's card's test split again at every step (:func:`rescore`), into the card.
 
     The card's ``metrics["test"]`` becomes the new metrics, with the ``command`` that scored them and the
-    ``code`` (:func:`~pi_gym.provenance.code_version`), and its ``eval_stride`` 1, their stride, so that its
-    training command scores them again. The card's scores of parts of its split (``metrics["test_*"]``:
+    ``code`` (default :func:`~pi_gym.provenance.code_version`; a command rescoring several cards takes it
+    once, before it writes any), and its ``eval_stride`` 1, their stride, so that its training command scores
+    them again. The card's scores of parts of its split (``metrics["test_*"]``:
     strided, or from a later step) leave it, as ``by_data`` scores each directory now; the other metrics
     (``agreement``) stay. A bundled head's card is rewritten in place (in a checkout installed for
     development).
@@ -172,7 +178,7 @@ def rescore_card(name_or_dir: str | Path, command: str, log: Callable[[str], Non
     """
     path = model_dir(name_or_dir) / CARD
     card = json.loads(path.read_text())
-    test = {**rescore(name_or_dir, log), "command": command, "code": code_version()}
+    test = {**rescore(name_or_dir, log), "command": command, "code": code or code_version()}
     kept = {
         key: value for key, value in card["metrics"].items() if not key.startswith("test_") and key != "test"
     }
