@@ -50,6 +50,7 @@ from pi_gym.contact.windows import (
     keep_gaits,
     load_parts,
     load_splits,
+    part_inputs,
     split_inputs,
 )
 from pi_gym.datasets import CollectConfig, RolloutDataset, collect, pi_tiles, tile_names
@@ -515,6 +516,20 @@ def test_split_by_window_pools_the_windows_of_every_episode_and_cuts_them_at_ran
         config.adapted(unlabelled=("data/go2",), teacher=("runs/teacher",))
     with pytest.raises(ValueError, match=r"split by window is scored on windows of its gaits \['trot'\]"):
         load_parts(data_dir, 10, DEFAULT_SIGNALS, replace(config, gaits=("trot",)), gaits=("crawl",))
+
+
+def test_a_part_split_by_window_is_read_a_group_of_episodes_at_a_time_as_all_at_once(data_dir, monkeypatch):
+    config = TrainConfig(data=(str(data_dir),), model="light_cnn", split_by="window", first=0)
+    parts, split = load_parts(data_dir, 10, DEFAULT_SIGNALS, config)
+    ds = parts["test"]
+    bounds = dataset_bounds(ds, 10)
+    x, states = model_inputs(ModelInput.PI_TILES, ds, bounds, 3, 2, 4)
+    keep = split.keep(ds, "test", 3, 2, 4)
+    monkeypatch.setattr(windows, "GROUP_WINDOWS", 50)  # many groups
+    assert len(list(episode_groups(ds, 3, 2, 4))) > 2
+    grouped = part_inputs(ModelInput.PI_TILES, ds, bounds, 3, 2, 4, split=split, part="test")
+    np.testing.assert_array_equal(grouped[0], x[keep])
+    np.testing.assert_array_equal(grouped[1], states[keep])
 
 
 def test_a_model_split_by_window_is_scored_on_the_windows_of_its_own_test_split(

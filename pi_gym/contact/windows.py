@@ -187,13 +187,20 @@ def part_inputs(
     """:func:`~pi_gym.contact.inputs.model_inputs`, of a split by window only the windows ``part`` owns.
 
     Every window of ``dataset`` if ``split`` or ``part`` is None: a split by episode, whose parts are
-    their episodes.
+    their episodes. Split by window, the windows are read a group of episodes at a time
+    (:func:`episode_groups`) and only the owned ones kept, so that a part of a large dataset takes its own
+    share of memory, not that of every window.
     """
-    x, states = model_inputs(kind, dataset, bounds, first, stride, reset_steps, lead)
+    read = (first, stride, reset_steps, lead)
     if split is None or part is None:
-        return x, states
-    keep = split.keep(dataset, part, first, stride, reset_steps, lead)
-    return x[keep], states[keep]
+        return model_inputs(kind, dataset, bounds, *read)
+    xs, ys = [], []
+    for group in episode_groups(dataset, *read):
+        x, states = model_inputs(kind, group, bounds, *read)
+        keep = split.keep(group, part, *read)
+        xs.append(x[keep])
+        ys.append(states[keep])
+    return np.concatenate(xs), np.concatenate(ys)
 
 
 def episode_groups(
