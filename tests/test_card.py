@@ -67,9 +67,10 @@ def test_the_card_is_read_by_attribute_with_typed_parts():
     assert run.split == (0.7, 0.15, 0.15) and run.normalize == "per_robot" and run.reset_steps == 10
     assert run.readings == ("noisy", "clean")
     assert run.adaptation == AdaptationConfig(jitter=0, reset_weight=4, average_last=4)
-    # its eval_stride null stood for its stride: its test metrics are of every 20th step, and its command
-    # reruns them so (test_a_card_written_when_null_stood_for_stride_keeps_its_test_windows)
-    assert card.training.command == card_json("quadrupeds-mlp")["training"]["command"] + " --eval-stride 20"
+    # re-scored at every step (benchmarks/contact_head.py --rescore): its command, as recorded, scores so
+    assert (
+        run.eval_stride == 1 and card.training.command == card_json("quadrupeds-mlp")["training"]["command"]
+    )
     assert load_model("b2")[1].bounds["b2"].meta["robot"] == "b2"
 
 
@@ -166,7 +167,13 @@ def test_a_card_written_when_null_stood_for_stride_keeps_its_test_windows():
 
 
 def test_a_card_written_before_a_rename_reads_its_old_entries_as_the_new_ones():
-    raw = card_json("quadrupeds-mlp")  # written before normalize and readings were named so
+    # a card as it was written before normalize and readings were named so, the entries in their places
+    old_entries, old_settings = (
+        {new: old for old, new in r.items()} for r in (RENAMED_ENTRIES, RENAMED_SETTINGS)
+    )
+    current = card_json("quadrupeds-mlp")
+    raw = {old_entries.get(k, k): v for k, v in current.items()}
+    raw["training"] = {old_settings.get(k, k): v for k, v in current["training"].items()}
     assert {"standardisation", "training"} <= set(raw) and "normalization" not in raw
     assert {"standardise", "versions"} <= set(raw["training"]) and "readings" not in raw["training"]
     card = ModelCard.from_dict(raw)
