@@ -1,48 +1,109 @@
 r"""Do PIs add anything to the raw window? The MLP, the PI LightCNN and the two side by side in one model.
 
 On one robot's data the raw-window MLP beats every PI model (docs/results.md). This asks whether the images
-carry anything the raw window lacks: a *hybrid* reads both, the LightCNN's fused feature maps and the MLP's
-last hidden layer concatenated into one classifier (the models' own layers, trained together from scratch).
-All three train on the same windows of the same episodes (Table II's split, stable-ground training, windows
-ending from step ``--first`` (149) on, every ``--stride`` (10) steps), are tested on the fused test split,
-and run once per seed; the table gives each model's mean and sample standard deviation over the seeds,
-then every run.
+carry anything the raw window lacks: a *hybrid* (:mod:`pi_gym.contact.hybrid`) reads both, the LightCNN's
+fused feature maps and the MLP's last hidden layer concatenated into one classifier, all trained together
+from scratch. The three train as Table II's stable-ground cells do (the ``table2`` protocol of
+:mod:`pi_gym.contact.protocol`: the paper's recipe, the split by episode, the same windows, so the MLP and
+the LightCNN are those cells trained again) and are scored at every step of the fused test episodes. Each
+finished run goes into ``--json`` at once (and is committed with ``--commit``); a stopped run resumes from
+it, and a finished one only prints the table: per gait and model the mean over seeds [95 % bootstrap
+interval] and every seed, then the hybrid's gain over each single-input model, paired by seed.
 
-    python benchmarks/pi_window.py --data data/b2-mpc2 --gaits trot,crawl --seeds 0,1,2
+    python benchmarks/pi_window.py --data data/b2-mpc2 --seeds 0,1,2 --json benchmarks/results/pi_window.json
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 
-from pi_gym.bounds import Bounds
 from pi_gym.contact.fit import fit
 from pi_gym.contact.hybrid import MODELS, Pair, build
-from pi_gym.contact.inputs import ModelInput, model_inputs
 from pi_gym.contact.metrics import contact_metrics
 from pi_gym.contact.models import predict_logits
-from pi_gym.contact.recipe import TrainConfig
-from pi_gym.contact.windows import dataset_bounds, keep_frictions, load_splits
+from pi_gym.contact.protocol import GRID, PROTOCOLS, Cell, Protocol
+from pi_gym.contact.windows import TrainingData, Windows
+from pi_gym.provenance import provenance
+from pi_gym.records import git_commit, mean_ci
 
-STABLE = (1.0,)
-"""The frictions of the training and validation windows (Table II's stable ground)."""
+Inputs = tuple[Pair, torch.Tensor]
 
 
-def split_inputs(
-    parts: dict, bounds: Bounds, part: str, frictions: tuple[float, ...] | None, first: int, stride: int
-) -> tuple[Pair, torch.Tensor]:
-    """PI tiles and raw windows of one split (the same windows, so the same labels)."""
-    dataset = keep_frictions(parts[part], frictions)
-    tiles, states = model_inputs(ModelInput.PI_TILES, dataset, bounds, first, stride)
-    windows, same = model_inputs(ModelInput.RAW_WINDOWS, dataset, None, first, stride)
-    if not np.array_equal(states, same):
+def _pair(tiles: Windows, windows: Windows) -> Inputs:
+    """The PI tiles and raw windows of the same windows, and their states (which must agree)."""
+    if not np.array_equal(tiles[1], windows[1]):
         raise RuntimeError("the PI tiles and the raw windows were read at different steps")
-    return Pair(torch.from_numpy(tiles), torch.from_numpy(windows)), torch.from_numpy(states)
+    return Pair(torch.from_numpy(tiles[0]), torch.from_numpy(windows[0])), torch.from_numpy(tiles[1])
+
+
+def gait_inputs(protocol: Protocol, data: str, gait: str) -> tuple[Inputs, Inputs, list[Inputs]]:
+    """Training and validation windows of a gait's stable-ground cells, and its fused test windows by group.
+
+    Read as :func:`~pi_gym.contact.fit.train_contact` reads a ``table2`` cell's: once for the LightCNN's
+    tiles and once for the MLP's windows, at the same steps.
+    """
+    configs = (protocol.train_config(Cell(gait, "stable", m, 0), data) for m in ("light_cnn", "mlp"))
+    pis, raw = (TrainingData.load(c) for c in configs)
+    train, val = (_pair(pis.labelled(part), raw.labelled(part)) for part in ("train", "val"))
+    groups = zip(pis.grouped(pis.parts("test"), "test"), raw.grouped(raw.parts("test"), "test"), strict=True)
+    return train, val, [_pair(tiles, windows) for tiles, windows in groups]
+
+
+def run(protocol: Protocol, data: str, gait: str, name: str, seed: int, inputs: tuple) -> dict[str, Any]:
+    """Train one model as the cell ``gait-stable-<name>-<seed>`` is trained; score it on the fused test."""
+    (train, val, test), config = inputs, protocol.train_config(Cell(gait, "stable", "mlp", seed), data)
+    torch.manual_seed(seed)
+    model, reads = build(name, train[0])
+
+    def pick(x: Pair) -> Pair | torch.Tensor:
+        return {"tiles": x.tiles, "windows": x.windows, "both": x}[reads]
+
+    start = time.perf_counter()
+    fit(model, (pick(train[0]), train[1]), (pick(val[0]), val[1]), config, progress=False)
+    minutes = (time.perf_counter() - start) / 60
+    predicted = np.concatenate([predict_logits(model, pick(x)).argmax(1).numpy() for x, _ in test])
+    metrics = contact_metrics(predicted, torch.cat([states for _, states in test]).numpy())
+    return {
+        "gait": gait, "model": name, "seed": seed, "state_accuracy": metrics["state_accuracy"],
+        "leg_avg_accuracy": metrics["leg_avg_accuracy"], "test_windows": metrics["samples"],
+        "train_windows": len(train[1]), "train_minutes": round(minutes, 2), "provenance": provenance(),
+    }  # fmt: skip
+
+
+def print_table(runs: list[dict[str, Any]], gaits: list[str], models: list[str]) -> None:
+    """Each model's state accuracy over seeds, then the hybrid's paired gain over each other model."""
+    print("\n| gait | model | state acc. % | per seed | leg avg. acc. % | train time |")
+    print("|---|---|---:|---|---:|---:|")
+    found = {(r["gait"], r["model"], r["seed"]): r for r in runs}
+    for gait in gaits:
+        for name in models:
+            rows = [r for k, r in sorted(found.items()) if k[:2] == (gait, name)]
+            if not rows:
+                continue
+            mean, low, high = mean_ci([100 * r["state_accuracy"] for r in rows])
+            seeds = " / ".join(f"{100 * r['state_accuracy']:.2f}" for r in rows)
+            leg = np.mean([100 * r["leg_avg_accuracy"] for r in rows])
+            minutes = np.mean([r["train_minutes"] for r in rows])
+            print(f"| {gait} | {name} | {mean:.2f} [{low:.2f}, {high:.2f}] | {seeds} | {leg:.2f} | "
+                  f"{minutes:.1f} min |")  # fmt: skip
+    accuracy = {k: 100 * r["state_accuracy"] for k, r in found.items()}
+    for gait in gaits:
+        for other in (m for m in models if m != "hybrid"):
+            seeds = sorted(s for g, m, s in found if (g, m) == (gait, "hybrid") and (gait, other, s) in found)
+            diffs = [accuracy[gait, "hybrid", s] - accuracy[gait, other, s] for s in seeds]
+            if diffs:
+                mean, low, high = mean_ci(diffs)
+                each = ", ".join(f"{d:+.2f}" for d in diffs)
+                print(f"- {gait}: hybrid - {other} {mean:+.2f} [{low:+.2f}, {high:+.2f}] points, per seed "
+                      f"{each}")  # fmt: skip
 
 
 def main() -> None:
@@ -51,55 +112,41 @@ def main() -> None:
     parser.add_argument("--gaits", default="trot,crawl")
     parser.add_argument("--models", default=",".join(MODELS))
     parser.add_argument("--seeds", default="0,1,2")
-    parser.add_argument("--epochs", type=int, default=10)
-    parser.add_argument("--lr", type=float, default=1e-3)
-    parser.add_argument("--first", type=int, default=149, help="step at which the first window ends")
-    parser.add_argument("--stride", type=int, default=10, help="steps between windows")
-    parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--json", action="store_true", help="also print every run as one JSON line")
+    parser.add_argument("--json", type=Path, required=True, help="the runs' records: written, resumed from")
+    parser.add_argument("--commit", action="store_true", help="commit --json after each finished run")
+    protocol = PROTOCOLS["table2"]
+    for knob in ("epochs", "first", "stride"):  # the recipe is table2's; smaller only to try the script
+        parser.add_argument(f"--{knob}", type=int, default=getattr(protocol, knob), help="default: table2's")
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
-    runs = []
-    for gait in args.gaits.split(","):
-        parts = load_splits(args.data, 10, TrainConfig.signals, (gait,), TrainConfig.split, 0)
-        bounds = dataset_bounds(keep_frictions(parts["train"], STABLE))
-        train, val, test = (
-            split_inputs(parts, bounds, part, frictions, args.first, args.stride)
-            for part, frictions in (("train", STABLE), ("val", STABLE), ("test", None))
-        )
-        print(f"{gait}: {len(train[1])} training, {len(val[1])} validation, {len(test[1])} test windows")
-        for seed in (int(s) for s in args.seeds.split(",")):
-            config = TrainConfig(data=(args.data,), epochs=args.epochs, lr=args.lr, seed=seed)
-            for name in args.models.split(","):
-                torch.manual_seed(seed)
-                model, reads = build(name, train[0])
-
-                def pick(x: Pair, reads: str = reads) -> Pair | torch.Tensor:
-                    return {"tiles": x.tiles, "windows": x.windows, "both": x}[reads]
-
-                start = time.perf_counter()
-                fit(model, (pick(train[0]), train[1]), (pick(val[0]), val[1]), config, progress=False)
-                minutes = (time.perf_counter() - start) / 60
-                states = predict_logits(model, pick(test[0])).argmax(1).numpy()
-                m = contact_metrics(states, test[1].numpy())
-                runs.append((gait, name, seed, m["state_accuracy"], m["leg_avg_accuracy"], minutes))
-                print(
-                    f"  {name} seed {seed}: {100 * m['state_accuracy']:.2f} % ({minutes:.1f} min)", flush=True
-                )
-    print("\n| gait | model | state acc. (mean ± std) | leg avg acc. | per seed | train time |")
-    print("|---|---|---:|---:|---|---:|")
-    for gait in args.gaits.split(","):
-        for name in args.models.split(","):
-            rows = [r for r in runs if r[:2] == (gait, name)]
-            acc, leg = 100 * np.array([r[3] for r in rows]), 100 * np.array([r[4] for r in rows])
-            std = acc.std(ddof=1) if len(acc) > 1 else 0.0
-            print(
-                f"| {gait} | {name} | {acc.mean():.2f} ± {std:.2f} | {leg.mean():.2f} | "
-                f"{' / '.join(f'{a:.2f}' for a in acc)} | {np.mean([r[5] for r in rows]):.1f} min |"
-            )
-    if args.json:
-        keys = ("gait", "model", "seed", "state_accuracy", "leg_avg_accuracy", "minutes")
-        print(json.dumps([dict(zip(keys, r, strict=True)) for r in runs]))
+    gaits, models = args.gaits.split(","), args.models.split(",")
+    if unknown := sorted(set(models) - set(MODELS)):
+        parser.error(f"unknown model {', '.join(unknown)}; expected some of {', '.join(MODELS)}")
+    protocol = dataclasses.replace(protocol, epochs=args.epochs, first=args.first, stride=args.stride)
+    settings = {"data": args.data, **{k: v for k, v in dataclasses.asdict(protocol).items() if k not in GRID}}
+    record = json.loads(args.json.read_text()) if args.json.is_file() else {"settings": settings, "runs": []}
+    if record["settings"] != settings:
+        changed = ", ".join(f"{k} {record['settings'].get(k)!r} (now {v!r})" for k, v in settings.items()
+                            if record["settings"].get(k) != v)  # fmt: skip
+        parser.error(f"{args.json} was made with other settings: {changed}; move it away to run again")
+    torch.set_num_threads(1)
+    done = {(r["gait"], r["model"], r["seed"]) for r in record["runs"]}
+    for gait in gaits:
+        wanted = [(m, int(s)) for s in args.seeds.split(",") for m in models if (gait, m, int(s)) not in done]
+        if not wanted:
+            continue
+        inputs = gait_inputs(protocol, args.data, gait)
+        print(f"{gait}: {len(inputs[0][1])} training, {len(inputs[1][1])} validation, "
+              f"{sum(len(s) for _, s in inputs[2])} test windows", flush=True)  # fmt: skip
+        for name, seed in wanted:
+            found = run(protocol, args.data, gait, name, seed, inputs)
+            record["runs"].append(found)
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps(record, indent=1))
+            accuracy, minutes = 100 * found["state_accuracy"], found["train_minutes"]
+            print(f"  {name} seed {seed}: {accuracy:.2f} % ({minutes:.1f} min)", flush=True)
+            if args.commit:
+                git_commit(args.json, f"results: pi_window {gait}-{name}-{seed}")
+    print_table(record["runs"], gaits, models)
 
 
 if __name__ == "__main__":

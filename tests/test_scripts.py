@@ -252,23 +252,30 @@ def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheeta
     assert both.returncode != 0 and "--teachers counts the teachers of one round" in both.stderr
 
 
-def test_pi_window_benchmark_trains_the_hybrid_on_both_inputs(tmp_path):
+def test_pi_window_benchmark_trains_the_hybrid_on_both_inputs_and_resumes(tmp_path):
     from pi_gym.datasets import CollectConfig, collect
 
     data = CollectConfig("go1", controller="reference", seconds=2.0, samples=2000, out=str(tmp_path / "data"))
     collect(data, progress=False)
-    result = subprocess.run(
-        [sys.executable, ROOT / "benchmarks" / "pi_window.py", "--data", data.out, "--gaits", "trot",
-         "--seeds", "0,1", "--epochs", "1", "--first", "20", "--stride", "5", "--json"],
-        check=True, capture_output=True, text=True,
-    )  # fmt: skip
-    runs = json.loads(result.stdout.strip().splitlines()[-1])
-    assert [(r["model"], r["seed"]) for r in runs] == [
-        (m, s) for s in (0, 1) for m in ("mlp", "light_cnn", "hybrid")
-    ]
-    assert all(0 < r["state_accuracy"] <= 1 for r in runs)
+    records = tmp_path / "pi_window.json"
+    args = [sys.executable, ROOT / "benchmarks" / "pi_window.py", "--data", data.out, "--gaits", "trot",
+            "--epochs", "1", "--first", "20", "--stride", "5", "--json", records]  # fmt: skip
+    subprocess.run([*args, "--seeds", "0"], check=True, capture_output=True, text=True)
+    first = json.loads(records.read_text())["runs"]
+    assert [(r["model"], r["seed"]) for r in first] == [("mlp", 0), ("light_cnn", 0), ("hybrid", 0)]
+    result = subprocess.run([*args, "--seeds", "0,1"], check=True, capture_output=True, text=True)
+    runs = json.loads(records.read_text())["runs"]
+    assert runs[:3] == first  # seed 0 is kept, not trained again
+    assert [(r["model"], r["seed"]) for r in runs[3:]] == [("mlp", 1), ("light_cnn", 1), ("hybrid", 1)]
+    assert "mlp seed 0" not in result.stdout and "mlp seed 1" in result.stdout
+    assert all(0 <= r["state_accuracy"] <= 1 and 0 < r["leg_avg_accuracy"] <= 1 for r in runs)
+    assert all(r["provenance"]["commit"] for r in runs)
+    assert len({r["test_windows"] for r in runs}) == 1  # every model on the same test windows
     table = [line for line in result.stdout.splitlines() if line.startswith("| trot |")]
     assert len(table) == 3 and all(line.count(" / ") == 1 for line in table)  # two seeds a row
+    assert sum(line.startswith("- trot: hybrid - ") for line in result.stdout.splitlines()) == 2
+    other = subprocess.run([*args, "--epochs", "2"], capture_output=True, text=True)  # the last one counts
+    assert other.returncode != 0 and "epochs 1 (now 2)" in other.stderr.splitlines()[-1]
 
 
 def test_the_hybrid_reads_both_the_pi_tiles_and_the_raw_window():
