@@ -1,7 +1,7 @@
 """Speed of the convex-MPC controller: env throughput against the reference gait, and the QP back-ends.
 
     python benchmarks/mpc.py                      # b2 trot, both tables
-    python benchmarks/mpc.py --robots b2,go1 --seconds 10 --json
+    python benchmarks/mpc.py --robots b2,go1 --seconds 4 --json   # docs/performance.md
 
 Throughput: simulated seconds per wall-clock second of an env driven by each controller (controller and env
 step together), trotting at 0.5 m/s on flat ground, pinned to one core, the two controllers alternated in

@@ -253,6 +253,17 @@ def test_every_qp_back_end_finds_the_same_forces(solver):
     np.testing.assert_allclose(forces, expected, atol=0.03 * np.abs(expected).max())  # to their tolerances
 
 
+@pytest.mark.parametrize("solver", list(SOLVERS))
+def test_every_qp_back_end_solves_from_the_shifted_plan_when_the_feet_change(solver):
+    mpc, x0, feet, _ = _standing_problem("b2", solver=solver)
+    x = x0.copy()
+    x[9:12] = [0.5, -0.3, 0.2]
+    trot = np.repeat([[1, 0, 0, 1], [0, 1, 1, 0]], 5, axis=0).astype(bool)
+    for contact in (trot, np.roll(trot, -1, axis=0), trot[::-1], np.roll(trot, -1, axis=0), trot):
+        mpc.solve(x, np.tile(x0, (10, 1)), feet, contact)  # each warm-started from the last plan, shifted
+    assert mpc.failures == 0  # the start gives a landing leg no force, under its lower bound
+
+
 def test_swing_trajectories_start_and_end_at_rest():
     swing = SwingTrajectory(height=0.1)
     start, end = np.zeros(3), np.array([0.3, 0.1, 0.05])

@@ -29,7 +29,9 @@ def _daqp(H, g, C, lower, upper, start=None, iteration_limit: int = 1000):
     return x if flag >= 1 else None
 
 
-def _qpsolvers(name: str) -> Solve:
+def _qpsolvers(name: str, warm_start: bool = True) -> Solve:
+    """A qpsolvers back-end; ``warm_start=False`` ignores ``start`` (for a solver that misreads it)."""
+
     def solve(H, g, C, lower, upper, start=None, iteration_limit: int = 1000):
         qpsolvers = require("qpsolvers", "qp", f"the QP solver {name!r}")
         from qpsolvers.warnings import SparseConversionWarning
@@ -39,14 +41,18 @@ def _qpsolvers(name: str) -> Solve:
         h = np.concatenate([upper[finite_upper], -lower[finite_lower]])
         with warnings.catch_warnings():  # the sparse solvers' note that they convert dense matrices
             warnings.simplefilter("ignore", SparseConversionWarning)
-            return qpsolvers.solve_qp(H, g, G, h, solver=name, initvals=start)
+            return qpsolvers.solve_qp(H, g, G, h, solver=name, initvals=start if warm_start else None)
 
     return solve
 
 
 SOLVERS: dict[str, Solve] = {
     "daqp": _daqp,
-    **{name: _qpsolvers(name) for name in ("quadprog", "proxqp", "osqp", "clarabel", "piqp")},
+    "quadprog": _qpsolvers("quadprog"),
+    # proxsuite 0.8 takes a start that breaks the constraints (the shifted plan holds no force for a leg that
+    # lands) as a sign of infeasibility and stops after one iteration: proxqp starts cold
+    "proxqp": _qpsolvers("proxqp", warm_start=False),
+    **{name: _qpsolvers(name) for name in ("osqp", "clarabel", "piqp")},
 }
 """QP back-ends by name."""
 
