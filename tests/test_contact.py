@@ -53,7 +53,7 @@ from pi_gym.contact.windows import (
     part_inputs,
     split_inputs,
 )
-from pi_gym.datasets import CollectConfig, RolloutDataset, collect, pi_tiles, tile_names
+from pi_gym.datasets import CollectConfig, RolloutDataset, collect, pi_tiles, reader, tile_names
 from pi_gym.encoding import PIEncoder
 from pi_gym.envs import LocomotionEnv
 from pi_gym.sources import WINDOW_KEY
@@ -518,18 +518,25 @@ def test_split_by_window_pools_the_windows_of_every_episode_and_cuts_them_at_ran
         load_parts(data_dir, 10, DEFAULT_SIGNALS, replace(config, gaits=("trot",)), gaits=("crawl",))
 
 
-def test_a_part_split_by_window_is_read_a_group_of_episodes_at_a_time_as_all_at_once(data_dir, monkeypatch):
+def test_a_part_split_by_window_builds_only_the_windows_it_owns_and_equals_them_masked(data_dir, monkeypatch):
     config = TrainConfig(data=(str(data_dir),), model="light_cnn", split_by="window", first=0)
     parts, split = load_parts(data_dir, 10, DEFAULT_SIGNALS, config)
     ds = parts["test"]
     bounds = dataset_bounds(ds, 10)
     x, states = model_inputs(ModelInput.PI_TILES, ds, bounds, 3, 2, 4)
     keep = split.keep(ds, "test", 3, 2, 4)
-    monkeypatch.setattr(windows, "GROUP_WINDOWS", 50)  # many groups
-    assert len(list(episode_groups(ds, 3, 2, 4))) > 2
-    grouped = part_inputs(ModelInput.PI_TILES, ds, bounds, 3, 2, 4, split=split, part="test")
-    np.testing.assert_array_equal(grouped[0], x[keep])
-    np.testing.assert_array_equal(grouped[1], states[keep])
+    encoded = []
+    encode = reader._encode_windows
+    monkeypatch.setattr(reader, "_encode_windows", lambda g, w: encoded.append(len(w)) or encode(g, w))
+    owned = part_inputs(ModelInput.PI_TILES, ds, bounds, 3, 2, 4, split=split, part="test")
+    np.testing.assert_array_equal(owned[0], x[keep])
+    np.testing.assert_array_equal(owned[1], states[keep])
+    assert 0 < keep.sum() < len(keep) / 2 and sum(encoded) == keep.sum() + 1  # and one to shape an empty part
+    none = WindowSplit({k: np.zeros_like(v) for k, v in split.owners.items()})  # every step in train
+    tiles, empty = part_inputs(ModelInput.PI_TILES, ds, bounds, 3, 2, 4, split=none, part="test")
+    assert tiles.shape == (0, *x.shape[1:]) and tiles.dtype == np.uint8 and empty.shape == (0,)
+    raw, _ = part_inputs(ModelInput.RAW_WINDOWS, ds, None, 3, 2, 4, split=none, part="test")
+    assert raw.shape[0] == 0 and raw.dtype == np.float32
 
 
 def test_a_model_split_by_window_is_scored_on_the_windows_of_its_own_test_split(

@@ -252,6 +252,18 @@ def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheeta
     assert both.returncode != 0 and "--teachers counts the teachers of one round" in both.stderr
 
 
+def test_contact_head_benchmark_times_a_raw_window_head_in_the_step_loop():
+    result = subprocess.run(
+        [sys.executable, ROOT / "benchmarks" / "contact_head.py", "--head", "b2-mlp", "--json"],
+        check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    speed = json.loads(result.stdout.strip().splitlines()[-1])["speed"]
+    assert {v["batch"] for v in speed["predict"].values()} == {1, 64}
+    assert all(v["us_per_call"] > 0 for v in speed["predict"].values())
+    assert {"no head", "b2-mlp (mlp) / torch"} <= set(speed["step"])  # the head given its window
+    assert all(v["us_per_step"] > 0 for v in speed["step"].values())
+
+
 def test_pi_window_benchmark_trains_the_hybrid_on_both_inputs_and_resumes(tmp_path):
     from pi_gym.datasets import CollectConfig, collect
 

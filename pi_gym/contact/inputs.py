@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from ..bounds import Bounds
 from ..datasets import RolloutDataset, contact_state
+from ..datasets.reader import Owned
 
 
 class ModelInput(enum.Enum):
@@ -49,6 +50,7 @@ def vertical_forces(
     stride: int = 1,
     reset_steps: int = 0,
     signal: str = "foot_force",
+    owned: Owned | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Vertical foot forces ``(N, n_legs)`` (``<signal>/<leg>/z``, base frame) and the contacts.
 
@@ -62,6 +64,7 @@ def vertical_forces(
         reset_steps: Also the steps of the windows ending in the first ``reset_steps`` steps of an episode.
         signal: ``foot_force``, the simulator's contact force (an oracle: the labels come from the same
             contacts), or ``foot_force_estimate``, the force estimated from the joint torques.
+        owned: Only at the steps it marks (:meth:`~pi_gym.datasets.RolloutDataset.raw_windows`).
 
     Raises:
         ValueError: If ``signal`` is neither, or the dataset does not read it.
@@ -72,7 +75,7 @@ def vertical_forces(
         raise ValueError(f"{FORCE_SIGNALS[signal]}; the dataset reads {list(dataset.signals)}")
     names = dataset.layout.feature_names
     columns = [names.index(f"{signal}/{leg.name}/z") for leg in dataset.layout.morphology.legs]
-    x, contact = dataset.samples(first, stride, reset_steps)
+    x, contact = dataset.samples(first, stride, reset_steps, owned)
     return x[:, columns], contact
 
 
@@ -84,12 +87,13 @@ def model_inputs(
     stride: int,
     reset_steps: int = 0,
     lead: int = 0,
+    owned: Owned | None = None,
 ) -> tuple[NDArray, NDArray[np.int64]]:
     """The inputs of a model of input ``kind`` and the true contact states, at the ends of the same windows.
 
     :func:`model_windows`, its per-foot contacts coded as states (:func:`~pi_gym.datasets.contact_state`).
     """
-    x, contact = model_windows(kind, dataset, bounds, first, stride, reset_steps, lead)
+    x, contact = model_windows(kind, dataset, bounds, first, stride, reset_steps, lead, owned)
     return x, contact_state(contact)
 
 
@@ -101,6 +105,7 @@ def model_windows(
     stride: int,
     reset_steps: int = 0,
     lead: int = 0,
+    owned: Owned | None = None,
 ) -> tuple[NDArray, NDArray[np.bool_]]:
     """The inputs of a model of input ``kind`` and the per-foot contacts ``(N, n_legs)`` at the window ends.
 
@@ -114,15 +119,17 @@ def model_windows(
             (padded as after a reset; see :meth:`RolloutDataset.window_ends`).
         lead: Windows end this many steps after the step whose contacts they are given (an offline labeller;
             see :meth:`RolloutDataset.raw_windows`); foot forces have no window, so none.
+        owned: Only the windows of the labelled steps it marks, the others never built (a part of a split
+            by window: :meth:`~pi_gym.contact.windows.WindowSplit.owns`).
     """
     if lead and kind in (ModelInput.FOOT_FORCE, ModelInput.FOOT_FORCE_ESTIMATE):
         raise ValueError(f"foot forces are read at the labelled step itself: lead must be 0, got {lead}")
     if kind is ModelInput.PI_TILES:
         if bounds is None:
             raise ValueError("a PI model needs bounds to encode its windows")
-        x, contact = dataset.pi_windows(bounds, first, stride, reset_steps, lead)
+        x, contact = dataset.pi_windows(bounds, first, stride, reset_steps, lead, owned)
     elif kind is ModelInput.RAW_WINDOWS:
-        x, contact = dataset.raw_windows(first, stride, reset_steps, lead)
+        x, contact = dataset.raw_windows(first, stride, reset_steps, lead, owned)
     else:
-        x, contact = vertical_forces(dataset, first, stride, reset_steps, kind.value)
+        x, contact = vertical_forces(dataset, first, stride, reset_steps, kind.value, owned)
     return x, contact

@@ -22,7 +22,7 @@ from torch import nn
 
 from ..bounds import Bounds, percentile_bounds
 from ..datasets import RolloutDataset
-from ..datasets.reader import random_parts
+from ..datasets.reader import Owned, random_parts
 from .card import ModelCard
 from .head import set_normalization
 from .inputs import ModelInput, model_inputs
@@ -129,12 +129,20 @@ class WindowSplit:
         The windows :func:`~pi_gym.contact.inputs.model_inputs` takes with ``first``, ``stride``,
         ``reset_steps`` and ``lead``; ``dataset``'s episodes are some of those the split was drawn on.
         """
+        owns, read = self.owns(part), (first, stride, reset_steps, lead)
+        return np.concatenate([owns(e, dataset.labelled_steps(e.steps, *read)) for e in dataset.episodes])
+
+    def owns(self, part: str) -> Owned:
+        """Which of an episode's steps ``part`` owns, as a reading's ``owned`` (only those windows are built).
+
+        Example:
+            >>> split = WindowSplit({(Path("s.h5"), "e0"): np.array([0, 2, 1, 2], np.int8)})
+            >>> episode = type("Episode", (), {"shard": Path("s.h5"), "key": "e0"})
+            >>> split.owns("test")(episode, np.array([1, 2, 3])).tolist()
+            [True, False, True]
+        """
         index = PARTS.index(part)
-        return np.concatenate([
-            self.owners[(e.shard, e.key)][dataset.labelled_steps(e.steps, first, stride, reset_steps, lead)]
-            == index
-            for e in dataset.episodes
-        ])  # fmt: skip
+        return lambda episode, steps: self.owners[(episode.shard, episode.key)][steps] == index
 
 
 def load_parts(
@@ -187,20 +195,13 @@ def part_inputs(
     """:func:`~pi_gym.contact.inputs.model_inputs`, of a split by window only the windows ``part`` owns.
 
     Every window of ``dataset`` if ``split`` or ``part`` is None: a split by episode, whose parts are
-    their episodes. Split by window, the windows are read a group of episodes at a time
-    (:func:`episode_groups`) and only the owned ones kept, so that a part of a large dataset takes its own
-    share of memory, not that of every window.
+    their episodes. Split by window, only the windows ``part`` owns are built (:meth:`WindowSplit.owns`),
+    so that a part of a large dataset costs its own share of the time and memory, not that of every window.
     """
     read = (first, stride, reset_steps, lead)
     if split is None or part is None:
         return model_inputs(kind, dataset, bounds, *read)
-    xs, ys = [], []
-    for group in episode_groups(dataset, *read):
-        x, states = model_inputs(kind, group, bounds, *read)
-        keep = split.keep(group, part, *read)
-        xs.append(x[keep])
-        ys.append(states[keep])
-    return np.concatenate(xs), np.concatenate(ys)
+    return model_inputs(kind, dataset, bounds, *read, split.owns(part))
 
 
 def episode_groups(

@@ -39,6 +39,10 @@ def random_parts(n: int, fractions: Sequence[float], seed: int) -> list[NDArray[
     return [order[a:b] for a, b in itertools.pairwise(cuts)]
 
 
+Owned = Callable[[EpisodeInfo, NDArray[np.intp]], NDArray[np.bool_]]
+"""Which of an episode's labelled steps a reading keeps: ``owned(episode, steps)``, a bool per step."""
+
+
 class RolloutDataset:
     """The episodes of a directory of shards, read as windows with contact labels.
 
@@ -299,21 +303,31 @@ class RolloutDataset:
         reset_steps: int,
         transform: Callable[[NDArray[np.float64]], NDArray],
         lead: int = 0,
+        owned: Owned | None = None,
     ) -> tuple[NDArray, NDArray[np.bool_]]:
         """The windows of :meth:`window_ends`, each episode's ``(n, D, w)`` transformed.
 
         Returns the transformed windows of all episodes, concatenated, and the contacts ``(N, 4)`` at the
-        labelled steps (:meth:`labelled_steps`): their ends, or ``lead`` steps before them.
+        labelled steps (:meth:`labelled_steps`): their ends, or ``lead`` steps before them. With ``owned``,
+        only the windows of the labelled steps it marks are read and transformed (none: an empty array).
         """
         if not self.episodes:
             raise ValueError("this dataset has no episode")
-        xs, ys = [], []
+        xs, ys, empty = [], [], None
         for episode in self.episodes:
             labelled = self.labelled_steps(episode.steps, first, stride, reset_steps, lead)
             if len(labelled):
                 x, contact = self._episode_arrays(episode)
-                xs.append(transform(stream_windows(x, self.window)[labelled + lead]))
+                windows = stream_windows(x, self.window)
+                if owned is not None:
+                    empty = empty if empty is not None else transform(windows[labelled[:1] + lead])[:0]
+                    labelled = labelled[owned(episode, labelled)]
+                    if not len(labelled):
+                        continue
+                xs.append(transform(windows[labelled + lead]))
                 ys.append(contact[labelled])
+        if empty is not None and not xs:
+            return empty, np.zeros((0, len(self.layout.morphology.legs)), bool)
         if not xs:
             raise ValueError(
                 f"no episode of this dataset is long enough for a window ending at step "
@@ -323,7 +337,12 @@ class RolloutDataset:
         return np.concatenate(xs), np.concatenate(ys)
 
     def raw_windows(
-        self, first: int | None = None, stride: int = 1, reset_steps: int = 0, lead: int = 0
+        self,
+        first: int | None = None,
+        stride: int = 1,
+        reset_steps: int = 0,
+        lead: int = 0,
+        owned: Owned | None = None,
     ) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
         """Raw windows ``(N, w, D)`` float32 (oldest step first) and the contacts ``(N, 4)`` at their end.
 
@@ -337,13 +356,15 @@ class RolloutDataset:
                 later samples, as an offline labeller may): ``first``, ``stride`` and ``reset_steps`` then
                 place the labelled steps, so the same arguments label the same steps whatever ``lead``,
                 except the last ``lead`` steps of an episode.
+            owned: Read only the windows of the labelled steps that ``owned(episode, steps)`` marks (a
+                bool per step), e.g. a part of a split by window; the others are never built.
 
         Example:
             >>> x, contact = ds.raw_windows(stride=10, lead=3)  # doctest: +SKIP
             >>> # contact[i]: the feet 3 steps before the last step of x[i]
         """
         return self._at_window_ends(
-            first, stride, reset_steps, lambda w: w.transpose(0, 2, 1).astype(np.float32), lead
+            first, stride, reset_steps, lambda w: w.transpose(0, 2, 1).astype(np.float32), lead, owned
         )
 
     def pi_windows(
@@ -353,6 +374,7 @@ class RolloutDataset:
         stride: int = 1,
         reset_steps: int = 0,
         lead: int = 0,
+        owned: Owned | None = None,
     ) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:
         """PI tiles of windows ``(N, n_tiles, 3, 2w, 2w)`` (see :func:`pi_tiles`) and the contacts ``(N, 4)``.
 
@@ -360,15 +382,17 @@ class RolloutDataset:
         would have encoded it at that step, from the reset at the episode's first sample on.
         """
         groups = bounds.groups(self.layout)
-        return self._at_window_ends(
-            first, stride, reset_steps, lambda w: pi_tiles(_encode_windows(groups, w), self.layout), lead
-        )
+
+        def encode(windows: NDArray[np.float64]) -> NDArray[np.uint8]:
+            return pi_tiles(_encode_windows(groups, windows), self.layout)
+
+        return self._at_window_ends(first, stride, reset_steps, encode, lead, owned)
 
     def samples(
-        self, first: int | None = None, stride: int = 1, reset_steps: int = 0
+        self, first: int | None = None, stride: int = 1, reset_steps: int = 0, owned: Owned | None = None
     ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Sample vectors ``(N, D)`` and contacts ``(N, 4)`` where the windows of :meth:`raw_windows` end."""
-        return self._at_window_ends(first, stride, reset_steps, lambda w: w[:, :, -1])
+        return self._at_window_ends(first, stride, reset_steps, lambda w: w[:, :, -1], owned=owned)
 
     def pi_batches(
         self, bounds: Bounds, batch_size: int = 256, shuffle: bool = False, seed: int = 0
