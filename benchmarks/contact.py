@@ -79,8 +79,8 @@ def report(protocol: Protocol, results: Path) -> None:
             seeds = ", ".join(f"{100 * d:+.2f}" for d in per_seed)
             print(f"- {r['gait']} - {r['test']} ({r['train']}): {100 * mean:+.2f} [{100 * low:+.2f}, "
                   f"{100 * high:+.2f}], per seed {seeds}")  # fmt: skip
-    print(f"\nTests score {steps} of the test episodes from step {protocol.first}; split by "
-          f"{protocol.split_by}.")  # fmt: skip
+    scored = "test episodes" if protocol.split_by == "episode" else "episodes' test windows"
+    print(f"\nTests score {steps} of the {scored} from step {protocol.first}; split by {protocol.split_by}.")
 
 
 def _key(row: dict) -> tuple[str, str, str, str]:
