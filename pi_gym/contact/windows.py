@@ -283,8 +283,7 @@ def dataset_normalization(
 
 def _samples(dataset: RolloutDataset, stride: int, split: WindowSplit | None) -> NDArray[np.float64]:
     """The samples of every ``stride``-th step of a dataset, of its train windows if ``split`` by window."""
-    x = dataset.samples(stride=stride)[0]
-    return x if split is None else x[split.keep(dataset, "train", None, stride)]
+    return dataset.samples(stride=stride, owned=None if split is None else split.owns("train"))[0]
 
 
 def normalized(x: NDArray, scale: dict[str, list[float]] | None) -> NDArray:
