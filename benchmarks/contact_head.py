@@ -113,7 +113,8 @@ def speed(names: list[str]) -> dict[str, object]:
     obs, _ = plain.reset(seed=0)
     for _ in range(20):
         obs, *_ = plain.step(plain.action_space.sample())
-    obs = {**obs, WINDOW_KEY: plain.get_wrapper_attr("encoder").pi_encoder.windows()[0]}  # a raw-window head's input
+    history = plain.get_wrapper_attr("encoder").pi_encoder
+    obs = {**obs, WINDOW_KEY: history.windows()[0]}  # a raw-window head's input
     tiled = {f"{label}, tiled graph": tiled_session(head) for label, head in heads.items()
              if head.backend == "onnxruntime" and isinstance(head.model, LightCNN)}  # fmt: skip
     predict = {}
