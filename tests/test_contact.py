@@ -531,7 +531,7 @@ def test_a_part_split_by_window_builds_only_the_windows_it_owns_and_equals_them_
     owned = part_inputs(ModelInput.PI_TILES, ds, bounds, 3, 2, 4, split=split, part="test")
     np.testing.assert_array_equal(owned[0], x[keep])
     np.testing.assert_array_equal(owned[1], states[keep])
-    assert 0 < keep.sum() < len(keep) / 2 and sum(encoded) == keep.sum() + 1  # and one to shape an empty part
+    assert 0 < keep.sum() < len(keep) / 2 and sum(encoded) == keep.sum()  # none of the others
     none = WindowSplit({k: np.zeros_like(v) for k, v in split.owners.items()})  # every step in train
     tiles, empty = part_inputs(ModelInput.PI_TILES, ds, bounds, 3, 2, 4, split=none, part="test")
     assert tiles.shape == (0, *x.shape[1:]) and tiles.dtype == np.uint8 and empty.shape == (0,)

@@ -198,10 +198,8 @@ def part_inputs(
     their episodes. Split by window, only the windows ``part`` owns are built (:meth:`WindowSplit.owns`),
     so that a part of a large dataset costs its own share of the time and memory, not that of every window.
     """
-    read = (first, stride, reset_steps, lead)
-    if split is None or part is None:
-        return model_inputs(kind, dataset, bounds, *read)
-    return model_inputs(kind, dataset, bounds, *read, split.owns(part))
+    owned = None if split is None or part is None else split.owns(part)
+    return model_inputs(kind, dataset, bounds, first, stride, reset_steps, lead, owned)
 
 
 def episode_groups(

@@ -313,21 +313,21 @@ class RolloutDataset:
         """
         if not self.episodes:
             raise ValueError("this dataset has no episode")
-        xs, ys, empty = [], [], None
+        xs, ys, probe = [], [], None
         for episode in self.episodes:
             labelled = self.labelled_steps(episode.steps, first, stride, reset_steps, lead)
             if len(labelled):
                 x, contact = self._episode_arrays(episode)
                 windows = stream_windows(x, self.window)
                 if owned is not None:
-                    empty = empty if empty is not None else transform(windows[labelled[:1] + lead])[:0]
+                    probe = windows[labelled[:1] + lead]  # to shape the result if no window is owned
                     labelled = labelled[owned(episode, labelled)]
                     if not len(labelled):
                         continue
                 xs.append(transform(windows[labelled + lead]))
                 ys.append(contact[labelled])
-        if empty is not None and not xs:
-            return empty, np.zeros((0, len(self.layout.morphology.legs)), bool)
+        if probe is not None and not xs:
+            return transform(probe)[:0], np.zeros((0, len(self.layout.morphology.legs)), bool)
         if not xs:
             raise ValueError(
                 f"no episode of this dataset is long enough for a window ending at step "
