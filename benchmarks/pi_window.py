@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import time
 from pathlib import Path
 from typing import Any
@@ -32,7 +31,7 @@ from pi_gym.contact.models import predict_logits
 from pi_gym.contact.protocol import GRID, PROTOCOLS, Cell, Protocol
 from pi_gym.contact.windows import TrainingData, Windows
 from pi_gym.provenance import provenance
-from pi_gym.records import git_commit, mean_ci
+from pi_gym.records import add_run, git_commit, mean_ci, open_runs
 
 Inputs = tuple[Pair, torch.Tensor]
 
@@ -123,11 +122,10 @@ def main() -> None:
         parser.error(f"unknown model {', '.join(unknown)}; expected some of {', '.join(MODELS)}")
     protocol = dataclasses.replace(protocol, epochs=args.epochs, first=args.first, stride=args.stride)
     settings = {"data": args.data, **{k: v for k, v in dataclasses.asdict(protocol).items() if k not in GRID}}
-    record = json.loads(args.json.read_text()) if args.json.is_file() else {"settings": settings, "runs": []}
-    if record["settings"] != settings:
-        changed = ", ".join(f"{k} {record['settings'].get(k)!r} (now {v!r})" for k, v in settings.items()
-                            if record["settings"].get(k) != v)  # fmt: skip
-        parser.error(f"{args.json} was made with other settings: {changed}; move it away to run again")
+    try:
+        record = open_runs(args.json, settings)
+    except ValueError as error:
+        parser.error(str(error))
     torch.set_num_threads(1)
     done = {(r["gait"], r["model"], r["seed"]) for r in record["runs"]}
     for gait in gaits:
@@ -139,9 +137,7 @@ def main() -> None:
               f"{sum(len(s) for _, s in inputs[2])} test windows", flush=True)  # fmt: skip
         for name, seed in wanted:
             found = run(protocol, args.data, gait, name, seed, inputs)
-            record["runs"].append(found)
-            args.json.parent.mkdir(parents=True, exist_ok=True)
-            args.json.write_text(json.dumps(record, indent=1))
+            add_run(args.json, record, found)
             accuracy, minutes = 100 * found["state_accuracy"], found["train_minutes"]
             print(f"  {name} seed {seed}: {accuracy:.2f} % ({minutes:.1f} min)", flush=True)
             if args.commit:

@@ -1,27 +1,33 @@
-r"""Contact estimation at two sample rates on the same walking: where the errors lie, what a faster rate buys.
+r"""Contact estimation at two sample rates on the same walking: what a faster rate buys, over seeds.
 
 A dataset collected at a fast rate (``pi-gym collect ... --control-dt 0.01``) is decimated ``--every`` times
 slower (:func:`pi_gym.datasets.decimate`: the same episodes, sampled as a slower collection would), and each
-model is trained three times: at the slow rate with a window of ``--window`` steps, at the fast rate with as
-many steps (half the time span for ``--every 2``) and at the fast rate with the same span (``every x window``
-steps). Every run trains, validates and is tested on the same instants of the same episodes (the slow rate's
-windows from step ``--first``, every ``--stride`` steps; the fast rate's end at the same times), so only the
-rate and the window differ. For each run the table also says where the wrong feet are: the share within one
-and two slow-rate sample periods of that foot's nearest contact change (a touchdown or a lift-off), and the
-state accuracy when a foot whose contact changes within one slow period of the instant counts as right either
-way (timing within one sample). Finished runs are kept in ``--out`` and skipped when the script is run again.
+model is trained at three settings: the slow rate with a window of ``--window`` steps, the fast rate with as
+many steps (half the time span for ``--every 2``) and the fast rate with the same span (``every x window``
+steps). Every setting trains and validates on the same instants of the same episodes (the slow rate's
+windows from step ``--first``, every ``--stride`` steps; the fast rate's end at the same times) and is tested
+at every slow-rate step of the test episodes from ``--first`` on (the fast rate's windows at the same
+instants), so only the rate and the window differ. The recipe is a short one (``--epochs``, ``--lr``) over
+strided training windows, the same for every setting. For each run the table also says where the wrong feet
+are: the share within one and two slow-rate sample periods of that foot's nearest contact change (a
+touchdown or a lift-off), and the state accuracy when a foot whose contact changes within one slow period of
+the instant counts as right either way (timing within one sample). Each finished run goes into ``--json``
+at once (and is committed with ``--commit``); a stopped run resumes from it, and a record made with other
+settings is refused. The table gives per model and setting the mean over seeds [95 % bootstrap interval],
+then each fast setting's difference from the slow rate, paired by seed.
 
     pi-gym collect --robot b2 --terrain flat,uneven,stairs --gait trot --friction 1.0 --control-dt 0.01 \
-        --samples 360000 --workers 2 --out data/b2-mpc-100hz
-    python benchmarks/sample_rate.py --data data/b2-mpc-100hz --out runs/sample-rate --every 2
+        --samples 360000 --workers 1 --out data/b2-mpc-100hz
+    python benchmarks/sample_rate.py --data data/b2-mpc-100hz --scratch runs/sample-rate --seeds 0,1,2 \
+        --json benchmarks/results/sample_rate.json
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -33,6 +39,11 @@ from pi_gym.contact.metrics import contact_metrics, steps_to_change
 from pi_gym.contact.recipe import TrainConfig
 from pi_gym.datasets import RolloutDataset, decimate, state_contacts
 from pi_gym.datasets.format import read_episode
+from pi_gym.provenance import provenance
+from pi_gym.records import add_run, git_commit, mean_ci, open_runs
+
+SETTINGS = ("slow", "fast", "fast, same span")
+"""The three settings of a model: the slow rate, the fast rate with as many steps, with the same span."""
 
 
 def transition_distance(dataset: RolloutDataset, first: int, stride: int) -> np.ndarray:
@@ -45,80 +56,113 @@ def transition_distance(dataset: RolloutDataset, first: int, stride: int) -> np.
     return np.concatenate(out)
 
 
-def run(args: argparse.Namespace, data: str, window: int, every: int, kind: str) -> dict:
-    """Train (or reuse) one model on ``data`` and score it; ``every``: its steps per slow-rate step."""
-    first, stride = every * args.first + every - 1, every * args.stride
-    out = Path(args.out) / f"{Path(data).name}-w{window}-{kind}"
+def run(args: argparse.Namespace, slow: Path, setting: str, kind: str, seed: int) -> dict[str, Any]:
+    """Train (or reuse from ``--scratch``) one model at one setting and score it at every slow-rate step."""
+    data, every, window = {
+        "slow": (slow, 1, args.window),
+        "fast": (Path(args.data), args.every, args.window),
+        "fast, same span": (Path(args.data), args.every, args.every * args.window),
+    }[setting]
+    first = every * args.first + every - 1
+    out = Path(args.scratch) / f"{data.name}-w{window}-{kind}-{seed}"
     if not (out / "card.json").is_file():
         config = TrainConfig(
-            data=(data,), model=kind, window=window, first=first, stride=stride,
-            eval_stride=stride, epochs=args.epochs, lr=args.lr, seed=args.seed, name=out.name,
+            data=(str(data),), model=kind, window=window, first=first, stride=every * args.stride,
+            eval_stride=every, epochs=args.epochs, lr=args.lr, seed=seed, name=out.name,
         )  # fmt: skip
-        train_contact(config, out, progress=args.progress)
-    predicted, states, test = predict_split(out, data)
-    run = ModelCard.from_json(out / "card.json").training
+        train_contact(config, out, progress=False)
+    predicted, states, test = predict_split(out, str(data), log=lambda _: None)
     wrong = state_contacts(predicted) != state_contacts(states)
-    distance = transition_distance(test, first, stride)
+    distance = transition_distance(test, first, every)
     period = every * test.meta.dt  # the slow rate's sample period
+    metrics = contact_metrics(predicted, states)
     return {
-        "rate_hz": round(1 / test.meta.dt), "window": window, "span_ms": round(1000 * window * test.meta.dt),
-        "model": kind, "train_windows": run.train_windows, "seconds": run.seconds,
-        "test_samples": len(states),
+        "model": kind, "setting": setting, "seed": seed, "rate_hz": round(1 / test.meta.dt),
+        "window": window, "span_ms": round(1000 * window * test.meta.dt),
+        "state_accuracy": metrics["state_accuracy"], "leg_avg_accuracy": metrics["leg_avg_accuracy"],
+        "foot_f1_mean": metrics["foot_f1_mean"], "test_windows": len(states),
         "near": [float(np.mean(distance[wrong] <= k * period)) for k in (1, 2)],
         "feet_near": float(np.mean(distance <= period)),
         # a foot whose contact changes within one slow period of the instant is right either way
         "tolerant_state_accuracy": float(np.mean(np.all(~wrong | (distance <= period), axis=1))),
-        **contact_metrics(predicted, states),
+        "train_windows": ModelCard.from_json(out / "card.json").training.train_windows,
+        "train_minutes": round(ModelCard.from_json(out / "card.json").training.seconds / 60, 2),
+        "provenance": provenance(),
     }  # fmt: skip
+
+
+def print_table(runs: list[dict[str, Any]], models: list[str]) -> None:
+    """Each model and setting over seeds, then each fast setting minus the slow rate, paired by seed."""
+    print(
+        "\n| model | rate | window | span | state acc. % | per seed | state acc., ±1 period % | leg avg. % | "
+        "wrong feet within 1 / 2 slow periods of a change | train time |"
+    )
+    print("|---|---:|---:|---:|---:|---|---:|---:|---:|---:|")
+    found = {(r["model"], r["setting"], r["seed"]): r for r in runs}
+    for kind in models:
+        for setting in SETTINGS:
+            rows = [r for k, r in sorted(found.items()) if k[:2] == (kind, setting)]
+            if not rows:
+                continue
+            mean, low, high = mean_ci([100 * r["state_accuracy"] for r in rows])
+            seeds = " / ".join(f"{100 * r['state_accuracy']:.2f}" for r in rows)
+            tolerant, leg = (np.mean([100 * r[k] for r in rows]) for k in ("tolerant_state_accuracy",
+                                                                          "leg_avg_accuracy"))  # fmt: skip
+            near = np.mean([r["near"] for r in rows], axis=0) * 100
+            minutes = np.mean([r["train_minutes"] for r in rows])
+            print(f"| {kind} | {rows[0]['rate_hz']} Hz | {rows[0]['window']} | {rows[0]['span_ms']} ms | "
+                  f"{mean:.2f} [{low:.2f}, {high:.2f}] | {seeds} | {tolerant:.2f} | {leg:.2f} | "
+                  f"{near[0]:.1f} / {near[1]:.1f} % | {minutes:.1f} min |")  # fmt: skip
+    accuracy = {k: 100 * r["state_accuracy"] for k, r in found.items()}
+    for kind in models:
+        for setting in SETTINGS[1:]:
+            seeds = sorted(s for m, t, s in found if (m, t) == (kind, setting) and (kind, "slow", s) in found)
+            diffs = [accuracy[kind, setting, s] - accuracy[kind, "slow", s] for s in seeds]
+            if diffs:
+                mean, low, high = mean_ci(diffs)
+                each = ", ".join(f"{d:+.2f}" for d in diffs)
+                print(f"- {kind}: {setting} - slow {mean:+.2f} [{low:+.2f}, {high:+.2f}] points, per seed "
+                      f"{each}")  # fmt: skip
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", required=True, help="a dataset collected at the fast rate")
-    parser.add_argument("--out", default="runs/sample-rate")
+    parser.add_argument("--scratch", default="runs/sample-rate", help="the decimated data and the models")
+    parser.add_argument("--json", type=Path, required=True, help="the runs' records: written, resumed from")
+    parser.add_argument("--commit", action="store_true", help="commit --json after each finished run")
     parser.add_argument("--every", type=int, default=2, help="the slow rate: one fast sample in every")
     parser.add_argument("--models", default="mlp,light_cnn")
+    parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--window", type=int, default=10, help="window at the slow rate, steps")
     parser.add_argument("--first", type=int, default=149, help="first window end, slow-rate steps")
-    parser.add_argument("--stride", type=int, default=5, help="steps between windows, slow-rate steps")
+    parser.add_argument("--stride", type=int, default=5, help="training windows' stride, slow steps")
     parser.add_argument("--epochs", type=int, default=10)
     parser.add_argument("--lr", type=float, default=1e-3)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--progress", action="store_true")
-    parser.add_argument("--json", action="store_true", help="print the rows as JSON last")
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
-    slow = Path(args.out) / f"{Path(args.data).name}-every{args.every}"
+    models, seeds = args.models.split(","), [int(s) for s in args.seeds.split(",")]
+    settings = {k: getattr(args, k) for k in ("data", "every", "window", "first", "stride", "epochs", "lr")}
+    try:
+        record = open_runs(args.json, settings)
+    except ValueError as error:
+        parser.error(str(error))
+    torch.set_num_threads(1)
+    slow = Path(args.scratch) / f"{Path(args.data).name}-every{args.every}"
     if not any(slow.glob("shard-*.h5")):
         start = time.perf_counter()
         decimate(args.data, slow, args.every)
-        print(f"{slow}: decimated in {time.perf_counter() - start:.0f} s")
-    rows = []
-    for kind in args.models.split(","):
-        for data, window, every in (
-            (str(slow), args.window, 1),
-            (args.data, args.window, args.every),
-            (args.data, args.every * args.window, args.every),
-        ):
-            rows.append(run(args, data, window, every, kind))
-    print(
-        "| model | rate | window | span | state acc. | state acc., ±1 period | leg avg | foot F1 | wrong "
-        "feet within 1 / 2 slow periods of a contact change | all feet within 1 period | train windows | "
-        "train time |"
-    )
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for r in rows:
-        print(
-            f"| {r['model']} | {r['rate_hz']} Hz | {r['window']} | {r['span_ms']} ms | "
-            f"{100 * r['state_accuracy']:.2f} | {100 * r['tolerant_state_accuracy']:.2f} | "
-            f"{100 * r['leg_avg_accuracy']:.2f} | "
-            f"{r['foot_f1_mean']:.4f} | {100 * r['near'][0]:.1f} / {100 * r['near'][1]:.1f} % | "
-            f"{100 * r['feet_near']:.1f} % | "
-            f"{r['train_windows']} | {r['seconds'] / 60:.1f} min |"
-        )
-    if args.json:
-        print(json.dumps(rows))
+        print(f"{slow}: decimated in {time.perf_counter() - start:.0f} s", flush=True)
+    done = {(r["model"], r["setting"], r["seed"]) for r in record["runs"]}
+    for seed in seeds:
+        for kind in models:
+            for setting in (s for s in SETTINGS if (kind, s, seed) not in done):
+                found = run(args, slow, setting, kind, seed)
+                add_run(args.json, record, found)
+                print(f"  {kind} {setting} seed {seed}: {100 * found['state_accuracy']:.2f} % "
+                      f"({found['train_minutes']:.1f} min)", flush=True)  # fmt: skip
+                if args.commit:
+                    git_commit(args.json, f"results: sample_rate {kind} {setting} seed {seed}")
+    print_table(record["runs"], models)
 
 
 if __name__ == "__main__":

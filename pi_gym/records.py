@@ -3,17 +3,21 @@
 The benchmarks that train many runs (:mod:`pi_gym.policies.benchmark`, :mod:`pi_gym.contact.protocol`)
 keep one small record per finished run in the checkout and skip the runs that have one, so a queue stopped
 anywhere resumes. Several processes share a queue by claiming a run before they train it (:func:`claim`);
-each finished record is committed alone (:func:`git_commit`). Tables give each result's mean over seeds
-with its bootstrap interval (:func:`mean_ci`). What made a record is :func:`pi_gym.provenance.provenance`.
+each finished record is committed alone (:func:`git_commit`). A script whose runs share one JSON file keeps
+them with the settings that made them (:func:`open_runs`, :func:`add_run`). Tables give each result's mean
+over seeds with its bootstrap interval (:func:`mean_ci`). What made a record is
+:func:`pi_gym.provenance.provenance`.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy import stats
@@ -91,3 +95,41 @@ def git_commit(path: Path, message: str) -> None:
             raise RuntimeError(f"could not commit {path}: {(add.stderr + commit.stderr).strip()}")
         time.sleep(2)
     raise RuntimeError(f"could not commit {path}: the index stayed locked")
+
+
+def open_runs(path: Path, settings: dict[str, Any]) -> dict[str, Any]:
+    """The runs a script wrote to ``path`` so far, ``{"settings": settings, "runs": [...]}``; none if no file.
+
+    Raises:
+        ValueError: If ``path`` holds runs made with other settings (each that differs is named).
+
+    Example:
+        >>> import tempfile
+        >>> path = Path(tempfile.mkdtemp()) / "runs.json"
+        >>> add_run(path, open_runs(path, {"epochs": 10}), {"seed": 0})
+        >>> open_runs(path, {"epochs": 10})["runs"]
+        [{'seed': 0}]
+        >>> open_runs(path, {"epochs": 5})
+        Traceback (most recent call last):
+        ...
+        ValueError: ... was made with other settings: epochs 10 (now 5); move it away to run again
+    """
+    if not path.is_file():
+        return {"settings": settings, "runs": []}
+    record = json.loads(path.read_text())
+    if record["settings"] != settings:
+        keys = dict.fromkeys([*settings, *record["settings"]])
+        changed = ", ".join(
+            f"{k} {record['settings'].get(k)!r} (now {settings.get(k)!r})"
+            for k in keys
+            if record["settings"].get(k) != settings.get(k)
+        )
+        raise ValueError(f"{path} was made with other settings: {changed}; move it away to run again")
+    return record
+
+
+def add_run(path: Path, record: dict[str, Any], run: dict[str, Any]) -> None:
+    """Append a finished ``run`` to ``record`` (from :func:`open_runs`) and write it to ``path`` at once."""
+    record["runs"].append(run)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(record, indent=1))

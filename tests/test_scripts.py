@@ -139,34 +139,45 @@ def test_rl_benchmark_reports_the_committed_runs(tmp_path, name):
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_sample_rate_benchmark_scores_both_rates_on_the_same_instants(tmp_path):
+def test_sample_rate_benchmark_scores_both_rates_on_the_same_instants_and_resumes(tmp_path):
     from pi_gym.datasets import CollectConfig, collect
 
     fast = CollectConfig(
         "go1", controller="reference", control_dt=0.01, seconds=2.0, samples=1600, out=str(tmp_path / "fast")
     )
     collect(fast, progress=False)
-    result = subprocess.run(
-        [sys.executable, ROOT / "benchmarks" / "sample_rate.py", "--data", fast.out, "--out",
-         tmp_path / "runs", "--models", "mlp", "--window", "4", "--first", "20", "--stride", "2",
-         "--epochs", "1", "--json"],
-        check=True, capture_output=True, text=True,
-    )  # fmt: skip
-    rows = json.loads(result.stdout.strip().splitlines()[-1])
-    runs = [(r["rate_hz"], r["window"], r["span_ms"]) for r in rows]
-    assert runs == [(50, 4, 80), (100, 4, 40), (100, 8, 80)]
-    assert len({r["test_samples"] for r in rows}) == 1 and len({r["train_windows"] for r in rows}) == 1
+    records, scratch = tmp_path / "sample_rate.json", tmp_path / "runs"
+    args = [sys.executable, ROOT / "benchmarks" / "sample_rate.py", "--data", fast.out, "--scratch", scratch,
+            "--models", "mlp", "--window", "4", "--first", "20", "--stride", "2", "--epochs", "1",
+            "--json", records]  # fmt: skip
+    subprocess.run([*args, "--seeds", "0"], check=True, capture_output=True, text=True)
+    first = json.loads(records.read_text())["runs"]
+    settings = [(r["rate_hz"], r["window"], r["span_ms"]) for r in first]
+    assert settings == [(50, 4, 80), (100, 4, 40), (100, 8, 80)]
+    result = subprocess.run([*args, "--seeds", "0,1"], check=True, capture_output=True, text=True)
+    runs = json.loads(records.read_text())["runs"]
+    assert runs[:3] == first and [r["seed"] for r in runs[3:]] == [1, 1, 1]  # seed 0 kept, not trained again
+    assert "seed 0:" not in result.stdout and "mlp slow seed 1:" in result.stdout
+    assert len({r["test_windows"] for r in runs}) == 1 and len({r["train_windows"] for r in runs}) == 1
+    # tested at every slow-rate step from --first on: each 2 s test episode (100 slow steps) gives 80 windows
+    assert runs[0]["test_windows"] % 80 == 0
     # the same instants: the feet near a contact change differ only by flickers too short for the slow rate
-    assert max(r["feet_near"] for r in rows) - min(r["feet_near"] for r in rows) < 0.02
-    assert all(0 <= r["near"][0] <= r["near"][1] <= 1 for r in rows)
-    assert all(r["state_accuracy"] <= r["tolerant_state_accuracy"] <= 1 for r in rows)
-    assert any((tmp_path / "runs" / "fast-every2").glob("shard-*.h5"))
-    cards = {r: json.loads((tmp_path / "runs" / r / "card.json").read_text()) for r in ("fast-w4-mlp",
-             "fast-every2-w4-mlp")}  # fmt: skip
+    assert max(r["feet_near"] for r in runs) - min(r["feet_near"] for r in runs) < 0.02
+    assert all(0 <= r["near"][0] <= r["near"][1] <= 1 for r in runs)
+    assert all(r["state_accuracy"] <= r["tolerant_state_accuracy"] <= 1 for r in runs)
+    assert all(r["provenance"]["commit"] for r in runs)
+    table = [line for line in result.stdout.splitlines() if line.startswith("| mlp |")]
+    assert len(table) == 3 and all(line.count(" / ") == 2 for line in table)  # 2 seeds, then the near shares
+    assert sum(line.startswith("- mlp: fast") for line in result.stdout.splitlines()) == 2
+    assert any((scratch / "fast-every2").glob("shard-*.h5"))
+    cards = {r: json.loads((scratch / r / "card.json").read_text()) for r in ("fast-w4-mlp-0",
+             "fast-every2-w4-mlp-0")}  # fmt: skip
     fast_command, slow_command = (card["dataset"]["commands"][0] for card in cards.values())
-    assert "--control-dt 0.01 " in fast_command and cards["fast-w4-mlp"]["control_dt"] == 0.01
+    assert "--control-dt 0.01 " in fast_command and cards["fast-w4-mlp-0"]["control_dt"] == 0.01
     assert slow_command.endswith("# then: pi-gym collect, decimated: one sample in 2")
-    assert cards["fast-every2-w4-mlp"]["control_dt"] == 0.02
+    assert cards["fast-every2-w4-mlp-0"]["control_dt"] == 0.02
+    other = subprocess.run([*args, "--epochs", "2"], capture_output=True, text=True)  # the last one counts
+    assert other.returncode != 0 and "epochs 1 (now 2)" in other.stderr.splitlines()[-1]
 
 
 def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheetahs_joints(tmp_path):
