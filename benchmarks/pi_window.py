@@ -31,7 +31,7 @@ from pi_gym.contact.models import predict_logits
 from pi_gym.contact.protocol import GRID, PROTOCOLS, Cell, Protocol
 from pi_gym.contact.windows import TrainingData, Windows
 from pi_gym.provenance import provenance
-from pi_gym.records import add_run, git_commit, mean_ci, open_runs
+from pi_gym.records import add_run, git_commit, mean_ci, open_runs, paired, paired_points
 
 Inputs = tuple[Pair, torch.Tensor]
 
@@ -93,16 +93,14 @@ def print_table(runs: list[dict[str, Any]], gaits: list[str], models: list[str])
             minutes = np.mean([r["train_minutes"] for r in rows])
             print(f"| {gait} | {name} | {mean:.2f} [{low:.2f}, {high:.2f}] | {seeds} | {leg:.2f} | "
                   f"{minutes:.1f} min |")  # fmt: skip
-    accuracy = {k: 100 * r["state_accuracy"] for k, r in found.items()}
+
+    def accuracy(gait: str, name: str) -> dict[int, float]:
+        return {s: 100 * r["state_accuracy"] for (g, m, s), r in found.items() if (g, m) == (gait, name)}
+
     for gait in gaits:
         for other in (m for m in models if m != "hybrid"):
-            seeds = sorted(s for g, m, s in found if (g, m) == (gait, "hybrid") and (gait, other, s) in found)
-            diffs = [accuracy[gait, "hybrid", s] - accuracy[gait, other, s] for s in seeds]
-            if diffs:
-                mean, low, high = mean_ci(diffs)
-                each = ", ".join(f"{d:+.2f}" for d in diffs)
-                print(f"- {gait}: hybrid - {other} {mean:+.2f} [{low:+.2f}, {high:+.2f}] points, per seed "
-                      f"{each}")  # fmt: skip
+            if diff := paired(accuracy(gait, "hybrid"), accuracy(gait, other)):
+                print(f"- {gait}: hybrid - {other} {paired_points(diff)}")
 
 
 def main() -> None:

@@ -40,7 +40,7 @@ from pi_gym.contact.recipe import TrainConfig
 from pi_gym.datasets import RolloutDataset, decimate, state_contacts
 from pi_gym.datasets.format import read_episode
 from pi_gym.provenance import provenance
-from pi_gym.records import add_run, git_commit, mean_ci, open_runs
+from pi_gym.records import add_run, git_commit, mean_ci, open_runs, paired, paired_points
 
 SETTINGS = ("slow", "fast", "fast, same span")
 """The three settings of a model: the slow rate, the fast rate with as many steps, with the same span."""
@@ -76,6 +76,7 @@ def run(args: argparse.Namespace, slow: Path, setting: str, kind: str, seed: int
     distance = transition_distance(test, first, every)
     period = every * test.meta.dt  # the slow rate's sample period
     metrics = contact_metrics(predicted, states)
+    training = ModelCard.from_json(out / "card.json").training
     return {
         "model": kind, "setting": setting, "seed": seed, "rate_hz": round(1 / test.meta.dt),
         "window": window, "span_ms": round(1000 * window * test.meta.dt),
@@ -85,8 +86,7 @@ def run(args: argparse.Namespace, slow: Path, setting: str, kind: str, seed: int
         "feet_near": float(np.mean(distance <= period)),
         # a foot whose contact changes within one slow period of the instant is right either way
         "tolerant_state_accuracy": float(np.mean(np.all(~wrong | (distance <= period), axis=1))),
-        "train_windows": ModelCard.from_json(out / "card.json").training.train_windows,
-        "train_minutes": round(ModelCard.from_json(out / "card.json").training.seconds / 60, 2),
+        "train_windows": training.train_windows, "train_minutes": round(training.seconds / 60, 2),
         "provenance": provenance(),
     }  # fmt: skip
 
@@ -113,16 +113,14 @@ def print_table(runs: list[dict[str, Any]], models: list[str]) -> None:
             print(f"| {kind} | {rows[0]['rate_hz']} Hz | {rows[0]['window']} | {rows[0]['span_ms']} ms | "
                   f"{mean:.2f} [{low:.2f}, {high:.2f}] | {seeds} | {tolerant:.2f} | {leg:.2f} | "
                   f"{near[0]:.1f} / {near[1]:.1f} % | {minutes:.1f} min |")  # fmt: skip
-    accuracy = {k: 100 * r["state_accuracy"] for k, r in found.items()}
+
+    def accuracy(kind: str, setting: str) -> dict[int, float]:
+        return {s: 100 * r["state_accuracy"] for (m, t, s), r in found.items() if (m, t) == (kind, setting)}
+
     for kind in models:
         for setting in SETTINGS[1:]:
-            seeds = sorted(s for m, t, s in found if (m, t) == (kind, setting) and (kind, "slow", s) in found)
-            diffs = [accuracy[kind, setting, s] - accuracy[kind, "slow", s] for s in seeds]
-            if diffs:
-                mean, low, high = mean_ci(diffs)
-                each = ", ".join(f"{d:+.2f}" for d in diffs)
-                print(f"- {kind}: {setting} - slow {mean:+.2f} [{low:+.2f}, {high:+.2f}] points, per seed "
-                      f"{each}")  # fmt: skip
+            if diff := paired(accuracy(kind, setting), accuracy(kind, "slow")):
+                print(f"- {kind}: {setting} - slow {paired_points(diff)}")
 
 
 def main() -> None:

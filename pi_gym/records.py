@@ -5,7 +5,8 @@ keep one small record per finished run in the checkout and skip the runs that ha
 anywhere resumes. Several processes share a queue by claiming a run before they train it (:func:`claim`);
 each finished record is committed alone (:func:`git_commit`). A script whose runs share one JSON file keeps
 them with the settings that made them (:func:`open_runs`, :func:`add_run`). Tables give each result's mean
-over seeds with its bootstrap interval (:func:`mean_ci`). What made a record is
+over seeds with its bootstrap interval (:func:`mean_ci`), and two results' difference paired by seed
+(:func:`paired`). What made a record is
 :func:`pi_gym.provenance.provenance`.
 """
 
@@ -15,7 +16,7 @@ import json
 import os
 import subprocess
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +44,34 @@ def mean_ci(values: Sequence[float] | np.ndarray, confidence: float = 0.95) -> t
         random_state=np.random.default_rng(0),
     )  # fmt: skip
     return mean, float(result.confidence_interval.low), float(result.confidence_interval.high)
+
+
+def paired(
+    values: Mapping[int, float], baseline: Mapping[int, float]
+) -> tuple[float, float, float, list[float]] | None:
+    """``values - baseline`` seed by seed over the seeds both have (in seed order): :func:`mean_ci` and each.
+
+    None if they share no seed.
+
+    Example:
+        >>> paired({0: 3.0, 1: 5.0, 2: 4.0}, {0: 1.0, 1: 2.0})
+        (2.5, 2.0, 3.0, [2.0, 3.0])
+        >>> paired({0: 1.0}, {1: 1.0}) is None
+        True
+    """
+    diffs = [values[s] - baseline[s] for s in sorted(values) if s in baseline]
+    return (*mean_ci(diffs), diffs) if diffs else None
+
+
+def paired_points(diff: tuple[float, float, float, list[float]]) -> str:
+    """A :func:`paired` difference of percentages as a table's line reads it.
+
+    Example:
+        >>> paired_points((0.5, 0.25, 0.75, [0.25, 0.75]))
+        '+0.50 [+0.25, +0.75] points, per seed +0.25, +0.75'
+    """
+    mean, low, high, each = diff
+    return f"{mean:+.2f} [{low:+.2f}, {high:+.2f}] points, per seed " + ", ".join(f"{d:+.2f}" for d in each)
 
 
 def claim(folder: Path) -> bool:

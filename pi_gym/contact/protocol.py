@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from ..provenance import provenance
-from ..records import claim, mean_ci
+from ..records import claim, mean_ci, paired
 from .baselines import GRFThreshold
 from .card import ModelCard
 from .evaluate import evaluate_model
@@ -357,10 +357,8 @@ def table(
             "mean": mean, "low": low, "high": high, "values": values,
         }  # fmt: skip
         other = found.get((gait, test, train, pair[1])) if model == pair[0] else None
-        if other:
-            diffs = [values[s] - other[s] for s in sorted(values) if s in other]
-            if diffs:
-                row["diff"] = (*mean_ci(diffs), diffs)
+        if other and (diff := paired(values, other)):
+            row["diff"] = diff
         rows.append(row)
     return rows
 

@@ -26,7 +26,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from ..extras import require
 from ..provenance import provenance
-from ..records import claim, mean_ci
+from ..records import claim, mean_ci, paired
 from .evaluation import EVAL_SEED, run_episodes, summary
 from .train import OBS_MODES, RunConfig, config_difference, same_config, train
 
@@ -250,13 +250,9 @@ def table(bset: BenchmarkSet, results: Path) -> list[dict[str, Any]]:
         for metric in bset.metrics:
             row[metric] = mean_ci([r["final"][metric] for r in records])
             if mode != bset.reference:
-                diffs = [
-                    r["final"][metric] - reference[s][metric]
-                    for r in records
-                    if (s := r["config"]["seed"]) in reference
-                ]
-                if diffs:
-                    row[f"{metric}_diff"] = (*mean_ci(diffs), diffs)
+                values = {r["config"]["seed"]: r["final"][metric] for r in records}
+                if diff := paired(values, {s: final[metric] for s, final in reference.items()}):
+                    row[f"{metric}_diff"] = diff
         rows.append(row)
     for name, record in run_baselines_if_done(bset, results).items():
         row = {"mode": name, "what": record["what"], "seeds": 0}
