@@ -156,6 +156,9 @@ def test_values_are_normalized_so_configs_compare_by_value():
     assert type(numpy.window) is int and type(numpy.margin) is float
     with pytest.raises(dataclasses.FrozenInstanceError):
         a.window = 5  # type: ignore[misc]
+    for config in (a, EncodingConfig()):  # unhashable whatever it holds, not only with mappings
+        with pytest.raises(TypeError, match="unhashable"):
+            hash(config)
 
 
 def test_the_old_keywords_still_work():

@@ -145,6 +145,10 @@ def test_batched_equals_window_by_window():
     [
         (lambda: normalize([1.0, 2.0], 1.0, 1.0), "hi > lo"),
         (lambda: normalize([1.0, 2.0], 2.0, 1.0), "hi > lo"),
+        (  # one line, naming the first bad entry and how many there are
+            lambda: normalize([0.0], [[0, 0], [1, 0]], [[1, 1], [0, 1]]),
+            r"^bounds need hi > lo everywhere, got lo=1\.0 and hi=0\.0 at \(1, 0\) \(1 of 4 entries\)$",
+        ),
         (lambda: normalize([1.0, 2.0], np.nan, 1.0), "finite"),
         (lambda: normalize([1.0, 2.0], 0.0, np.inf), "finite"),
         (lambda: normalize(np.zeros((2, 4)), np.zeros(2), np.ones(2)), "broadcast"),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import ast
 import subprocess
 import sys
+from functools import partial
 from pathlib import Path
 
 import gymnasium as gym
@@ -235,13 +236,11 @@ def test_vector_env_reset_mask_resets_only_masked_histories():
 
 def test_vector_env_same_step_autoreset_puts_the_final_pi_in_info():
     bounds = ProprioObservation(gym.make("Ant-v5")).bounds
-    venv = pi_gym.PIVectorObservation(
-        gym.make_vec(
-            "Ant-v5", 2, vector_kwargs={"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP},
-            max_episode_steps=4,
-        ),
-        include_proprio=True, bounds=bounds,
+    venv = pi_gym.make_vec(
+        "Ant-v5", 2, vector_kwargs={"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP},
+        env_kwargs={"max_episode_steps": 4}, include_proprio=True, bounds=bounds,
     )  # fmt: skip
+    assert venv.encoder.autoreset_mode == gym.vector.AutoresetMode.SAME_STEP
     alone = PIObservation(gym.make("Ant-v5"), bounds=bounds, include_proprio=True)
     venv.reset(seed=[0, 1])
     alone.reset(seed=0)
@@ -266,6 +265,33 @@ def test_vector_wrapper_wraps_a_plain_sync_vector_env():
         actions = np.full((2, 8), 0.3, np.float32)
         a, b = plain.step(actions)[0], made.step(actions)[0]
     assert plain.bounds == made.bounds
+    assert plain.spec.id == made.spec.id == "Ant-v5"
+
+
+def test_pi_wrappers_read_a_proprio_observation_under_other_wrappers():
+    """The PIs adopt a ProprioObservation's settings through wrappers that keep its observations."""
+    inner = ProprioObservation(gym.make("Ant-v5", max_episode_steps=3), signals=("joint_pos", "foot_pos"))
+    env = PIObservation(gym.wrappers.RecordEpisodeStatistics(inner))
+    assert env.layout.signals == ("joint_pos", "foot_pos") and env.bounds == inner.bounds
+    obs, _ = env.reset(seed=0)
+    assert sorted(obs) == ["foot_pos", "joint_pos"]
+    for _ in range(3):
+        *_, info = env.step(np.zeros(8))
+    assert info["episode"]["l"] == 3  # the statistics wrapper still runs, inside the PIs
+    with pytest.raises(ValueError, match=r"changes the observations of the pi_gym\.ProprioObs"):
+        PIObservation(gym.wrappers.DtypeObservation(ProprioObservation(gym.make("Ant-v5")), np.float32))
+    venv = gym.wrappers.vector.RecordEpisodeStatistics(
+        gym.make_vec("Ant-v5", 2, wrappers=[partial(ProprioObservation, signals=("joint_vel",))])
+    )
+    obs, _ = PIVectorObservation(venv).reset(seed=0)
+    assert list(obs) == ["joint_vel"] and obs["joint_vel"].shape == (2, 3, 40, 40)
+
+
+@pytest.mark.parametrize("maker", [pi_gym.make_vec, make_sb3_vec_env])
+@pytest.mark.parametrize("count", [0, -1, 2.0, True])
+def test_a_vector_env_of_no_envs_is_a_one_line_error(maker, count):
+    with pytest.raises(ValueError, match=rf"_envs must be an integer >= 1, got {count!r}$"):
+        maker("Ant-v5", count)
 
 
 def test_async_vector_env_of_unwrapped_envs_points_at_make_vec():
@@ -277,7 +303,7 @@ def test_async_vector_env_of_unwrapped_envs_points_at_make_vec():
 
 def test_vector_wrapper_refuses_extraction_arguments_for_sub_envs_that_extract():
     venv = gym.make_vec("Ant-v5", 2, wrappers=[ProprioObservation])
-    with pytest.raises(ValueError, match=r"\['bounds'\] belong to their pi_gym.ProprioObservation"):
+    with pytest.raises(ValueError, match=r"settings: bounds given \{'joint_vel': .*, its None$"):
         PIVectorObservation(venv, bounds={"joint_vel": (-1, 1)})
 
 

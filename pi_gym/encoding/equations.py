@@ -56,11 +56,18 @@ def check_bounds(lo: ArrayLike, hi: ArrayLike) -> tuple[NDArray[np.float64], NDA
         if not np.all(np.abs(b) <= MAX_ABS):
             raise ValueError(f"bound {name} must be finite with |{name}| <= {MAX_ABS:g}, got {name}={b}")
     if np.any(hi_a <= lo_a):
-        raise ValueError(f"bounds need hi > lo everywhere, got lo={lo_a} and hi={hi_a}")
+        raise ValueError(f"bounds need hi > lo everywhere, got {_where(hi_a <= lo_a, lo_a, hi_a)}")
     mu = (lo_a + hi_a) / 2
     if not np.all((lo_a < mu) & (mu < hi_a)):
-        raise ValueError(f"bounds are too close to resolve their midpoint, got lo={lo_a} and hi={hi_a}")
+        bad = ~((lo_a < mu) & (mu < hi_a))
+        raise ValueError(f"bounds are too close to resolve their midpoint, got {_where(bad, lo_a, hi_a)}")
     return lo_a, hi_a
+
+
+def _where(bad: NDArray[np.bool_], lo: NDArray[np.float64], hi: NDArray[np.float64]) -> str:
+    """Where ``bad`` holds, in one line: ``lo=1.0 and hi=-1.0 at (0, 1) (3 of 6 entries)``."""
+    at = tuple(int(i) for i in np.argwhere(bad)[0])
+    return f"lo={float(lo[at])!r} and hi={float(hi[at])!r} at {at} ({int(bad.sum())} of {bad.size} entries)"
 
 
 def _bounds_for(x: NDArray[np.float64], lo: ArrayLike, hi: ArrayLike) -> tuple[NDArray, NDArray]:

@@ -41,6 +41,21 @@ def _is_int(value: Any, low: int) -> bool:
     return isinstance(value, int | np.integer) and not isinstance(value, bool) and value >= low
 
 
+def check_num_envs(num_envs: Any, name: str = "num_envs") -> int:
+    """``num_envs`` as an int, checked before a vector env's maker builds anything.
+
+    Raises:
+        ValueError: Unless it is an integer >= 1, naming ``name`` and what came.
+
+    Example:
+        >>> check_num_envs(4), check_num_envs(np.int64(2))
+        (4, 2)
+    """
+    if not _is_int(num_envs, 1):
+        raise ValueError(f"{name} must be an integer >= 1, got {num_envs!r}")
+    return int(num_envs)
+
+
 def _frozen(value: Any) -> Any:
     """An array-like as nested tuples of its numbers, so that configs compare by value."""
     listed = np.asarray(value).tolist()
@@ -92,7 +107,7 @@ class EncodingConfig:
     :class:`~pi_gym.ProprioObservation` takes; a wrapper's :attr:`config` holds them as resolved on its env
     (bounds, morphology and pass-through entries found), so that it rebuilds the same observations. Values
     are checked here; numbers become Python numbers, sequences tuples and arrays nested tuples, so configs
-    compare by value.
+    compare by value. They are not hashable (bounds, source and a head are not).
 
     Example:
         >>> import gymnasium as gym, pi_gym
@@ -101,6 +116,8 @@ class EncodingConfig:
         >>> env.observation_space["joint_pos"].shape, config.replace(window=8).window
         ((3, 20, 20), 8)
     """
+
+    __hash__ = None  # type: ignore[assignment]  # the same for every config, not only some
 
     window: int = 10
     """Steps per PI, ``w >= 3``; a leg image is ``(3, rows*2w, cols*2w)``, a trunk one ``(3, 2w, 2w)``."""
@@ -211,17 +228,26 @@ class EncodingConfig:
 
         Raises:
             ValueError: If an extraction field set here (not at its default) is neither ``given``'s nor
-                ``resolved``'s.
+                ``resolved``'s, naming each with both values.
+
+        Example:
+            >>> import gymnasium as gym, pi_gym
+            >>> proprio = pi_gym.ProprioObservation(gym.make("Ant-v5"), signals=("joint_pos",))
+            >>> EncodingConfig(window=5).adopt(proprio.given_config, proprio.config, "the env").signals
+            ('joint_pos',)
         """
-        differ = [
-            name
+        differ = {
+            name: (getattr(self, name), getattr(given, name))
             for name in EXTRACTION_FIELDS
             if getattr(self, name) not in (_DEFAULTS[name], getattr(given, name), getattr(resolved, name))
-        ]
+        }
         if differ:
+            settings = "; ".join(
+                f"{name} given {mine!r}, its {theirs!r}" for name, (mine, theirs) in differ.items()
+            )
             raise ValueError(
-                f"{differ} belong to their pi_gym.ProprioObservation: {where} already extracts "
-                "proprioception, with other values"
+                f"{where} already extracts proprioception with its pi_gym.ProprioObservation's settings: "
+                + settings
             )
         return self.replace(**resolved.extraction)
 

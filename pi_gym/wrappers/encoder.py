@@ -33,7 +33,12 @@ if TYPE_CHECKING:
 def load_head(
     contact_head: str | Path | ContactHead | None, env: gym.Env | None = None
 ) -> ContactHead | None:
-    """The contact head asked for, if any (one made per robot, for ``env``'s); torch is imported only then."""
+    """The contact head asked for, if any (one made per robot, for ``env``'s); torch is imported only then.
+
+    Example:
+        >>> load_head(None) is None, load_head("b2").card.name
+        (True, 'b2')
+    """
     if contact_head is None:
         return None
     from ..contact.head import load_contact_head
@@ -46,6 +51,12 @@ def extracts(call: Callable[..., Sequence[Any]]) -> bool:
 
     ``call`` is a Gymnasium vector env's ``call`` or an SB3 ``VecEnv``'s ``env_method``; asking
     ``has_wrapper_attr`` raises in no worker, where ``get_attr`` would shut an async one down.
+
+    Example:
+        >>> import gymnasium as gym, pi_gym
+        >>> venv = gym.make_vec("Ant-v5", 2, wrappers=[pi_gym.ProprioObservation])
+        >>> extracts(venv.call), extracts(gym.make_vec("Ant-v5", 2).call)
+        (True, False)
     """
     return all(call("has_wrapper_attr", "layout"))
 
@@ -67,6 +78,13 @@ def sub_env_config(
     Raises:
         ValueError: If the sub-environments do not extract, or do not share their layout and bounds, or
             ``config`` sets extraction fields that differ from theirs.
+
+    Example:
+        >>> import gymnasium as gym, pi_gym
+        >>> venv = gym.make_vec("Ant-v5", 2, wrappers=[pi_gym.ProprioObservation])
+        >>> layout, config = sub_env_config(venv.call, venv.get_attr, EncodingConfig(window=5), "vector env")
+        >>> layout.signals == config.signals, config.window
+        (True, 5)
     """
     if not extracts(call):
         raise ValueError(
@@ -202,6 +220,15 @@ class BatchEncoder:
         Returns:
             The batched PI observation, and the final PI observation of every ended episode by stream
             (``SAME_STEP`` mode only; empty otherwise).
+
+        Example:
+            >>> import gymnasium as gym, pi_gym
+            >>> env = pi_gym.ProprioObservation(gym.make("Ant-v5"))
+            >>> encoder = BatchEncoder(env.observation_space, env.layout, env.bounds, 1)
+            >>> _ = encoder.reset(env.reset(seed=0)[0][None])
+            >>> obs, finals = encoder.step(env.step(env.action_space.sample())[0][None], np.zeros(1, bool))
+            >>> obs["foot_vel"].shape, finals
+            ((1, 3, 40, 40), {})
         """
         samples, extras = self._split(obs)
         done = np.asarray(done, dtype=bool)

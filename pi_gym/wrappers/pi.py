@@ -31,8 +31,9 @@ class PIObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     step appends one.
 
     Args:
-        env: Any legged environment (see :class:`ProprioObservation`), or a ProprioObservation (then the
-            extraction settings are its own: ``config`` may leave them unset or repeat them).
+        env: Any legged environment (see :class:`ProprioObservation`), or one with a ProprioObservation
+            among its wrappers that keep its observations (then the extraction settings are its own:
+            ``config`` may leave them unset or repeat them).
         config: The settings, :class:`~pi_gym.EncodingConfig`: window, signals, bounds, contact head, ...
         **settings: The fields of :class:`~pi_gym.EncodingConfig` as keywords (``window=5``), instead of
             ``config``.
@@ -50,7 +51,7 @@ class PIObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         gym.utils.RecordConstructorArgs.__init__(self, config=config)
         env, config = prepare_extraction(env, config)
         gym.Wrapper.__init__(self, env)
-        self.layout, self.bounds = env.layout, env.bounds
+        self.layout, self.bounds = env.get_wrapper_attr("layout"), env.get_wrapper_attr("bounds")
         self.encoder = BatchEncoder(env.observation_space, self.layout, self.bounds, 1, config=config)
         """The encoding stage: histories and images (:class:`~pi_gym.wrappers.encoder.BatchEncoder`)."""
         self.config, self.contact_head = self.encoder.config, self.encoder.contact_head

@@ -116,15 +116,19 @@ class ProprioObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return self._observation(obs), reward, terminated, truncated, info
 
 
-def prepare_extraction(env: gym.Env, config: EncodingConfig) -> tuple[ProprioObservation, EncodingConfig]:
+def prepare_extraction(env: gym.Env, config: EncodingConfig) -> tuple[gym.Env, EncodingConfig]:
     """``env`` extracting proprioception, and ``config`` resolved on it, for every copy of ``env`` to share.
 
     Loads the contact head (one made per robot is made for ``env``'s) and checks ``env`` against it; with a
-    head of PIs and no ``bounds``, its bounds for the robot are used. An env that is not yet a
-    :class:`ProprioObservation` is wrapped in one, which resolves morphology, bounds and pass-through entries
-    (calibrating at most once); one that is must agree with ``config`` (see :meth:`EncodingConfig.adopt`).
-    The config returned holds them, and the loaded head: ``ProprioObservation(copy, **config.extraction)``
-    gives each copy the same layout without resolving anything again.
+    head of PIs and no ``bounds``, its bounds for the robot are used. An env with no
+    :class:`ProprioObservation` in its wrappers is wrapped in one, which resolves morphology, bounds and
+    pass-through entries (calibrating at most once); one with it (e.g. under ``RecordEpisodeStatistics``) is
+    returned as it is, and must agree with ``config`` (see :meth:`EncodingConfig.adopt`). The config returned
+    holds them, and the loaded head: ``ProprioObservation(copy, **config.extraction)`` gives each copy the
+    same layout without resolving anything again.
+
+    Raises:
+        ValueError: If a wrapper above the env's :class:`ProprioObservation` changes its observation space.
 
     Example:
         >>> probe, config = prepare_extraction(gym.make("Ant-v5"), EncodingConfig(window=5))
@@ -135,12 +139,26 @@ def prepare_extraction(env: gym.Env, config: EncodingConfig) -> tuple[ProprioObs
     if head is not None:
         head.check_env(env)
     config = config.replace(contact_head=head)
-    if isinstance(env, ProprioObservation):
-        return env, config.adopt(env.given_config, env.config, "the env")
+    if (proprio := _proprio_wrapper(env)) is not None:
+        if env.observation_space != proprio.observation_space:
+            raise ValueError(
+                f"{env} changes the observations of the pi_gym.ProprioObservation inside it: wrap the PIs "
+                "around the ProprioObservation, and such wrappers around the PIs"
+            )
+        return env, config.adopt(proprio.given_config, proprio.config, "the env")
     if head is not None and config.bounds is None:
         config = config.replace(bounds=head.bounds_for(env))
     proprio = ProprioObservation(env, **config.extraction)
     return proprio, config.replace(**proprio.config.extraction)
+
+
+def _proprio_wrapper(env: gym.Env) -> ProprioObservation | None:
+    """The :class:`ProprioObservation` among ``env``'s wrappers, if any."""
+    while isinstance(env, gym.Wrapper):
+        if isinstance(env, ProprioObservation):
+            return env
+        env = env.env
+    return None
 
 
 def probe_extraction(
@@ -152,6 +170,8 @@ def probe_extraction(
         >>> probe_extraction("Ant-v5", EncodingConfig()).bounds.sources["joint_vel"]
         'preset:ant'
     """
-    probe, config = prepare_extraction(gym.make(env_id, **(env_kwargs or {})), config)
-    probe.close()
-    return config
+    env = gym.make(env_id, **(env_kwargs or {}))
+    try:
+        return prepare_extraction(env, config)[1]
+    finally:
+        env.close()

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecEnvWrapper
 
-from .config import EncodingConfig
+from .config import EncodingConfig, check_num_envs
 from .encoder import BatchEncoder, sub_env_config
 from .proprio import ProprioObservation, probe_extraction
 
@@ -107,6 +107,7 @@ def make_sb3_vec_env(
         >>> venv.observation_space["foot_vel"].shape
         (3, 40, 40)
     """
+    n_envs = check_num_envs(n_envs, "n_envs")
     env_kwargs = env_kwargs or {}
     config = probe_extraction(env_id, EncodingConfig.build(config, **settings), env_kwargs)
     factory: Callable[[], gym.Env] = partial(monitored_proprio_env, env_id, env_kwargs, config.extraction)

@@ -19,8 +19,14 @@ def _extracting(env: VectorEnv, config: EncodingConfig) -> tuple[VectorEnv, Enco
 
     The sub-environments of a plain ``SyncVectorEnv`` are reached and wrapped, all sharing the extraction
     resolved on the first (and the contact head, made for its robot), which ``config`` is returned with.
+    A vector env with wrappers (``RecordEpisodeStatistics``) is asked through the one it wraps.
     """
-    if extracts(env.call):
+    if not callable(getattr(env.unwrapped, "call", None)):
+        raise ValueError(
+            f"{env.unwrapped!r} has no call(), through which the PIs ask each sub-environment for its "
+            "layout: use a Gymnasium SyncVectorEnv or AsyncVectorEnv"
+        )
+    if extracts(env.unwrapped.call):
         return env, config
     if not isinstance(env, SyncVectorEnv):
         raise ValueError(
@@ -31,8 +37,10 @@ def _extracting(env: VectorEnv, config: EncodingConfig) -> tuple[VectorEnv, Enco
     first, config = prepare_extraction(env.envs[0], config)
     wrapped = [first, *(ProprioObservation(e, **config.extraction) for e in env.envs[1:])]
     extracting = SyncVectorEnv(
-        [lambda e=e: e for e in wrapped], copy=env.copy, autoreset_mode=env.metadata["autoreset_mode"]
-    )
+        [lambda e=e: e for e in wrapped], copy=env.copy, autoreset_mode=env.metadata["autoreset_mode"],
+        observation_mode=env.observation_mode if isinstance(env.observation_mode, str) else "same",
+    )  # fmt: skip
+    extracting.spec = env.spec
     return extracting, config
 
 
@@ -68,7 +76,8 @@ class PIVectorObservation(VectorWrapper):
     def __init__(self, env: VectorEnv, *, config: EncodingConfig | None = None, **settings: Any) -> None:
         env, config = _extracting(env, EncodingConfig.build(config, **settings))
         super().__init__(env)
-        self.layout, config = sub_env_config(self.env.call, self.env.get_attr, config, "vector env")
+        base = self.env.unwrapped
+        self.layout, config = sub_env_config(base.call, base.get_attr, config, "vector env")
         self.bounds = config.bounds
         self.encoder = BatchEncoder(
             self.env.single_observation_space, self.layout, self.bounds, self.num_envs, config=config,
