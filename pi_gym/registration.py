@@ -77,7 +77,11 @@ def make_vec(
         wrappers=[partial(ProprioObservation, **config.extraction)],
         **(env_kwargs or {}),
     )  # fmt: skip
-    return PIVectorObservation(venv, config=config)
+    try:
+        return PIVectorObservation(venv, config=config)
+    except Exception:
+        venv.close()  # its workers, if async
+        raise
 
 
 def make_registered(base_id: str, env_kwargs: dict[str, Any] | None = None, **settings: Any) -> PIObservation:

@@ -307,9 +307,13 @@ def test_vector_wrapper_refuses_extraction_arguments_for_sub_envs_that_extract()
         PIVectorObservation(venv, bounds={"joint_vel": (-1, 1)})
 
 
-@pytest.mark.parametrize("vec_cls", [DummyVecEnv, SubprocVecEnv])
-def test_sb3_vec_env(vec_cls):
-    venv = make_sb3_vec_env("Ant-v5", 2, vec_env_cls=vec_cls, env_kwargs={"max_episode_steps": 3})
+@pytest.mark.parametrize(
+    ("vec_cls", "vec_kwargs"), [(DummyVecEnv, None), (SubprocVecEnv, {"start_method": "spawn"})]
+)
+def test_sb3_vec_env(vec_cls, vec_kwargs):
+    venv = make_sb3_vec_env(
+        "Ant-v5", 2, vec_env_cls=vec_cls, vec_env_kwargs=vec_kwargs, env_kwargs={"max_episode_steps": 3}
+    )
     obs = venv.reset()
     assert obs["joint_pos"].shape == (2, 3, 40, 40)
     for _ in range(3):

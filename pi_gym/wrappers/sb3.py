@@ -92,13 +92,15 @@ def make_sb3_vec_env(
     *,
     config: EncodingConfig | None = None,
     vec_env_cls: type[DummyVecEnv] | type[SubprocVecEnv] = DummyVecEnv,
+    vec_env_kwargs: dict[str, Any] | None = None,
     env_kwargs: dict[str, Any] | None = None,
     **settings: Any,
 ) -> PIVecEnv:
     """An SB3 ``VecEnv`` of ``env_id`` with PI observations; the extraction resolved once, shared by all.
 
-    Takes the arguments of :func:`pi_gym.make_vec`, with SB3's ``vec_env_cls`` for its
-    ``vectorization_mode``: the settings (:class:`~pi_gym.EncodingConfig`, or its fields as keywords) are
+    Takes the arguments of :func:`pi_gym.make_vec`, with SB3's ``vec_env_cls`` and ``vec_env_kwargs`` (as
+    SB3's ``make_vec_env`` takes them, e.g. ``{"start_method": "spawn"}``) for its ``vectorization_mode``
+    and ``vector_kwargs``: the settings (:class:`~pi_gym.EncodingConfig`, or its fields as keywords) are
     resolved on a probe env (:func:`~pi_gym.wrappers.proprio.probe_extraction`); every sub-environment's
     :class:`~pi_gym.ProprioObservation` gets their extraction, the :class:`PIVecEnv` around them the rest.
 
@@ -111,4 +113,9 @@ def make_sb3_vec_env(
     env_kwargs = env_kwargs or {}
     config = probe_extraction(env_id, EncodingConfig.build(config, **settings), env_kwargs)
     factory: Callable[[], gym.Env] = partial(monitored_proprio_env, env_id, env_kwargs, config.extraction)
-    return PIVecEnv(vec_env_cls([factory] * n_envs), config=config)
+    venv = vec_env_cls([factory] * n_envs, **(vec_env_kwargs or {}))
+    try:
+        return PIVecEnv(venv, config=config)
+    except Exception:
+        venv.close()  # its workers, if subprocesses
+        raise
