@@ -250,3 +250,61 @@ def test_a_head_of_raw_windows_refuses_a_missing_or_misshapen_window():
     model, card = load_model("b2-mlp")
     with pytest.raises(ValueError, match=r"takes 54 features per step, but its signals .* give 42"):
         ContactHead(model, replace(card, signals=card.signals[1:]))
+
+
+@pytest.mark.parametrize("backend", ["torch", "onnxruntime"])
+def test_a_pi_head_refuses_images_of_another_dtype_or_shape_and_reads_an_empty_batch(backend):
+    head = ContactHead.from_pretrained("b2", backend=backend)
+    obs = _observations("b2", head, steps=2)
+    with pytest.raises(ValueError, match=r"reads 'joint_pos' as uint8 PIs \(B, 3, 40, 40\), got float32"):
+        head.predict({k: v.astype(np.float32) for k, v in obs.items()})  # 0..255 floats read as 0..1 before
+    with pytest.raises(
+        ValueError, match=r"'joint_pos' as uint8 PIs \(B, 3, 40, 40\), got uint8 \(2, 3, 40, 20\)"
+    ):
+        head.predict({**obs, "joint_pos": obs["joint_pos"][..., :20]})
+    with pytest.raises(ValueError, match=r"reads one batch size, got \{'joint_pos': 1, 'joint_vel': 2"):
+        head.predict({**obs, "joint_pos": obs["joint_pos"][:1]})
+    assert head.predict({k: v[:0] for k, v in obs.items()}).shape == (0, 4)
+
+
+def test_contact_probabilities_stay_within_0_and_1():
+    logits = torch.randn(100_000, 16, generator=torch.Generator().manual_seed(0)) * 30
+    p = contact_probabilities(logits)  # the marginal sums pass 1 by float rounding, unclipped
+    assert p.max() <= 1.0 and p.min() >= 0.0
+    torch.testing.assert_close(
+        contact_probabilities(logits, temperature=2.0), contact_probabilities(logits / 2)
+    )
+
+
+def test_a_bundled_head_s_name_is_the_bundled_head_whatever_folder_shares_it(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "b2").mkdir()  # e.g. a dataset folder of that name
+    assert ContactHead.from_pretrained("b2").card.name == "b2"
+    with pytest.raises(ValueError, match=r"b2/card\.json is not a readable model card"):
+        ContactHead.from_pretrained("./b2")
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"temperature": 0.0}, r"temperature must be a finite number > 0, got 0\.0"),
+        ({"temperature": -1.15}, r"temperature must be a finite number > 0, got -1\.15"),
+        ({"control_dt": -0.02}, r"control_dt must be seconds > 0, got -0\.02"),
+        (
+            {"signals": ["joint_pos", "bogus"]},
+            r"expected distinct signal names from .*, got \['joint_pos', 'bogus'\]",
+        ),
+        (
+            {"model": {"kind": "light_cnn", "config": {"bogus": 1}}},
+            r"its model 'light_cnn' cannot be built: .*bogus",
+        ),
+    ],
+)
+def test_a_damaged_card_is_a_one_line_error_naming_its_file(tmp_path, change, match):
+    source = Path(str(resources.files("pi_gym") / "contact" / "pretrained" / "b2"))
+    shutil.copytree(source, tmp_path / "b2")
+    card = tmp_path / "b2" / "card.json"
+    card.write_text(json.dumps({**json.loads(card.read_text()), **change}))
+    with pytest.raises(ValueError, match=match) as err:
+        load_model(tmp_path / "b2")
+    assert "card.json" in str(err.value) and "\n" not in str(err.value)

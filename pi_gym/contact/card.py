@@ -17,6 +17,7 @@ stride (:func:`upgraded`), so the bundled cards are read as they were written.
 from __future__ import annotations
 
 import json
+import math
 import types
 from collections.abc import Mapping, Sequence
 from dataclasses import MISSING, asdict, dataclass, fields
@@ -25,6 +26,7 @@ from typing import Any, Union, get_args, get_origin, get_type_hints
 
 from ..bounds import Bounds
 from ..morphology import Morphology
+from ..signals import check_signals
 from ..timing import DEFAULT_CONTROL_DT
 from .recipe import RENAMED_SETTINGS, AdaptationConfig, TrainConfig, settings
 
@@ -210,11 +212,17 @@ class ModelCard:
         if missing:
             raise ValueError(f"the model card lacks the entries {missing}")
         bounds = data["bounds"]
+        control_dt, temperature = data.get("control_dt") or DEFAULT_CONTROL_DT, data.get("temperature", 1.0)
+        rates = control_dt.values() if isinstance(control_dt, Mapping) else [control_dt]
+        if not all(map(_positive, rates)):
+            raise ValueError(f"the model card's control_dt must be seconds > 0, got {control_dt!r}")
+        if not _positive(temperature):
+            raise ValueError(f"the model card's temperature must be a finite number > 0, got {temperature!r}")
         return cls(
             name=data["name"],
             model=_build(ModelSpec, data["model"], "the card's model"),
             robots=tuple(data["robots"]),
-            signals=tuple(data["signals"]),
+            signals=check_signals(data["signals"]),
             window=data["window"],
             morphology=Morphology.from_dict(data),
             encoding_version=data["encoding_version"],
@@ -222,9 +230,9 @@ class ModelCard:
             dataset=_build(DatasetRecord, data["dataset"], "the card's dataset record"),
             training=TrainingRecord.from_dict(data["training"]),
             metrics=data["metrics"],
-            control_dt=data.get("control_dt") or DEFAULT_CONTROL_DT,
+            control_dt=control_dt,
             normalization=data.get("normalization"),
-            temperature=data.get("temperature", 1.0),
+            temperature=temperature,
             calibration=data.get("calibration"),
         )
 
@@ -364,6 +372,12 @@ def _renamed(data: Mapping[str, Any], renamed: Mapping[str, str], what: str) -> 
     if both:
         raise ValueError(f"{what} holds {', '.join(both)} under both its old and its new name")
     return {renamed.get(k, k): v for k, v in data.items()}
+
+
+def _positive(value: Any) -> bool:
+    """Whether ``value`` is a finite number > 0 (not a bool)."""
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    return number and math.isfinite(value) and value > 0
 
 
 def _check_keys(data: Mapping[str, Any], known: Sequence[str], what: str) -> None:

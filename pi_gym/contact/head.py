@@ -28,6 +28,7 @@ from ..adapters import robot_name
 from ..bounds import Bounds
 from ..datasets.tiles import pi_tiles, tile_names
 from ..encoding import ENCODING_VERSION
+from ..extras import require
 from ..morphology import Morphology
 from ..signals import Layout
 from ..sources import WINDOW_KEY
@@ -46,21 +47,40 @@ installed, the faster by ``benchmarks/contact_head.py``, else torch)."""
 
 
 def resolve_backend(backend: Backend) -> Literal["torch", "onnxruntime"]:
-    """The backend ``backend`` names; ``auto`` is onnxruntime when onnx and onnxruntime are installed."""
+    """The backend ``backend`` names; ``auto`` is onnxruntime when onnx and onnxruntime are installed.
+
+    Raises:
+        MissingExtraError: For ``onnxruntime`` without the ``onnx`` extra.
+        ValueError: For a backend that is none of them.
+
+    Example:
+        >>> resolve_backend("torch")
+        'torch'
+    """
     has_ort = all(importlib.util.find_spec(m) is not None for m in ("onnx", "onnxruntime"))
     if backend == "auto":
         return "onnxruntime" if has_ort else "torch"
     if backend == "onnxruntime" and not has_ort:
-        raise ValueError("backend 'onnxruntime' needs onnx and onnxruntime: pip install pi-gym[onnx]")
+        for module in ("onnx", "onnxruntime"):
+            require(module, "onnx", "the contact heads' onnxruntime backend")
     if backend not in ("torch", "onnxruntime"):
         raise ValueError(f"backend must be 'auto', 'torch' or 'onnxruntime', got {backend!r}")
     return backend
 
 
+def _pretrained_root() -> Path:
+    """The folder of the bundled heads."""
+    return Path(str(resources.files("pi_gym") / "contact" / "pretrained"))
+
+
 def pretrained_names() -> list[str]:
-    """Names of the contact heads bundled with pi-gym."""
-    root = resources.files("pi_gym") / "contact" / "pretrained"
-    return sorted(p.name for p in root.iterdir() if p.is_dir() and (p / CARD).is_file())
+    """Names of the contact heads bundled with pi-gym.
+
+    Example:
+        >>> "b2" in pretrained_names()
+        True
+    """
+    return sorted(p.name for p in _pretrained_root().iterdir() if p.is_dir() and (p / CARD).is_file())
 
 
 def _walking_agreement(metrics: dict[str, Any]) -> float | None:
@@ -97,7 +117,10 @@ def bundled_heads() -> list[dict[str, Any]]:
 
 
 def model_dir(name_or_dir: str | Path) -> Path:
-    """The directory of a saved model: ``name_or_dir`` itself, or the bundled head of that name.
+    """The directory of a saved model: the bundled head of that name, or ``name_or_dir`` itself.
+
+    A bundled head's name as a ``str`` is that head, even where the working directory holds a folder of the
+    name (a dataset ``b2/``, say); ``"./b2"`` or ``Path("b2")`` is the folder.
 
     Raises:
         ValueError: If it is neither, naming the bundled heads.
@@ -106,11 +129,10 @@ def model_dir(name_or_dir: str | Path) -> Path:
         >>> model_dir("b2").name
         'b2'
     """
-    path = Path(name_or_dir)
-    if path.is_dir():
-        return path
-    if str(name_or_dir) in pretrained_names():
-        return Path(str(resources.files("pi_gym") / "contact" / "pretrained" / str(name_or_dir)))
+    if isinstance(name_or_dir, str) and name_or_dir in pretrained_names():
+        return _pretrained_root() / name_or_dir
+    if Path(name_or_dir).is_dir():
+        return Path(name_or_dir)
     raise ValueError(
         f"{str(name_or_dir)!r} is neither a saved model directory nor a bundled head; bundled heads: "
         f"{pretrained_names()}"
@@ -152,7 +174,10 @@ def load_model(name_or_dir: str | Path) -> tuple[nn.Module, ModelCard]:
         raise ValueError(
             f"{path / WEIGHTS} is not a readable safetensors file (corrupt or truncated?): {err}"
         ) from None
-    model = build_model(card.model.kind, card.model.config)
+    try:
+        model = build_model(card.model.kind, card.model.config)
+    except (TypeError, ValueError, AttributeError) as err:
+        raise ValueError(f"{path / CARD}: its model {card.model.kind!r} cannot be built: {err}") from None
     try:
         model.load_state_dict(state)
     except RuntimeError as err:
@@ -377,10 +402,18 @@ class ContactHead:
                 f"lacks {missing} (it has {sorted(observation)})"
             )
         if self.uses_pis:
-            return {
-                s: np.ascontiguousarray(observation[s] if observation[s].ndim == 4 else observation[s][None])
-                for s in self.signals
-            }
+            images = {s: np.asarray(observation[s]) for s in self.signals}
+            images = {s: np.ascontiguousarray(v if v.ndim == 4 else v[None]) for s, v in images.items()}
+            for s, image in images.items():
+                if image.dtype != np.uint8 or image.shape[1:] != self._image_shape(s):
+                    raise ValueError(
+                        f"contact head {self.card.name!r} reads {s!r} as uint8 PIs (B, "
+                        f"{', '.join(map(str, self._image_shape(s)))}), got {image.dtype} {image.shape}"
+                    )
+            if len({len(v) for v in images.values()}) > 1:
+                sizes = {s: len(v) for s, v in images.items()}
+                raise ValueError(f"contact head {self.card.name!r} reads one batch size, got {sizes}")
+            return images
         window = np.asarray(observation[WINDOW_KEY], dtype=np.float32)
         window = window if window.ndim == 3 else window[None]
         if window.shape[1:] != (self.window, self.layout.size):
@@ -411,14 +444,16 @@ class ContactHead:
         path.write_bytes(self._graph())
         return path
 
+    def _image_shape(self, signal: str) -> tuple[int, int, int]:
+        """The shape of one PI of ``signal`` the head reads, ``(3, H, W)``."""
+        rows, cols = self.layout.shape(signal)[:2]
+        return 3, 2 * self.window * rows, 2 * self.window * cols
+
     def _graph(self) -> bytes:
         from .onnx import graph_bytes, head_graph
 
         if self.uses_pis:
-            examples = {
-                s: np.zeros((1, 3, *(2 * self.window * n for n in self.layout.shape(s)[:2])), np.uint8)
-                for s in self.signals
-            }
+            examples = {s: np.zeros((1, *self._image_shape(s)), np.uint8) for s in self.signals}
         else:
             examples = {WINDOW_KEY: np.zeros((1, self.window, self.layout.size), np.float32)}
         card = {**self.card.to_dict(), "control_dt": self.control_dt}  # the rate to sample at, resolved
@@ -437,9 +472,17 @@ class ContactHead:
                 :data:`~pi_gym.sources.WINDOW_KEY` (other keys ignored).
 
         Raises:
-            ValueError: If one of the head's inputs is missing, or a window has another shape.
+            ValueError: If one of the head's inputs is missing, a PI is not uint8 of the head's shape, the
+                signals' batches differ in size, or a window has another shape.
+
+        Example:
+            >>> head = ContactHead.from_pretrained("b2-mlp", backend="torch")
+            >>> head.predict({WINDOW_KEY: np.zeros((2, head.window, head.layout.size), np.float32)}).shape
+            (2, 4)
         """
         inputs = self._inputs(observation)
+        if len(next(iter(inputs.values()))) == 0:
+            return np.zeros((0, len(self.legs)), np.float32)
         if self.backend == "torch":
             x = pi_tiles(inputs, self.layout) if self.uses_pis else inputs[WINDOW_KEY]
             return self.probabilities(x)
@@ -483,10 +526,10 @@ class ContactHead:
         The torch backend's path: PI tiles ``(N, n_tiles, 3, 2w, 2w)`` (:func:`~pi_gym.datasets.pi_tiles`)
         or raw windows ``(N, w, n_features)``, as :meth:`dataset_inputs` gives them.
         """
+        if len(x) == 0:
+            return np.zeros((0, len(self.legs)), np.float32)
         logits = batched_logits(self.model, torch.from_numpy(np.ascontiguousarray(x)), batch_size)
-        if self.temperature != 1.0:
-            logits = logits / self.temperature
-        return contact_probabilities(logits, len(self.legs)).numpy().astype(np.float32)
+        return contact_probabilities(logits, len(self.legs), self.temperature).numpy().astype(np.float32)
 
 
 def load_contact_head(contact_head: str | Path | ContactHead, env: gym.Env | None = None) -> ContactHead:

@@ -337,14 +337,19 @@ def predict_logits(model: nn.Module, x: torch.Tensor, batch_size: int = 1024) ->
     return batched_logits(model, x, batch_size)
 
 
-def contact_probabilities(logits: torch.Tensor, n_legs: int = 4) -> torch.Tensor:
+def contact_probabilities(logits: torch.Tensor, n_legs: int = 4, temperature: float = 1.0) -> torch.Tensor:
     """Per-foot contact probabilities ``(B, n_legs)``: marginals of the softmax over the states.
+
+    The logits are divided by ``temperature`` first (a card's, fitted on its validation split); the sums
+    are clipped to [0, 1], which float rounding can pass by 1e-7.
 
     Example:
         >>> p = contact_probabilities(torch.full((1, 16), -30.0).index_fill(1, torch.tensor([9]), 30.0))
         >>> p.round().tolist()
         [[1.0, 0.0, 0.0, 1.0]]
     """
+    if temperature != 1.0:
+        logits = logits / temperature
     probs = torch.softmax(logits, dim=-1)
     contacts = state_contacts(np.arange(probs.shape[-1]), n_legs)  # (n_states, n_legs), the one bit order
-    return probs @ torch.as_tensor(contacts, dtype=probs.dtype, device=probs.device)
+    return (probs @ torch.as_tensor(contacts, dtype=probs.dtype, device=probs.device)).clamp(0.0, 1.0)

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from torch import nn
 
 from ..datasets.tiles import pi_tiles, tile_names
+from ..extras import require
 from ..signals import SIGNALS, Layout
 from ..sources import WINDOW_KEY
 from .inputs import ModelInput
@@ -70,9 +71,7 @@ class HeadGraph(nn.Module):
 
     def probabilities(self, logits: torch.Tensor) -> torch.Tensor:
         """Per-foot probabilities of the model's logits, after the temperature."""
-        if self.temperature != 1.0:
-            logits = logits / self.temperature
-        return contact_probabilities(logits, len(self.layout.morphology.legs))
+        return contact_probabilities(logits, len(self.layout.morphology.legs), self.temperature)
 
 
 class PatchHeadGraph(HeadGraph):
@@ -168,7 +167,7 @@ def head_graph(model: nn.Module, layout: Layout, temperature: float = 1.0) -> He
 
 def graph_bytes(graph: HeadGraph, examples: dict[str, NDArray], card: dict[str, Any]) -> bytes:
     """``graph`` as a serialised ONNX model holding ``card``, traced on ``examples`` (its inputs by name)."""
-    import onnx  # the onnx extra
+    onnx = require("onnx", "onnx", "exporting a contact head to ONNX")
 
     signals = list(graph.input_names)
     inputs = tuple(torch.from_numpy(np.ascontiguousarray(examples[s])) for s in signals)
@@ -186,8 +185,7 @@ def graph_bytes(graph: HeadGraph, examples: dict[str, NDArray], card: dict[str, 
 
 def session(model: bytes, threads: int) -> onnxruntime.InferenceSession:
     """An onnxruntime CPU session of a serialised ONNX model with ``threads`` intra-op threads."""
-    import onnxruntime
-
+    onnxruntime = require("onnxruntime", "onnx", "running a contact head with onnxruntime")
     options = onnxruntime.SessionOptions()
     options.intra_op_num_threads, options.inter_op_num_threads = threads, 1
     return onnxruntime.InferenceSession(model, options, providers=["CPUExecutionProvider"])
