@@ -55,6 +55,10 @@ def test_every_bundled_card_loads_and_writes_back_its_file_plus_the_defaults(nam
     }
     assert written == expected
     assert load_model(name)[1] == card
+    # its commands rerun from a checkout: each writes the directory the card names, by a relative path
+    outs = [command.split(" --out ")[1].split()[0] for command in card.dataset.commands]
+    assert outs == list(card.dataset.dirs), outs
+    assert not Path(card.training.command.split(" --out ")[1].split()[0]).is_absolute()
 
 
 def test_the_card_is_read_by_attribute_with_typed_parts():
