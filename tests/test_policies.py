@@ -12,11 +12,13 @@ from gymnasium import spaces
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.vec_env import SubprocVecEnv
 
+import pi_gym
 from pi_gym import PIObservation
 from pi_gym.cli import main
 from pi_gym.contact import load_model, pretrained_names
 from pi_gym.datasets import pi_tiles, tile_names
 from pi_gym.policies import ENCODERS, PIExtractor, PIPolicy, PISACPolicy
+from pi_gym.policies.ablations import ShuffledTiles
 from pi_gym.policies.train import (
     OBS_MODES,
     RunConfig,
@@ -77,16 +79,31 @@ def test_patch_encoder_embeds_every_tile_alone_and_fuses_them_in_tile_order():
     env.close()
 
 
+def test_leg_grids_without_a_trunk_image_are_cut_into_tiles_of_the_side_given():
+    legs = pi_gym.make("Ant-v5", signals=("joint_pos", "joint_vel")).observation_space  # two 2 x 2 grids
+    with pytest.raises(
+        ValueError, match=r"leg grids \['joint_pos', 'joint_vel'\] come without a trunk image"
+    ):
+        PIExtractor(legs)  # the smallest side, 40, would make each grid one tile
+    extractor = PIExtractor(legs, tile=20)
+    assert extractor.side == 20 and extractor.grids == {"joint_pos": (2, 2), "joint_vel": (2, 2)}
+    assert ShuffledTiles(make_sb3_vec_env("Ant-v5", 1, signals=("joint_pos",)), tile=20).grids == {
+        "joint_pos": (2, 2)
+    }
+
+
 def test_extractor_errors_name_the_key_and_shape():
     image = spaces.Box(0, 255, (3, 20, 20), np.uint8)
     with pytest.raises(ValueError, match="'flags' is MultiBinary"):
         PIExtractor(spaces.Dict({"a": image, "flags": spaces.MultiBinary(3)}))
-    with pytest.raises(ValueError, match=r"'b' of shape \(3, 30, 30\) is not a grid of 20 x 20"):
+    with pytest.raises(ValueError, match=r"'b' of shape \(3, 30, 30\) is no grid of 20 x 20"):
         PIExtractor(spaces.Dict({"a": image, "b": spaces.Box(0, 255, (3, 30, 30), np.uint8)}))
     with pytest.raises(ValueError, match=r"channel-first \(3, H, W\), got shape \(20, 20, 3\)"):
         PIExtractor(spaces.Dict({"a": spaces.Box(0, 255, (20, 20, 3), np.uint8)}))
     with pytest.raises(ValueError, match="Dict observation space"):
         PIExtractor(image)
+    with pytest.raises(ValueError, match=r"dtype float32 \(a VecNormalize normalizes images too unless"):
+        PIExtractor(spaces.Dict({"a": spaces.Box(-5, 5, (3, 20, 20), np.float32)}))
     with pytest.raises(ValueError, match=r"encoder must be one of \['patch', 'concat'\], got 'resnet'"):
         PIExtractor(spaces.Dict({"a": image}), encoder="resnet")
     with pytest.raises(ValueError, match="tile side 20 must be a multiple of patch, got patch=3"):
@@ -197,8 +214,13 @@ def test_ppo_rollouts_are_fitted_to_a_small_budget_or_rounded_up_with_a_note():
         RunConfig("Ant-v5", obs="rgb")
     with pytest.raises(ValueError, match=r"algo_kwargs of ppo: unexpected keyword argument 'bogus'"):
         RunConfig("Ant-v5", algo_kwargs={"bogus": 1})
-    with pytest.raises(ValueError, match=r"obs 'lstm' trains sb3-contrib's RecurrentPPO: give algo 'ppo'"):
-        RunConfig("Ant-v5", obs="lstm", algo="sac")
+    for obs in ("lstm", "tcn"):
+        with pytest.raises(ValueError, match=rf"obs '{obs}' has an actor-critic policy .*: give algo 'ppo'"):
+            RunConfig("Ant-v5", obs=obs, algo="sac")
+    with pytest.raises(ValueError, match=r"must be >= 1, got \{'eval_freq': 0, 'checkpoint_freq': -1\}$"):
+        RunConfig("Ant-v5", eval_freq=0, checkpoint_freq=-1)
+    with pytest.raises(ValueError, match=r"window must be at least 3 steps .*, got 2$"):
+        RunConfig("Ant-v5", window=2)
     assert set(OBS_MODES) == {
         "raw", "proprio", "proprio-stack", "tcn", "lstm", "pi", "pi+proprio", "pi+raw", "pi+contact",
         "pi-shuffled",
@@ -241,6 +263,17 @@ def test_pi_raw_runs_read_the_pis_beside_the_env_s_own_normalized_observation(tm
         make_env(RunConfig("pi_gym/B2-v0", obs="pi+raw"), 1, 0)
 
 
+def test_a_sac_run_reloads_and_scores_its_final_evaluation_again(tmp_path):
+    config = RunConfig(
+        "Ant-v5", algo="sac", obs="proprio", timesteps=64, n_envs=1, env_kwargs=SHORT, eval_freq=10_000,
+        eval_episodes=1, final_episodes=2,
+        algo_kwargs={"learning_starts": 32, "batch_size": 16, "buffer_size": 500},
+    )  # fmt: skip
+    record = train(config, tmp_path, progress=False)
+    again = evaluate(tmp_path, episodes=2, progress=False)  # SAC's pickled train_freq is not read
+    assert again["return"] == pytest.approx(record["final"]["return"])
+
+
 def test_loading_refuses_a_directory_that_is_not_a_run(tmp_path):
     with pytest.raises(ValueError, match="not a pi-gym training run"):
         load_agent(tmp_path)
@@ -276,6 +309,9 @@ def test_a_stopped_ppo_run_resumes_from_its_last_resume_point(tmp_path, stopping
     # 768 more steps
     count = json.loads((tmp_path / "normalization.json").read_text())["obs_rms"]["count"]
     assert count == pytest.approx(state["normalization"]["obs_rms"]["count"] + 4 + 768)
+    again = train(config, tmp_path, progress=False, log=logged.append, resume=True)  # a finished run
+    assert again == json.loads(json.dumps(record))
+    assert logged[-1] == f"{tmp_path} has trained all its 1024 steps: nothing to resume"
     with pytest.raises(
         ValueError, match=r"resume point of a run of another config \(seed: 0 there, 1 here\)"
     ):

@@ -76,8 +76,10 @@ def test_bytes_per_transition_and_a_size_that_does_not_fit():
 
 def test_sac_refuses_the_actor_critic_policy_by_name():
     venv = make_sb3_vec_env("Ant-v5", 1)
-    with pytest.raises(TypeError, match=r"SAC needs PISACPolicy: SAC\(PISACPolicy, env\)"):
+    with pytest.raises(AttributeError, match=r"SAC needs PISACPolicy: SAC\(PISACPolicy, env\)"):
         SAC(PIPolicy, venv, buffer_size=100, replay_buffer_class=PIReplayBuffer)
+    ppo = PIPolicy(venv.observation_space, venv.action_space, lambda _: 3e-4)
+    assert not hasattr(ppo, "actor") and ppo.features_extractor is not None  # other attributes as before
     venv.close()
 
 

@@ -39,7 +39,7 @@ class PIPolicy(MultiInputActorCriticPolicy):
     """Actor-critic policy (PPO, A2C) on PI observations: :class:`PIExtractor` features.
 
     SAC needs an actor and critics of its own: pass it :class:`PISACPolicy` (or the name ``"PIPolicy"``);
-    given this class, SAC stops with a ``TypeError`` that says so.
+    given this class, SAC stops with an ``AttributeError`` that says so (on the ``actor`` it reads first).
 
     Example:
         >>> from stable_baselines3 import PPO
@@ -50,17 +50,29 @@ class PIPolicy(MultiInputActorCriticPolicy):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **_pi_kwargs(kwargs))
 
-    @property
-    def actor(self) -> None:
-        """What SAC reads first from its policy; an actor-critic policy has none."""
-        raise TypeError(
-            "PIPolicy is an actor-critic policy for PPO and A2C; SAC needs PISACPolicy: "
-            "SAC(PISACPolicy, env) or SAC('PIPolicy', env)"
-        )
+    def __getattr__(self, name: str) -> Any:
+        if name == "actor":  # what SAC reads first from its policy; an actor-critic policy has none
+            raise AttributeError(
+                "PIPolicy is an actor-critic policy for PPO and A2C; SAC needs PISACPolicy: "
+                "SAC(PISACPolicy, env) or SAC('PIPolicy', env)"
+            )
+        return super().__getattr__(name)
 
 
 class PISACPolicy(SACMultiInputPolicy):
-    """SAC policy on PI observations: :class:`PIExtractor` features (shared by actor and critics' inputs)."""
+    """SAC policy on PI observations: a :class:`PIExtractor` for the actor and one for the critics.
+
+    As SB3's SAC policies (``share_features_extractor=False``); ``"PIPolicy"`` names it for SAC.
+
+    Example:
+        >>> from stable_baselines3 import SAC
+        >>> from pi_gym.policies.buffers import PIReplayBuffer
+        >>> from pi_gym.sb3 import make_sb3_vec_env
+        >>> model = SAC("PIPolicy", make_sb3_vec_env("Ant-v5", 1), buffer_size=100,
+        ...             replay_buffer_class=PIReplayBuffer)
+        >>> type(model.policy).__name__
+        'PISACPolicy'
+    """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **_pi_kwargs(kwargs))

@@ -14,17 +14,21 @@ import numpy as np
 from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
+from .extractors import tile_grids
+
 
 class ShuffledTiles(VecEnvWrapper):
     """PI observations whose tiles trade places at random, anew in every sample (and terminal observation).
 
-    Every uint8 image key ``(3, H, W)`` of the ``Dict`` observation is cut into square tiles of the smallest
-    image's side (a quadruped's leg images into four, its IMU images are one each); each sample's tiles are
-    permuted across all images, keys and positions together. Vector keys pass unchanged.
+    Every uint8 image key ``(3, H, W)`` of the ``Dict`` observation is cut into its square tiles
+    (:func:`~pi_gym.policies.extractors.tile_grids`: a quadruped's leg images into four, its IMU images are
+    one each); each sample's tiles are permuted across all images, keys and positions together. Vector keys
+    pass unchanged.
 
     Args:
         venv: A ``VecEnv`` of PI observations (e.g. :func:`pi_gym.sb3.make_sb3_vec_env`).
         seed: Seed of the permutations.
+        tile: The tiles' side, ``2 * window`` (by default a trunk image's).
 
     Example:
         >>> from pi_gym.sb3 import make_sb3_vec_env
@@ -33,7 +37,7 @@ class ShuffledTiles(VecEnvWrapper):
         (2, 3, 40, 40)
     """
 
-    def __init__(self, venv: VecEnv, seed: int = 0) -> None:
+    def __init__(self, venv: VecEnv, seed: int = 0, tile: int | None = None) -> None:
         super().__init__(venv)
         space = venv.observation_space
         self.keys = [k for k, sub in space.spaces.items() if sub.dtype == np.uint8 and len(sub.shape) == 3]
@@ -41,8 +45,7 @@ class ShuffledTiles(VecEnvWrapper):
             raise ValueError(
                 f"ShuffledTiles needs PI images (uint8, (3, H, W)); the observation has {list(space.spaces)}"
             )
-        self.side = min(min(space[k].shape[1:]) for k in self.keys)
-        self.grids = {k: (space[k].shape[1] // self.side, space[k].shape[2] // self.side) for k in self.keys}
+        self.side, self.grids = tile_grids(space, self.keys, tile)
         self.rng = np.random.default_rng(seed)
 
     def shuffle(self, obs: dict[str, NDArray]) -> dict[str, NDArray]:

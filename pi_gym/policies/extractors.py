@@ -24,6 +24,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from ..contact.models import TileEncoder
+from ..signals import SIGNALS
 
 
 class PatchEncoder(nn.Module):
@@ -94,8 +95,44 @@ ENCODERS = ("patch", "concat")
 contact head's :class:`~pi_gym.contact.models.TileEncoder` (``concat``)."""
 
 
-def _split(space: spaces.Dict) -> tuple[list[str], list[str], int]:
-    """Image keys, vector keys and the tile side of a PI observation space; a clear error otherwise."""
+def tile_grids(
+    space: spaces.Dict, keys: list[str], tile: int | None = None
+) -> tuple[int, dict[str, tuple[int, int]]]:
+    """The tile side of the PI images ``keys`` of ``space`` and each image's grid of tiles ``(rows, cols)``.
+
+    The side is ``tile`` (``2 * window``) where given, else that of a trunk signal's image (one tile), else,
+    for images that are no pi-gym signal, the smallest image side. Leg grids without a trunk image do not
+    say their side (a 2 x 2 grid would read as one tile): they need ``tile``.
+
+    Raises:
+        ValueError: For leg grids without a trunk image or ``tile``, or an image that is no grid of tiles.
+
+    Example:
+        >>> import pi_gym
+        >>> space = pi_gym.make("Ant-v5", signals=("joint_pos", "base_ang_vel")).observation_space
+        >>> tile_grids(space, ["joint_pos", "base_ang_vel"])
+        (20, {'joint_pos': (2, 2), 'base_ang_vel': (1, 1)})
+    """
+    if tile is None:
+        trunk = [k for k in keys if k in SIGNALS and not SIGNALS[k].per_leg]
+        legs = [k for k in keys if k in SIGNALS and SIGNALS[k].per_leg]
+        if legs and not trunk:
+            raise ValueError(
+                f"the leg grids {legs} come without a trunk image to give their tiles' side: pass tile=2 * "
+                "window (policy_kwargs={'features_extractor_kwargs': {'tile': ...}})"
+            )
+        tile = min(min(space[k].shape[1:]) for k in trunk or keys)
+    for key in keys:
+        h, w = space[key].shape[1:]
+        if h % tile or w % tile or tile < 4:
+            raise ValueError(
+                f"PI image {key!r} of shape {space[key].shape} is no grid of {tile} x {tile} tiles"
+            )
+    return tile, {k: (space[k].shape[1] // tile, space[k].shape[2] // tile) for k in keys}
+
+
+def _split(space: spaces.Dict) -> tuple[list[str], list[str]]:
+    """Image keys and vector keys of a PI observation space; a clear error otherwise."""
     if not isinstance(space, spaces.Dict):
         raise ValueError(f"PIExtractor takes a Dict observation space of PI images, got {space}")
     images, vectors = [], []
@@ -109,21 +146,18 @@ def _split(space: spaces.Dict) -> tuple[list[str], list[str], int]:
         elif len(sub.shape) in (1, 2) and np.issubdtype(sub.dtype, np.floating):
             vectors.append(key)
         else:
+            hint = (
+                " (a VecNormalize normalizes images too unless given norm_obs_keys=[the vector keys])"
+                if len(sub.shape) == 3 and np.issubdtype(sub.dtype, np.floating)
+                else ""
+            )
             raise ValueError(
                 f"PIExtractor takes uint8 images (3, H, W) and float vectors; {key!r} has shape "
-                f"{sub.shape} and dtype {sub.dtype}"
+                f"{sub.shape} and dtype {sub.dtype}{hint}"
             )
     if not images:
         raise ValueError(f"PIExtractor needs at least one PI image; the observation has only {vectors}")
-    side = min(min(space[k].shape[1:]) for k in images)
-    for key in images:
-        h, w = space[key].shape[1:]
-        if h % side or w % side or side < 4:
-            raise ValueError(
-                f"PI image {key!r} of shape {space[key].shape} is not a grid of {side} x {side} tiles (the "
-                "side of the smallest image)"
-            )
-    return images, vectors, side
+    return images, vectors
 
 
 class PIExtractor(BaseFeaturesExtractor):
@@ -144,6 +178,8 @@ class PIExtractor(BaseFeaturesExtractor):
         image_scale: Factor applied to the image pixels: 1 where the policy has scaled them to [0, 1] (SB3's
             ``normalize_images=True``), ``1 / 255`` for raw pixel values (what :class:`PIPolicy` passes: it
             skips SB3's per-key image preprocessing, a measurable cost at PPO's rate of forward passes).
+        tile: The tiles' side, ``2 * window``; by default a trunk image's (:func:`tile_grids`), which leg
+            grids alone do not give.
 
     Example:
         >>> import pi_gym
@@ -164,6 +200,7 @@ class PIExtractor(BaseFeaturesExtractor):
         patch: int | None = None,
         contact_head: str | Path | None = None,
         image_scale: float = 1.0,
+        tile: int | None = None,
     ) -> None:
         super().__init__(observation_space, features_dim=1)
         self.image_scale = image_scale
@@ -172,11 +209,8 @@ class PIExtractor(BaseFeaturesExtractor):
             raise ValueError(f"encoder must be one of {list(ENCODERS)}, got {encoder!r}")
         if contact_head is not None and encoder != "concat":
             raise ValueError(f"a contact head initialises the 'concat' encoder, not {encoder!r}")
-        self.image_keys, self.vector_keys, self.side = _split(observation_space)
-        self.grids = {
-            k: (observation_space[k].shape[1] // self.side, observation_space[k].shape[2] // self.side)
-            for k in self.image_keys
-        }
+        self.image_keys, self.vector_keys = _split(observation_space)
+        self.side, self.grids = tile_grids(observation_space, self.image_keys, tile)
         self.encoder = encoder
         if encoder == "patch":
             widths = (*(channels or (16,)), fusion or 16)

@@ -118,15 +118,17 @@ class RunConfig:
             raise ValueError(f"algo must be one of {list(ALGOS)}, got {self.algo!r}")
         if self.obs not in OBS_MODES:
             raise ValueError(f"obs must be one of {', '.join(OBS_MODES)}; got {self.obs!r}")
-        if self.obs == "lstm" and self.algo != "ppo":
+        if self.obs in ("lstm", "tcn") and self.algo != "ppo":
             raise ValueError(
-                f"obs 'lstm' trains sb3-contrib's RecurrentPPO: give algo 'ppo', got {self.algo!r}"
+                f"obs {self.obs!r} has an actor-critic policy (for lstm sb3-contrib's RecurrentPPO): give "
+                f"algo 'ppo', got {self.algo!r}"
             )
-        if min(self.timesteps, self.n_envs, self.eval_episodes, self.final_episodes) < 1:
-            raise ValueError(
-                f"timesteps, n_envs, eval_episodes and final_episodes must be >= 1, got {self.timesteps}, "
-                f"{self.n_envs}, {self.eval_episodes} and {self.final_episodes}"
-            )
+        counts = ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq", "final_episodes")
+        low = {name: getattr(self, name) for name in counts if getattr(self, name) < 1}
+        if low:
+            raise ValueError(f"{', '.join(counts)} must be >= 1, got {low}")
+        if self.window < 3:
+            raise ValueError(f"window must be at least 3 steps (a PI's shortest), got {self.window}")
         check_keywords(algorithm(self), self.algo_kwargs, what=f"algo_kwargs of {self.algo}", positional=2)
 
 
@@ -175,7 +177,7 @@ class TrainingProgress(BaseCallback):
         total = self.locals["total_timesteps"] - self.model.num_timesteps
         self.bar = tqdm(total=total, unit="step", desc="rollout", dynamic_ncols=True)
         self.hook = None
-        if isinstance(self.model, PPO):  # gradient steps of one update: epochs x minibatches
+        if hasattr(self.model, "n_epochs"):  # PPO, RecurrentPPO: the gradient steps of one update
             size = self.model.n_steps * self.model.n_envs
             self.updates = self.model.n_epochs * -(-size // self.model.batch_size)
             self.done = 0
@@ -520,6 +522,9 @@ def train(
     kwargs, trained, note = fitted_kwargs(config)
     if note is not None:
         log(note)
+    if resume and (finished := _finished_record(out, config, trained)) is not None:
+        log(f"{out} has trained all its {trained} steps: nothing to resume")
+        return finished
     state = _resume_state(config, out / "resume", allow_new_commit) if resume else None
     env = make_env(config, config.n_envs, config.seed)
     curve_env = make_env(config, config.eval_episodes, config.eval_seed, training=False)
@@ -573,6 +578,16 @@ def train(
     env.close()
     final_env.close()
     return record
+
+
+def _finished_record(out: Path, config: RunConfig, trained: int) -> dict[str, Any] | None:
+    """The record of a run in ``out`` that trained all of ``config``'s ``trained`` steps, if there is one."""
+    try:
+        record = json.loads((out / "run.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    same = record.get("config") == json.loads(json.dumps(asdict(config)))
+    return record if same and record.get("trained_steps") == trained else None
 
 
 def _final_evaluation(
@@ -629,9 +644,10 @@ def load_agent(run: str | Path, n_envs: int = 1) -> tuple[BaseAlgorithm, RunConf
 
     SB3 archives store some entries (spaces, schedules, policy keyword arguments, the last observation) with
     cloudpickle; every such entry is replaced by a value rebuilt from ``run.json`` or by ``None``, so loading
-    executes no pickled code. The weights are read by ``torch.load(weights_only=True)``. The env runs the
-    first ``n_envs`` episodes of the run's fixed evaluation set (:func:`run_episodes`) with the run's
-    observation normalization (``normalization.json``).
+    executes no pickled code. The agent is for acting: its learning rate is 0, so ``agent.learn`` changes
+    nothing (``pi-gym train --resume`` goes on training a run). The weights are read by
+    ``torch.load(weights_only=True)``. The env runs the first ``n_envs`` episodes of the run's fixed
+    evaluation set (:func:`run_episodes`) with the run's observation normalization (``normalization.json``).
 
     Raises:
         ValueError: If ``run`` has no ``run.json`` or ``model.zip``.
@@ -655,7 +671,7 @@ def load_agent(run: str | Path, n_envs: int = 1) -> tuple[BaseAlgorithm, RunConf
         lr_schedule=_constant, learning_rate=0.0, clip_range=_constant, clip_range_vf=None,
     )  # fmt: skip
     if "buffer_size" in data:  # an off-policy agent: no replay buffer of the training run's size to evaluate
-        custom["buffer_size"] = 1
+        custom.update(buffer_size=1, train_freq=1)  # train_freq is pickled; it schedules no evaluation
     cls = algorithm(config)
     if isinstance(custom["policy_class"], str):
         custom["policy_class"] = cls.policy_aliases[custom["policy_class"]]
