@@ -22,6 +22,7 @@ from pi_gym.policies.ablations import ShuffledTiles
 from pi_gym.policies.train import (
     OBS_MODES,
     RunConfig,
+    TrainingProgress,
     _vec_normalize,
     evaluate,
     fitted_kwargs,
@@ -272,6 +273,19 @@ def test_a_sac_run_reloads_and_scores_its_final_evaluation_again(tmp_path):
     record = train(config, tmp_path, progress=False)
     again = evaluate(tmp_path, episodes=2, progress=False)  # SAC's pickled train_freq is not read
     assert again["return"] == pytest.approx(record["final"]["return"])
+
+
+def test_the_progress_bar_counts_the_gradient_steps_of_ppo_and_recurrent_ppo_updates():
+    from sb3_contrib import RecurrentPPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    for algo, policy in ((PPO, "MlpPolicy"), (RecurrentPPO, "MlpLstmPolicy")):
+        progress = TrainingProgress()
+        env = make_vec_env("Ant-v5", 1)
+        algo(policy, env, n_steps=64, batch_size=32, n_epochs=2).learn(64, callback=progress)
+        assert progress.updates == 4 and progress.done == 4, algo  # 2 epochs x 2 minibatches
+        assert progress.bar.desc.startswith("update 4/4")
+        env.close()
 
 
 def test_loading_refuses_a_directory_that_is_not_a_run(tmp_path):
