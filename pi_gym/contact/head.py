@@ -294,6 +294,11 @@ class ContactHead:
         """Load a bundled head by name (see :func:`pretrained_names`) or a directory written by training.
 
         ``robot`` as the constructor's (needed by a head normalized per robot).
+
+        Example:
+            >>> head = ContactHead.from_pretrained("quadrupeds-mlp", robot="go1")
+            >>> head.robot, head.legs, head.uses_pis
+            ('go1', ('LF', 'RF', 'LH', 'RH'), False)
         """
         return cls(*load_model(name_or_dir), backend=backend, robot=robot)
 
@@ -308,7 +313,15 @@ class ContactHead:
         return tuple(leg.name for leg in self.morphology.legs)
 
     def bounds(self, robot: str) -> Bounds:
-        """The bounds this head's PIs of ``robot`` were encoded with (a head of PI tiles only)."""
+        """The bounds this head's PIs of ``robot`` were encoded with (a head of PI tiles only).
+
+        Raises:
+            ValueError: For a head of raw windows, or a robot the head was not trained on.
+
+        Example:
+            >>> ContactHead.from_pretrained("b2").bounds("b2").sources["joint_pos"]  # doctest: +ELLIPSIS
+            '...'
+        """
         if not self.uses_pis:
             raise ValueError(
                 f"contact head {self.card.name!r} reads raw windows, not PIs: it has no PI bounds, and "
@@ -327,6 +340,12 @@ class ContactHead:
 
         Raises:
             ValueError: If pi-gym cannot tell the robot of ``env``; the message says how to give the bounds.
+
+        Example:
+            >>> import pi_gym
+            >>> head = ContactHead.from_pretrained("b2")
+            >>> head.bounds_for(pi_gym.envs.LocomotionEnv("b2")) == head.bounds("b2")
+            True
         """
         if not self.uses_pis:
             return None
@@ -350,6 +369,12 @@ class ContactHead:
             ValueError: Naming both rates, if ``env.unwrapped.dt`` differs from :attr:`control_dt`; naming
                 the robots, if a raw-window head gets another robot than its card's, or than the
                 :attr:`robot` it was made for.
+
+        Example:
+            >>> from pi_gym.envs import LocomotionEnv
+            >>> ContactHead.from_pretrained("b2-mlp").check_env(LocomotionEnv("go1"))  # doctest: +ELLIPSIS
+            Traceback (most recent call last):
+            ValueError: contact head 'b2-mlp' was trained on robots ['b2'], not 'go1'; ...
         """
         robot = None if self.uses_pis and self.robot is None else robot_name(env)
         if robot is not None:
@@ -538,6 +563,11 @@ def load_contact_head(contact_head: str | Path | ContactHead, env: gym.Env | Non
     A head that is made for one robot (:attr:`ModelCard.made_per_robot`) is made for ``env``'s robot, where
     pi-gym can tell it. The wrappers import this module only when a head is asked for, so they run without
     torch.
+
+    Example:
+        >>> from pi_gym.envs import LocomotionEnv
+        >>> load_contact_head("quadrupeds-mlp", LocomotionEnv("go2")).robot
+        'go2'
     """
     if isinstance(contact_head, ContactHead):
         return contact_head
