@@ -148,9 +148,10 @@ def stats_cmd(args: argparse.Namespace) -> None:
 
 
 def _print_stats(rows: list[dict]) -> None:
+    several = len({r["behaviour"] for r in rows}) > 1  # the behaviour is named only where there are several
     print(
-        "| gait | friction | episodes | falls | steps | duty factor LF RF LH RH | mean duty | slip fraction "
-        "| slips /foot/s | contact changes /foot/s |"
+        f"| {'behaviour, ' if several else ''}gait | friction | episodes | falls | steps | duty factor LF RF "
+        "LH RH | mean duty | slip fraction | slips /foot/s | contact changes /foot/s |"
     )
     print("|---|---:|---:|---:|---:|---|---:|---:|---:|---:|")
     for r in rows:
@@ -159,8 +160,9 @@ def _print_stats(rows: list[dict]) -> None:
             _number(r["slip_fraction"], ".1%"), _number(r["slip_events_per_foot_s"], ".2f"),
             _number(r["contact_changes_per_foot_s"], ".2f"),
         ]  # fmt: skip
+        group = f"{r['behaviour']}, {r['gait']}" if several else r["gait"]
         print(
-            f"| {r['gait']} | {r['friction']} | {r['episodes']} | {r['falls']} | {r['steps']} | {duty} | "
+            f"| {group} | {r['friction']} | {r['episodes']} | {r['falls']} | {r['steps']} | {duty} | "
             f"{r['duty_factor_mean']:.2f} | {' | '.join(rates)} |"
         )
 
@@ -403,6 +405,8 @@ class _HelpFormatter(argparse.HelpFormatter):
         default = action.default
         if action.required or default is None or default is False or default == argparse.SUPPRESS:
             return help_text
+        if "(default" in help_text or default in ((), ""):  # said already, or nothing to show
+            return help_text
         if isinstance(default, tuple):
             shown = ",".join(map(str, default))
         elif isinstance(default, dict):
@@ -622,10 +626,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     fresh = out is not None and not out.exists()
     try:
         args.run(args)
-    except USER_ERRORS as err:
+    except BaseException as err:
         if fresh and out.is_dir() and not any(out.iterdir()):
             out.rmdir()  # made by the failed command, and left empty: no stray run directory
-        if getattr(args, "debug", False):
+        if not isinstance(err, USER_ERRORS) or getattr(args, "debug", False):
             raise
         _fail(str(err) or type(err).__name__)
 

@@ -35,7 +35,7 @@ from pi_gym.datasets import (
     upgrade,
     write_shard,
 )
-from pi_gym.datasets.format import read_episode
+from pi_gym.datasets.format import ShardError, read_episode
 from pi_gym.datasets.statistics import contact_events
 from pi_gym.envs import LocomotionEnv
 from pi_gym.morphology import Morphology
@@ -177,6 +177,19 @@ def test_statistics(dataset_dir):
         assert 0 < r["contact_changes_per_foot_s"] < rate  # every sample but the first, at the most
 
 
+def test_statistics_keep_each_behaviour_apart(tmp_path, capsys):
+    cfg = config(
+        tmp_path, behaviours=("walk", "stand"), gaits=("trot",), terrains=("flat",), frictions=(1.0,)
+    )
+    collect(cfg, progress=False)
+    rows = {r["behaviour"]: r for r in statistics(RolloutDataset(cfg.out))}
+    assert set(rows) == {"walk", "stand"} and rows["stand"]["duty_factor_mean"] > 0.95
+    assert rows["walk"]["duty_factor_mean"] < 0.8  # a trot lifts its feet: pooled, it read as a mix
+    main(["stats", cfg.out])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("| behaviour, gait |") and lines[2].startswith("| stand, trot | 1.0 | ")
+
+
 def test_contact_events_count_stance_slips_and_contact_changes_by_hand():
     # LF: down 3 samples (slipping twice in a row), up, down 2 (slipping once): 2 slip runs, 2 changes
     # RF: up, then down from the third sample, slipping until a speed not recorded (NaN): 1 run, 1 change
@@ -224,6 +237,39 @@ def test_every_reader_refuses_a_damaged_shard_naming_it(damaged, capsys):
     out, err = capsys.readouterr()
     assert exit_.value.code == 2 and "| gait |" not in out
     assert re.search(r"pi-gym: error: .*shard-00001\.h5: not a readable HDF5 file", err)
+
+
+def test_a_shard_with_bytes_flipped_anywhere_is_read_or_refused_naming_it_never_a_traceback(
+    dataset_dir, tmp_path
+):
+    cfg = config(tmp_path)
+    shutil.copytree(dataset_dir.out, cfg.out)
+    victim = cfg.shard_path(1)
+    raw = victim.read_bytes()
+    refused = 0
+    for start in range(0, len(raw) - 4000, len(raw) // 12):  # the header, the index, the arrays
+        flipped = bytes(b ^ 0xFF for b in raw[start : start + 4000])
+        victim.write_bytes(raw[:start] + flipped + raw[start + 4000 :])
+        for read in (lambda: RolloutDataset(cfg.out), lambda: check_shard(victim)):
+            try:
+                read()
+            except ShardError as err:
+                assert str(err).startswith(str(victim)) and "\n" not in str(err)
+                refused += 1
+    assert refused >= 4  # many places hold structure that the readers need
+
+
+def test_files_named_like_shards_are_never_read_as_one_nor_deleted(dataset_dir, tmp_path):
+    cfg = config(tmp_path)
+    shutil.copytree(dataset_dir.out, cfg.out)
+    shutil.copy(cfg.shard_path(0), Path(cfg.out) / "shard-backup.h5")  # a user's copy: not a shard name
+    assert len(RolloutDataset(cfg.out).episodes) == len(RolloutDataset(dataset_dir.out).episodes)
+    foreign = cfg.shard_path(7)
+    with h5py.File(foreign, "w") as f:
+        f.attrs["format"] = "someone else's"
+    with pytest.raises(ValueError, match=r"shard-00007\.h5: not a pi-gym rollout shard"):
+        collect(cfg, progress=False)
+    assert foreign.is_file()  # refused, not collected over
 
 
 def test_a_shard_of_another_format_version_is_refused_naming_both_versions(dataset_dir, tmp_path):
@@ -309,7 +355,7 @@ def test_decimate_keeps_every_nth_sample_as_a_slower_collection_would(dataset_di
 def test_missing_or_empty_dataset_directory(tmp_path):
     with pytest.raises(ValueError, match="does not exist"):
         RolloutDataset(tmp_path / "nothing")
-    with pytest.raises(ValueError, match=r"no shard-\*\.h5 files in"):
+    with pytest.raises(ValueError, match=r"no shard-NNNNN\.h5 files in"):
         RolloutDataset(tmp_path)
 
 

@@ -109,7 +109,10 @@ def test_a_damaged_shard_is_collected_again_and_counted_as_such(tmp_path):
 
 def test_resuming_with_other_settings_is_refused(tmp_path):
     collect(config(tmp_path), progress=False)
-    with pytest.raises(ValueError, match=r"shard-00000\.h5 was collected with other settings"):
+    with pytest.raises(
+        ValueError,
+        match=r"h5 was collected with other settings \(gaits: \['trot', 'crawl'\] there, \['crawl'\] here\);",
+    ):
         collect(config(tmp_path, gaits=("crawl",)), progress=False)
 
 

@@ -184,11 +184,43 @@ def test_reward_pays_the_reference_gait_on_every_robot(robot):
         (lambda: LocomotionEnv("go1", kd_scale=-1.0), "kd_scale must be > 0"),
         (lambda: LocomotionEnv("go1", latency=0.03), r"latency must be multiples of the 0.002 s .* 0.02 s"),
         (lambda: LocomotionEnv("go1", latency=(0.0, 0.003)), r"latency must be multiples"),
+        (
+            lambda: LocomotionEnv("go1", payload=(0, 1, 2)),
+            r"payload must be a number or a \(low, high\) pair",
+        ),
+        (lambda: LocomotionEnv("go1", payload="5"), r"payload must be a number .*, got '5'"),
+        (lambda: LocomotionEnv("go1", action_scale=0.0), "action_scale must be > 0"),
+        (
+            lambda: LocomotionEnv("go1", noise={"joint_vel": -0.1}),
+            r"must be >= 0, got \{'joint_vel': -0\.1\}",
+        ),
+        (
+            lambda: LocomotionEnv("go1", render_mode="human"),
+            r"render_mode must be None or one of \['rgb_array'\]",
+        ),
+        (lambda: LocomotionEnv("go1", control_dt=0.0), "control_dt must be a positive multiple of 0.002 s"),
+        (
+            lambda: LocomotionEnv("go1", action_type="torque", kp_scale=(0.8, 1.2)),
+            r"PD gains, which torque actions do not use .* got kp_scale=\(0\.8, 1\.2\)",
+        ),
     ],
 )
 def test_bad_input(make, match):
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(ValueError, match=match) as err:
         make()
+    assert "\n" not in str(err.value)
+
+
+def test_a_non_finite_action_is_refused_and_a_blow_up_ends_the_episode():
+    env = LocomotionEnv("go1")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"an action must be finite, got NaN at \[3\]"):
+        env.step(np.where(np.arange(12) == 3, np.nan, 0.0))
+    strong = LocomotionEnv("go1", motor_strength=1e4)  # stiff beyond what the physics step resolves
+    strong.reset(seed=0)
+    with pytest.warns(UserWarning, match="MuJoCo: Nan, Inf or huge value in QACC"):
+        _, reward, terminated, _, _ = strong.step(np.ones(12))
+    assert terminated and reward == 0.0  # MuJoCo reset its state, finite again: counted as a blow-up
 
 
 @pytest.mark.parametrize("robot", list(ROBOTS))

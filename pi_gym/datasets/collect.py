@@ -21,6 +21,7 @@ import contextlib
 import importlib.metadata
 import itertools
 import json
+import math
 import multiprocessing
 import platform
 import socket
@@ -39,6 +40,7 @@ from ..timing import DEFAULT_CONTROL_DT
 from .format import (
     SHARD_GLOB,
     STEP_FIELDS,
+    NotAShardError,
     ShardError,
     ShardMeta,
     ShardVersionError,
@@ -168,6 +170,8 @@ class CollectConfig:
         bad = [f for f in self.frictions if not f > 0]
         if bad:
             raise ValueError(f"frictions must be > 0, got {bad}")
+        if not math.isfinite(self.seconds) or not self.seconds > 0:
+            raise ValueError(f"seconds of an episode must be a finite number > 0, got {self.seconds}")
         if self.samples < 1 or self.episodes_per_shard < 1 or self.episode_steps < 1:
             raise ValueError(
                 "samples, episodes_per_shard and the steps of an episode (seconds / control_dt) must be "
@@ -359,17 +363,23 @@ def collect(
     for path in sorted(out.glob(SHARD_GLOB)):
         try:
             meta, _ = check_shard(path)
-        except ShardVersionError:
-            raise
+        except (ShardVersionError, NotAShardError):
+            raise  # not a damaged shard of this collection: never deleted
         except ShardError as err:
             log(f"re-collecting {path.name} (damaged: {err.reason})")
             path.unlink()
             damaged.add(shard_index(path))
             continue
         if meta.collection is None or _settings(meta.collection) != config.settings():
+            theirs, ours = _settings(meta.collection or {}), config.settings()
+            differ = "; ".join(
+                f"{k}: {theirs.get(k)!r} there, {ours.get(k)!r} here"
+                for k in sorted(theirs.keys() | ours.keys())
+                if theirs.get(k) != ours.get(k)
+            )
             raise ValueError(
-                f"{path} was collected with other settings ({meta.collection}); collect into another "
-                "directory, or repeat those settings to resume it"
+                f"{path} was collected with other settings ({differ}); collect into another directory, or "
+                "repeat those settings to resume it"
             )
         if meta.software != software:
             other_software[path.name] = meta.software

@@ -42,8 +42,8 @@ EPISODE_ATTRS = ("robot", "terrain", "gait", "friction", "seed", "dt", "encoding
 UPGRADABLE = (1,)
 """Format versions :func:`upgrade_shard` brings to :data:`FORMAT_VERSION`."""
 
-SHARD_GLOB = "shard-*.h5"
-"""File names of the shards of a dataset directory."""
+SHARD_GLOB = "shard-[0-9][0-9][0-9][0-9][0-9].h5"
+"""File names of the shards of a dataset directory (``shard-00000.h5``, ...; not ``shard-backup.h5``)."""
 
 
 class ShardError(ValueError):
@@ -62,6 +62,10 @@ class ShardError(ValueError):
     def __init__(self, path: str | Path, reason: str) -> None:
         super().__init__(f"{path}: {reason}")
         self.path, self.reason = Path(path), reason
+
+
+class NotAShardError(ShardError):
+    """A file named like a shard that pi-gym did not write (another format, or no shard's attributes)."""
 
 
 class ShardVersionError(ShardError):
@@ -108,7 +112,7 @@ def shard_paths(root: str | Path) -> list[Path]:
         raise ValueError(f"dataset directory {root} does not exist (write one with `pi-gym collect`)")
     paths = sorted(root.glob(SHARD_GLOB))
     if not paths:
-        raise ValueError(f"no {SHARD_GLOB} files in {root}")
+        raise ValueError(f"no shard-NNNNN.h5 files in {root}")
     return paths
 
 
@@ -182,7 +186,8 @@ class ShardMeta:
             ShardError: If the file is not a pi-gym shard, is of another format version or lacks an attribute.
         """
         if attrs.get("format") != FORMAT:
-            raise ShardError(path, f"not a pi-gym rollout shard (format attribute {attrs.get('format')!r})")
+            found = attrs.get("format")
+            raise NotAShardError(path, f"not a pi-gym rollout shard (format attribute {found!r})")
         version = int(attrs.get("format_version", -1))
         if version != FORMAT_VERSION:
             raise ShardVersionError(path, version)
@@ -203,7 +208,7 @@ class ShardMeta:
                 encoding_version=int(attrs["encoding_version"]),
             )
         except (KeyError, TypeError, ValueError) as err:
-            raise ShardError(path, f"missing or malformed file attribute ({err!r})") from None
+            raise NotAShardError(path, f"missing or malformed file attribute ({err!r})") from None
 
 
 def write_shard(path: str | Path, episodes: Sequence[Mapping[str, Any]], meta: ShardMeta) -> Path:
@@ -260,10 +265,13 @@ def _open(path: str | Path) -> Iterator[tuple[h5py.File, ShardMeta]]:
     except OSError as err:
         raise ShardError(path, f"not a readable HDF5 file (truncated or corrupt?): {err}") from None
     with f:
-        meta = ShardMeta.from_attrs(path, f.attrs)
+        try:
+            meta = ShardMeta.from_attrs(path, f.attrs)
+        except OSError as err:
+            raise ShardError(path, f"unreadable file attributes (truncated or corrupt?): {err}") from None
         try:
             yield f, meta
-        except (OSError, KeyError) as err:
+        except (OSError, KeyError, RuntimeError) as err:
             raise ShardError(path, f"unreadable episode data (truncated or corrupt?): {err}") from None
 
 
@@ -293,7 +301,7 @@ def read_index(path: str | Path) -> tuple[ShardMeta, list[EpisodeInfo]]:
             EpisodeInfo(
                 Path(path), key, {k: _python(v) for k, v in g.attrs.items()}, int(g["signals"].shape[0])
             )
-            for key, g in f["episodes"].items()
+            for key, g in _episode_groups(f)
         ]
     return meta, episodes
 
@@ -317,11 +325,21 @@ def check_shard(path: str | Path) -> tuple[ShardMeta, int]:
     """
     with _open(path) as (f, meta):
         steps = 0
-        for g in f["episodes"].values():
+        for _, g in _episode_groups(f):
             for name in STEP_FIELDS:
                 g[name][-1:]  # reads the last chunk: fails on a truncated file
             steps += int(g["signals"].shape[0])
     return meta, steps
+
+
+def _episode_groups(f: h5py.File) -> Iterator[tuple[str, h5py.Group]]:
+    """Every episode group of an open shard by key, opened one by one: one that cannot be raises ``KeyError``.
+
+    (h5py's ``items()`` gives None for an object it cannot open.)
+    """
+    episodes = f["episodes"]
+    for key in episodes:
+        yield key, episodes[key]
 
 
 def _python(value: Any) -> Any:

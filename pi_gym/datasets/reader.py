@@ -88,6 +88,11 @@ class RolloutDataset:
                     f"the shards before it robot {meta.robot!r} with {list(meta.layout.signals)}: one "
                     "dataset, one robot and one layout"
                 )
+            if meta is not None and not np.isclose(file_meta.dt, meta.dt, equal_nan=True):
+                raise ValueError(
+                    f"{path} is sampled every {file_meta.dt} s, the shards before it every {meta.dt} s: one "
+                    "dataset, one sample rate"
+                )
             meta = file_meta
             self.episodes += episodes
         assert meta is not None

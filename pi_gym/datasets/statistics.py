@@ -44,7 +44,10 @@ def contact_events(
 
 
 def statistics(dataset: RolloutDataset, slip_speed: float = SLIP_SPEED) -> list[dict[str, Any]]:
-    """Contact statistics per (gait, friction): duty factor per leg, how feet slip and how often they change.
+    """Contact statistics per (behaviour, gait, friction): duty factor per leg, slip and contact changes.
+
+    Episodes of other behaviours (``walk``, ``stand``, ... of :mod:`~pi_gym.datasets.behaviours`; ``walk``
+    where unrecorded) are never pooled: a standing robot's duty factor is 1.
 
     ``slip_fraction`` is the share of stance samples that slip, ``slip_events_per_foot_s`` the runs of
     slipping stance samples and ``contact_changes_per_foot_s`` the touchdowns and liftoffs per foot and
@@ -60,7 +63,11 @@ def statistics(dataset: RolloutDataset, slip_speed: float = SLIP_SPEED) -> list[
     for i, episode in enumerate(dataset.episodes):
         arrays = dataset.read(i, ("contact", "foot_speed"))
         contact, speed = arrays["contact"].astype(bool), arrays["foot_speed"]
-        key = (episode.attrs["gait"], float(episode.attrs["friction"]))
+        key = (
+            episode.attrs.get("behaviour", "walk"),
+            episode.attrs["gait"],
+            float(episode.attrs["friction"]),
+        )
         row = rows.setdefault(
             key, {"steps": 0, "seconds": 0.0, "speeds": True, "episodes": 0, "falls": 0, "terrains": set()}
         )
@@ -73,12 +80,13 @@ def statistics(dataset: RolloutDataset, slip_speed: float = SLIP_SPEED) -> list[
         row["falls"] += int(bool(episode.attrs["fell"]))
         row["terrains"].add(str(episode.attrs["terrain"]))
     out = []
-    for (gait, friction), row in sorted(rows.items()):
+    for (behaviour, gait, friction), row in sorted(rows.items()):
         duty, seconds, nan = row["stance"] / max(row["steps"], 1), row["seconds"], float("nan")
         slip = row["slip"].sum() / max(row["stance"].sum(), 1), _per_foot_second(row["slip_events"], seconds)
         slip_fraction, slip_events = map(float, slip) if row["speeds"] else (nan, nan)
         out.append(
             {
+                "behaviour": behaviour,
                 "gait": gait,
                 "friction": friction,
                 "episodes": row["episodes"],

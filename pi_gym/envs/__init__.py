@@ -4,7 +4,15 @@ from __future__ import annotations
 
 from .controllers import CONTROLLERS, controller_env_kwargs, get_controller, make_controller
 from .gaits import GAITS, GaitController
-from .locomotion import ACTION_TYPES, COMMAND_RANGE, MOTOR_FIELDS, REWARD_WEIGHTS, LocomotionEnv
+from .locomotion import (
+    ACTION_TYPES,
+    COMMAND_RANGE,
+    DYNAMICS,
+    MAX_PAYLOAD_FRACTION,
+    MOTOR_FIELDS,
+    REWARD_WEIGHTS,
+    LocomotionEnv,
+)
 from .mpc import MPCController
 from .robots import ROBOTS, get_robot
 from .terrain import TERRAINS
@@ -13,7 +21,9 @@ __all__ = [
     "ACTION_TYPES",
     "COMMAND_RANGE",
     "CONTROLLERS",
+    "DYNAMICS",
     "GAITS",
+    "MAX_PAYLOAD_FRACTION",
     "MOTOR_FIELDS",
     "REWARD_WEIGHTS",
     "ROBOTS",

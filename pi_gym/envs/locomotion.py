@@ -65,10 +65,14 @@ al. 2021), which one proprioceptive sample cannot reveal."""
 
 
 def _range(value: float | Sequence[float], name: str) -> tuple[float, float]:
-    lo, hi = (value, value) if np.isscalar(value) else tuple(value)
-    if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
+    """``value``, a number or a ``(low, high)`` pair, as ``(low, high)``; a one-line error otherwise."""
+    try:
+        pair = np.broadcast_to(np.asarray(value, dtype=np.float64), (2,)) if np.ndim(value) < 2 else None
+    except (TypeError, ValueError):
+        pair = None
+    if pair is None or not (np.all(np.isfinite(pair)) and pair[0] <= pair[1]) or isinstance(value, str):
         raise ValueError(f"{name} must be a number or a (low, high) pair with low <= high, got {value!r}")
-    return float(lo), float(hi)
+    return float(pair[0]), float(pair[1])
 
 
 class LocomotionEnv(gym.Env):
@@ -78,19 +82,27 @@ class LocomotionEnv(gym.Env):
     of ``mj_step`` for all its physics steps. Terrain (flat, uneven boxes, pyramid stairs) and ground
     friction are drawn at every reset; commands are fixed or drawn from ranges.
 
-    Observation (``Dict``): ``proprio``, the robot's eight proprioceptive signals as sensors would report them
+    Observation (``Dict``): ``proprio``, the robot's nine proprioceptive signals as sensors would report them
     (Gaussian noise per signal if ``noise`` is given), laid out as :attr:`layout` says; ``command`` (vx, vy,
     yaw rate); ``last_action``. The PI wrappers read ``proprio`` (see :meth:`pi_source`).
 
     ``info`` every step: ``contact`` (foot touches anything that is not the robot, per leg LF RF LH RH),
     ``contact_force`` (N, base frame, per leg), ``foot_speed`` (horizontal speed of each foot in the world,
     m/s: a foot in contact that moves is slipping), ``clean_proprio`` (the signals without noise),
-    ``command``, ``terrain``, ``friction``.
+    ``command``, ``terrain``, ``friction``, ``dynamics``, ``base_lin_vel``, ``base_ang_vel`` and (from
+    :meth:`step`) ``left_terrain``.
 
     Reward: the weighted sum of :data:`REWARD_WEIGHTS`, clipped at 0 from below (legged_gym's
     ``only_positive_rewards``: ending an episode early never pays). Termination: the base falls below 40 % of
-    its standing height above the ground, tilts past 60 degrees, or the simulation diverges. Truncation: by
-    the registered time limit (20 s).
+    its standing height above the ground, tilts past 60 degrees, or the simulation diverges (MuJoCo's
+    bad-acceleration reset included). Truncation: 1 m before a cliff edge, and the registered ids' limit of
+    1000 steps (20 s at the default ``control_dt``).
+
+    Example:
+        >>> env = LocomotionEnv("b2", terrain="uneven", friction=(0.2, 1.0), payload=(0.0, 10.0))
+        >>> obs, info = env.reset(seed=0)
+        >>> obs["proprio"].shape, sorted(info["dynamics"])[:2]
+        ((90,), ['friction', 'kd_scale'])
 
     Args:
         robot: One of :data:`~pi_gym.envs.robots.ROBOTS`.
@@ -203,11 +215,26 @@ class LocomotionEnv(gym.Env):
         if friction_cone not in FRICTION_CONES:
             raise ValueError(f"friction_cone must be one of {list(FRICTION_CONES)}, got {friction_cone!r}")
         self.friction_cone = friction_cone
+        if not action_scale > 0:
+            raise ValueError(f"action_scale must be > 0, got {action_scale!r}")
+        if action_type == "torque" and (kp_scale != 1.0 or kd_scale != 1.0):
+            raise ValueError(
+                "kp_scale and kd_scale scale the motors' PD gains, which torque actions do not use (give "
+                "them with position, residual or motor actions); got "
+                f"kp_scale={kp_scale!r}, kd_scale={kd_scale!r}"
+            )
         self.action_type, self.action_scale = action_type, float(action_scale)
         self.residual_scale = float(residual_scale)
         unknown = sorted(set(noise or {}) - set(SIGNALS))
         if unknown:
             raise ValueError(f"noise given for unknown signals {unknown}; signals are {list(SIGNALS)}")
+        negative = {s: std for s, std in (noise or {}).items() if not std >= 0}
+        if negative:
+            raise ValueError(f"noise standard deviations must be >= 0, got {negative}")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
         self.render_mode = render_mode
 
         self.model = self._build_model()
@@ -215,9 +242,10 @@ class LocomotionEnv(gym.Env):
         self.decimation = round(control_dt / self.model.opt.timestep)
         if self.decimation < 1 or abs(self.decimation * self.model.opt.timestep - control_dt) > 1e-9:
             raise ValueError(
-                f"control_dt must be a multiple of {self.model.opt.timestep} s, got {control_dt}"
+                f"control_dt must be a positive multiple of {self.model.opt.timestep} s, got {control_dt}"
             )
         self.dt = self.decimation * self.model.opt.timestep
+        self.metadata = {**self.metadata, "render_fps": round(1 / self.dt)}
         self._check_dynamics(payload, motor_strength, kp_scale, kd_scale, latency)
         self.layout = Layout(tuple(SIGNALS), Morphology.from_mujoco(self.model))
         self.source = MujocoSource(self.model, self.layout)
@@ -374,18 +402,15 @@ class LocomotionEnv(gym.Env):
             limits.append(
                 float(actuator.forcerange[1]) if limited else float(np.max(np.abs(actuator.ctrlrange)))
             )
-        if self.action_type in ("position", "residual"):
+        if self.action_type != "torque":  # the motor's PD loop inside MuJoCo, its torque clamped at the limit
             for actuator, limit in zip(spec.actuators, limits, strict=True):
-                actuator.set_to_position(kp=self.robot.kp, kv=self.robot.kd)
-                actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-                actuator.forcerange = [-limit, limit]
-                actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
-        if self.action_type == "motor":  # force = ctrl - kp q - kd qd, the gains written at every command
-            for actuator, limit in zip(spec.actuators, limits, strict=True):
-                actuator.gaintype = mujoco.mjtGain.mjGAIN_FIXED
-                actuator.biastype = mujoco.mjtBias.mjBIAS_AFFINE
-                actuator.gainprm[:3] = [1.0, 0.0, 0.0]
-                actuator.biasprm[:3] = [0.0, 0.0, 0.0]
+                if self.action_type == "motor":  # force = ctrl - kp q - kd qd, the gains set at every command
+                    actuator.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+                    actuator.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+                    actuator.gainprm[:3] = [1.0, 0.0, 0.0]
+                    actuator.biasprm[:3] = [0.0, 0.0, 0.0]
+                else:
+                    actuator.set_to_position(kp=self.robot.kp, kv=self.robot.kd)
                 actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
                 actuator.forcerange = [-limit, limit]
                 actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
@@ -478,6 +503,10 @@ class LocomotionEnv(gym.Env):
             action = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
             if action.shape != (m.nu,):
                 raise ValueError(f"expected an action of shape ({m.nu},), got {action.shape}")
+            if not np.all(np.isfinite(action)):
+                raise ValueError(
+                    f"an action must be finite, got NaN at {np.flatnonzero(np.isnan(action)).tolist()}"
+                )
         else:
             action = self._check_motor_command(action)
         if self._latency_steps:  # the previous action acts until this one reaches the motors
@@ -493,7 +522,9 @@ class LocomotionEnv(gym.Env):
             d.ctrl[:] = action * self.torque_limits
         if self.decimation > self._latency_steps:
             mujoco.mj_step(m, d, nstep=self.decimation - self._latency_steps)
-        diverged = not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
+        # MuJoCo resets the data itself on a blow-up (finite again), counting it as a bad-acceleration warning
+        bad_acceleration = d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
+        diverged = bad_acceleration or not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
         previous = self._last_action.copy()
         motor = self.action_type == "motor"
         self._last_action[:] = np.clip(d.actuator_force / self.torque_limits, -1, 1) if motor else action
