@@ -79,8 +79,20 @@ def report(protocol: Protocol, results: Path) -> None:
             seeds = ", ".join(f"{100 * d:+.2f}" for d in per_seed)
             print(f"- {r['gait']} - {r['test']} ({r['train']}): {100 * mean:+.2f} [{100 * low:+.2f}, "
                   f"{100 * high:+.2f}], per seed {seeds}")  # fmt: skip
+    missing = [NAMES[m] for m in protocol.models if not any(k[3] == m for k in _keys(rows))]
+    if missing:
+        print(
+            f"\nNo records yet of {', '.join(missing)} (their columns, and the PI - Lin gap, wait for them)."
+        )
     scored = "test episodes" if protocol.split_by == "episode" else "episodes' test windows"
-    print(f"\nTests score {steps} of the {scored} from step {protocol.first}; split by {protocol.split_by}.")
+    print(
+        f"\nTests score {steps} of the {scored} from step {protocol.first}; split by {protocol.split_by}; "
+        "the seeds change the training, the test split stays."
+    )
+
+
+def _keys(rows: dict[str, list[dict]]) -> set[tuple[str, str, str, str]]:
+    return {_key(r) for table_rows in rows.values() for r in table_rows}
 
 
 def _key(row: dict) -> tuple[str, str, str, str]:

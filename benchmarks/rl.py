@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import tempfile
 import time
 from pathlib import Path
@@ -29,11 +30,28 @@ from pi_gym.records import git_commit, mean_ci
 RESULTS = Path(__file__).parent / "results" / "rl"
 
 
-def _cell(value: tuple[float, ...] | None, digits: int) -> str:
+def _cell(value: tuple[float, ...] | None, digits: int, seeds: int) -> str:
+    """A mean with its interval; one seed's value alone (it has no interval); a difference's seed count."""
     if value is None:
         return "-"
     mean, low, high = value[:3]
-    return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+    if len(value) > 3:  # a paired difference: over the seeds both modes have
+        seeds = len(value[3])
+    text = f"{mean:.{digits}f}" if seeds == 1 else f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+    return text + (f" ({seeds})" if len(value) > 3 else "")
+
+
+def _commits(bset_name: str, results: Path) -> str:
+    """Which code made the set's records: each commit and its runs (baselines too), and any changed tree."""
+    by_commit: dict[str, list[str]] = {}
+    for path in sorted((results / bset_name).glob("*/run.json")):
+        for segment in json.loads(path.read_text())["segments"]:
+            name = path.parent.name + (" (changed tree)" if segment["dirty"] else "")
+            by_commit.setdefault(segment["commit"][:7], []).append(name)
+    for path in sorted((results / bset_name / "baselines").glob("*.json")):
+        provenance = json.loads(path.read_text())["provenance"]
+        by_commit.setdefault(provenance["commit"][:7], []).append(path.stem + " (baseline)")
+    return "; ".join(f"{commit}: {', '.join(sorted(set(names)))}" for commit, names in by_commit.items())
 
 
 def report(name: str, results: Path, plot: Path) -> None:
@@ -53,17 +71,22 @@ def report(name: str, results: Path, plot: Path) -> None:
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for row in rows:
+        seeds = row["seeds"] or 2  # a baseline: its interval over episodes
         cells = [
             f"`{row['mode']}`" if row["seeds"] else f"{row['mode']} (baseline)",
             str(row["seeds"] or "-"),
         ]
         cells.append(f"{row['parameters']:,}" if "parameters" in row else "-")
-        cells += [_cell(row.get(m), digits.get(m, 3)) for m in metrics]
-        cells += [_cell(row.get(f"{m}_diff"), digits.get(m, 3)) for m in metrics[:2]]
+        cells += [_cell(row.get(m), digits.get(m, 3), seeds) for m in metrics]
+        cells += [_cell(row.get(f"{m}_diff"), digits.get(m, 3), seeds) for m in metrics[:2]]
         cells.append(f"{row['minutes']:.0f}" if "minutes" in row else "-")
         print("| " + " | ".join(cells) + " |")
     plot_curves(bset, results, plot)
-    print(f"\nmean [95 % bootstrap interval] over seeds (baselines: over episodes); curves: {plot}")
+    print(
+        "\nmean [95 % bootstrap interval] over seeds (baselines: over episodes; one seed: its value; with 2 "
+        "or 3 seeds the interval is about their range); differences paired by seed, (n) the seeds both have; "
+        f"curves: {plot}\ncode: {_commits(name, results)}"
+    )
     runs = load_runs(bset, results).get(bset.reference, [])
     if bset.anchor is not None and runs:
         what, mean, spread = bset.anchor
@@ -76,7 +99,8 @@ def report(name: str, results: Path, plot: Path) -> None:
             f"anchor: {what} {mean:,.0f} +- {spread:,.0f} (one run, spread over episodes); "
             f"`{bset.reference}` per seed {seeds}: {within} of {len(values)} within it, {above} above, "
             f"{len(values) - within - above} below; the anchor is "
-            f"{'inside' if low <= mean <= high else 'outside'} the seeds' 95 % interval"
+            f"{'inside' if low <= mean <= high else 'outside'} the seeds' 95 % bootstrap interval "
+            f"[{low:,.0f}, {high:,.0f}] (over {len(values)} seeds)"
         )
 
 
@@ -99,17 +123,25 @@ def throughput(name: str, modes: list[str], steps: int) -> None:
         )
 
 
+def _seeds(text: str) -> list[int]:
+    try:
+        return [int(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seeds are comma-separated integers, got {text!r}") from None
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
     for command in ("run", "report", "throughput"):
         p = commands.add_parser(command)
         p.add_argument("--set", required=True, choices=list(SETS), dest="name")
-        p.add_argument("--results", type=Path, default=RESULTS)
+        if command != "throughput":
+            p.add_argument("--results", type=Path, default=RESULTS)
         if command != "report":
             p.add_argument("--modes", type=lambda s: s.split(","), default=None, help="comma-separated")
     run = commands.choices["run"]
-    run.add_argument("--seeds", type=lambda s: [int(x) for x in s.split(",")], default=None)
+    run.add_argument("--seeds", type=_seeds, default=None, help="comma-separated, of the set's seeds")
     run.add_argument("--scratch", type=Path, default=Path(tempfile.gettempdir()) / "pi_gym_rl")
     run.add_argument("--commit", action="store_true", help="commit each finished run's results folder")
     run.add_argument("--allow-new-commit", action="store_true", help="resume runs that other code started")
@@ -121,6 +153,9 @@ def main() -> None:
         modes = bset.check_modes(args.modes) if getattr(args, "modes", None) else list(bset.modes)
     except ValueError as err:
         parser.error(str(err))
+    others = sorted(set(getattr(args, "seeds", None) or ()) - set(bset.seeds))
+    if others:
+        parser.error(f"set {args.name!r} has seeds {list(bset.seeds)}, not {others}")
     if args.command == "run":
         torch.set_num_threads(1)
 

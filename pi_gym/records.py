@@ -2,7 +2,7 @@
 
 The benchmarks that train many runs (:mod:`pi_gym.policies.benchmark`, :mod:`pi_gym.contact.protocol`)
 keep one small record per finished run in the checkout and skip the runs that have one, so a queue stopped
-anywhere resumes. Several processes share a queue by claiming a run before they train it (:func:`claim`);
+anywhere resumes. Several processes share a queue by claiming a run while they train it (:func:`claimed`);
 each finished record is committed alone (:func:`git_commit`). A script whose runs share one JSON file keeps
 them with the settings that made them (:func:`open_runs`, :func:`add_run`). Tables give each result's mean
 over seeds with its bootstrap interval (:func:`mean_ci`), and two results' difference paired by seed
@@ -12,11 +12,13 @@ over seeds with its bootstrap interval (:func:`mean_ci`), and two results' diffe
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import subprocess
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -74,35 +76,36 @@ def paired_points(diff: tuple[float, float, float, list[float]]) -> str:
     return f"{mean:+.2f} [{low:+.2f}, {high:+.2f}] points, per seed " + ", ".join(f"{d:+.2f}" for d in each)
 
 
-def claim(folder: Path) -> bool:
-    """Claim a run for this process (a ``claim`` file naming its pid); False if another live process holds it.
+@contextmanager
+def claimed(folder: Path) -> Iterator[bool]:
+    """Hold the run in ``folder`` for this process while the block runs; False if another process holds it.
 
-    A claim whose process is gone is stale and taken over. The caller removes ``folder / "claim"`` when the
-    run is done or fails.
+    The hold is an exclusive ``flock`` on ``folder / "claim"`` (the holder's pid written in it, for people):
+    the system releases it when the block ends or the process dies, so no claim outlives its process and no
+    two processes hold one run. The block should check again that the run is still to do: another process
+    may have finished it just before.
 
     Example:
         >>> import tempfile
         >>> folder = Path(tempfile.mkdtemp())
-        >>> claim(folder), claim(folder)  # this process holds it already
-        (True, True)
+        >>> with claimed(folder) as mine:
+        ...     with claimed(folder) as again:  # another hold, as another process's would be
+        ...         mine, again
+        (True, False)
     """
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / "claim"
+    fd = os.open(folder / "claim", os.O_CREAT | os.O_WRONLY, 0o644)
     try:
-        fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-    except FileExistsError:
         try:
-            pid = int(path.read_text() or 0)
-            os.kill(pid, 0)
-            return pid == os.getpid()
-        except (ValueError, ProcessLookupError):  # a stale claim: its process is gone
-            path.unlink(missing_ok=True)
-            return claim(folder)
-        except PermissionError:
-            return False
-    with os.fdopen(fd, "w") as f:
-        f.write(str(os.getpid()))
-    return True
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            yield False
+            return
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
+        yield True
+    finally:
+        os.close(fd)  # releases the lock
 
 
 def git_commit(path: Path, message: str) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -19,7 +20,7 @@ from pi_gym.policies.benchmark import BenchmarkSet, finished, load_runs, plot_cu
 from pi_gym.policies.evaluation import EVAL_SEED, run_episodes
 from pi_gym.policies.sets import SETS
 from pi_gym.provenance import code_version
-from pi_gym.records import mean_ci
+from pi_gym.records import claimed, mean_ci
 from pi_gym.sb3 import make_sb3_vec_env
 
 TINY = BenchmarkSet(
@@ -32,6 +33,22 @@ TINY = BenchmarkSet(
 
 def _records(results: Path) -> dict[str, dict]:
     return {p.parent.name: json.loads(p.read_text()) for p in sorted((results / "tiny").glob("*/run.json"))}
+
+
+def test_a_claim_is_held_by_one_process_and_dies_with_it(tmp_path):
+    code = (
+        "import sys, time; from pathlib import Path; from pi_gym.records import claimed\n"
+        "with claimed(Path(sys.argv[1])) as mine:\n    print(mine, flush=True); time.sleep(60)"
+    )
+    holder = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    assert holder.stdout.readline().strip() == "True"
+    with claimed(tmp_path) as mine:
+        assert not mine  # another live process holds it
+    holder.kill()
+    holder.wait()
+    with claimed(tmp_path) as mine:
+        assert mine  # its process is gone, and the claim with it: no stale claim, whatever its file says
+        assert (tmp_path / "claim").read_text() == str(os.getpid())
 
 
 def test_a_set_runs_end_to_end_is_stopped_and_resumes_to_the_same_records(tmp_path, stopping_ant):
@@ -51,7 +68,8 @@ def test_a_set_runs_end_to_end_is_stopped_and_resumes_to_the_same_records(tmp_pa
         run_set(TINY, results, scratch, on_finished=lambda f: finished_folders.append(f.name))
     assert finished_folders == ["raw-0"] and list(_records(results)) == ["raw-0"]
     first = (results / "tiny" / "raw-0" / "run.json").read_text()
-    assert not (scratch / "tiny" / "proprio-0" / "claim").exists()  # the stopped run let go of its claim
+    with claimed(scratch / "tiny" / "proprio-0") as free:
+        assert free  # the stopped run let go of its claim
     stopping_ant.stop_at = None
     logged: list[str] = []
     resumed = run_set(TINY, results, scratch, log=logged.append)

@@ -400,6 +400,11 @@ def test_mini_cheetah_mat_round_trip(tmp_path):
     back = scipy.io.loadmat(tmp_path / "back.mat")
     for key, value in original.items():
         np.testing.assert_allclose(back[key], value.astype(float), rtol=1e-6, err_msg=key)
+    with pytest.raises(ValueError, match=r"imported holds shards already: import into an empty directory"):
+        import_mat([tmp_path / "air_walk.mat"], tmp_path / "imported")
+    scipy.io.savemat(tmp_path / "three.mat", {**original, "q": original["q"][:, :3]})  # one leg's joints
+    with pytest.raises(ValueError, match=r"three\.mat: field 'q' has shape \(\d+, 3\), expected \(\d+, 12\)"):
+        import_mat([tmp_path / "three.mat"], tmp_path / "other")
 
 
 def test_mat_missing_field_is_named(tmp_path):

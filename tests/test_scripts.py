@@ -361,7 +361,9 @@ def test_contact_benchmark_reports_the_committed_table2_cells():
             value = 100 * r["tests"]["stable"]["state_accuracy"]
             assert re.search(rf"\| {r['gait']} \| stable \| stable \|.* {value:.2f} \|", state)
     assert re.search(r"\| trot \| stable \| stable \|.* \| 99\.46 / 96\.69 \|\n", state)
-    assert "Tests score every step of the test episodes from step 149; split by episode." in result.stdout
+    assert "Tests score every step of the test episodes from step 149; split by episode; " in result.stdout
+    missing = {"concat_cnn", "lin_cnn"} - {r["model"] for r in records}  # what the report says it waits for
+    assert ("No records yet of" in result.stdout) == bool(missing)
 
 
 def test_history_probe_reads_each_episode_s_dynamics_and_keeps_one_sub_image(tmp_path):

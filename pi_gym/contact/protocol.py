@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from ..provenance import provenance
-from ..records import claim, mean_ci, paired
+from ..records import claimed, mean_ci, paired
 from .baselines import GRFThreshold
 from .card import ModelCard
 from .evaluate import evaluate_model
@@ -307,13 +307,12 @@ def run_protocol(
         if complete or (found is None and not train):
             continue
         work = scratch / protocol.name / cell.name
-        if not claim(work):
-            log(f"{cell.name}: another process runs it")
-            continue
-        try:
-            record = run_cell(protocol, cell, data, scratch / protocol.name, found, log=log)
-        finally:
-            (work / "claim").unlink(missing_ok=True)
+        with claimed(work) as mine:
+            again = _read_record(protocol, path) if path.is_file() else None  # done meanwhile?
+            if not mine or (again is not None and set(again["tests"]) >= set(protocol.test_sets(cell.train))):
+                log(f"{cell.name}: another process runs it, or ran it")
+                continue
+            record = run_cell(protocol, cell, data, scratch / protocol.name, again, log=log)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(record, indent=1))
         accuracy = ", ".join(f"{t} {100 * m['state_accuracy']:.2f} %" for t, m in record["tests"].items())

@@ -18,9 +18,9 @@ from numpy.typing import NDArray
 
 from ..encoding import ENCODING_VERSION
 from ..morphology import Leg, Morphology
-from ..signals import DEFAULT_SIGNALS, Layout
+from ..signals import DEFAULT_SIGNALS, SIGNALS, Layout
 from .contact_states import contact_state
-from .format import ShardMeta, shard_name, write_shard
+from .format import SHARD_GLOB, ShardMeta, shard_name, write_shard
 from .reader import RolloutDataset
 
 LIN_LEGS = ("RF", "LF", "RH", "LH")
@@ -69,12 +69,15 @@ def import_mat(paths: Sequence[str | Path], out: str | Path, dt: float | None = 
     speeds and commands, which the files lack, are NaN.
 
     Raises:
-        ValueError: If a file lacks a field or its arrays disagree in length; the message names the file.
+        ValueError: If a file lacks a field or a field has another shape (the message names the file), or
+            ``out`` holds shards already.
 
     Example:
         >>> import_mat(["air_walking_gait.mat"], "data/mini_cheetah")  # doctest: +SKIP
         PosixPath('data/mini_cheetah/shard-00000.h5')
     """
+    if any(Path(out).glob(SHARD_GLOB)):
+        raise ValueError(f"{out} holds shards already: import into an empty directory")
     layout = Layout(DEFAULT_SIGNALS, Morphology("base", LEGS, (2, 2)))
     episodes = []
     for path in paths:
@@ -88,12 +91,12 @@ def import_mat(paths: Sequence[str | Path], out: str | Path, dt: float | None = 
         columns = []
         for signal in layout.signals:
             value = np.asarray(mat[FIELDS[signal]], dtype=np.float64)
-            width = 3 if value.shape[1:] in ((3,), (12,)) else None
-            if value.shape[0] != steps or width is None:
+            width = 3 * (len(LEGS) if SIGNALS[signal].per_leg else 1)  # a triplet per leg, or the trunk's
+            if value.shape != (steps, width):
                 raise ValueError(
-                    f"{path}: field {FIELDS[signal]!r} has shape {value.shape}, expected ({steps}, 12 or 3)"
+                    f"{path}: field {FIELDS[signal]!r} has shape {value.shape}, expected ({steps}, {width})"
                 )
-            columns.append(_legs(value, 3) if value.shape[1] == 12 else value)
+            columns.append(_legs(value, 3) if SIGNALS[signal].per_leg else value)
         signals = np.concatenate(columns, axis=1).astype(np.float32)
         episodes.append(
             {

@@ -1,7 +1,7 @@
 """The RL benchmark's harness: sets of runs, baselines on the same episodes, records, statistics and curves.
 
 A :class:`BenchmarkSet` fixes an env, the observation modes it compares, the seeds, one PPO configuration
-for every mode, each mode's policy widths (capacity matched: the table prints the parameter counts) and
+for every mode, each mode's policy widths (``b2-history``'s capacity matched; the table prints the counts) and
 the baselines that give its numbers meaning. :func:`run_set` trains the runs that have no record yet, each
 with :func:`~pi_gym.policies.train.train` in a scratch folder (resumed where a run was stopped), and copies
 each finished run's small results — ``run.json`` (config, code commit, package versions, final
@@ -26,7 +26,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from ..extras import require
 from ..provenance import provenance
-from ..records import claim, mean_ci, paired
+from ..records import claimed, mean_ci, paired
 from .evaluation import EVAL_SEED, run_episodes, summary
 from .train import OBS_MODES, RunConfig, config_difference, same_config, train
 
@@ -193,10 +193,10 @@ def run_set(
             if finished(bset, mode, seed, results) is not None:
                 continue
             work = scratch / bset.name / run_name(mode, seed)
-            if not claim(work):
-                log(f"{bset.name} {mode} seed {seed}: another process trains it")
-                continue
-            try:
+            with claimed(work) as mine:
+                if not mine or finished(bset, mode, seed, results) is not None:
+                    log(f"{bset.name} {mode} seed {seed}: another process trains it, or trained it")
+                    continue
                 record = train(
                     bset.config(mode, seed), work, progress=False, log=log, resume=True,
                     allow_new_commit=allow_new_commit,
@@ -205,8 +205,6 @@ def run_set(
                 target.mkdir(parents=True, exist_ok=True)
                 shutil.copy(work / "evaluations.json", target / "evaluations.json")
                 shutil.copy(work / "run.json", target / "run.json")  # last: its presence marks the run done
-            finally:
-                (work / "claim").unlink(missing_ok=True)
             final = record["final"]
             log(f"{bset.name} {mode} seed {seed}: " + ", ".join(f"{m} {final[m]}" for m in bset.metrics))
             done.append(record)
