@@ -63,6 +63,7 @@ from pi_gym.contact.models import get_model, predict_logits
 from pi_gym.contact.recipe import NORMALIZATIONS, TrainConfig
 from pi_gym.contact.windows import Selection, load_dataset, load_splits, split_inputs
 from pi_gym.datasets import RolloutDataset
+from pi_gym.datasets.format import shard_paths
 from pi_gym.envs.robots import get_robot
 from pi_gym.signals import DEFAULT_SIGNALS
 
@@ -102,7 +103,7 @@ def canonical_copy(src: Path, dst: Path) -> Path:
         partial = dst.with_name(dst.name + ".partial")
         shutil.rmtree(partial, ignore_errors=True)
         partial.mkdir(parents=True)
-        for shard in sorted(src.glob("shard-*.h5")):
+        for shard in shard_paths(src):
             shutil.copyfile(shard, partial / shard.name)
             with h5py.File(partial / shard.name, "r+") as f:
                 for episode in f["episodes"].values():

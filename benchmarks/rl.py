@@ -47,10 +47,10 @@ def _commits(bset_name: str, results: Path) -> str:
     for path in sorted((results / bset_name).glob("*/run.json")):
         for segment in json.loads(path.read_text())["segments"]:
             name = path.parent.name + (" (changed tree)" if segment["dirty"] else "")
-            by_commit.setdefault(segment["commit"][:7], []).append(name)
+            by_commit.setdefault((segment["commit"] or "unknown")[:7], []).append(name)
     for path in sorted((results / bset_name / "baselines").glob("*.json")):
         provenance = json.loads(path.read_text())["provenance"]
-        by_commit.setdefault(provenance["commit"][:7], []).append(path.stem + " (baseline)")
+        by_commit.setdefault((provenance["commit"] or "unknown")[:7], []).append(path.stem + " (baseline)")
     return "; ".join(f"{commit}: {', '.join(sorted(set(names)))}" for commit, names in by_commit.items())
 
 

@@ -101,11 +101,28 @@ def claimed(folder: Path) -> Iterator[bool]:
         except BlockingIOError:
             yield False
             return
+        except OSError as err:
+            raise OSError(f"cannot hold {folder / 'claim'} (a file system without flock?): {err}") from None
         os.ftruncate(fd, 0)
         os.write(fd, str(os.getpid()).encode())
         yield True
     finally:
         os.close(fd)  # releases the lock
+
+
+def write_atomically(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` whole or not at all: a reader never sees half of it (its folder made).
+
+    Example:
+        >>> import tempfile
+        >>> path = Path(tempfile.mkdtemp()) / "run" / "run.json"
+        >>> write_atomically(path, "{}"); path.read_text()
+        '{}'
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(path.name + ".partial")
+    partial.write_text(text)
+    partial.replace(path)
 
 
 def git_commit(path: Path, message: str) -> None:

@@ -41,11 +41,13 @@ def test_a_claim_is_held_by_one_process_and_dies_with_it(tmp_path):
         "with claimed(Path(sys.argv[1])) as mine:\n    print(mine, flush=True); time.sleep(60)"
     )
     holder = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE, text=True)
-    assert holder.stdout.readline().strip() == "True"
-    with claimed(tmp_path) as mine:
-        assert not mine  # another live process holds it
-    holder.kill()
-    holder.wait()
+    try:
+        assert holder.stdout.readline().strip() == "True"
+        with claimed(tmp_path) as mine:
+            assert not mine  # another live process holds it
+    finally:
+        holder.kill()
+        holder.wait()
     with claimed(tmp_path) as mine:
         assert mine  # its process is gone, and the claim with it: no stale claim, whatever its file says
         assert (tmp_path / "claim").read_text() == str(os.getpid())

@@ -290,6 +290,7 @@ def test_a_bundled_head_s_name_is_the_bundled_head_whatever_folder_shares_it(tmp
         ({"temperature": 0.0}, r"temperature must be a finite number > 0, got 0\.0"),
         ({"temperature": -1.15}, r"temperature must be a finite number > 0, got -1\.15"),
         ({"control_dt": -0.02}, r"control_dt must be seconds > 0, got -0\.02"),
+        ({"control_dt": 0}, r"control_dt must be seconds > 0, got 0$"),
         (
             {"signals": ["joint_pos", "bogus"]},
             r"expected distinct signal names from .*, got \['joint_pos', 'bogus'\]",

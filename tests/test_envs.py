@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -203,6 +205,10 @@ def test_reward_pays_the_reference_gait_on_every_robot(robot):
             lambda: LocomotionEnv("go1", action_type="torque", kp_scale=(0.8, 1.2)),
             r"PD gains, which torque actions do not use .* got kp_scale=\(0\.8, 1\.2\)",
         ),
+        (
+            lambda: LocomotionEnv("go1", action_type="torque", kd_scale=np.array([0.8, 1.2])),
+            r"PD gains, which torque actions do not use .* kd_scale=array",
+        ),
     ],
 )
 def test_bad_input(make, match):
@@ -218,9 +224,11 @@ def test_a_non_finite_action_is_refused_and_a_blow_up_ends_the_episode():
         env.step(np.where(np.arange(12) == 3, np.nan, 0.0))
     strong = LocomotionEnv("go1", motor_strength=1e4)  # stiff beyond what the physics step resolves
     strong.reset(seed=0)
-    with pytest.warns(UserWarning, match="MuJoCo: Nan, Inf or huge value in QACC"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # MuJoCo's own "Nan, Inf or huge value in QACC"
         _, reward, terminated, _, _ = strong.step(np.ones(12))
-    assert terminated and reward == 0.0  # MuJoCo reset its state, finite again: counted as a blow-up
+    assert strong.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0  # MuJoCo reset it: finite again
+    assert terminated and reward == 0.0  # counted as a blow-up all the same
 
 
 @pytest.mark.parametrize("robot", list(ROBOTS))

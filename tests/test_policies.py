@@ -86,6 +86,8 @@ def test_leg_grids_without_a_trunk_image_are_cut_into_tiles_of_the_side_given():
         ValueError, match=r"leg grids \['joint_pos', 'joint_vel'\] come without a trunk image"
     ):
         PIExtractor(legs)  # the smallest side, 40, would make each grid one tile
+    with pytest.raises(ValueError, match=r"a PI tile's side is an integer >= 4 \(2 \* window\), got 0"):
+        PIExtractor(legs, tile=0)
     extractor = PIExtractor(legs, tile=20)
     assert extractor.side == 20 and extractor.grids == {"joint_pos": (2, 2), "joint_vel": (2, 2)}
     assert ShuffledTiles(make_sb3_vec_env("Ant-v5", 1, signals=("joint_pos",)), tile=20).grids == {

@@ -285,6 +285,13 @@ def test_pi_wrappers_read_a_proprio_observation_under_other_wrappers():
     )
     obs, _ = PIVectorObservation(venv).reset(seed=0)
     assert list(obs) == ["joint_vel"] and obs["joint_vel"].shape == (2, 3, 40, 40)
+    changed = gym.wrappers.vector.DtypeObservation(
+        gym.make_vec("Ant-v5", 2, wrappers=[ProprioObservation]), np.float32
+    )
+    with pytest.raises(
+        ValueError, match=r"changes the observations of the pi_gym\.ProprioObservation sub-env"
+    ):
+        PIVectorObservation(changed)
 
 
 @pytest.mark.parametrize("maker", [pi_gym.make_vec, make_sb3_vec_env])
@@ -303,7 +310,9 @@ def test_async_vector_env_of_unwrapped_envs_points_at_make_vec():
 
 def test_vector_wrapper_refuses_extraction_arguments_for_sub_envs_that_extract():
     venv = gym.make_vec("Ant-v5", 2, wrappers=[ProprioObservation])
-    with pytest.raises(ValueError, match=r"settings: bounds given \{'joint_vel': .*, its None$"):
+    with pytest.raises(
+        ValueError, match=r"bounds: \{'joint_vel': .* here, unset there \(found on its env\)$"
+    ):
         PIVectorObservation(venv, bounds={"joint_vel": (-1, 1)})
 
 

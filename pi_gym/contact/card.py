@@ -212,9 +212,10 @@ class ModelCard:
         if missing:
             raise ValueError(f"the model card lacks the entries {missing}")
         bounds = data["bounds"]
-        control_dt, temperature = data.get("control_dt") or DEFAULT_CONTROL_DT, data.get("temperature", 1.0)
+        control_dt, temperature = data.get("control_dt"), data.get("temperature", 1.0)
+        control_dt = DEFAULT_CONTROL_DT if control_dt is None else control_dt  # cards written before it
         rates = control_dt.values() if isinstance(control_dt, Mapping) else [control_dt]
-        if not all(map(_positive, rates)):
+        if not rates or not all(map(_positive, rates)):
             raise ValueError(f"the model card's control_dt must be seconds > 0, got {control_dt!r}")
         if not _positive(temperature):
             raise ValueError(f"the model card's temperature must be a finite number > 0, got {temperature!r}")

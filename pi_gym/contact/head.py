@@ -119,8 +119,8 @@ def bundled_heads() -> list[dict[str, Any]]:
 def model_dir(name_or_dir: str | Path) -> Path:
     """The directory of a saved model: the bundled head of that name, or ``name_or_dir`` itself.
 
-    A bundled head's name as a ``str`` is that head, even where the working directory holds a folder of the
-    name (a dataset ``b2/``, say); ``"./b2"`` or ``Path("b2")`` is the folder.
+    A directory that holds a card is that model; else a bundled head's name is that head, even where the
+    working directory holds a folder of the name without a card (a dataset ``b2/``, say).
 
     Raises:
         ValueError: If it is neither, naming the bundled heads.
@@ -129,10 +129,13 @@ def model_dir(name_or_dir: str | Path) -> Path:
         >>> model_dir("b2").name
         'b2'
     """
-    if isinstance(name_or_dir, str) and name_or_dir in pretrained_names():
-        return _pretrained_root() / name_or_dir
-    if Path(name_or_dir).is_dir():
-        return Path(name_or_dir)
+    path = Path(name_or_dir)
+    if (path / CARD).is_file():
+        return path
+    if str(name_or_dir) in pretrained_names():
+        return _pretrained_root() / str(name_or_dir)
+    if path.is_dir():
+        return path  # its missing card is named by whoever reads it
     raise ValueError(
         f"{str(name_or_dir)!r} is neither a saved model directory nor a bundled head; bundled heads: "
         f"{pretrained_names()}"

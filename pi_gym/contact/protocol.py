@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from ..provenance import provenance
-from ..records import claimed, mean_ci, paired
+from ..records import claimed, mean_ci, paired, write_atomically
 from .baselines import GRFThreshold
 from .card import ModelCard
 from .evaluate import evaluate_model
@@ -313,8 +313,7 @@ def run_protocol(
                 log(f"{cell.name}: another process runs it, or ran it")
                 continue
             record = run_cell(protocol, cell, data, scratch / protocol.name, again, log=log)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(record, indent=1))
+            write_atomically(path, json.dumps(record, indent=1))  # before the claim ends
         accuracy = ", ".join(f"{t} {100 * m['state_accuracy']:.2f} %" for t, m in record["tests"].items())
         log(f"{cell.name}: {accuracy}")
         if on_finished is not None:

@@ -50,7 +50,7 @@ class RolloutDataset:
     version, is an error that names it (collect it again with ``pi-gym collect``); nothing is skipped.
 
     Args:
-        root: A directory of ``shard-*.h5`` files, or a list of shard paths.
+        root: A directory of ``shard-NNNNN.h5`` files, or a list of shard paths.
         window: Window length ``w``.
         signals: Which signals to read (default: every signal of the files).
         clean: Read the clean signals instead of the noisy ones.

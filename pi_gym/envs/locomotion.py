@@ -217,7 +217,10 @@ class LocomotionEnv(gym.Env):
         self.friction_cone = friction_cone
         if not action_scale > 0:
             raise ValueError(f"action_scale must be > 0, got {action_scale!r}")
-        if action_type == "torque" and (kp_scale != 1.0 or kd_scale != 1.0):
+        if (
+            action_type == "torque"
+            and (_range(kp_scale, "kp_scale"), _range(kd_scale, "kd_scale")) != ((1, 1),) * 2
+        ):
             raise ValueError(
                 "kp_scale and kd_scale scale the motors' PD gains, which torque actions do not use (give "
                 "them with position, residual or motor actions); got "

@@ -26,7 +26,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from ..extras import require
 from ..provenance import provenance
-from ..records import claimed, mean_ci, paired
+from ..records import claimed, mean_ci, paired, write_atomically
 from .evaluation import EVAL_SEED, run_episodes, summary
 from .train import OBS_MODES, RunConfig, config_difference, same_config, train
 
@@ -204,7 +204,8 @@ def run_set(
                 target = results / bset.name / run_name(mode, seed)
                 target.mkdir(parents=True, exist_ok=True)
                 shutil.copy(work / "evaluations.json", target / "evaluations.json")
-                shutil.copy(work / "run.json", target / "run.json")  # last: its presence marks the run done
+                # last, whole: its presence marks the run done
+                write_atomically(target / "run.json", (work / "run.json").read_text())
             final = record["final"]
             log(f"{bset.name} {mode} seed {seed}: " + ", ".join(f"{m} {final[m]}" for m in bset.metrics))
             done.append(record)

@@ -122,9 +122,11 @@ def tile_grids(
                 "window (policy_kwargs={'features_extractor_kwargs': {'tile': ...}})"
             )
         tile = min(min(space[k].shape[1:]) for k in trunk or keys)
+    if not isinstance(tile, int | np.integer) or tile < 4:
+        raise ValueError(f"a PI tile's side is an integer >= 4 (2 * window), got {tile!r}")
     for key in keys:
         h, w = space[key].shape[1:]
-        if h % tile or w % tile or tile < 4:
+        if h % tile or w % tile:
             raise ValueError(
                 f"PI image {key!r} of shape {space[key].shape} is no grid of {tile} x {tile} tiles"
             )

@@ -587,7 +587,7 @@ def _finished_record(out: Path, config: RunConfig, trained: int) -> dict[str, An
     except (OSError, json.JSONDecodeError):
         return None
     same = record.get("config") == json.loads(json.dumps(asdict(config)))
-    return record if same and record.get("trained_steps") == trained else None
+    return record if same and record.get("trained_steps", 0) >= trained else None  # SAC rounds up to n_envs
 
 
 def _final_evaluation(

@@ -243,7 +243,9 @@ class EncodingConfig:
         }
         if differ:
             settings = "; ".join(
-                f"{name} given {mine!r}, its {theirs!r}" for name, (mine, theirs) in differ.items()
+                f"{name}: {mine!r} here, "
+                + ("unset there (found on its env)" if theirs is None else f"{theirs!r} there")
+                for name, (mine, theirs) in differ.items()
             )
             raise ValueError(
                 f"{where} already extracts proprioception with its pi_gym.ProprioObservation's settings: "

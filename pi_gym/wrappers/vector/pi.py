@@ -27,6 +27,11 @@ def _extracting(env: VectorEnv, config: EncodingConfig) -> tuple[VectorEnv, Enco
             "layout: use a Gymnasium SyncVectorEnv or AsyncVectorEnv"
         )
     if extracts(env.unwrapped.call):
+        if env.single_observation_space != env.unwrapped.single_observation_space:
+            raise ValueError(
+                f"{env} changes the observations of the pi_gym.ProprioObservation sub-environments in it: "
+                "wrap the PIs around them, and such wrappers around the PIs"
+            )
         return env, config
     if not isinstance(env, SyncVectorEnv):
         raise ValueError(
