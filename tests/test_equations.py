@@ -150,6 +150,8 @@ def test_batched_equals_window_by_window():
             r"^bounds need hi > lo everywhere, got lo=1\.0 and hi=0\.0 at \(1, 0\) \(1 of 4 entries\)$",
         ),
         (lambda: normalize([1.0, 2.0], np.nan, 1.0), "finite"),
+        (lambda: slope_dynamics([0.0, np.inf, 1.0]), r"finite values with \|x\| <= 1e\+150, got inf"),
+        (lambda: triplet_pi(np.full((3, 10), np.nan), -np.ones(3), np.ones(3)), r"finite values .*, got nan"),
         (lambda: normalize([1.0, 2.0], 0.0, np.inf), "finite"),
         (lambda: normalize(np.zeros((2, 4)), np.zeros(2), np.ones(2)), "broadcast"),
         (lambda: slope_dynamics([1.0, 2.0]), "at least 3 samples"),

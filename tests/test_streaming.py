@@ -58,7 +58,9 @@ def test_fast_path_agrees_with_equations(agreement, component, rows, cols):
     reference, fast = agreement
     diff = np.abs(reference[..., rows, cols] - fast[..., rows, cols])
     assert len(reference) >= 10_000
-    assert np.mean(diff <= 1) >= 0.999, f"{component}: {np.mean(diff <= 1):.5f} of pixels within +-1"
+    assert diff.max() <= 1, f"{component}: {np.sum(diff > 1)} pixels more than 1 apart"  # the spec's contract
+    if component in ("slope", "spike", "polar"):  # their kernels compute what the equations do, exactly
+        assert diff.max() == 0, f"{component}: {np.sum(diff > 0)} pixels differ"
 
 
 def test_reset_gives_the_constant_window_image():

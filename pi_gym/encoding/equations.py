@@ -29,6 +29,9 @@ def _window(x: ArrayLike, min_len: int = 3) -> NDArray[np.float64]:
         raise ValueError(
             f"expected a window of at least {min_len} samples along the last axis, got shape {x.shape}"
         )
+    if not np.all(np.abs(x) <= MAX_ABS):  # NaN, infinity or beyond what the encoding supports
+        bad = float(x[~(np.abs(x) <= MAX_ABS)].flat[0])
+        raise ValueError(f"expected finite values with |x| <= {MAX_ABS:g}, got {bad!r}")
     return x
 
 
@@ -276,8 +279,10 @@ def polar_distance(xg: ArrayLike) -> NDArray[np.uint8]:
     xg = _window(xg, min_len=1)
     if not np.all(np.abs(xg) <= 1.0):
         raise ValueError(f"polar_distance expects normalized values in [-1, 1] (see normalize), got {xg}")
-    phi = np.arccos(xg)
-    p = np.cos(phi[..., :, None] + phi[..., None, :])
+    # cos(arccos xi + arccos xj), expanded: the same value without arccos's rounding, which turns an exact
+    # half (a midpoint beside a bound: 127.5) into 127.49999999999997
+    root = np.sqrt(1.0 - xg * xg)
+    p = xg[..., :, None] * xg[..., None, :] - root[..., :, None] * root[..., None, :]
     diag = np.arange(xg.shape[-1])
     p[..., diag, diag] = xg
     return _to_uint8((p + 1) / 2)
