@@ -217,15 +217,6 @@ class LocomotionEnv(gym.Env):
         self.friction_cone = friction_cone
         if not action_scale > 0:
             raise ValueError(f"action_scale must be > 0, got {action_scale!r}")
-        if (
-            action_type == "torque"
-            and (_range(kp_scale, "kp_scale"), _range(kd_scale, "kd_scale")) != ((1, 1),) * 2
-        ):
-            raise ValueError(
-                "kp_scale and kd_scale scale the motors' PD gains, which torque actions do not use (give "
-                "them with position, residual or motor actions); got "
-                f"kp_scale={kp_scale!r}, kd_scale={kd_scale!r}"
-            )
         self.action_type, self.action_scale = action_type, float(action_scale)
         self.residual_scale = float(residual_scale)
         unknown = sorted(set(noise or {}) - set(SIGNALS))
@@ -321,6 +312,12 @@ class LocomotionEnv(gym.Env):
             self.factor_ranges[name] = _range(value, name)
             if self.factor_ranges[name][0] <= 0:
                 raise ValueError(f"{name} must be > 0, got {value!r}")
+        gains = (self.factor_ranges["kp_scale"], self.factor_ranges["kd_scale"])
+        if self.action_type == "torque" and gains != ((1.0, 1.0),) * 2:
+            raise ValueError(
+                "kp_scale and kd_scale scale the motors' PD gains, which torque actions do not use (give "
+                f"them with position, residual or motor actions); got kp_scale={kp!r}, kd_scale={kd!r}"
+            )
         step = self.model.opt.timestep
         lo, hi = _range(latency, "latency")
         steps = (lo / step, hi / step)

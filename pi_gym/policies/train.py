@@ -586,7 +586,7 @@ def _finished_record(out: Path, config: RunConfig, trained: int) -> dict[str, An
         record = json.loads((out / "run.json").read_text())
     except (OSError, json.JSONDecodeError):
         return None
-    same = record.get("config") == json.loads(json.dumps(asdict(config)))
+    same = same_config(config, record.get("config"))
     return record if same and record.get("trained_steps", 0) >= trained else None  # SAC rounds up to n_envs
 
 

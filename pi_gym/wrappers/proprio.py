@@ -140,16 +140,25 @@ def prepare_extraction(env: gym.Env, config: EncodingConfig) -> tuple[gym.Env, E
         head.check_env(env)
     config = config.replace(contact_head=head)
     if (proprio := _proprio_wrapper(env)) is not None:
-        if env.observation_space != proprio.observation_space:
-            raise ValueError(
-                f"{env} changes the observations of the pi_gym.ProprioObservation inside it: wrap the PIs "
-                "around the ProprioObservation, and such wrappers around the PIs"
-            )
+        check_kept_observations(env, env.observation_space, proprio.observation_space, "inside it")
         return env, config.adopt(proprio.given_config, proprio.config, "the env")
     if head is not None and config.bounds is None:
         config = config.replace(bounds=head.bounds_for(env))
     proprio = ProprioObservation(env, **config.extraction)
     return proprio, config.replace(**proprio.config.extraction)
+
+
+def check_kept_observations(wrapper: Any, outer: spaces.Space, inner: spaces.Space, where: str) -> None:
+    """Refuse a ``wrapper`` whose observation space ``outer`` is not the ProprioObservation's ``inner``.
+
+    Raises:
+        ValueError: Naming the wrapper and where its ProprioObservation is (``where``), e.g. "inside it".
+    """
+    if outer != inner:
+        raise ValueError(
+            f"{wrapper} changes the observations of the pi_gym.ProprioObservation {where}: wrap the PIs "
+            "around the ProprioObservation, and such wrappers around the PIs"
+        )
 
 
 def _proprio_wrapper(env: gym.Env) -> ProprioObservation | None:

@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 
 from ..config import EncodingConfig
 from ..encoder import BatchEncoder, extracts, sub_env_config
-from ..proprio import ProprioObservation, prepare_extraction
+from ..proprio import ProprioObservation, check_kept_observations, prepare_extraction
 
 
 def _extracting(env: VectorEnv, config: EncodingConfig) -> tuple[VectorEnv, EncodingConfig]:
@@ -27,11 +27,12 @@ def _extracting(env: VectorEnv, config: EncodingConfig) -> tuple[VectorEnv, Enco
             "layout: use a Gymnasium SyncVectorEnv or AsyncVectorEnv"
         )
     if extracts(env.unwrapped.call):
-        if env.single_observation_space != env.unwrapped.single_observation_space:
-            raise ValueError(
-                f"{env} changes the observations of the pi_gym.ProprioObservation sub-environments in it: "
-                "wrap the PIs around them, and such wrappers around the PIs"
-            )
+        check_kept_observations(
+            env,
+            env.single_observation_space,
+            env.unwrapped.single_observation_space,
+            "sub-environments in it",
+        )
         return env, config
     if not isinstance(env, SyncVectorEnv):
         raise ValueError(
