@@ -1,10 +1,30 @@
-"""Checking keyword arguments a user passes through to another callable (controller settings, SB3 kwargs)."""
+"""Checking what a user passes: keyword arguments for another callable, and numbers.
+
+:func:`check_keywords` checks settings passed through (a controller's, SB3's kwargs); :func:`is_number` a
+number read from settings or a file.
+"""
 
 from __future__ import annotations
 
 import inspect
 from collections.abc import Callable, Mapping
 from typing import Any
+
+import numpy as np
+
+
+def is_number(value: Any, low: float, *, inclusive: bool = False) -> bool:
+    """Whether ``value`` is a finite real number (not a bool) above ``low``, or equal to it if ``inclusive``.
+
+    Example:
+        >>> is_number(0.5, 0), is_number(0, 0), is_number(0, 0, inclusive=True), is_number(True, 0)
+        (True, False, True, False)
+        >>> is_number(float("inf"), 0), is_number("1", 0), is_number(np.float32(2), 1)
+        (False, False, True)
+    """
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        return False
+    return bool(np.isfinite(value) and (value >= low if inclusive else value > low))
 
 
 def check_keywords(

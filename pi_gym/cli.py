@@ -6,7 +6,9 @@ The options of ``collect``, ``train-contact`` and ``train`` are built with ``arg
 dataclasses (:class:`~pi_gym.datasets.CollectConfig`, :class:`~pi_gym.contact.recipe.TrainConfig`,
 :class:`~pi_gym.policies.train.RunConfig`): one option per field, its help from the field's ``Args:`` entry
 (read by ``docstring_parser``), its default from the dataclass. Only the chosen command's arguments are
-built, so a command imports only what it runs (``collect`` and ``stats`` never import torch).
+built, so a command imports only what it runs (``collect`` and ``stats`` never import torch). The layer is
+argparse's, not tyro's, because tyro prints a usage error as a boxed panel of several lines and takes a list
+as separate words, where every command in the docs and the heads' cards writes ``--gait trot,crawl``.
 """
 
 from __future__ import annotations
@@ -245,7 +247,7 @@ def evaluate_cmd(args: argparse.Namespace) -> None:
     """Evaluate a saved run; the last line is the result as JSON."""
     from .policies.train import evaluate
 
-    print(json.dumps(evaluate(args.run_dir, args.episodes, not args.no_progress)))
+    print(json.dumps(evaluate(args.run_dir, args.episodes, not args.no_progress, args.checkpoint)))
 
 
 def field_docs(cls: type) -> dict[str, str]:
@@ -552,6 +554,10 @@ def _evaluate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--episodes", type=_positive_int, default=10,
         help="Episodes to average over: the first of the run's fixed evaluation set, deterministic actions.",
+    )  # fmt: skip
+    p.add_argument(
+        "--checkpoint", type=_positive_int, default=None, metavar="STEPS",
+        help="Evaluate the run's checkpoint of this step (in RUN/checkpoints) instead of its final agent.",
     )  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="No progress bar.")
 

@@ -1,10 +1,14 @@
-"""What made a result: the code commit, whether the tree had changes, the versions of the packages."""
+"""What made a result: the code commit, whether the tree had changes, the versions of the packages.
+
+:func:`differences` says how a saved result's settings differ from today's.
+"""
 
 from __future__ import annotations
 
 import importlib.metadata
 import platform
 import subprocess
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -58,3 +62,25 @@ def provenance() -> dict[str, Any]:
         except importlib.metadata.PackageNotFoundError:
             continue
     return {**code_version(), "python": platform.python_version(), "packages": packages}
+
+
+def differences(there: Mapping[str, Any], here: Mapping[str, Any]) -> str:
+    """The settings in which a saved result (``there``) differs from today's (``here``), as one line.
+
+    Each key that differs reads ``key: <saved value> there, <today's> here``, keys in sorted order, a key one
+    side lacks as ``(none)``; the refusals to resume or mix results of other settings quote it.
+
+    Example:
+        >>> differences({"epochs": 10, "lr": 0.1, "gaits": ["trot"]}, {"epochs": 5, "lr": 0.1})
+        "epochs: 10 there, 5 here; gaits: ['trot'] there, (none) here"
+    """
+
+    def shown(side: Mapping[str, Any], key: str) -> str:
+        return repr(side[key]) if key in side else "(none)"
+
+    keys = sorted(there.keys() | here.keys())
+    return "; ".join(
+        f"{k}: {shown(there, k)} there, {shown(here, k)} here"
+        for k in keys
+        if k not in there or k not in here or there[k] != here[k]
+    )

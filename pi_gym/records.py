@@ -25,6 +25,8 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from .provenance import differences
+
 
 def mean_ci(values: Sequence[float] | np.ndarray, confidence: float = 0.95) -> tuple[float, float, float]:
     """Mean of ``values`` and its percentile bootstrap confidence interval (10,000 resamples, seeded).
@@ -161,19 +163,14 @@ def open_runs(path: Path, settings: dict[str, Any]) -> dict[str, Any]:
         >>> open_runs(path, {"epochs": 5})
         Traceback (most recent call last):
         ...
-        ValueError: ... was made with other settings: epochs 10 (now 5); move it away to run again
+        ValueError: ... was made with other settings (epochs: 10 there, 5 here); move it away to run again
     """
     if not path.is_file():
         return {"settings": settings, "runs": []}
     record = json.loads(path.read_text())
     if record["settings"] != settings:
-        keys = dict.fromkeys([*settings, *record["settings"]])
-        changed = ", ".join(
-            f"{k} {record['settings'].get(k)!r} (now {settings.get(k)!r})"
-            for k in keys
-            if record["settings"].get(k) != settings.get(k)
-        )
-        raise ValueError(f"{path} was made with other settings: {changed}; move it away to run again")
+        changed = differences(record["settings"], settings)
+        raise ValueError(f"{path} was made with other settings ({changed}); move it away to run again")
     return record
 
 

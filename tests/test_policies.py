@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import io
 import json
+import zipfile
 
 import gymnasium as gym
 import numpy as np
@@ -245,6 +247,34 @@ def test_vector_runs_use_sb3_mlp_policies_on_normalized_observations(obs, size, 
     assert not norm.training and np.allclose(norm.obs_rms.mean, saved["mean"]) and norm.obs_rms.count > 1
     assert np.isfinite(evaluate(tmp_path, episodes=1, progress=False)["return"])
     env.close()
+
+
+def test_a_checkpoint_loads_with_the_normalization_statistics_of_its_own_step(tmp_path, capsys):
+    config = RunConfig(
+        "Ant-v5", obs="proprio", timesteps=128, n_envs=2, env_kwargs=SHORT, eval_freq=10_000, eval_episodes=1,
+        checkpoint_freq=64, algo_kwargs={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+    )  # fmt: skip
+    train(config, tmp_path, progress=False)
+    early = json.loads((tmp_path / "checkpoints/rl_model_normalization_64_steps.json").read_text())
+    final = json.loads((tmp_path / "normalization.json").read_text())
+    assert early["obs_rms"]["count"] < final["obs_rms"]["count"]  # statistics of step 64, not of the end
+    agent, _, env = load_agent(tmp_path, checkpoint=64)
+    assert np.allclose(_vec_normalize(env).obs_rms.mean, early["obs_rms"]["mean"])
+    with zipfile.ZipFile(tmp_path / "checkpoints/rl_model_64_steps.zip") as archive:
+        saved = torch.load(io.BytesIO(archive.read("policy.pth")), weights_only=True)
+    final_agent, _, final_env = load_agent(tmp_path)
+    weights = {k: v for k, v in agent.policy.state_dict().items() if k in saved}
+    assert weights.keys() == saved.keys() and all(torch.equal(v, saved[k]) for k, v in weights.items())
+    assert not torch.equal(weights["action_net.weight"], final_agent.policy.state_dict()["action_net.weight"])
+    env.close()
+    final_env.close()
+    main(["evaluate", str(tmp_path), "--episodes", "1", "--checkpoint", "64", "--no-progress"])
+    assert np.isfinite(json.loads(capsys.readouterr().out.splitlines()[-1])["return"])
+    with pytest.raises(SystemExit):
+        main(["evaluate", str(tmp_path), "--checkpoint", "100"])
+    assert capsys.readouterr().err.endswith(
+        "has no checkpoint of step 100 with its normalization statistics; it has 64, 128\n"
+    )
 
 
 def test_pi_raw_runs_read_the_pis_beside_the_env_s_own_normalized_observation(tmp_path):

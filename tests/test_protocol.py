@@ -113,7 +113,7 @@ def test_records_of_another_recipe_are_refused(ran, data):
     results, scratch, _ = ran
     other = dataclasses.replace(TINY, epochs=2)
     with pytest.raises(
-        ValueError, match=r"tiny/trot-stable-mlp-0.json was made with another protocol: epochs 1 \(now 2\)"
+        ValueError, match=r"mlp-0.json was made with another protocol \(epochs: 1 there, 2 here\)"
     ):
         run_protocol(other, data, results, scratch, log=lambda _: None)
 

@@ -177,7 +177,7 @@ def test_sample_rate_benchmark_scores_both_rates_on_the_same_instants_and_resume
     assert slow_command.endswith("# then: pi-gym collect, decimated: one sample in 2")
     assert cards["fast-every2-w4-mlp-0"]["control_dt"] == 0.02
     other = subprocess.run([*args, "--epochs", "2"], capture_output=True, text=True)  # the last one counts
-    assert other.returncode != 0 and "epochs 1 (now 2)" in other.stderr.splitlines()[-1]
+    assert other.returncode != 0 and "(epochs: 1 there, 2 here)" in other.stderr.splitlines()[-1]
 
 
 def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheetahs_joints(tmp_path):
@@ -298,7 +298,7 @@ def test_pi_window_benchmark_trains_the_hybrid_on_both_inputs_and_resumes(tmp_pa
     assert len(table) == 3 and all(line.count(" / ") == 1 for line in table)  # two seeds a row
     assert sum(line.startswith("- trot: hybrid - ") for line in result.stdout.splitlines()) == 2
     other = subprocess.run([*args, "--epochs", "2"], capture_output=True, text=True)  # the last one counts
-    assert other.returncode != 0 and "epochs 1 (now 2)" in other.stderr.splitlines()[-1]
+    assert other.returncode != 0 and "(epochs: 1 there, 2 here)" in other.stderr.splitlines()[-1]
 
 
 def test_the_hybrid_reads_both_the_pi_tiles_and_the_raw_window():

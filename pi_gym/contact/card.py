@@ -17,13 +17,13 @@ stride (:func:`upgraded`), so the bundled cards are read as they were written.
 from __future__ import annotations
 
 import json
-import math
 import types
 from collections.abc import Mapping, Sequence
 from dataclasses import MISSING, asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, Union, get_args, get_origin, get_type_hints
 
+from ..arguments import is_number
 from ..bounds import Bounds
 from ..morphology import Morphology
 from ..signals import check_signals
@@ -215,9 +215,9 @@ class ModelCard:
         control_dt, temperature = data.get("control_dt"), data.get("temperature", 1.0)
         control_dt = DEFAULT_CONTROL_DT if control_dt is None else control_dt  # cards written before it
         rates = control_dt.values() if isinstance(control_dt, Mapping) else [control_dt]
-        if not rates or not all(map(_positive, rates)):
+        if not rates or not all(is_number(r, 0) for r in rates):
             raise ValueError(f"the model card's control_dt must be seconds > 0, got {control_dt!r}")
-        if not _positive(temperature):
+        if not is_number(temperature, 0):
             raise ValueError(f"the model card's temperature must be a finite number > 0, got {temperature!r}")
         return cls(
             name=data["name"],
@@ -373,12 +373,6 @@ def _renamed(data: Mapping[str, Any], renamed: Mapping[str, str], what: str) -> 
     if both:
         raise ValueError(f"{what} holds {', '.join(both)} under both its old and its new name")
     return {renamed.get(k, k): v for k, v in data.items()}
-
-
-def _positive(value: Any) -> bool:
-    """Whether ``value`` is a finite number > 0 (not a bool)."""
-    number = isinstance(value, int | float) and not isinstance(value, bool)
-    return number and math.isfinite(value) and value > 0
 
 
 def _check_keys(data: Mapping[str, Any], known: Sequence[str], what: str) -> None:

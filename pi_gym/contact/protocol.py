@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..provenance import provenance
+from ..provenance import differences, provenance
 from ..records import claimed, mean_ci, paired, write_atomically
 from .baselines import GRFThreshold
 from .card import ModelCard
@@ -275,10 +275,8 @@ def _read_record(protocol: Protocol, path: Path) -> dict[str, Any]:
     ours = {k: v for k, v in dataclasses.asdict(protocol).items() if k not in GRID}
     theirs = {k: v for k, v in record["protocol"].items() if k not in GRID}
     if ours != theirs:
-        changed = ", ".join(
-            f"{k} {theirs.get(k)!r} (now {v!r})" for k, v in ours.items() if theirs.get(k) != v
-        )
-        raise ValueError(f"{path} was made with another protocol: {changed}; move it away to run it again")
+        changed = differences(theirs, ours)
+        raise ValueError(f"{path} was made with another protocol ({changed}); move it away to run it again")
     return record
 
 

@@ -36,6 +36,7 @@ import numpy as np
 from ..arguments import check_keywords
 from ..encoding import ENCODING_VERSION
 from ..extras import require
+from ..provenance import differences
 from ..timing import DEFAULT_CONTROL_DT
 from .format import (
     SHARD_GLOB,
@@ -371,12 +372,7 @@ def collect(
             damaged.add(shard_index(path))
             continue
         if meta.collection is None or _settings(meta.collection) != config.settings():
-            theirs, ours = _settings(meta.collection or {}), config.settings()
-            differ = "; ".join(
-                f"{k}: {theirs.get(k)!r} there, {ours.get(k)!r} here"
-                for k in sorted(theirs.keys() | ours.keys())
-                if theirs.get(k) != ours.get(k)
-            )
+            differ = differences(_settings(meta.collection or {}), config.settings())
             raise ValueError(
                 f"{path} was collected with other settings ({differ}); collect into another directory, or "
                 "repeat those settings to resume it"

@@ -1,15 +1,16 @@
 """Train and evaluate SB3 agents on raw, proprioceptive or PI observations (`pi-gym train`, `evaluate`).
 
-A run directory holds ``run.json`` (what was trained, by which code, how long it took, the final
-evaluation), ``model.zip`` (the final agent), ``normalization.json`` (the ``VecNormalize`` statistics),
+A run directory holds ``run.json`` (what was trained, by which code, how long it took, the final evaluation),
+``model.zip`` (the final agent), ``normalization.json`` (the ``VecNormalize`` statistics),
 ``evaluations.json`` (every evaluation's episodes: the learning curve, and the final evaluation),
-``checkpoints/``, ``tensorboard/`` and, for PPO, ``resume/``: the last resume point (weights and optimizer
-state, normalization, evaluations so far, times, code version), from which ``train(..., resume=True)``
-(``pi-gym train --resume``) goes on after a stop. Evaluations run the deterministic policy on a fixed set of
-seeded episodes (:mod:`pi_gym.policies.evaluation`): the first ``eval_episodes`` every ``eval_freq`` steps,
-``final_episodes`` of them at the end, the same for every run of an env. Loading a run never unpickles: every
-pickled entry of SB3's archive is replaced by a value rebuilt from ``run.json`` (see :func:`load_agent`),
-and the normalization statistics are JSON.
+``checkpoints/`` (the agent and its normalization statistics every ``checkpoint_freq`` steps, which
+``load_agent(run, checkpoint=steps)`` reads), ``tensorboard/`` and, for PPO, ``resume/``: the last resume
+point (weights and optimizer state, normalization, evaluations so far, times, code version), from which
+``train(..., resume=True)`` (``pi-gym train --resume``) goes on after a stop. Evaluations run the
+deterministic policy on a fixed set of seeded episodes (:mod:`pi_gym.policies.evaluation`): the first
+``eval_episodes`` every ``eval_freq`` steps, ``final_episodes`` of them at the end, the same for every run of
+an env. Loading a run never unpickles: every pickled entry of SB3's archive is replaced by a value rebuilt
+from ``run.json`` (see :func:`load_agent`), and the normalization statistics are JSON.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ from tqdm.auto import tqdm
 
 from ..arguments import check_keywords
 from ..extras import require
-from ..provenance import provenance
+from ..provenance import differences, provenance
 from ..sb3 import make_sb3_vec_env, monitored_proprio_env
 from ..sources import OBSERVATION_KEY
 from ..wrappers.config import EncodingConfig
@@ -361,6 +362,21 @@ def fitted_kwargs(config: RunConfig) -> tuple[dict[str, Any], int, str | None]:
     return kwargs, trained, note
 
 
+class _Checkpoints(CheckpointCallback):
+    """SB3's checkpoints, each with the normalization statistics of its step beside it, as JSON.
+
+    SB3 would pickle the ``VecNormalize`` (``save_vecnormalize``); here each ``rl_model_<steps>_steps.zip``
+    gets ``rl_model_normalization_<steps>_steps.json``, which :func:`load_agent` reads.
+    """
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq == 0:
+            path = Path(self._checkpoint_path("normalization_", extension="json"))
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(_normalization_state(self.training_env)))
+        return super()._on_step()
+
+
 class _ResumePoint(BaseCallback):
     """Saves a PPO run's resume point in ``folder`` at the first rollout start ``every`` steps after the last.
 
@@ -447,13 +463,7 @@ def config_difference(config: RunConfig, recorded: dict[str, Any]) -> str:
         >>> config_difference(RunConfig("Ant-v5", seed=1), asdict(RunConfig("Ant-v5")))
         'seed: 0 there, 1 here'
     """
-    mine = json.loads(json.dumps(asdict(config)))
-    keys = sorted(set(mine) | set(recorded))
-    return "; ".join(
-        f"{k}: {recorded.get(k, '(none)')} there, {mine.get(k, '(none)')} here"
-        for k in keys
-        if recorded.get(k) != mine.get(k)
-    )
+    return differences(recorded, json.loads(json.dumps(asdict(config))))
 
 
 def _resume_state(config: RunConfig, folder: Path, allow_new_commit: bool) -> dict[str, Any] | None:
@@ -534,7 +544,7 @@ def train(
     evaluation = _Evaluations(curve_env, config.eval_freq, config.eval_seed)
     callbacks: list[BaseCallback] = [
         evaluation,
-        CheckpointCallback(max(config.checkpoint_freq // config.n_envs, 1), str(out / "checkpoints")),
+        _Checkpoints(max(config.checkpoint_freq // config.n_envs, 1), str(out / "checkpoints")),
     ]
     clock = _Clock()
     segments = [] if state is None else state["segments"]
@@ -639,29 +649,49 @@ def _load_normalization(env: VecEnv, state: dict[str, Any]) -> None:
     _set_rms(norm.ret_rms, state["ret_rms"])
 
 
-def load_agent(run: str | Path, n_envs: int = 1) -> tuple[BaseAlgorithm, RunConfig, VecEnv]:
+def load_agent(
+    run: str | Path, n_envs: int = 1, checkpoint: int | None = None
+) -> tuple[BaseAlgorithm, RunConfig, VecEnv]:
     """The final agent of a run directory, its config, and an evaluation env of ``n_envs`` sub-envs.
+
+    With ``checkpoint`` (a step), the agent is the run's checkpoint of that step in ``checkpoints/``.
 
     SB3 archives store some entries (spaces, schedules, policy keyword arguments, the last observation) with
     cloudpickle; every such entry is replaced by a value rebuilt from ``run.json`` or by ``None``, so loading
     executes no pickled code. The agent is for acting: its learning rate is 0, so ``agent.learn`` changes
     nothing (``pi-gym train --resume`` goes on training a run). The weights are read by
     ``torch.load(weights_only=True)``. The env runs the first ``n_envs`` episodes of the run's fixed
-    evaluation set (:func:`run_episodes`) with the run's observation normalization (``normalization.json``).
+    evaluation set (:func:`run_episodes`) with the observation normalization of the same step
+    (``normalization.json``, or the checkpoint's own).
 
     Raises:
-        ValueError: If ``run`` has no ``run.json`` or ``model.zip``.
+        ValueError: If ``run`` has no ``run.json`` or ``model.zip``, or no checkpoint of step ``checkpoint``
+            (the message lists the steps it has).
+
+    Example:
+        >>> agent, config, env = load_agent("runs/ant-pi-0", checkpoint=500_000)  # doctest: +SKIP
     """
     run = Path(run)
+    model, normalization = run / "model.zip", run / "normalization.json"
+    if checkpoint is not None:
+        model = run / "checkpoints" / f"rl_model_{checkpoint}_steps.zip"
+        normalization = run / "checkpoints" / f"rl_model_normalization_{checkpoint}_steps.json"
+        if not (model.is_file() and normalization.is_file()):
+            steps = sorted(
+                int(p.stem.split("_")[2]) for p in run.glob("checkpoints/rl_model_*[0-9]_steps.zip")
+            )
+            raise ValueError(
+                f"{run} has no checkpoint of step {checkpoint} with its normalization statistics; it has "
+                f"{', '.join(map(str, steps)) or 'none'}"
+            )
     try:
         record = json.loads((run / "run.json").read_text())
-        with zipfile.ZipFile(run / "model.zip") as archive:
+        with zipfile.ZipFile(model) as archive:
             data = json.loads(archive.read("data"))
     except (OSError, KeyError, json.JSONDecodeError, zipfile.BadZipFile) as err:
         raise ValueError(f"{run} is not a pi-gym training run (run.json and model.zip): {err}") from None
     config = RunConfig(**record["config"])
     env = make_env(config, n_envs, config.eval_seed, training=False)
-    normalization = run / "normalization.json"
     if normalization.is_file():
         _load_normalization(env, json.loads(normalization.read_text()))
     custom: dict[str, Any] = {k: None for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v}
@@ -675,7 +705,7 @@ def load_agent(run: str | Path, n_envs: int = 1) -> tuple[BaseAlgorithm, RunConf
     cls = algorithm(config)
     if isinstance(custom["policy_class"], str):
         custom["policy_class"] = cls.policy_aliases[custom["policy_class"]]
-    agent = cls.load(run / "model.zip", env=env, custom_objects=custom)
+    agent = cls.load(model, env=env, custom_objects=custom)
     return agent, config, env
 
 
@@ -683,13 +713,16 @@ def _constant(_: float) -> float:
     return 0.0
 
 
-def evaluate(run: str | Path, episodes: int = 10, progress: bool = True) -> dict[str, float | None]:
+def evaluate(
+    run: str | Path, episodes: int = 10, progress: bool = True, checkpoint: int | None = None
+) -> dict[str, float | None]:
     """A run's final agent on the first ``episodes`` episodes of its fixed evaluation set (deterministic).
 
-    Returns the means of :data:`~pi_gym.policies.evaluation.METRICS` (return, length, fall rate, tracking
-    errors) and the episode count; ``progress`` shows a bar while the episodes run side by side.
+    With ``checkpoint`` (a step), the run's checkpoint of that step instead. Returns the means of
+    :data:`~pi_gym.policies.evaluation.METRICS` (return, length, fall rate, tracking errors) and the episode
+    count; ``progress`` shows a bar while the episodes run side by side.
     """
-    agent, config, env = load_agent(run, episodes)
+    agent, config, env = load_agent(run, episodes, checkpoint)
     with tqdm(total=1, desc=f"evaluate ({episodes} episodes)", disable=not progress) as bar:
         episodes_run = run_episodes(env, agent, config.eval_seed)
         bar.update(1)

@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..arguments import is_number
 from ..bounds import Bounds, BoundsLike
 from ..encoding import NanPolicy
 from ..morphology import Morphology
@@ -27,13 +29,6 @@ if TYPE_CHECKING:
 
 EXTRACTION_FIELDS = ("signals", "morphology", "bounds", "source", "passthrough", "calibration_steps")
 """The fields that :class:`~pi_gym.ProprioObservation` takes: what the sub-environments of a batch share."""
-
-
-def _is_number(value: Any, low: float, inclusive: bool) -> bool:
-    """Whether ``value`` is a finite real number above ``low`` (or equal to it, if ``inclusive``)."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        return False
-    return bool(np.isfinite(value)) and (value >= low if inclusive else value > low)
 
 
 def _is_int(value: Any, low: int) -> bool:
@@ -54,6 +49,27 @@ def check_num_envs(num_envs: Any, name: str = "num_envs") -> int:
     if not _is_int(num_envs, 1):
         raise ValueError(f"{name} must be an integer >= 1, got {num_envs!r}")
     return int(num_envs)
+
+
+@contextmanager
+def closed_on_error(venv: Any) -> Iterator[None]:
+    """Close ``venv`` (its worker processes, if it has any) where the block raises; the error goes on.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> venv = gym.make_vec("CartPole-v1", 2, vectorization_mode="sync")
+        >>> try:
+        ...     with closed_on_error(venv):
+        ...         raise ValueError("bad settings")
+        ... except ValueError:
+        ...     venv.closed
+        True
+    """
+    try:
+        yield
+    except Exception:
+        venv.close()
+        raise
 
 
 def _frozen(value: Any) -> Any:
@@ -87,8 +103,8 @@ _CHECKS: dict[str, tuple[Callable[[Any], bool], str]] = {
         "None or a sequence of observation keys",
     ),
     "nan_policy": (lambda v: v in ("raise", "hold"), "'raise' or 'hold'"),
-    "alpha": (lambda v: _is_number(v, 0, inclusive=False), "a finite number > 0"),
-    "margin": (lambda v: _is_number(v, 0, inclusive=True), "a finite number >= 0"),
+    "alpha": (lambda v: is_number(v, 0), "a finite number > 0"),
+    "margin": (lambda v: is_number(v, 0, inclusive=True), "a finite number >= 0"),
     "calibration_steps": (lambda v: _is_int(v, 2), "an integer >= 2"),
     "contact_head": (
         lambda v: v is None or isinstance(v, str | os.PathLike) or callable(getattr(v, "predict", None)),

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecEnvWrapper
 
-from .config import EncodingConfig, check_num_envs
+from .config import EncodingConfig, check_num_envs, closed_on_error
 from .encoder import BatchEncoder, sub_env_config
 from .proprio import ProprioObservation, probe_extraction
 
@@ -114,8 +114,5 @@ def make_sb3_vec_env(
     config = probe_extraction(env_id, EncodingConfig.build(config, **settings), env_kwargs)
     factory: Callable[[], gym.Env] = partial(monitored_proprio_env, env_id, env_kwargs, config.extraction)
     venv = vec_env_cls([factory] * n_envs, **(vec_env_kwargs or {}))
-    try:
+    with closed_on_error(venv):
         return PIVecEnv(venv, config=config)
-    except Exception:
-        venv.close()  # its workers, if subprocesses
-        raise
