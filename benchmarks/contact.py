@@ -6,6 +6,8 @@
     python benchmarks/contact.py report --protocol table2
     python benchmarks/contact.py report --protocol split-study   # beside table2's episode-split cells
 
+``data/b2-mpc2`` is collected by the ``pi-gym collect`` command atop docs/results.md's Table II section.
+
 The protocols (models, seeds, the paper's recipe, the split, the test steps) are in
 :mod:`pi_gym.contact.protocol`. Each cell's model trains in ``--scratch``; its record (metrics on each test
 set, training size and time, code provenance) goes to ``--results`` (committed:
@@ -23,7 +25,7 @@ from pathlib import Path
 import torch
 
 from pi_gym.contact.protocol import NAMES, PAPER_TABLE2, PROTOCOLS, Protocol, run_protocol, table
-from pi_gym.records import git_commit
+from pi_gym.records import git_commit, interval_text, paired_points
 
 RESULTS = Path(__file__).parent / "results" / "contact"
 METRICS = {"state_accuracy": "state acc. %", "leg_avg_accuracy": "leg avg. acc. %"}
@@ -33,9 +35,7 @@ def _cell(row: dict | None, wanted: int) -> str:
     """A row's mean [95 % interval] in %, its seed count where it has fewer than ``wanted``; '-' if none."""
     if row is None:
         return "-"
-    text = f"{100 * row['mean']:.2f}"
-    if row["seeds"] > 1:
-        text += f" [{100 * row['low']:.2f}, {100 * row['high']:.2f}]"
+    text = interval_text(*(100 * row[k] for k in ("mean", "low", "high")), seeds=row["seeds"])
     return text + (f" ({row['seeds']} of {wanted})" if row["seeds"] < wanted else "")
 
 
@@ -76,9 +76,8 @@ def report(protocol: Protocol, results: Path) -> None:
         print("\nPI ConcatCNN - Lin et al. CNN, state accuracy, paired by seed (points):\n")
         for r in gaps:
             mean, low, high, per_seed = r["diff"]
-            seeds = ", ".join(f"{100 * d:+.2f}" for d in per_seed)
-            print(f"- {r['gait']} - {r['test']} ({r['train']}): {100 * mean:+.2f} [{100 * low:+.2f}, "
-                  f"{100 * high:+.2f}], per seed {seeds}")  # fmt: skip
+            points = paired_points((100 * mean, 100 * low, 100 * high, [100 * d for d in per_seed]))
+            print(f"- {r['gait']} - {r['test']} ({r['train']}): {points}")
     missing = [NAMES[m] for m in protocol.models if not any(k[3] == m for k in _keys(rows))]
     if missing:
         print(

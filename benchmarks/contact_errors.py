@@ -20,19 +20,22 @@ episodes.
 
     D=data/cross-mpc3; python benchmarks/contact_errors.py --models quadrupeds-mlp,runs/heads/lead5 \
         --data $D/b2,$D/go1,$D/go2,$D/aliengo,$D/mini_cheetah
+
+``data/cross-mpc3`` is collected by the commands in docs/results.md ("Cross-robot generalisation");
+``runs/heads/lead5`` is any ``pi-gym train-contact`` model, here the quadrupeds-mlp recipe with ``--lead 5``
+(docs/contact.md).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 from collections import defaultdict
 from typing import Any
 
 import numpy as np
 import torch
+from measure import machine
 from numpy.typing import NDArray
 
 from pi_gym.contact.card import ModelCard
@@ -42,6 +45,7 @@ from pi_gym.contact.metrics import steps_to_change
 from pi_gym.contact.models import predict_logits
 from pi_gym.contact.windows import card_bounds, load_splits, robot_normalization
 from pi_gym.datasets import RolloutDataset, state_contacts
+from pi_gym.datasets.statistics import SLIP_SPEED
 
 PLACES = ("next to a change", "two steps from one", "in stance, sliding", "in stance", "in the air")
 """Where a wrong foot lies, in the order of :func:`places`."""
@@ -115,7 +119,8 @@ def score(args: argparse.Namespace) -> dict[str, Any]:
             np.add.at(feet_at, where.ravel(), 1)
             for name in names:
                 episode_steps, predicted = predictions[name][i]
-                assert np.array_equal(episode_steps[:n], steps), "models label different steps"
+                if not np.array_equal(episode_steps[:n], steps):
+                    raise ValueError(f"{name} labels other steps of episode {i} than the dataset's windows")
                 wrong = predicted[:n] != truth
                 np.add.at(wrong_at[name], where[wrong], 1)
                 tolerant[name] += int(np.sum(~wrong | near))
@@ -156,7 +161,9 @@ def main() -> None:
     parser.add_argument("--split", choices=("train", "val", "test"), default="test", help="episodes scored")
     parser.add_argument("--first", type=int, default=None, help="first labelled step (default: window - 1)")
     parser.add_argument("--stride", type=int, default=1, help="steps between labelled steps (1: every step)")
-    parser.add_argument("--slip", type=float, default=0.1, help="a stance foot faster than this (m/s) slides")
+    parser.add_argument(
+        "--slip", type=float, default=SLIP_SPEED, help="a stance foot faster than this (m/s) slides"
+    )
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -179,7 +186,7 @@ def main() -> None:
     for name, m in models.items():
         wrong = sum(m["wrong_feet"].values())
         cells = (
-            f"{100 * m['wrong_feet'][p] / total:.2f} ({100 * m['wrong_feet'][p] / wrong:.0f} %)"
+            f"{100 * m['wrong_feet'][p] / total:.2f} ({100 * m['wrong_feet'][p] / max(wrong, 1):.0f} %)"
             for p in PLACES
         )
         print(f"| {name} | " + " | ".join(cells) + " |")
@@ -188,8 +195,7 @@ def main() -> None:
         print(f"| {title} | per-foot acc. |\n|---|---:|")
         for key, accuracy in result[table].items():
             print(f"| {key} | {100 * accuracy:.2f} % |")
-    machine = {"machine": f"{platform.machine()}, {os.cpu_count()} cores", "load_average": os.getloadavg()[0]}
-    print(json.dumps({**machine, "data": args.data.split(","), **result}))
+    print(json.dumps({**machine(), "data": args.data.split(","), **result}))
 
 
 if __name__ == "__main__":

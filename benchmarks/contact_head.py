@@ -36,7 +36,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import shlex
 import sys
 import tempfile
@@ -44,8 +43,9 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
-os.environ["NUMBA_NUM_THREADS"] = "1"
+from measure import machine, one_core
+
+one_core()
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
@@ -393,14 +393,14 @@ def main() -> None:
     )
     parser.add_argument("--json", action="store_true", help="end with the results as one JSON line")
     args = parser.parse_args()
-    results: dict[str, object] = {
-        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, no GPU",
-        "load_average": os.getloadavg()[0],
-    }
+    heads = args.head.split(",")
+    if args.calibration and len(heads) > 1:
+        parser.error(f"--calibration measures one head, got --head {args.head}")
+    results = machine()
     if args.agreement:
         seed = 2000 if args.seed is None else args.seed
         results["agreement"] = agreement(
-            args.head.split(","), args.robot, args.seconds, args.cycles, seed, not args.no_noise
+            heads, args.robot, args.seconds, args.cycles, seed, not args.no_noise
         )
     if args.calibration:
         seed = 1000 if args.seed is None else args.seed
@@ -408,9 +408,9 @@ def main() -> None:
     if args.rescore:
         script = Path(sys.argv[0]).resolve().relative_to(Path(__file__).resolve().parents[1])
         command = shlex.join(["python", str(script), *sys.argv[1:]])  # relative to its checkout
-        results["rescore"] = rescored(args.head.split(","), command)
+        results["rescore"] = rescored(heads, command)
     if not (args.agreement or args.calibration or args.rescore):
-        results["speed"] = speed(args.head.split(","))
+        results["speed"] = speed(heads)
     if args.json:
         print(json.dumps(results))
 

@@ -36,7 +36,10 @@ scored on the same test episodes. ``--teacher-confidence`` keeps only the held-o
 mean probability of at least it. ``--ceiling`` also trains the model on every robot's labels, the held-out
 one's included, and scores it on each held-out robot's test episodes: what true labels would give.
 
-    python benchmarks/cross_robot.py --data data/cross --out runs/cross --held-out go1
+    python benchmarks/cross_robot.py --data data/cross-mpc3 --out runs/cross --held-out go1
+
+``--data`` holds one dataset folder per robot; docs/results.md ("Cross-robot generalisation") has the
+``pi-gym collect`` commands of ``data/cross-mpc3``.
 """
 
 from __future__ import annotations
@@ -57,7 +60,7 @@ from pi_gym.cli import add_renamed_option
 from pi_gym.contact import ModelCard, ModelInput, contact_metrics, load_model
 from pi_gym.contact.adaptation import teacher_states
 from pi_gym.contact.evaluate import evaluate_model
-from pi_gym.contact.fit import train_contact
+from pi_gym.contact.fit import trained_or_reused
 from pi_gym.contact.inputs import model_inputs
 from pi_gym.contact.models import get_model, predict_logits
 from pi_gym.contact.recipe import NORMALIZATIONS, TrainConfig
@@ -65,6 +68,7 @@ from pi_gym.contact.windows import Selection, load_dataset, load_splits, split_i
 from pi_gym.datasets import RolloutDataset
 from pi_gym.datasets.format import shard_paths
 from pi_gym.envs.robots import get_robot
+from pi_gym.records import folder_written_whole
 from pi_gym.signals import DEFAULT_SIGNALS
 
 ROBOTS = ("b2", "go1", "go2", "aliengo", "mini_cheetah")
@@ -100,16 +104,13 @@ def canonical_copy(src: Path, dst: Path) -> Path:
     if (signs > 0).all():
         return src
     if not dst.is_dir():
-        partial = dst.with_name(dst.name + ".partial")
-        shutil.rmtree(partial, ignore_errors=True)
-        partial.mkdir(parents=True)
-        for shard in shard_paths(src):
-            shutil.copyfile(shard, partial / shard.name)
-            with h5py.File(partial / shard.name, "r+") as f:
-                for episode in f["episodes"].values():
-                    for field in ("signals", "clean_signals"):
-                        episode[field][...] = episode[field][...] * signs.astype(np.float32)
-        partial.rename(dst)
+        with folder_written_whole(dst) as partial:
+            for shard in shard_paths(src):
+                shutil.copyfile(shard, partial / shard.name)
+                with h5py.File(partial / shard.name, "r+") as f:
+                    for episode in f["episodes"].values():
+                        for field in ("signals", "clean_signals"):
+                            episode[field][...] = episode[field][...] * signs.astype(np.float32)
     return dst
 
 
@@ -164,35 +165,16 @@ def in_round(name: str, k: int) -> str:
     return name + (f", round {k}" if k > 1 else "")
 
 
-def checked_settings(config: TrainConfig) -> tuple:
-    """The settings :func:`finished_or_trained` compares, in the order its message names them.
-
-    The model, signals, seeds, window, lead, normalization, recipe (epochs, lr, average_last) and windows
-    (eval_stride, jitter).
-    """
-    knobs = config.adaptation
-    return (config.model, config.signals, config.seed, config.split_seed, config.window_length, knobs.lead,
-            config.normalize, config.epochs, config.lr, knobs.average_last, config.eval_stride,
-            knobs.jitter)  # fmt: skip
-
-
 def finished_or_trained(config: TrainConfig, out: Path) -> ModelCard:
-    """The card of ``config``'s run in ``out``: trained now, or finished before with the same settings.
+    """The card of ``config``'s run in ``out`` (:func:`~pi_gym.contact.trained_or_reused`).
 
     Raises:
-        SystemExit: If ``out`` holds a finished run of other :func:`checked_settings`.
+        SystemExit: If ``out`` holds a finished run of another config (the settings that differ named).
     """
-    if not (out / "card.json").is_file():
-        train_contact(config, out, progress=False)
-    card = ModelCard.from_json(out / "card.json")
-    trained, asked = checked_settings(card.training.config), checked_settings(config)
-    if trained != asked:
-        raise SystemExit(
-            f"{out} holds a finished run of (model, signals, seed, split seed, window, lead, normalize, "
-            f"epochs, lr, average_last, eval_stride, jitter) {trained}, not the {asked} asked: pass another "
-            "--out"
-        )
-    return card
+    try:
+        return trained_or_reused(config, out)
+    except ValueError as err:
+        raise SystemExit(str(err)) from None
 
 
 def describe(dataset: RolloutDataset, size: tuple[float, float]) -> str:
@@ -214,7 +196,7 @@ def describe(dataset: RolloutDataset, size: tuple[float, float]) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", default="data/cross")
+    parser.add_argument("--data", default="data/cross-mpc3", help="one dataset folder per robot")
     parser.add_argument("--out", default="runs/cross")
     parser.add_argument("--robots", default=",".join(ROBOTS), help="the robots of the protocol")
     parser.add_argument("--held-out", default=None, help="comma-separated robots to hold out (default: each)")

@@ -14,17 +14,17 @@ signals on a 2 x 2 leg grid and two trunk signals.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import platform
 import subprocess
 import sys
 import tempfile
-import time
 
-os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
-for _var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ[_var] = "1"
+from measure import one_core, seconds_per_call
+
+one_core()
 
 import numpy as np  # noqa: E402
 
@@ -72,15 +72,8 @@ def joint_stream(signal: str, steps: int, num_envs: int) -> tuple[np.ndarray, np
 
 def best_time(fn, samples: np.ndarray, seconds: float) -> float:
     """Best of three timings of ``fn(sample)`` cycling through ``samples``, in seconds per call."""
-    best = np.inf
-    for _ in range(3):
-        calls, start = 0, time.perf_counter()
-        while time.perf_counter() - start < seconds / 3:
-            for sample in samples:
-                fn(sample)
-            calls += len(samples)
-        best = min(best, (time.perf_counter() - start) / calls)
-    return best
+    cycle = itertools.cycle(samples)
+    return seconds_per_call(lambda: fn(next(cycle)), seconds)
 
 
 def bench_triplet(signal: str, num_envs: int, seconds: float) -> float:

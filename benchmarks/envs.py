@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import time
 
-os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+from measure import one_core, seconds_per_call
+
+one_core()
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
@@ -26,15 +26,7 @@ from pi_gym.envs import LocomotionEnv  # noqa: E402
 
 def rate(step, physics_per_call: int, seconds: float) -> float:
     """Best of three: physics steps per second of calling ``step()``."""
-    best = 0.0
-    for _ in range(3):
-        calls, start = 0, time.perf_counter()
-        while time.perf_counter() - start < seconds / 3:
-            for _ in range(50):
-                step()
-            calls += 50
-        best = max(best, calls * physics_per_call / (time.perf_counter() - start))
-    return best
+    return physics_per_call / seconds_per_call(step, seconds)
 
 
 def measure(robot: str, seconds: float) -> dict[str, float]:

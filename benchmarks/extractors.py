@@ -8,22 +8,25 @@ Every candidate is a ``PIExtractor`` configuration on the PI observation of ``--
 random observations, in CPU time of the one thread (on a shared machine wall-clock time also counts the other
 processes), averaged over ``--reps`` steps after two warm-up steps; candidates are measured in turn,
 ``--rounds`` times, and the median is printed. ``--ppo`` trains one default
-PPO rollout per candidate (``benchmarks/rl.py``'s throughput) next to the raw-observation MLP, except for
-``concat``, whose 8,192 steps take minutes (``--ppo-concat`` includes it).
+PPO rollout (``--n-envs`` × 2048 steps and its updates) per candidate next to the raw-observation MLP
+(:func:`pi_gym.policies.benchmark.throughput`), except for ``concat``, whose rollout takes minutes
+(``--ppo-concat`` includes it).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from typing import Any
 
 import numpy as np
 import torch
-from rl import throughput, throughput_config
 
 import pi_gym
 from pi_gym.policies import PIExtractor
+from pi_gym.policies.benchmark import throughput
+from pi_gym.policies.train import RunConfig
 
 CANDIDATES: dict[str, dict[str, Any]] = {
     "concat (TileEncoder: 3x3 convs, GroupNorm, max-pool; 3x3 fusion)": {"encoder": "concat"},
@@ -56,7 +59,7 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=20)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--ppo", action="store_true", help="also PPO env steps/s of each candidate")
-    parser.add_argument("--ppo-concat", action="store_true", help="also PPO env steps/s of concat")
+    parser.add_argument("--ppo-concat", action="store_true", help="--ppo, and concat's PPO env steps/s too")
     parser.add_argument("--n-envs", type=int, default=4)
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -73,14 +76,14 @@ def main() -> None:
         for name, extractor in extractors.items():
             times[name].append(step_time(extractor, batch, args.reps))
     rates: dict[str, float] = {}
-    if args.ppo:
-        configs = {"raw": throughput_config(args.env, "raw", args.n_envs)}
+    if args.ppo or args.ppo_concat:
+        base = RunConfig(args.env, obs="raw", n_envs=args.n_envs, timesteps=args.n_envs * 2048)
+        configs = {"raw": base}
         for name, kwargs in CANDIDATES.items():
-            if kwargs.get("encoder") == "concat" and not args.ppo_concat:
-                continue
-            policy = {"features_extractor_kwargs": kwargs}
-            configs[name] = throughput_config(args.env, "pi", args.n_envs, policy_kwargs=policy)
-        rates = throughput(configs, 1)
+            if kwargs.get("encoder") != "concat" or args.ppo_concat:
+                policy = {"features_extractor_kwargs": kwargs}
+                configs[name] = dataclasses.replace(base, obs="pi", algo_kwargs={"policy_kwargs": policy})
+        rates = {name: throughput(config) for name, config in configs.items()}
         print(f"raw MLP: {rates['raw']['cpu']:.0f} env steps per CPU second", flush=True)
     print(
         "| extractor | parameters | forward + backward per sample (CPU µs) | PPO steps per CPU s | of raw |"

@@ -24,7 +24,10 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from pi_gym.arguments import check_keywords
+from pi_gym.datasets.statistics import SLIP_SPEED
 from pi_gym.envs import ROBOTS, LocomotionEnv, controller_env_kwargs, make_controller
+from pi_gym.envs.controllers import get_controller
 from pi_gym.envs.gaits import GAITS
 
 CONDITIONS = (("flat", 1.0), ("uneven", 1.0), ("stairs", 1.0), ("flat", 0.2))
@@ -55,7 +58,7 @@ def evaluate(
                 rot = env.data.xmat[env.base_body].reshape(3, 3)
                 if step * env.dt >= 1.0:  # after the first second
                     velocities.append(np.r_[(rot.T @ env.data.qvel[:3])[:2], env.data.qvel[5]])
-                slipping = info["contact"] & (info["foot_speed"] > 0.1)
+                slipping = info["contact"] & (info["foot_speed"] > SLIP_SPEED)
                 contacts += int(info["contact"].sum())
                 slips += int(slipping.sum())
                 landing_slips += int((slipping & ~touching).sum())
@@ -118,8 +121,16 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], help="name=value, an MPCController argument")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    options = {k: float(v) for k, v in (s.split("=") for s in args.set)}
-    conditions = [(c.split(":")[0], float(c.split(":")[1])) for c in args.conditions.split(",")]
+    try:
+        options = {k: float(v) for k, v in (s.split("=") for s in args.set)}
+        conditions = [(t, float(f)) for t, f in (c.split(":") for c in args.conditions.split(","))]
+    except ValueError:
+        parser.error(f"--set takes name=number, --conditions terrain:friction,...; got {args.set}, "
+                     f"{args.conditions!r}")  # fmt: skip
+    try:
+        check_keywords(get_controller("mpc"), options, what="--set", positional=2)
+    except ValueError as err:
+        parser.error(str(err))
     settings = [
         (controller, robot, gait, terrain, friction, args.episodes, args.seconds,
          options if controller == "mpc" else None)

@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 
-os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+from measure import one_core
+
+one_core()
 
 import numpy as np  # noqa: E402
 

@@ -11,6 +11,8 @@ it, and a finished one only prints the table: per gait and model the mean over s
 interval] and every seed, then the hybrid's gain over each single-input model, paired by seed.
 
     python benchmarks/pi_window.py --data data/b2-mpc2 --seeds 0,1,2 --json benchmarks/results/pi_window.json
+
+``data/b2-mpc2`` is Table II's dataset: its ``pi-gym collect`` command is in docs/results.md.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from pi_gym.contact.models import predict_logits
 from pi_gym.contact.protocol import GRID, PROTOCOLS, Cell, Protocol
 from pi_gym.contact.windows import TrainingData, Windows
 from pi_gym.provenance import provenance
-from pi_gym.records import add_run, git_commit, mean_ci, open_runs, paired, paired_points
+from pi_gym.records import add_run, git_commit, interval_text, mean_ci, open_runs, paired, paired_points
 
 Inputs = tuple[Pair, torch.Tensor]
 
@@ -87,11 +89,11 @@ def print_table(runs: list[dict[str, Any]], gaits: list[str], models: list[str])
             rows = [r for k, r in sorted(found.items()) if k[:2] == (gait, name)]
             if not rows:
                 continue
-            mean, low, high = mean_ci([100 * r["state_accuracy"] for r in rows])
+            cell = interval_text(*mean_ci([100 * r["state_accuracy"] for r in rows]), len(rows))
             seeds = " / ".join(f"{100 * r['state_accuracy']:.2f}" for r in rows)
             leg = np.mean([100 * r["leg_avg_accuracy"] for r in rows])
             minutes = np.mean([r["train_minutes"] for r in rows])
-            print(f"| {gait} | {name} | {mean:.2f} [{low:.2f}, {high:.2f}] | {seeds} | {leg:.2f} | "
+            print(f"| {gait} | {name} | {cell} | {seeds} | {leg:.2f} | "
                   f"{minutes:.1f} min |")  # fmt: skip
 
     def accuracy(gait: str, name: str) -> dict[int, float]:

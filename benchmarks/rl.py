@@ -22,10 +22,9 @@ from pathlib import Path
 
 import torch
 
-from pi_gym.policies.benchmark import load_runs, plot_curves, run_set, table
+from pi_gym.policies.benchmark import load_runs, plot_curves, run_set, table, throughput
 from pi_gym.policies.sets import SETS
-from pi_gym.policies.train import train
-from pi_gym.records import git_commit, mean_ci
+from pi_gym.records import git_commit, interval_text, mean_ci
 
 RESULTS = Path(__file__).parent / "results" / "rl"
 
@@ -34,11 +33,9 @@ def _cell(value: tuple[float, ...] | None, digits: int, seeds: int) -> str:
     """A mean with its interval; one seed's value alone (it has no interval); a difference's seed count."""
     if value is None:
         return "-"
-    mean, low, high = value[:3]
     if len(value) > 3:  # a paired difference: over the seeds both modes have
         seeds = len(value[3])
-    text = f"{mean:.{digits}f}" if seeds == 1 else f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
-    return text + (f" ({seeds})" if len(value) > 3 else "")
+    return interval_text(*value[:3], seeds, digits) + (f" ({seeds})" if len(value) > 3 else "")
 
 
 def _commits(bset_name: str, results: Path) -> str:
@@ -104,21 +101,15 @@ def report(name: str, results: Path, plot: Path) -> None:
         )
 
 
-def throughput(name: str, modes: list[str], steps: int) -> None:
+def print_throughput(name: str, modes: list[str], steps: int) -> None:
     """Train each mode's configuration for ``steps`` steps (no evaluation); print steps/s and min per 1 M."""
-    bset = SETS[name]
     torch.set_num_threads(1)
     for mode in modes:
-        config = dataclasses.replace(
-            bset.config(mode, 0), timesteps=steps, eval_freq=10**9, checkpoint_freq=10**9, final_episodes=1
-        )
-        with tempfile.TemporaryDirectory() as out:
-            start = time.perf_counter()
-            record = train(config, out, progress=False, log=lambda _: None)
-        rate = record["steps_per_second"]
+        start = time.perf_counter()
+        rates = throughput(dataclasses.replace(SETS[name].config(mode, 0), timesteps=steps))
         print(
-            f"{name} {mode}: {rate:.0f} steps/s, {1e6 / rate / 60:.0f} min per 1 M steps "
-            f"({record['parameters']:,} parameters, {time.perf_counter() - start:.0f} s in all)",
+            f"{name} {mode}: {rates['wall']:.0f} steps/s, {1e6 / rates['wall'] / 60:.0f} min per 1 M steps "
+            f"({rates['parameters']:,} parameters, {time.perf_counter() - start:.0f} s in all)",
             flush=True,
         )
 
@@ -169,7 +160,7 @@ def main() -> None:
     elif args.command == "report":
         report(args.name, args.results, args.plot or args.results / args.name / "curves.png")
     else:
-        throughput(args.name, modes, args.steps)
+        print_throughput(args.name, modes, args.steps)
 
 
 if __name__ == "__main__":

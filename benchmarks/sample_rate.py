@@ -32,15 +32,23 @@ from typing import Any
 import numpy as np
 import torch
 
-from pi_gym.contact.card import ModelCard
 from pi_gym.contact.evaluate import predict_split
-from pi_gym.contact.fit import train_contact
+from pi_gym.contact.fit import trained_or_reused
 from pi_gym.contact.metrics import contact_metrics, steps_to_change
 from pi_gym.contact.recipe import TrainConfig
 from pi_gym.datasets import RolloutDataset, decimate, state_contacts
 from pi_gym.datasets.format import read_episode
 from pi_gym.provenance import provenance
-from pi_gym.records import add_run, git_commit, mean_ci, open_runs, paired, paired_points
+from pi_gym.records import (
+    add_run,
+    folder_written_whole,
+    git_commit,
+    interval_text,
+    mean_ci,
+    open_runs,
+    paired,
+    paired_points,
+)
 
 SETTINGS = ("slow", "fast", "fast, same span")
 """The three settings of a model: the slow rate, the fast rate with as many steps, with the same span."""
@@ -65,18 +73,19 @@ def run(args: argparse.Namespace, slow: Path, setting: str, kind: str, seed: int
     }[setting]
     first = every * args.first + every - 1
     out = Path(args.scratch) / f"{data.name}-w{window}-{kind}-{seed}"
-    if not (out / "card.json").is_file():
-        config = TrainConfig(
-            data=(str(data),), model=kind, window=window, first=first, stride=every * args.stride,
-            eval_stride=every, epochs=args.epochs, lr=args.lr, seed=seed, name=out.name,
-        )  # fmt: skip
-        train_contact(config, out, progress=False)
+    config = TrainConfig(
+        data=(str(data),), model=kind, window=window, first=first, stride=every * args.stride,
+        eval_stride=every, epochs=args.epochs, lr=args.lr, seed=seed, name=out.name,
+    )  # fmt: skip
+    try:
+        training = trained_or_reused(config, out).training
+    except ValueError as err:  # --scratch holds a model of other settings
+        raise SystemExit(str(err)) from None
     predicted, states, test = predict_split(out, str(data), log=lambda _: None)
     wrong = state_contacts(predicted) != state_contacts(states)
     distance = transition_distance(test, first, every)
     period = every * test.meta.dt  # the slow rate's sample period
     metrics = contact_metrics(predicted, states)
-    training = ModelCard.from_json(out / "card.json").training
     return {
         "model": kind, "setting": setting, "seed": seed, "rate_hz": round(1 / test.meta.dt),
         "window": window, "span_ms": round(1000 * window * test.meta.dt),
@@ -104,14 +113,14 @@ def print_table(runs: list[dict[str, Any]], models: list[str]) -> None:
             rows = [r for k, r in sorted(found.items()) if k[:2] == (kind, setting)]
             if not rows:
                 continue
-            mean, low, high = mean_ci([100 * r["state_accuracy"] for r in rows])
+            cell = interval_text(*mean_ci([100 * r["state_accuracy"] for r in rows]), len(rows))
             seeds = " / ".join(f"{100 * r['state_accuracy']:.2f}" for r in rows)
             tolerant, leg = (np.mean([100 * r[k] for r in rows]) for k in ("tolerant_state_accuracy",
                                                                           "leg_avg_accuracy"))  # fmt: skip
             near = np.mean([r["near"] for r in rows], axis=0) * 100
             minutes = np.mean([r["train_minutes"] for r in rows])
             print(f"| {kind} | {rows[0]['rate_hz']} Hz | {rows[0]['window']} | {rows[0]['span_ms']} ms | "
-                  f"{mean:.2f} [{low:.2f}, {high:.2f}] | {seeds} | {tolerant:.2f} | {leg:.2f} | "
+                  f"{cell} | {seeds} | {tolerant:.2f} | {leg:.2f} | "
                   f"{near[0]:.1f} / {near[1]:.1f} % | {minutes:.1f} min |")  # fmt: skip
 
     def accuracy(kind: str, setting: str) -> dict[int, float]:
@@ -146,9 +155,10 @@ def main() -> None:
         parser.error(str(error))
     torch.set_num_threads(1)
     slow = Path(args.scratch) / f"{Path(args.data).name}-every{args.every}"
-    if not any(slow.glob("shard-*.h5")):
+    if not slow.is_dir():
         start = time.perf_counter()
-        decimate(args.data, slow, args.every)
+        with folder_written_whole(slow) as partial:
+            decimate(args.data, partial, args.every)
         print(f"{slow}: decimated in {time.perf_counter() - start:.0f} s", flush=True)
     done = {(r["model"], r["setting"], r["seed"]) for r in record["runs"]}
     for seed in seeds:

@@ -11,12 +11,12 @@ PIVectorObservation encodes in one batched call.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
-import os
-import time
 
-os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
-os.environ["NUMBA_NUM_THREADS"] = "1"
+from measure import one_core, seconds_per_call
+
+one_core()
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
@@ -29,16 +29,8 @@ ENV_ID = "Ant-v5"
 def steps_per_second(env, actions: np.ndarray, seconds: float) -> float:
     """Best of three timings of ``env.step`` over ``actions``, in env steps per second."""
     env.reset(seed=0)
-    best = 0.0
-    n_envs = getattr(env, "num_envs", 1)
-    for _ in range(3):
-        steps, start = 0, time.perf_counter()
-        while time.perf_counter() - start < seconds / 3:
-            for action in actions:
-                env.step(action)
-            steps += len(actions)
-        best = max(best, steps * n_envs / (time.perf_counter() - start))
-    return best
+    cycle = itertools.cycle(actions)
+    return getattr(env, "num_envs", 1) / seconds_per_call(lambda: env.step(next(cycle)), seconds)
 
 
 def main() -> None:

@@ -19,8 +19,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import pi_gym
-from pi_gym.datasets import DEFAULT_NOISE
 from pi_gym.envs import CONTROLLERS, LocomotionEnv, controller_env_kwargs, make_controller
+from pi_gym.signals import DEFAULT_NOISE
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--robot", default="b2", help="a robot of pi_gym.envs.LocomotionEnv")
@@ -50,7 +50,7 @@ for _ in range(round(args.seconds / base.dt)):
     obs, reward, terminated, truncated, info = env.step(controller.action())
     estimate.append(obs["contact"])
     truth.append(info["contact"])
-    if terminated:
+    if terminated or truncated:
         break
 estimate, truth = np.array(estimate), np.array(truth)
 accuracy = ((estimate > 0.5) == truth).mean(axis=0)

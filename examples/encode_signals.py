@@ -23,8 +23,10 @@ from pi_gym.synthetic import JOINT_POS_BOUNDS, JOINT_VEL_BOUNDS, LEGS, trotting_
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--out", type=Path, default=Path("runs/examples"), help="output folder")
-parser.add_argument("--window", type=int, default=10)
+parser.add_argument("--window", type=int, default=10, help="samples in a PI's window, 3 to 20")
 args = parser.parse_args()
+if not 3 <= args.window <= 20:  # the second figure shows the window that ends at step 32
+    parser.error(f"--window takes 3 to 20 samples, got {args.window}")
 args.out.mkdir(parents=True, exist_ok=True)
 
 # 1. Signals: one second of trotting at 100 Hz, (time, leg, joint), with a little sensor noise.
@@ -92,7 +94,7 @@ for k, joint in enumerate(("HAA", "HFE", "KFE")):
         ax.set_yticks([])
         if k == 0:
             ax.set_title(title, fontsize=9)
-axes[0, 0].set_title("window (last 10 samples)", fontsize=9)
+axes[0, 0].set_title(f"window (last {w} samples)", fontsize=9)
 axes[2, 0].set_xlabel("time [s]", fontsize=9)
 fig.suptitle("The four sub-images of one triplet PI (left front leg, joint positions)", fontsize=10)
 fig.tight_layout()

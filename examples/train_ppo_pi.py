@@ -1,8 +1,9 @@
-"""Train PPO on Proprioceptive Images with Stable-Baselines3, then watch the agent.
+"""Train PPO on Proprioceptive Images with Stable-Baselines3, then score the agent.
 
 Run ``python examples/train_ppo_pi.py`` (Ant-v5, 16k steps: about a minute on one CPU core, enough to see the
 pieces work, far from enough to walk well) or ``--env pi_gym/B2-v0 --contact`` to add the bundled B2 contact
-head's per-foot probabilities to the observation. The agent is saved in a scratch folder unless ``--out``.
+head's per-foot probabilities to the observation. The agent is saved to ``runs/examples/ppo_pi.zip`` unless
+``--out``.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ parser.add_argument("--timesteps", type=int, default=16_384)
 parser.add_argument("--n-steps", type=int, default=512, help="PPO rollout length per env")
 parser.add_argument("--contact", action="store_true", help="add the b2 contact head (B2 envs only)")
 parser.add_argument("--eval-episodes", type=int, default=4)
-parser.add_argument("--out", type=Path, default=Path("runs/examples/ppo_pi.zip"))
+parser.add_argument("--out", type=Path, default=Path("runs/examples/ppo_pi.zip"), help="the saved agent")
 args = parser.parse_args()
 
 # 1. Four sub-environments whose proprioception is encoded as PIs in one batched call per step

@@ -20,10 +20,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from pi_gym.envs import LocomotionEnv, controller_env_kwargs, make_controller
+from pi_gym.envs import CONTROLLERS, LocomotionEnv, controller_env_kwargs, make_controller
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-parser.add_argument("--controller", default="mpc", help="mpc or reference")
+parser.add_argument("--controller", default="mpc", choices=list(CONTROLLERS))
 parser.add_argument("--robot", default="b2")
 parser.add_argument("--gait", default="trot")
 parser.add_argument("--terrain", default="uneven,stairs", help="terrains walked in turn")
@@ -57,8 +57,8 @@ for terrain in terrains:
         heights.append(info["clean_proprio"][feet].reshape(4, 3)[:, 2])
         if can_render and step % FRAME_EVERY == 0:
             frames.append(env.render())
-        if terminated:
-            print(f"{terrain}: fell after {step * env.dt:.1f} s")
+        if terminated or truncated:
+            print(f"{terrain}: {'fell' if terminated else 'time limit'} after {(step + 1) * env.dt:.1f} s")
             break
     runs.append((terrain, np.array(contacts), np.array(heights)))
     env.close()

@@ -15,6 +15,7 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import shutil
 import subprocess
 import time
 from collections.abc import Iterator, Mapping, Sequence
@@ -67,6 +68,22 @@ def paired(
     return (*mean_ci(diffs), diffs) if diffs else None
 
 
+def interval_text(
+    mean: float, low: float, high: float, seeds: int, digits: int = 2, sign: bool = False
+) -> str:
+    """A mean over seeds and its interval as a table's cell reads it: ``mean [low, high]``.
+
+    Over one seed, the value alone (one seed has no interval). ``sign`` writes a difference's ``+``.
+
+    Example:
+        >>> interval_text(*mean_ci([93.5, 94.1]), seeds=2), interval_text(0.5, 0.5, 0.5, seeds=1, sign=True)
+        ('93.80 [93.50, 94.10]', '+0.50')
+    """
+    form = f"{{:{'+' if sign else ''}.{digits}f}}"
+    text = form.format(mean)
+    return text if seeds == 1 else f"{text} [{form.format(low)}, {form.format(high)}]"
+
+
 def paired_points(diff: tuple[float, float, float, list[float]]) -> str:
     """A :func:`paired` difference of percentages as a table's line reads it.
 
@@ -74,8 +91,9 @@ def paired_points(diff: tuple[float, float, float, list[float]]) -> str:
         >>> paired_points((0.5, 0.25, 0.75, [0.25, 0.75]))
         '+0.50 [+0.25, +0.75] points, per seed +0.25, +0.75'
     """
-    mean, low, high, each = diff
-    return f"{mean:+.2f} [{low:+.2f}, {high:+.2f}] points, per seed " + ", ".join(f"{d:+.2f}" for d in each)
+    *value, each = diff
+    per_seed = ", ".join(f"{d:+.2f}" for d in each)
+    return f"{interval_text(*value, seeds=len(each), sign=True)} points, per seed {per_seed}"
 
 
 @contextmanager
@@ -125,6 +143,28 @@ def write_atomically(path: Path, text: str) -> None:
     partial = path.with_name(path.name + ".partial")
     partial.write_text(text)
     partial.replace(path)
+
+
+@contextmanager
+def folder_written_whole(folder: Path) -> Iterator[Path]:
+    """An empty folder beside ``folder`` to write into, renamed ``folder`` when the block ends without error.
+
+    A stop while writing leaves no half-written ``folder``, only ``<folder>.partial``, which the next try
+    empties; ``folder`` must not exist yet.
+
+    Example:
+        >>> import tempfile
+        >>> data = Path(tempfile.mkdtemp()) / "data"
+        >>> with folder_written_whole(data) as partial:
+        ...     _ = (partial / "shard-00000.h5").write_bytes(b"")
+        >>> [p.name for p in data.iterdir()]
+        ['shard-00000.h5']
+    """
+    partial = folder.with_name(folder.name + ".partial")
+    shutil.rmtree(partial, ignore_errors=True)
+    partial.mkdir(parents=True)
+    yield partial
+    partial.rename(folder)
 
 
 def git_commit(path: Path, message: str) -> None:

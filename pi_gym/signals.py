@@ -67,6 +67,21 @@ DEFAULT_SIGNALS = ("joint_pos", "joint_vel", "foot_pos", "foot_vel", "base_ang_v
 """The paper's modalities: four leg signals and the two IMU signals."""
 
 
+DEFAULT_NOISE = {
+    "joint_pos": 0.01,
+    "joint_vel": 0.2,
+    "foot_pos": 0.005,
+    "foot_vel": 0.05,
+    "joint_torque": 0.5,
+    "foot_force": 2.0,
+    "foot_force_estimate": 3.0,  # joint_torque's 0.5 N m through stance legs' pinv(J^T): 1.3-3.9 N per axis
+    "base_ang_vel": 0.05,
+    "base_lin_acc": 0.2,
+}
+"""Default Gaussian sensor noise (standard deviation, in each signal's unit): the datasets' and the bundled
+heads', for ``LocomotionEnv(noise=DEFAULT_NOISE)``."""
+
+
 def check_signals(signals: Sequence[str]) -> tuple[str, ...]:
     """Validate signal names, keeping their order.
 

@@ -16,9 +16,18 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from pi_gym.policies import TemporalCNN
 from pi_gym.policies.ablations import ShuffledTiles
-from pi_gym.policies.benchmark import BenchmarkSet, finished, load_runs, plot_curves, run_set, table
+from pi_gym.policies.benchmark import (
+    BenchmarkSet,
+    finished,
+    load_runs,
+    plot_curves,
+    run_set,
+    table,
+    throughput,
+)
 from pi_gym.policies.evaluation import EVAL_SEED, run_episodes
 from pi_gym.policies.sets import SETS
+from pi_gym.policies.train import RunConfig
 from pi_gym.provenance import code_version
 from pi_gym.records import claimed, mean_ci
 from pi_gym.sb3 import make_sb3_vec_env
@@ -214,3 +223,22 @@ def test_provenance_names_this_checkout_s_commit():
         ["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=Path(__file__).parents[1]
     ).stdout.strip()
     assert code_version()["commit"] == head
+
+
+def test_throughput_trains_a_configuration_without_evaluations_and_gives_its_rates():
+    config = RunConfig("Ant-v5", obs="raw", n_envs=2, timesteps=64, env_kwargs={"max_episode_steps": 50})
+    rates = throughput(config)
+    actor = (105 * 64 + 64) + (64 * 64 + 64) + (64 * 8 + 8) + 8  # SB3's 64-64 MLPs on Ant-v5's 105 floats
+    critic = (105 * 64 + 64) + (64 * 64 + 64) + (64 + 1)
+    assert rates["parameters"] == actor + critic
+    assert rates["wall"] > 0 and rates["cpu"] > 0
+
+
+def test_extractor_sweep_prints_a_row_per_candidate():
+    script = Path(__file__).parents[1] / "benchmarks" / "extractors.py"
+    result = subprocess.run(
+        [sys.executable, script, "--reps", "1", "--rounds", "1"], check=True, capture_output=True, text=True
+    )
+    rows = [line for line in result.stdout.splitlines() if line.startswith("| ") and "x) |" in line]
+    assert len(rows) == 7
+    assert "| patch 5, 16 channels, fusion 16 (the default) | 71,632 |" in result.stdout

@@ -638,8 +638,8 @@ ROBOT_HEADS = [("b2", "b2"), ("b2-mlp", "b2"), ("quadrupeds-mlp", "go1"), ("quad
 
 @pytest.mark.parametrize(("name", "robot"), ROBOT_HEADS)
 def test_bundled_heads_find_the_feet_of_a_trotting_robot(name, robot):
-    from pi_gym.datasets import DEFAULT_NOISE
     from pi_gym.envs.gaits import GaitController
+    from pi_gym.signals import DEFAULT_NOISE
 
     base = LocomotionEnv(robot, command=(0.5, 0.0, 0.0), noise=DEFAULT_NOISE, action_scale=1.0)
     env = PIObservation(base, contact_head=name)

@@ -178,6 +178,11 @@ def test_sample_rate_benchmark_scores_both_rates_on_the_same_instants_and_resume
     assert cards["fast-every2-w4-mlp-0"]["control_dt"] == 0.02
     other = subprocess.run([*args, "--epochs", "2"], capture_output=True, text=True)  # the last one counts
     assert other.returncode != 0 and "(epochs: 1 there, 2 here)" in other.stderr.splitlines()[-1]
+    # new records, but the scratch folder's models of 1 epoch are not taken for models of 2
+    command = [*args[:-1], tmp_path / "new.json", "--epochs", "2"]
+    fresh = subprocess.run(command, capture_output=True, text=True)
+    assert fresh.returncode != 0 and "trained with another config (epochs: 1 there, 2 here)" in fresh.stderr
+    assert not (scratch / "fast-every2.partial").exists()  # the decimated copy was written whole
 
 
 def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheetahs_joints(tmp_path):
@@ -194,7 +199,7 @@ def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheeta
     subprocess.run([*args, *asked], check=True, capture_output=True)
     # a finished run of other signals is not taken for the one asked
     other = subprocess.run([*args, "--signals", "foot_vel", "--seed", "3"], capture_output=True, text=True)
-    assert other.returncode != 0 and "holds a finished run of" in other.stderr
+    assert other.returncode != 0 and "holds a model trained with another config (signals:" in other.stderr
     averaged = subprocess.run([*args, *asked, "--average-last", "1"], capture_output=True, text=True)
     assert averaged.returncode != 0 and "average_last" in averaged.stderr  # nor one of another recipe
     card = json.loads((out / "without-mini_cheetah" / "card.json").read_text())

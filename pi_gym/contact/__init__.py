@@ -13,7 +13,7 @@ from __future__ import annotations
 from .baselines import GRFThreshold
 from .card import SCHEMA_VERSION, ModelCard
 from .evaluate import evaluate_model
-from .fit import train_contact
+from .fit import train_contact, trained_or_reused
 from .head import ContactHead, load_model, pretrained_names, save_model
 from .inputs import ModelInput, model_inputs, model_windows, vertical_forces
 from .metrics import contact_metrics, expected_calibration_error
@@ -43,5 +43,6 @@ __all__ = [
     "pretrained_names",
     "save_model",
     "train_contact",
+    "trained_or_reused",
     "vertical_forces",
 ]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import dataclasses
 import json
 import math
 import time
@@ -24,6 +25,7 @@ from tqdm.auto import tqdm
 
 from ..datasets import RolloutDataset
 from ..encoding import ENCODING_VERSION
+from ..provenance import differences
 from ..timing import DEFAULT_CONTROL_DT
 from .adaptation import teacher_windows
 from .calibration import calibration_errors, fit_temperature
@@ -176,6 +178,31 @@ def train_contact(
         log(
             f"{split}: {m['samples']} windows, state accuracy {m['state_accuracy']:.4f}, foot F1 "
             f"{m['foot_f1_mean']:.4f}"
+        )
+    return card
+
+
+def trained_or_reused(config: TrainConfig, out: str | Path, log: Callable[[str], None] = print) -> ModelCard:
+    """The card of ``config``'s model in ``out``: one a training of the same config left there, or a new one.
+
+    A script that trains many models into a scratch folder resumes with it; :func:`train_contact` trains
+    (no progress bar) where ``out`` has no card.
+
+    Raises:
+        ValueError: If ``out`` holds a model trained with another config (each setting that differs is named).
+
+    Example:
+        >>> card = trained_or_reused(TrainConfig(("data/b2",), model="mlp"), "runs/b2-mlp")  # doctest: +SKIP
+    """
+    out = Path(out)
+    if not (out / "card.json").is_file():
+        return train_contact(config, out, progress=False, log=log)
+    card = ModelCard.from_json(out / "card.json")
+    saved, asked = (json.loads(json.dumps(dataclasses.asdict(c))) for c in (card.training.config, config))
+    if saved != asked:
+        raise ValueError(
+            f"{out} holds a model trained with another config ({differences(saved, asked)}); train into "
+            "another folder, or move it away"
         )
     return card
 

@@ -15,12 +15,8 @@ Example:
 
 from __future__ import annotations
 
-from .collect import (
-    DEFAULT_NOISE,
-    CollectConfig,
-    collect,
-    rollout,
-)
+from ..signals import DEFAULT_NOISE
+from .collect import CollectConfig, collect, rollout
 from .contact_states import contact_state, state_contacts
 from .format import (
     FORMAT_VERSION,

@@ -37,6 +37,7 @@ from ..arguments import check_keywords
 from ..encoding import ENCODING_VERSION
 from ..extras import require
 from ..provenance import differences
+from ..signals import DEFAULT_NOISE
 from ..timing import DEFAULT_CONTROL_DT
 from .format import (
     SHARD_GLOB,
@@ -79,20 +80,6 @@ def software_versions() -> dict[str, str]:
         with contextlib.suppress(importlib.metadata.PackageNotFoundError):
             versions[name] = importlib.metadata.version(name)
     return versions
-
-
-DEFAULT_NOISE = {
-    "joint_pos": 0.01,
-    "joint_vel": 0.2,
-    "foot_pos": 0.005,
-    "foot_vel": 0.05,
-    "joint_torque": 0.5,
-    "foot_force": 2.0,
-    "foot_force_estimate": 3.0,  # joint_torque's 0.5 N m through stance legs' pinv(J^T): 1.3-3.9 N per axis
-    "base_ang_vel": 0.05,
-    "base_lin_acc": 0.2,
-}
-"""Default Gaussian sensor noise (standard deviation, in each signal's unit)."""
 
 
 @dataclass(frozen=True)

@@ -9,13 +9,15 @@ evaluation) and ``evaluations.json`` (every evaluated episode) — to the result
 the scratch folder. Every run of a set, and every baseline, is evaluated on the same fixed episodes
 (:mod:`pi_gym.policies.evaluation`). :func:`table` gives each mode's mean and 95 % bootstrap interval over
 seeds, and the paired differences per seed against the set's reference mode; :func:`plot_curves` draws the
-learning curves with the baselines on the same axes.
+learning curves with the baselines on the same axes; :func:`throughput` times one configuration's training.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
+import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -311,3 +313,24 @@ def plot_curves(bset: BenchmarkSet, results: Path, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def throughput(config: RunConfig) -> dict[str, float]:
+    """Train ``config`` for its ``timesteps`` with no evaluations or checkpoints, in a temporary folder.
+
+    Returns its training steps per second of wall clock (``wall``) and of the process's CPU time (``cpu``,
+    which other processes on a shared machine disturb far less), and its policy's ``parameters``.
+
+    Example:
+        >>> rates = throughput(RunConfig("Ant-v5", obs="raw", timesteps=2048))  # doctest: +SKIP
+        >>> sorted(rates)  # doctest: +SKIP
+        ['cpu', 'parameters', 'wall']
+    """
+    config = dataclasses.replace(config, eval_freq=10**9, checkpoint_freq=10**9, final_episodes=1)
+    with tempfile.TemporaryDirectory() as out:
+        record = train(config, out, progress=False, log=lambda _: None)
+    return {
+        "wall": record["steps_per_second"],
+        "cpu": record["steps_per_cpu_second"],
+        "parameters": record["parameters"],
+    }
