@@ -68,6 +68,7 @@ from pi_gym.contact.windows import Selection, load_dataset, load_splits, split_i
 from pi_gym.datasets import RolloutDataset
 from pi_gym.datasets.format import shard_paths
 from pi_gym.envs.robots import get_robot
+from pi_gym.provenance import provenance
 from pi_gym.records import folder_written_whole
 from pi_gym.signals import DEFAULT_SIGNALS
 
@@ -357,7 +358,7 @@ def main() -> None:
             held = {k: evaluate_model(out, dirs[held_out], "all", bounds=b) for k, b in bounds.items()}
         rows.append({"held_out": held_out, "train": train_robots, "held_out_metrics": held,
                      "seen_test_metrics": card.metrics["test"], "seconds": card.training.seconds,
-                     "train_windows": card.training.train_windows})  # fmt: skip
+                     "train_windows": card.training.train_windows, "provenance": provenance()})  # fmt: skip
         if args.ceiling:  # the same model knowing every robot's contacts, the held-out one's too
             data = tuple(str(dirs[r]) for r in robots)
             finished_or_trained(replace(config, data=data, name=ceiling.name), ceiling)

@@ -205,6 +205,7 @@ def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheeta
     card = json.loads((out / "without-mini_cheetah" / "card.json").read_text())
     assert card["signals"] == ["foot_vel", "base_lin_acc"] and card["training"]["seed"] == 3
     (row,) = json.loads((out / "results-mini_cheetah.json").read_text())
+    assert row["provenance"]["commit"]  # which code made the row
     assert row["train"] == ["go1"] and set(row["held_out_metrics"]) == {"training", "own"}
     assert all(0 <= m["state_accuracy"] <= 1 for m in row["held_out_metrics"].values())
     # mini_cheetah's HFE and KFE turn about -y of its base: the canonical copy negates them, and only them
