@@ -9,14 +9,14 @@ true velocity: an MLP on the current step (``proprio``), an MLP on the last 10 s
 the PI policies' extractor on the PIs of the last 10 steps (``pi``), and that extractor on PIs with one kind
 of sub-image kept and the other three blanked (``pi:slope``, ``pi:spike``, ``pi:polar``, ``pi:cymatic``).
 Per seed (its own rollouts), episodes are split 70 / 30; the table gives each target's R² on the held-out
-episodes (0: no better than their mean) over the seeds. Like the policies, the regressors see no privileged
+episodes (0: no better than their mean) over the seeds. Each finished seed goes into ``--json`` at once, with
+the code that made it; a stopped run resumes from it. Like the policies, the regressors see no privileged
 state: what a probe cannot read here, a policy of the same input has to do without.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 from collections import deque
 from pathlib import Path
 
@@ -30,7 +30,7 @@ from pi_gym.envs.locomotion import DYNAMICS
 from pi_gym.policies.extractors import PIExtractor
 from pi_gym.policies.sets import B2_HISTORY_ENV
 from pi_gym.provenance import provenance
-from pi_gym.records import mean_ci
+from pi_gym.records import add_run, interval_text, mean_ci, open_runs
 from pi_gym.sb3 import make_sb3_vec_env
 
 SUBIMAGES = {"slope": (0, 0), "spike": (0, 1), "polar": (1, 0), "cymatic": (1, 1)}
@@ -179,25 +179,37 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=10)
     parser.add_argument("--seeds", type=lambda s: [int(x) for x in s.split(",")], default=[0, 1, 2])
     parser.add_argument("--models", default=",".join(MODELS), help="comma-separated")
-    parser.add_argument("--json", default=None, help="also write the scores here")
+    parser.add_argument("--json", type=Path, default=None, help="the seeds' records: written, resumed from")
     args = parser.parse_args()
     names = args.models.split(",")
     unknown = [n for n in names if n not in MODELS]
     if unknown:
         parser.error(f"unknown model {', '.join(unknown)}; expected one of {', '.join(MODELS)}")
+    settings = {k: getattr(args, k) for k in ("envs", "steps", "episode_steps", "epochs", "models")}
+    settings["targets"] = list(TARGETS)
+    try:
+        record = open_runs(args.json, settings) if args.json else {"settings": settings, "runs": []}
+    except ValueError as error:
+        parser.error(str(error))
     torch.set_num_threads(1)
-    runs = {seed: probe_seed(names, args, seed) for seed in args.seeds}
-    sizes = ", ".join(f"{s['test_episodes']} of {s['episodes']}" for _, s in runs.values())
+    done = {r["seed"] for r in record["runs"]}
+    for seed in (s for s in args.seeds if s not in done):
+        scores, size = probe_seed(names, args, seed)
+        run = {"seed": seed, "r2": scores, **size, "provenance": provenance()}
+        if args.json:
+            add_run(args.json, record, run)  # at once: a stop loses no finished seed
+        else:
+            record["runs"].append(run)
+    runs = [r for r in record["runs"] if r["seed"] in args.seeds]
+    sizes = ", ".join(f"{r['test_episodes']} of {r['episodes']}" for r in runs)
     print(f"\nR² on the held-out episodes (per seed: {sizes}), mean [95 % bootstrap interval] over seeds "
-          f"{', '.join(map(str, args.seeds))}:\n")  # fmt: skip
+          f"{', '.join(str(r['seed']) for r in runs)}:\n")  # fmt: skip
     print("| observation | " + " | ".join(TARGETS) + " |\n|---|" + "---:|" * len(TARGETS))
     for name in names:
-        cells = [mean_ci([scores[name][t] for scores, _ in runs.values()]) for t in range(len(TARGETS))]
-        print(f"| `{name}` | " + " | ".join(f"{m:.2f} [{lo:.2f}, {hi:.2f}]" for m, lo, hi in cells) + " |")
-    if args.json:
-        per_seed = {seed: {"r2": r2, **size} for seed, (r2, size) in runs.items()}
-        record = {"args": vars(args), "targets": TARGETS, "runs": per_seed, "provenance": provenance()}
-        Path(args.json).write_text(json.dumps(record, indent=1))
+        cells = [
+            interval_text(*mean_ci([r["r2"][name][t] for r in runs]), len(runs)) for t in range(len(TARGETS))
+        ]
+        print(f"| `{name}` | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

@@ -392,13 +392,18 @@ def test_history_probe_reads_each_episode_s_dynamics_and_keeps_one_sub_image(tmp
     args = ["--envs", "2", "--steps", "60", "--episode-steps", "25", "--epochs", "1", "--seeds", "0,1"]
     result = subprocess.run([sys.executable, script, *args, "--models", "proprio,pi:polar", "--json", out],
                             check=True, capture_output=True, text=True)  # fmt: skip
-    record = json.loads(out.read_text())
-    runs = record["runs"]
-    assert set(runs) == {"0", "1"} and runs["0"]["r2"] != runs["1"]["r2"]  # each seed its own rollouts
-    assert set(runs["0"]["r2"]) == {"proprio", "pi:polar"} and len(runs["0"]["r2"]["proprio"]) == len(
+    runs = json.loads(out.read_text())["runs"]
+    assert [r["seed"] for r in runs] == [0, 1] and runs[0]["r2"] != runs[1][
+        "r2"
+    ]  # each seed its own rollouts
+    assert set(runs[0]["r2"]) == {"proprio", "pi:polar"} and len(runs[0]["r2"]["proprio"]) == len(
         probe.TARGETS
     )
-    assert record["provenance"]["commit"] and re.search(r"\| `pi:polar` \| -?\d\.\d\d \[", result.stdout)
+    assert all(r["provenance"]["commit"] for r in runs)
+    assert re.search(r"\| `pi:polar` \| -?\d\.\d\d \[", result.stdout)
+    again = subprocess.run([sys.executable, script, *args, "--models", "proprio,pi:polar", "--json", out],
+                           check=True, capture_output=True, text=True)  # fmt: skip
+    assert "seed 0 proprio:" not in again.stdout and again.stdout.endswith(result.stdout.split("\n\n", 1)[1])
     wrong = subprocess.run([sys.executable, script, "--models", "pi,pi:gaf"], capture_output=True, text=True)
     assert wrong.returncode == 2 and "unknown model pi:gaf; expected one of proprio, proprio-stack, pi" in (
         wrong.stderr
