@@ -451,6 +451,10 @@ def passthrough_keys(env: gym.Env, passthrough: Sequence[str] | None) -> tuple[s
 class SampleReader:
     """Reads one sample vector per observation from an env, padded scalars at the midpoint of their bounds.
 
+    A MuJoCo source reads a copy of the env's ``MjData`` (``mj_copyData``, about 10 µs for Ant-v5): reading
+    recomputes kinematics, which would otherwise change what the env reads of its own data at the next step
+    (Ant-v5's ``x_velocity`` and so its reward moved by up to 0.04).
+
     Args:
         env: The env (its MuJoCo data is read after every step where the source is a MuJoCo source).
         layout: Signals and morphology.
@@ -467,11 +471,16 @@ class SampleReader:
         self.pad = np.concatenate([layout.padded(s).ravel() for s in layout.signals])
         self.pad_values = mids[self.pad]
         self.size = layout.size
+        self._copy: tuple[mujoco.MjModel, mujoco.MjData] | None = None
 
     def __call__(self, observation: Any) -> NDArray[np.float64]:
         """The sample of the env's current state (MuJoCo source) or of ``observation``."""
         out = np.empty(self.size)
         out[self.pad] = self.pad_values
         if isinstance(self.source, MujocoSource):
-            return self.source.read(self._adapter.handles(self._unwrapped)[1], out)
+            model, data = self._adapter.handles(self._unwrapped)
+            if self._copy is None or self._copy[0] is not model:
+                self._copy = model, mujoco.MjData(model)
+            mujoco.mj_copyData(self._copy[1], model, data)
+            return self.source.read(self._copy[1], out)
         return self.source.read(observation, out)

@@ -569,3 +569,19 @@ def test_the_package_imports_have_no_cycle():
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     cycle = find_cycle(graph)
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
+
+
+def test_reading_the_signals_leaves_the_env_s_own_data_as_the_step_left_it():
+    # reading recomputes kinematics; done on the env's MjData, it moved Ant-v5's next x_velocity and reward
+    bare, wrapped = gym.make("Ant-v5"), ProprioObservation(gym.make("Ant-v5"))
+    bare.reset(seed=0)
+    wrapped.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-1, 1, (40, 8))
+    for action in actions:
+        _, reward, *_, info = bare.step(action)
+        obs, wrapped_reward, *_, wrapped_info = wrapped.step(action)
+        assert wrapped_reward == reward and wrapped_info["x_velocity"] == info["x_velocity"]
+    data, wrapped_data = bare.unwrapped.data, wrapped.unwrapped.data
+    for field in ("xpos", "cvel", "cacc", "cfrc_ext", "qacc"):
+        assert np.array_equal(getattr(wrapped_data, field), getattr(data, field)), field
+    assert np.isfinite(obs).all()
