@@ -19,12 +19,15 @@ def is_number(value: Any, low: float, *, inclusive: bool = False) -> bool:
     Example:
         >>> is_number(0.5, 0), is_number(0, 0), is_number(0, 0, inclusive=True), is_number(True, 0)
         (True, False, True, False)
-        >>> is_number(float("inf"), 0), is_number("1", 0), is_number(np.float32(2), 1)
-        (False, False, True)
+        >>> is_number(float("inf"), 0), is_number("1", 0), is_number(np.float32(2), 1), is_number(10**400, 0)
+        (False, False, True, False)
     """
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
         return False
-    return bool(np.isfinite(value) and (value >= low if inclusive else value > low))
+    try:
+        return bool(np.isfinite(value) and (value >= low if inclusive else value > low))
+    except (TypeError, OverflowError):  # an int beyond a float's range
+        return False
 
 
 def check_keywords(

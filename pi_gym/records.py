@@ -149,8 +149,11 @@ def write_atomically(path: Path, text: str) -> None:
 def folder_written_whole(folder: Path) -> Iterator[Path]:
     """An empty folder beside ``folder`` to write into, renamed ``folder`` when the block ends without error.
 
-    A stop while writing leaves no half-written ``folder``, only ``<folder>.partial``, which the next try
-    empties; ``folder`` must not exist yet.
+    A stop while writing leaves no half-written ``folder``, only ``<folder>.partial-<pid>``, which a later try
+    by a process of that pid empties.
+
+    Raises:
+        ValueError: If ``folder`` exists already.
 
     Example:
         >>> import tempfile
@@ -160,7 +163,9 @@ def folder_written_whole(folder: Path) -> Iterator[Path]:
         >>> [p.name for p in data.iterdir()]
         ['shard-00000.h5']
     """
-    partial = folder.with_name(folder.name + ".partial")
+    if folder.exists():
+        raise ValueError(f"{folder} exists already; it is written whole or not at all, into a new path")
+    partial = folder.with_name(f"{folder.name}.partial-{os.getpid()}")
     shutil.rmtree(partial, ignore_errors=True)
     partial.mkdir(parents=True)
     yield partial
@@ -217,5 +222,4 @@ def open_runs(path: Path, settings: dict[str, Any]) -> dict[str, Any]:
 def add_run(path: Path, record: dict[str, Any], run: dict[str, Any]) -> None:
     """Append a finished ``run`` to ``record`` (from :func:`open_runs`) and write it to ``path`` at once."""
     record["runs"].append(run)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(record, indent=1))
+    write_atomically(path, json.dumps(record, indent=1))  # a stop while writing loses no earlier run

@@ -225,7 +225,7 @@ def test_provenance_names_this_checkout_s_commit():
     assert code_version()["commit"] == head
 
 
-def test_throughput_trains_a_configuration_without_evaluations_and_gives_its_rates():
+def test_throughput_gives_a_short_training_s_rates_and_its_policy_s_parameter_count():
     config = RunConfig("Ant-v5", obs="raw", n_envs=2, timesteps=64, env_kwargs={"max_episode_steps": 50})
     rates = throughput(config)
     actor = (105 * 64 + 64) + (64 * 64 + 64) + (64 * 8 + 8) + 8  # SB3's 64-64 MLPs on Ant-v5's 105 floats

@@ -87,13 +87,13 @@ def test_user_errors_are_one_line_with_status_2_and_leave_no_run_directory(tmp_p
 
 
 def test_an_unreachable_ray_address_fails_at_once_and_leaves_no_folder(tmp_path, capsys):
-    with socket.socket() as free:  # a port nothing listens on
+    with socket.socket() as free:  # a port held, and nothing listens on it (no other process can take it)
         free.bind(("127.0.0.1", 0))
         port = free.getsockname()[1]
-    out = tmp_path / "data"
-    with pytest.raises(SystemExit) as exit_:
-        main(["collect", "--robot", "go1", "--samples", "50", "--ray-address", f"127.0.0.1:{port}", "--out",
-              str(out)])  # fmt: skip
+        out = tmp_path / "data"
+        with pytest.raises(SystemExit) as exit_:
+            main(["collect", "--robot", "go1", "--samples", "50", "--ray-address", f"127.0.0.1:{port}",
+                  "--out", str(out)])  # fmt: skip
     err = capsys.readouterr().err
     assert exit_.value.code == 2 and err.strip().splitlines()[-1].startswith(
         f"pi-gym: error: no Ray cluster answers at --ray-address 127.0.0.1:{port} within 10 s"

@@ -275,6 +275,15 @@ def test_a_checkpoint_loads_with_the_normalization_statistics_of_its_own_step(tm
     assert capsys.readouterr().err.endswith(
         "has no checkpoint of step 100 with its normalization statistics; it has 64, 128\n"
     )
+    # a run that has not finished (no run.json) loads its checkpoints with its resume point's config
+    (tmp_path / "run.json").unlink()
+    (tmp_path / "checkpoints/rl_model_normalization_128_steps.json").unlink()  # as an older version's
+    agent, config, env = load_agent(tmp_path, checkpoint=64)
+    assert config.obs == "proprio" and torch.equal(agent.policy.state_dict()["action_net.weight"],
+                                                   saved["action_net.weight"])  # fmt: skip
+    env.close()
+    with pytest.raises(ValueError, match=r"has no checkpoint of step 128 .*; it has 64$"):
+        load_agent(tmp_path, checkpoint=128)
 
 
 def test_pi_raw_runs_read_the_pis_beside_the_env_s_own_normalized_observation(tmp_path):

@@ -182,7 +182,7 @@ def test_sample_rate_benchmark_scores_both_rates_on_the_same_instants_and_resume
     command = [*args[:-1], tmp_path / "new.json", "--epochs", "2"]
     fresh = subprocess.run(command, capture_output=True, text=True)
     assert fresh.returncode != 0 and "trained with another config (epochs: 1 there, 2 here)" in fresh.stderr
-    assert not (scratch / "fast-every2.partial").exists()  # the decimated copy was written whole
+    assert not list(scratch.glob("fast-every2.partial*"))  # the decimated copy was written whole
 
 
 def test_cross_robot_benchmark_trains_on_the_asked_signals_and_flips_mini_cheetahs_joints(tmp_path):

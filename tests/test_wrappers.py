@@ -585,3 +585,16 @@ def test_reading_the_signals_leaves_the_env_s_own_data_as_the_step_left_it():
     for field in ("xpos", "cvel", "cacc", "cfrc_ext", "qacc"):
         assert np.array_equal(getattr(wrapped_data, field), getattr(data, field)), field
     assert np.isfinite(obs).all()
+
+
+def test_a_vector_maker_whose_pi_wrapper_raises_closes_the_vector_env_it_made(monkeypatch):
+    made = []
+
+    def refuse(venv, config):
+        made.append(venv)
+        raise ValueError("refused")
+
+    monkeypatch.setattr(pi_gym.registration, "PIVectorObservation", refuse)
+    with pytest.raises(ValueError, match="refused"):
+        pi_gym.make_vec("Ant-v5", 2, vectorization_mode="async")
+    assert made[0].closed  # its worker processes too

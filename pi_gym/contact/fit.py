@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import copy
 import csv
-import dataclasses
 import json
 import math
 import time
@@ -34,7 +33,7 @@ from .evaluate import grouped_logits
 from .head import save_model, set_normalization
 from .metrics import contact_metrics
 from .models import get_model, predict_logits
-from .recipe import TrainConfig, train_command
+from .recipe import TrainConfig, settings, train_command
 from .windows import TrainingData, Windows, join_by_robot
 
 Tensors = tuple[torch.Tensor, torch.Tensor]
@@ -198,7 +197,9 @@ def trained_or_reused(config: TrainConfig, out: str | Path, log: Callable[[str],
     if not (out / "card.json").is_file():
         return train_contact(config, out, progress=False, log=log)
     card = ModelCard.from_json(out / "card.json")
-    saved, asked = (json.loads(json.dumps(dataclasses.asdict(c))) for c in (card.training.config, config))
+    saved, asked = (
+        json.loads(json.dumps({n: v for n, v, _ in settings(c)})) for c in (card.training.config, config)
+    )
     if saved != asked:
         raise ValueError(
             f"{out} holds a model trained with another config ({differences(saved, asked)}); train into "

@@ -35,9 +35,8 @@ from typing import Any
 from ..provenance import differences, provenance
 from ..records import claimed, mean_ci, paired, write_atomically
 from .baselines import GRFThreshold
-from .card import ModelCard
 from .evaluate import evaluate_model
-from .fit import train_contact
+from .fit import trained_or_reused
 from .inputs import ModelInput, model_inputs
 from .metrics import contact_metrics
 from .models import MODELS
@@ -239,10 +238,8 @@ def run_cell(
             forces, states = model_inputs(kind, part, None, protocol.first, protocol.test_stride)
             tests[test] = contact_metrics(model.predict(forces), states)
     else:
-        out = scratch / cell.name
-        if not (out / "card.json").is_file():
-            train_contact(protocol.train_config(cell, data), out, progress=False, log=log)
-        run = ModelCard.from_json(out / "card.json").training
+        out = scratch / cell.name  # a model left there by a training of another config is refused
+        run = trained_or_reused(protocol.train_config(cell, data), out, log).training
         record.update(train_windows=run.train_windows, epochs_run=run.epochs_run, train_seconds=run.seconds)
         for test in wanted:
             extra = protocol.extra_tests.get(test)

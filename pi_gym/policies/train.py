@@ -677,20 +677,27 @@ def load_agent(
         model = run / "checkpoints" / f"rl_model_{checkpoint}_steps.zip"
         normalization = run / "checkpoints" / f"rl_model_normalization_{checkpoint}_steps.json"
         if not (model.is_file() and normalization.is_file()):
-            steps = sorted(
-                int(p.stem.split("_")[2]) for p in run.glob("checkpoints/rl_model_*[0-9]_steps.zip")
-            )
+            steps = []  # those with both files (a checkpoint of earlier versions holds weights only)
+            for path in run.glob("checkpoints/rl_model_*[0-9]_steps.zip"):
+                step = int(path.stem.split("_")[2])
+                if path.with_name(f"rl_model_normalization_{step}_steps.json").is_file():
+                    steps.append(step)
             raise ValueError(
                 f"{run} has no checkpoint of step {checkpoint} with its normalization statistics; it has "
-                f"{', '.join(map(str, steps)) or 'none'}"
+                f"{', '.join(map(str, sorted(steps))) or 'none'}"
             )
+    # a finished run's record, or (a checkpoint of a PPO run still training or stopped) its resume point's
+    recorded = (
+        run / "run.json" if checkpoint is None or (run / "run.json").is_file() else run / "resume/state.json"
+    )
     try:
-        record = json.loads((run / "run.json").read_text())
+        config = RunConfig(**json.loads(recorded.read_text())["config"])
         with zipfile.ZipFile(model) as archive:
             data = json.loads(archive.read("data"))
     except (OSError, KeyError, json.JSONDecodeError, zipfile.BadZipFile) as err:
-        raise ValueError(f"{run} is not a pi-gym training run (run.json and model.zip): {err}") from None
-    config = RunConfig(**record["config"])
+        raise ValueError(
+            f"{run} is not a pi-gym training run ({recorded.name} and {model.name}): {err}"
+        ) from None
     env = make_env(config, n_envs, config.eval_seed, training=False)
     if normalization.is_file():
         _load_normalization(env, json.loads(normalization.read_text()))
