@@ -200,6 +200,8 @@ def _leg_chains(model: mujoco.MjModel, layout: Layout, legs: list) -> list[tuple
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     base = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, layout.morphology.base)
+    if base < 0:
+        raise ValueError(f"the morphology's base {layout.morphology.base!r} is not a body of the model")
     rot, origin = data.xmat[base].reshape(3, 3), data.xpos[base]
     chains = []
     for _, leg in legs:
@@ -208,8 +210,14 @@ def _leg_chains(model: mujoco.MjModel, layout: Layout, legs: list) -> list[tuple
             if isinstance(leg.foot, int)
             else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, leg.foot)
         )
+        if not 0 < foot < model.nbody:
+            raise ValueError(f"leg {leg.name}'s foot {leg.foot!r} is not a body of the model")
         chain = [foot]
         while model.body_parentid[chain[-1]] != base:
+            if chain[-1] == 0:  # the world: the foot hangs from another tree
+                raise ValueError(
+                    f"leg {leg.name}'s foot {leg.foot!r} is not below the base {model.body(base).name!r}"
+                )
             chain.append(int(model.body_parentid[chain[-1]]))
         points = [data.xpos[b] for b in reversed(chain)]
         points.append(data.xpos[foot] + data.xmat[foot].reshape(3, 3) @ np.asarray(leg.foot_offset))
@@ -333,6 +341,8 @@ def resolve(
     missing = [s for s in layout.signals if s not in values]
     if missing and calibrate is not None:
         calibrated = calibrate(missing)
+        if lacking := [s for s in missing if s not in calibrated.values]:
+            raise ValueError(f"calibration was asked for {missing} and gave no bounds for {lacking}")
         for s in missing:
             values[s], sources[s] = _fit(layout, s, *calibrated.values[s]), "calibrated"
         missing = []

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import mujoco
@@ -71,8 +71,13 @@ class Morphology:
     imu_site: str | None = field(default=None)
 
     def __post_init__(self) -> None:
-        rows, cols = self.grid
-        object.__setattr__(self, "grid", (int(rows), int(cols)))
+        try:
+            rows, cols = (int(n) for n in self.grid)
+        except (TypeError, ValueError):
+            rows = cols = 0
+        if rows < 1 or cols < 1:
+            raise ValueError(f"grid is (rows, cols) of the legs' cells, both >= 1; got {self.grid!r}")
+        object.__setattr__(self, "grid", (rows, cols))
         object.__setattr__(self, "legs", tuple(self.legs))
         if not self.legs:
             raise ValueError("a morphology needs at least one leg")
@@ -139,6 +144,9 @@ class Morphology:
         legs = []
         for entry in data["legs"]:
             if isinstance(entry, Mapping):
+                known = [f.name for f in fields(Leg)]
+                if unknown := sorted(set(entry) - set(known)):
+                    raise ValueError(f"a leg has no entries {unknown}; its entries are {known}")
                 legs.append(Leg(**entry))
             elif isinstance(entry, list | tuple) and len(entry) == 2:
                 legs.append(Leg(str(entry[0]), tuple(entry[1])))

@@ -342,6 +342,11 @@ class ObservationSource:
         """Fill ``out`` from one observation; padded scalars are left as they are."""
         for signal, key, sl, slots, index in self._entries:
             if key is None:
+                if isinstance(observation, Mapping):
+                    raise ValueError(
+                        f"signal {signal!r} reads the whole observation, a Dict of {sorted(observation)}: "
+                        "name its entry, as (key, indices)"
+                    )
                 values = observation
             else:
                 if not isinstance(observation, Mapping) or key not in observation:

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 
@@ -99,3 +102,19 @@ def test_froude_scaled_model_reach_of_go1_is_that_of_b2():
     scaled = pi_gym.bounds.froude_scaled(reach[0], lengths[1]["LF"] / lengths[0]["LF"])
     half_width = [(b.values["foot_pos"][1] - b.values["foot_pos"][0]) / 2 for b in (scaled, reach[1])]
     np.testing.assert_allclose(half_width[0], half_width[1])  # the box of a leg's reach grows with its length
+
+
+def test_a_leg_chain_that_does_not_reach_its_base_is_refused_not_walked_forever():
+    env = pi_gym.make("pi_gym/Go1-v0")
+    model, layout = env.unwrapped.model, env.layout
+    lf_foot = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, layout.morphology.legs[0].foot)
+    lf_thigh = model.body(
+        int(model.body_parentid[model.body_parentid[lf_foot]])
+    ).name  # RF's foot is not below
+    for base, message in (
+        ("torsoo", "base 'torsoo' is not a body"),
+        (lf_thigh, "leg RF's foot .* not below"),
+    ):
+        morphology = dataclasses.replace(layout.morphology, base=base)
+        with pytest.raises(ValueError, match=message):
+            pi_gym.bounds.leg_lengths(model, dataclasses.replace(layout, morphology=morphology))

@@ -31,6 +31,10 @@ def test_bad_dictionary_is_refused():
         Morphology.from_dict({"legs": []})
     with pytest.raises(ValueError, match=r"\[name, \[row, col\]\], got 'LF'"):
         Morphology.from_dict({"legs": ["LF"], "grid": [1, 1]})
+    with pytest.raises(ValueError, match=r"a leg has no entries \['cel'\]; its entries are \['name', 'cell'"):
+        Morphology.from_dict({"legs": [{"name": "LF", "cel": [0, 0]}], "grid": [1, 1]})
+    with pytest.raises(ValueError, match=r"grid is \(rows, cols\) of the legs' cells, both >= 1; got \(0,\)"):
+        Morphology.from_dict({"legs": [["LF", [0, 0]]], "grid": (0,)})
 
 
 LEGGED = {
