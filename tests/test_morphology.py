@@ -72,17 +72,37 @@ LEGGED = {
             "RH": ("hip_3", "ankle_3"),
         },
     ),
+    # four joints a leg (yaw, pitch, knee, ankle): the first three; front/back, left/right as LF RF / LH RH
+    "shimmy:dm_control/quadruped-walk-v0": (
+        (2, 2),
+        {
+            "LF": ("yaw_front_left", "pitch_front_left", "knee_front_left"),
+            "RF": ("yaw_front_right", "pitch_front_right", "knee_front_right"),
+            "LH": ("yaw_back_left", "pitch_back_left", "knee_back_left"),
+            "RH": ("yaw_back_right", "pitch_back_right", "knee_back_right"),
+        },
+    ),
+    "pi_gym/GymQuadruped-go1-v0": (
+        (2, 2),
+        {
+            "LF": ("FL_hip_joint", "FL_thigh_joint", "FL_calf_joint"),
+            "RF": ("FR_hip_joint", "FR_thigh_joint", "FR_calf_joint"),
+            "LH": ("RL_hip_joint", "RL_thigh_joint", "RL_calf_joint"),
+            "RH": ("RR_hip_joint", "RR_thigh_joint", "RR_calf_joint"),
+        },
+        "trunk",
+    ),
 }
 
 
 @pytest.mark.parametrize("env_id", list(LEGGED))
 def test_the_joints_of_every_leg(env_id):
     """Shared trunk joints (a humanoid's abdomen) and arms are in no leg; a biped is 1 x 2."""
-    grid, joints = LEGGED[env_id]
+    grid, joints, *base = LEGGED[env_id]
     morphology = Morphology.from_mujoco(mujoco_state(gym.make(env_id))[0])
     assert morphology.grid == grid
     assert {leg.name: leg.joints for leg in morphology.legs} == joints
-    assert morphology.base == "torso"
+    assert morphology.base == (base[0] if base else "torso")
 
 
 def test_a_planar_robot_reads_its_imu_from_the_base_the_root_joints_move():
