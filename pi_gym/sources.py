@@ -456,7 +456,7 @@ def passthrough_keys(env: gym.Env, passthrough: Sequence[str] | None) -> tuple[s
 class SampleReader:
     """Reads one sample vector per observation from an env, padded scalars at the midpoint of their bounds.
 
-    A MuJoCo source reads a copy of the env's ``MjData`` (``mj_copyData``, about 10 µs for Ant-v5): reading
+    A MuJoCo source reads a copy of the env's ``MjData`` (``mj_copyData``, about 8 µs for Ant-v5): reading
     recomputes kinematics, which would otherwise change what the env reads of its own data at the next step
     (Ant-v5's ``x_velocity`` and so its reward moved by up to 0.04).
 

@@ -371,8 +371,7 @@ class _Checkpoints(CheckpointCallback):
 
     def _on_step(self) -> bool:
         if self.n_calls % self.save_freq == 0:
-            path = Path(self._checkpoint_path("normalization_", extension="json"))
-            path.parent.mkdir(parents=True, exist_ok=True)
+            path = Path(self._checkpoint_path("normalization_", extension="json"))  # its folder made by SB3
             path.write_text(json.dumps(_normalization_state(self.training_env)))
         return super()._on_step()
 
@@ -674,14 +673,11 @@ def load_agent(
     run = Path(run)
     model, normalization = run / "model.zip", run / "normalization.json"
     if checkpoint is not None:
-        model = run / "checkpoints" / f"rl_model_{checkpoint}_steps.zip"
-        normalization = run / "checkpoints" / f"rl_model_normalization_{checkpoint}_steps.json"
+        model, normalization = _checkpoint_files(run, checkpoint)
         if not (model.is_file() and normalization.is_file()):
-            steps = []  # those with both files (a checkpoint of earlier versions holds weights only)
-            for path in run.glob("checkpoints/rl_model_*[0-9]_steps.zip"):
-                step = int(path.stem.split("_")[2])
-                if path.with_name(f"rl_model_normalization_{step}_steps.json").is_file():
-                    steps.append(step)
+            saved = (int(p.stem.split("_")[2]) for p in run.glob("checkpoints/rl_model_*[0-9]_steps.zip"))
+            # those with both files (a checkpoint of earlier versions holds weights only)
+            steps = [s for s in saved if all(p.is_file() for p in _checkpoint_files(run, s))]
             raise ValueError(
                 f"{run} has no checkpoint of step {checkpoint} with its normalization statistics; it has "
                 f"{', '.join(map(str, sorted(steps))) or 'none'}"
@@ -714,6 +710,14 @@ def load_agent(
         custom["policy_class"] = cls.policy_aliases[custom["policy_class"]]
     agent = cls.load(model, env=env, custom_objects=custom)
     return agent, config, env
+
+
+def _checkpoint_files(run: Path, step: int) -> tuple[Path, Path]:
+    """The agent and the normalization statistics that :class:`_Checkpoints` saves at ``step``."""
+    return (
+        run / f"checkpoints/rl_model_{step}_steps.zip",
+        run / f"checkpoints/rl_model_normalization_{step}_steps.json",
+    )
 
 
 def _constant(_: float) -> float:
